@@ -1,0 +1,18 @@
+//! # pathvel — predictive path-velocity control of robot manipulators
+//!
+//! A robot follows a geometric path under Cartesian impedance control; pathvel decides,
+//! every control cycle, how fast to move along the path. This crate is the library
+//! behind the `pathvel` command. The mathematics is restated in one notation in
+//! `FORMULATION.md` (shared design notes); each module names the section it implements.
+//!
+//! * [`model`] — URDF → immutable serial-chain [`model::RobotModel`] (§1).
+//! * [`dynamics`] — RNEA, CRBA, bias, gravity, friction, forward dynamics, tool
+//!   kinematics, Jacobian and `J̇q̇` on a preallocated [`dynamics::Workspace`] (§1).
+//! * [`path`] — joint splines (identical to scipy's `CubicSpline`), Cartesian tool
+//!   paths parameterised by arc length, inverse kinematics and the path frame (§2, §5).
+//! * [`report`] — the values `pathvel dynamics` prints.
+
+pub mod dynamics;
+pub mod model;
+pub mod path;
+pub mod report;

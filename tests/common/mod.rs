@@ -1,0 +1,57 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use pathvel::model::RobotModel;
+use std::path::PathBuf;
+
+/// The shipped models with their tool links.
+pub const MODELS: [(&str, &str); 4] =
+    [("two_link_planar", "tool"), ("two_link_vertical", "tool"), ("ur5", "tool0"), ("panda", "panda_link8")];
+
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+pub fn model(name: &str) -> RobotModel {
+    RobotModel::from_urdf_file(root().join("models").join(format!("{name}.urdf"))).expect("shipped model loads")
+}
+
+pub fn read_json(rel: &str) -> serde_json::Value {
+    let text = std::fs::read_to_string(root().join(rel)).expect("reference data present");
+    serde_json::from_str(&text).expect("reference data is JSON")
+}
+
+pub fn vec_of(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array().expect("array").iter().map(|x| x.as_f64().expect("number")).collect()
+}
+
+pub fn mat_of(v: &serde_json::Value) -> Vec<Vec<f64>> {
+    v.as_array().expect("array").iter().map(vec_of).collect()
+}
+
+/// Max |a − b| relative to max(1, ‖b‖∞).
+pub fn rel_err(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    let scale = b.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / scale
+}
+
+/// Deterministic pseudo-random numbers (splitmix64) for property tests.
+pub struct Rng(pub u64);
+
+impl Rng {
+    pub fn next_f64(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64
+    }
+    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.next_f64()
+    }
+    pub fn vec(&mut self, n: usize, lo: f64, hi: f64) -> Vec<f64> {
+        (0..n).map(|_| self.uniform(lo, hi)).collect()
+    }
+}
