@@ -29,16 +29,16 @@ struct DynamicsArgs {
     #[arg(long)]
     tool: Option<String>,
     /// Joint positions, comma separated [rad or m].
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true, required = true)]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, required = true)]
     q: Vec<f64>,
     /// Joint velocities (default zeros).
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     qd: Option<Vec<f64>>,
     /// Joint accelerations (default zeros).
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     qdd: Option<Vec<f64>>,
     /// External force (and moment) on the tool, world axes: fx,fy,fz[,mx,my,mz] [N, N m].
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     force: Option<Vec<f64>>,
     /// Print JSON instead of a table.
     #[arg(long)]
@@ -55,7 +55,8 @@ fn dynamics(args: DynamicsArgs) -> Result<(), String> {
         }
         Some(other) => return Err(format!("--force takes 3 or 6 numbers, got {}", other.len())),
     };
-    let report = pathvel::report::dynamics_report(&model, &args.q, args.qd.as_deref(), args.qdd.as_deref(), wrench.as_ref())?;
+    let report =
+        pathvel::report::dynamics_report(&model, &args.q, args.qd.as_deref(), args.qdd.as_deref(), wrench.as_ref())?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?);
     } else {

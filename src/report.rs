@@ -34,7 +34,7 @@ pub struct DynamicsReport {
     pub bias: Vec<f64>,
     /// `G(q)` [N m].
     pub gravity: Vec<f64>,
-    /// Tool position, world frame [m].
+    /// Tool position, world frame \[m\].
     pub tool_position: [f64; 3],
     /// Tool orientation, row-major rotation matrix.
     pub tool_rotation: [[f64; 3]; 3],

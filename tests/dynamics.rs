@@ -29,7 +29,8 @@ fn agrees_with_pinocchio_on_every_model() {
             assert!(rel_err(&tau, &vec_of(&st["tau"])) < TOL, "{ctx}: rnea {tau:?}");
 
             let mm = dynamics::crba(&m, &mut ws, &q).clone();
-            let flat: Vec<f64> = (0..m.n_dof()).flat_map(|r| (0..m.n_dof()).map(move |c| (r, c))).map(|i| mm[i]).collect();
+            let flat: Vec<f64> =
+                (0..m.n_dof()).flat_map(|r| (0..m.n_dof()).map(move |c| (r, c))).map(|i| mm[i]).collect();
             let want: Vec<f64> = mat_of(&st["mass_matrix"]).concat();
             assert!(rel_err(&flat, &want) < TOL, "{ctx}: crba");
 

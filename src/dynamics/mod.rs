@@ -25,20 +25,20 @@
 //! Every function panics when a slice argument does not have `model.n_dof()` entries:
 //! dimensions are checked where data enters the library (CLI, task files, messages).
 
-use crate::model::{JointKind, RobotModel};
+use crate::model::{JointCache, JointKind, RobotModel};
 use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3, Vector6};
 
 /// A wrench the environment applies to the tool, at the tool point, world axes.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Wrench {
-    /// Force [N].
+    /// Force \[N\].
     pub force: Vector3<f64>,
     /// Moment about the tool point [N m].
     pub torque: Vector3<f64>,
 }
 
 impl Wrench {
-    /// A pure force at the tool point [N].
+    /// A pure force at the tool point \[N\].
     pub fn force(force: Vector3<f64>) -> Self {
         Self { force, torque: Vector3::zeros() }
     }
@@ -50,11 +50,11 @@ pub struct Workspace {
     n: usize,
     /// Rotation of frame i in frame i−1.
     rot: Vec<Matrix3<f64>>,
-    /// Origin of frame i in frame i−1 [m].
+    /// Origin of frame i in frame i−1 \[m\].
     pos: Vec<Vector3<f64>>,
     /// Rotation of frame i in the world.
     world_rot: Vec<Matrix3<f64>>,
-    /// Origin of frame i in the world [m].
+    /// Origin of frame i in the world \[m\].
     world_pos: Vec<Vector3<f64>>,
     omega: Vec<Vector3<f64>>,
     domega: Vec<Vector3<f64>>,
@@ -121,12 +121,11 @@ fn check(ws: &Workspace, model: &RobotModel, what: &str, v: &[f64]) {
     );
 }
 
-/// Rotation by `angle` about the unit `axis` (Rodrigues).
+/// Rotation by `angle` about the joint's unit axis (Rodrigues: `c I + s [a]× + (1 − c) a aᵀ`).
 #[inline]
-fn axis_rotation(axis: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
+fn axis_rotation(cache: &JointCache, angle: f64) -> Matrix3<f64> {
     let (s, c) = angle.sin_cos();
-    let k = axis.cross_matrix();
-    Matrix3::identity() + k * s + k * k * (1.0 - c)
+    Matrix3::from_diagonal_element(c) + cache.axis_cross * s + cache.axis_outer * (1.0 - c)
 }
 
 /// Places every joint frame at `q` (local and world placements).
@@ -135,11 +134,11 @@ pub fn forward_kinematics(model: &RobotModel, ws: &mut Workspace, q: &[f64]) {
     let mut r0 = Matrix3::identity();
     let mut p0 = Vector3::zeros();
     for (i, j) in model.joints.iter().enumerate() {
-        let e = j.placement.rotation.to_rotation_matrix().into_inner();
+        let e = &j.cache.placement_rot;
         let t = j.placement.translation.vector;
         let (r, p) = match j.kind {
-            JointKind::Revolute => (e * axis_rotation(&j.axis, q[i]), t),
-            JointKind::Prismatic => (e, t + e * (j.axis * q[i])),
+            JointKind::Revolute => (e * axis_rotation(&j.cache, q[i]), t),
+            JointKind::Prismatic => (*e, t + e * (j.axis * q[i])),
         };
         p0 += r0 * p;
         r0 *= r;
@@ -168,7 +167,7 @@ pub fn tool_pose(model: &RobotModel, ws: &mut Workspace, q: &[f64]) -> Isometry3
     tool_pose_after_fk(model, ws)
 }
 
-/// World position of the tool point at `q` [m].
+/// World position of the tool point at `q` \[m\].
 pub fn tool_position(model: &RobotModel, ws: &mut Workspace, q: &[f64]) -> Vector3<f64> {
     forward_kinematics(model, ws, q);
     let n = ws.n - 1;
@@ -496,7 +495,7 @@ pub fn cholesky_solve_in_place(l: &DMatrix<f64>, b: &mut [f64]) {
     }
 }
 
-/// Kinetic energy `½ qdᵀ M(q) qd` [J].
+/// Kinetic energy `½ qdᵀ M(q) qd` \[J\].
 pub fn kinetic_energy(model: &RobotModel, ws: &mut Workspace, q: &[f64], qd: &[f64]) -> f64 {
     crba(model, ws, q);
     let mut e = 0.0;
@@ -508,7 +507,7 @@ pub fn kinetic_energy(model: &RobotModel, ws: &mut Workspace, q: &[f64], qd: &[f
     0.5 * e
 }
 
-/// Potential energy in the gravity field `−Σ m_i gᵀ c_i` [J] (zero at the base origin).
+/// Potential energy in the gravity field `−Σ m_i gᵀ c_i` \[J\] (zero at the base origin).
 pub fn potential_energy(model: &RobotModel, ws: &mut Workspace, q: &[f64]) -> f64 {
     forward_kinematics(model, ws, q);
     let mut e = 0.0;

@@ -31,9 +31,9 @@ pub const STANDARD_GRAVITY: Vector3<f64> = Vector3::new(0.0, 0.0, -9.81);
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum JointKind {
-    /// Rotation about the axis [rad]; URDF `revolute` and `continuous`.
+    /// Rotation about the axis \[rad\]; URDF `revolute` and `continuous`.
     Revolute,
-    /// Translation along the axis [m].
+    /// Translation along the axis \[m\].
     Prismatic,
 }
 
@@ -62,9 +62,9 @@ pub struct Friction {
 /// Mass properties of a rigid body, expressed in the frame of the joint that moves it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BodyInertia {
-    /// Mass [kg].
+    /// Mass \[kg\].
     pub mass: f64,
-    /// Centre of mass in the joint frame [m].
+    /// Centre of mass in the joint frame \[m\].
     pub com: Vector3<f64>,
     /// Rotational inertia about the centre of mass, axes of the joint frame [kg m²].
     pub inertia_com: Matrix3<f64>,
@@ -133,6 +133,27 @@ pub struct Joint {
     pub friction: Friction,
     /// The moving body (child link plus everything fixed to it), in the joint frame.
     pub body: BodyInertia,
+    /// Cached for the recursions: the rotation of `placement` as a matrix, the axis'
+    /// cross-product matrix `[a]×` and outer product `a aᵀ`.
+    pub(crate) cache: JointCache,
+}
+
+/// Per-joint constants the dynamics recursions use every call.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct JointCache {
+    pub(crate) placement_rot: Matrix3<f64>,
+    pub(crate) axis_cross: Matrix3<f64>,
+    pub(crate) axis_outer: Matrix3<f64>,
+}
+
+impl JointCache {
+    pub(crate) fn new(placement: &Isometry3<f64>, axis: &Vector3<f64>) -> Self {
+        Self {
+            placement_rot: placement.rotation.to_rotation_matrix().into_inner(),
+            axis_cross: axis.cross_matrix(),
+            axis_outer: axis * axis.transpose(),
+        }
+    }
 }
 
 /// An immutable serial-chain robot model.
@@ -229,7 +250,7 @@ impl RobotModel {
         self.joints.iter().map(|j| j.name.as_str()).collect()
     }
 
-    /// Total moving mass [kg].
+    /// Total moving mass \[kg\].
     pub fn total_mass(&self) -> f64 {
         self.joints.iter().map(|j| j.body.mass).sum()
     }

@@ -1,7 +1,7 @@
 //! URDF → [`RobotModel`]: chain extraction, fixed-joint merging and validation.
 
 use super::{
-    pose_from_xyz_rpy, BodyInertia, Friction, Joint, JointKind, JointLimits, ModelError, RobotModel, STANDARD_GRAVITY,
+    pose_from_xyz_rpy, BodyInertia, Friction, Joint, JointCache, JointKind, JointLimits, ModelError, RobotModel, STANDARD_GRAVITY,
 };
 use nalgebra::{Isometry3, Matrix3, Point3, SymmetricEigen, Vector3};
 use std::collections::{HashMap, HashSet};
@@ -117,8 +117,8 @@ pub fn parse_urdf(text: &str, file: &str, tool_link: Option<&str>) -> Result<Rob
             other => return Err(invalid(format!("joint \"{name}\""), format!("unknown joint type \"{other}\""))),
         }
     }
-    let robot =
-        urdf_rs::read_from_string(text).map_err(|e| ModelError::Parse { file: file.to_string(), detail: e.to_string() })?;
+    let robot = urdf_rs::read_from_string(text)
+        .map_err(|e| ModelError::Parse { file: file.to_string(), detail: e.to_string() })?;
     if robot.links.is_empty() {
         return Err(invalid("robot".into(), "no <link> elements".into()));
     }
@@ -156,7 +156,8 @@ pub fn parse_urdf(text: &str, file: &str, tool_link: Option<&str>) -> Result<Rob
     }
     // Does the subtree below `link` contain `target`?
     fn contains(link: &str, target: &str, children: &HashMap<&str, Vec<&urdf_rs::Joint>>) -> bool {
-        link == target || children.get(link).is_some_and(|js| js.iter().any(|j| contains(&j.child.link, target, children)))
+        link == target
+            || children.get(link).is_some_and(|js| js.iter().any(|j| contains(&j.child.link, target, children)))
     }
     if let Some(tool) = tool_link {
         if !links.contains_key(tool) {
@@ -259,8 +260,11 @@ pub fn parse_urdf(text: &str, file: &str, tool_link: Option<&str>) -> Result<Rob
                     ));
                 }
                 let velocity = if lim.velocity > 0.0 { lim.velocity } else { f64::INFINITY };
-                let (lower, upper) =
-                    if continuous || lim.lower >= lim.upper { (f64::NEG_INFINITY, f64::INFINITY) } else { (lim.lower, lim.upper) };
+                let (lower, upper) = if continuous || lim.lower >= lim.upper {
+                    (f64::NEG_INFINITY, f64::INFINITY)
+                } else {
+                    (lim.lower, lim.upper)
+                };
                 let friction = joint
                     .dynamics
                     .as_ref()
@@ -272,6 +276,8 @@ pub fn parse_urdf(text: &str, file: &str, tool_link: Option<&str>) -> Result<Rob
                         "<dynamics damping friction> must not be negative".into(),
                     ));
                 }
+                let placement = to_link * origin(joint);
+                let axis = axis / norm;
                 joints.push(Joint {
                     name: joint.name.clone(),
                     link: joint.child.link.clone(),
@@ -280,11 +286,12 @@ pub fn parse_urdf(text: &str, file: &str, tool_link: Option<&str>) -> Result<Rob
                     } else {
                         JointKind::Revolute
                     },
-                    placement: to_link * origin(joint),
-                    axis: axis / norm,
+                    placement,
+                    axis,
                     limits: JointLimits { lower, upper, effort: lim.effort, velocity },
                     friction,
                     body: BodyInertia::zero(),
+                    cache: JointCache::new(&placement, &axis),
                 });
                 to_link = Isometry3::identity();
             }
@@ -336,15 +343,17 @@ fn link_body(link: &urdf_rs::Link, pose: &Isometry3<f64>) -> BodyInertia {
     let r = frame.rotation.to_rotation_matrix();
     let r = r.matrix();
     let inertia = Matrix3::new(
-        i.inertia.ixx, i.inertia.ixy, i.inertia.ixz, //
-        i.inertia.ixy, i.inertia.iyy, i.inertia.iyz, //
-        i.inertia.ixz, i.inertia.iyz, i.inertia.izz,
+        i.inertia.ixx,
+        i.inertia.ixy,
+        i.inertia.ixz, //
+        i.inertia.ixy,
+        i.inertia.iyy,
+        i.inertia.iyz, //
+        i.inertia.ixz,
+        i.inertia.iyz,
+        i.inertia.izz,
     );
-    BodyInertia {
-        mass: i.mass.value,
-        com: (frame * Point3::origin()).coords,
-        inertia_com: r * inertia * r.transpose(),
-    }
+    BodyInertia { mass: i.mass.value, com: (frame * Point3::origin()).coords, inertia_com: r * inertia * r.transpose() }
 }
 
 fn finite(what: &str, v: &[f64]) -> Result<(), String> {
@@ -389,7 +398,10 @@ fn check_link_numbers(l: &urdf_rs::Link) -> Result<(), String> {
     let eig = SymmetricEigen::new(m).eigenvalues;
     let scale = m.norm().max(1e-300);
     if eig.iter().any(|&e| e < -1e-9 * scale) {
-        return Err(format!("<inertia> is not positive semi-definite (eigenvalues {:.3e}, {:.3e}, {:.3e})", eig[0], eig[1], eig[2]));
+        return Err(format!(
+            "<inertia> is not positive semi-definite (eigenvalues {:.3e}, {:.3e}, {:.3e})",
+            eig[0], eig[1], eig[2]
+        ));
     }
     Ok(())
 }

@@ -1,4 +1,4 @@
-//! Cartesian tool paths `x_r(σ)` parameterised by arc length σ [m]: straight lines,
+//! Cartesian tool paths `x_r(σ)` parameterised by arc length σ \[m\]: straight lines,
 //! circle arcs, polylines with circular blends, and planar curves through samples.
 //!
 //! Every curve returns the point and its first three arc-length derivatives
@@ -12,7 +12,7 @@ use nalgebra::Vector3;
 /// A point of a curve and its arc-length derivatives.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct CurvePoint {
-    /// Position [m].
+    /// Position \[m\].
     pub p: Vector3<f64>,
     /// `dx/dσ`: the unit tangent.
     pub d1: Vector3<f64>,
@@ -27,24 +27,24 @@ pub struct CurvePoint {
 pub enum Segment {
     /// From `start` along the unit `dir` for `length` metres.
     Line {
-        /// Start point [m].
+        /// Start point \[m\].
         start: Vector3<f64>,
         /// Unit direction.
         dir: Vector3<f64>,
-        /// Length [m].
+        /// Length \[m\].
         length: f64,
     },
     /// Circle arc: `c + r (cos θ u + sin θ v)`, `θ ∈ [0, sweep]`.
     Arc {
-        /// Centre [m].
+        /// Centre \[m\].
         center: Vector3<f64>,
-        /// Radius [m].
+        /// Radius \[m\].
         radius: f64,
         /// Unit vector from the centre to the start point.
         u: Vector3<f64>,
         /// Unit tangent at the start (direction of travel), orthogonal to `u`.
         v: Vector3<f64>,
-        /// Swept angle [rad] (> 0).
+        /// Swept angle \[rad\] (> 0).
         sweep: f64,
     },
 }
@@ -124,7 +124,7 @@ impl Piecewise {
         Self::from_segments(vec![Segment::Line { start: a, dir: d / length, length }])
     }
 
-    /// The arc around `center` starting at `start`, turning by `sweep` [rad] about the unit
+    /// The arc around `center` starting at `start`, turning by `sweep` \[rad\] about the unit
     /// `normal` (right-hand rule; a negative sweep turns the other way).
     ///
     /// # Errors
@@ -251,8 +251,10 @@ pub struct Sampled {
     cum: Vec<f64>,
 }
 
-const GL_X: [f64; 5] = [-0.906_179_845_938_664, -0.538_469_310_105_683, 0.0, 0.538_469_310_105_683, 0.906_179_845_938_664];
-const GL_W: [f64; 5] = [0.236_926_885_056_189, 0.478_628_670_499_366, 0.568_888_888_888_889, 0.478_628_670_499_366, 0.236_926_885_056_189];
+const GL_X: [f64; 5] =
+    [-0.906_179_845_938_664, -0.538_469_310_105_683, 0.0, 0.538_469_310_105_683, 0.906_179_845_938_664];
+const GL_W: [f64; 5] =
+    [0.236_926_885_056_189, 0.478_628_670_499_366, 0.568_888_888_888_889, 0.478_628_670_499_366, 0.236_926_885_056_189];
 
 impl Sampled {
     /// Curve through 2-D `samples` in the plane through `origin` spanned by the
@@ -260,7 +262,12 @@ impl Sampled {
     ///
     /// # Errors
     /// Fewer than three samples, repeated consecutive samples, a non-orthonormal plane basis.
-    pub fn new(samples: &[[f64; 2]], origin: Vector3<f64>, e1: Vector3<f64>, e2: Vector3<f64>) -> Result<Self, PathError> {
+    pub fn new(
+        samples: &[[f64; 2]],
+        origin: Vector3<f64>,
+        e1: Vector3<f64>,
+        e2: Vector3<f64>,
+    ) -> Result<Self, PathError> {
         if samples.len() < 3 {
             return Err(PathError::Invalid("a sampled curve needs at least three samples".into()));
         }
@@ -361,7 +368,7 @@ pub enum Curve {
 }
 
 impl Curve {
-    /// Total arc length [m].
+    /// Total arc length \[m\].
     pub fn length(&self) -> f64 {
         match self {
             Curve::Piecewise(p) => p.length,

@@ -36,16 +36,12 @@ impl PathFrame {
     pub fn at(point: &CurvePoint, normal: FrameNormal) -> Self {
         let (t, dt, ddt) = (point.d1, point.d2, point.d3);
         let cols = match normal {
-            FrameNormal::InPlane(p) => [
-                [t, p.cross(&t), p],
-                [dt, p.cross(&dt), Vector3::zeros()],
-                [ddt, p.cross(&ddt), Vector3::zeros()],
-            ],
-            FrameNormal::Surface(ns) => [
-                [t, ns, t.cross(&ns)],
-                [dt, Vector3::zeros(), dt.cross(&ns)],
-                [ddt, Vector3::zeros(), ddt.cross(&ns)],
-            ],
+            FrameNormal::InPlane(p) => {
+                [[t, p.cross(&t), p], [dt, p.cross(&dt), Vector3::zeros()], [ddt, p.cross(&ddt), Vector3::zeros()]]
+            }
+            FrameNormal::Surface(ns) => {
+                [[t, ns, t.cross(&ns)], [dt, Vector3::zeros(), dt.cross(&ns)], [ddt, Vector3::zeros(), ddt.cross(&ns)]]
+            }
         };
         let m = |c: [Vector3<f64>; 3]| Matrix3::from_columns(&c);
         Self { r: m(cols[0]), dr: m(cols[1]), ddr: m(cols[2]) }

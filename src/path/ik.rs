@@ -18,7 +18,7 @@ use super::curve::Curve;
 use super::{JointPath, JointPoint, PathError};
 use crate::dynamics::{self, Workspace};
 use crate::model::{JointKind, RobotModel};
-use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use std::f64::consts::PI;
 use std::sync::Arc;
 
@@ -28,7 +28,7 @@ pub enum TaskSpace {
     /// Tool position in the plane through `origin` spanned by the orthonormal `e1`, `e2`
     /// (a planar arm's working plane): 2 equations.
     Planar {
-        /// A point of the plane [m].
+        /// A point of the plane \[m\].
         origin: Vector3<f64>,
         /// First in-plane axis.
         e1: Vector3<f64>,
@@ -127,7 +127,12 @@ impl Planar2R {
         let r2 = d[0] * d[0] + d[1] * d[1];
         let c = (r2 - self.l1 * self.l1 - self.l2 * self.l2) / (2.0 * self.l1 * self.l2);
         if !(c.abs() <= 1.0) {
-            return Err(format!("target at distance {:.6} m is out of reach ({:.6}–{:.6} m)", r2.sqrt(), (self.l1 - self.l2).abs(), self.l1 + self.l2));
+            return Err(format!(
+                "target at distance {:.6} m is out of reach ({:.6}–{:.6} m)",
+                r2.sqrt(),
+                (self.l1 - self.l2).abs(),
+                self.l1 + self.l2
+            ));
         }
         let gamma_seed = wrap_near(self.phi2 - self.phi1 + self.s2 * seed[1], 0.0);
         let gamma = if gamma_seed >= 0.0 { c.acos() } else { -c.acos() };
@@ -136,6 +141,30 @@ impl Planar2R {
         out[1] = wrap_near(self.s2 * (gamma - (self.phi2 - self.phi1)), seed[1]);
         Ok(())
     }
+}
+
+/// The rotation vector (axis × angle) of a rotation matrix, robust to rounding near 0
+/// and π.
+pub fn rotation_log(r: &Matrix3<f64>) -> Vector3<f64> {
+    let v = Vector3::new(r[(2, 1)] - r[(1, 2)], r[(0, 2)] - r[(2, 0)], r[(1, 0)] - r[(0, 1)]) * 0.5;
+    let sin = v.norm();
+    let cos = ((r.trace() - 1.0) * 0.5).clamp(-1.0, 1.0);
+    let angle = sin.atan2(cos);
+    if angle < 1e-6 {
+        return v * (1.0 + angle * angle / 6.0);
+    }
+    if angle < PI - 1e-6 {
+        return v * (angle / sin);
+    }
+    // Near π: the axis from the symmetric part, R + I = 2 a aᵀ (for angle = π).
+    let b = (r + Matrix3::identity()) * 0.5;
+    let k = (0..3).max_by(|&i, &j| b[(i, i)].total_cmp(&b[(j, j)])).unwrap_or(0);
+    let mut axis = b.column(k).into_owned() / b[(k, k)].max(1e-300).sqrt();
+    axis.normalize_mut();
+    if axis.dot(&v) < 0.0 {
+        axis = -axis;
+    }
+    axis * angle
 }
 
 /// Inverse kinematics for one model and task.
@@ -165,7 +194,9 @@ impl IkSolver {
             }
         }
         if let TaskSpace::Pose { rotation } = &task {
-            if ((rotation.transpose() * rotation) - Matrix3::identity()).norm() > 1e-9 || (rotation.determinant() - 1.0).abs() > 1e-9 {
+            if ((rotation.transpose() * rotation) - Matrix3::identity()).norm() > 1e-9
+                || (rotation.determinant() - 1.0).abs() > 1e-9
+            {
                 return Err(PathError::Invalid("the task orientation is not a rotation matrix".into()));
             }
         }
@@ -217,7 +248,14 @@ impl IkSolver {
 
     /// Task error `target − task(q)` (orientation: rotation vector of `R_target R(q)ᵀ`) and
     /// the lock errors `lock_values − q_locked`; returns the norm.
-    fn residual(&self, ws: &mut Workspace, q: &[f64], target: &Vector3<f64>, lock_values: &[f64], e: &mut DVector<f64>) -> f64 {
+    fn residual(
+        &self,
+        ws: &mut Workspace,
+        q: &[f64],
+        target: &Vector3<f64>,
+        lock_values: &[f64],
+        e: &mut DVector<f64>,
+    ) -> f64 {
         let pose = dynamics::tool_pose(&self.model, ws, q);
         let dx = target - pose.translation.vector;
         let m = self.task.dim();
@@ -230,7 +268,7 @@ impl IkSolver {
             TaskSpace::Pose { rotation } => {
                 e.rows_mut(0, 3).copy_from(&dx);
                 let cur = pose.rotation.to_rotation_matrix().into_inner();
-                let err = Rotation3::from_matrix_unchecked(rotation * cur.transpose()).scaled_axis();
+                let err = rotation_log(&(rotation * cur.transpose()));
                 e.rows_mut(3, 3).copy_from(&err);
             }
         }
@@ -265,7 +303,14 @@ impl IkSolver {
     ///
     /// # Errors
     /// Out of reach, or no convergence (singular or far from the seed); the message says which.
-    pub fn solve(&self, ws: &mut Workspace, target: &Vector3<f64>, seed: &[f64], lock_values: &[f64], q: &mut [f64]) -> Result<(), String> {
+    pub fn solve(
+        &self,
+        ws: &mut Workspace,
+        target: &Vector3<f64>,
+        seed: &[f64],
+        lock_values: &[f64],
+        q: &mut [f64],
+    ) -> Result<(), String> {
         let n = self.model.n_dof();
         if let (Some(a), TaskSpace::Planar { origin, e1, e2 }) = (&self.analytic, &self.task) {
             let d = target - origin;
@@ -382,7 +427,7 @@ pub struct CartesianJointPath {
 
 impl CartesianJointPath {
     /// IK along `curve` starting near `q_init` (which also gives the locked joints'
-    /// values and the solution branch), with nodes at most `step` [m] apart.
+    /// values and the solution branch), with nodes at most `step` \[m\] apart.
     ///
     /// # Errors
     /// A point out of reach, a singular configuration, or a joint limit crossed — naming
@@ -442,10 +487,17 @@ impl CartesianJointPath {
         let (s0, s1) = (self.nodes[k], self.nodes[k + 1]);
         let h = s1 - s0;
         let t = ((s - s0) / h).clamp(0.0, 1.0);
-        let (h00, h10, h01, h11) =
-            (2.0 * t * t * t - 3.0 * t * t + 1.0, t * t * t - 2.0 * t * t + t, -2.0 * t * t * t + 3.0 * t * t, t * t * t - t * t);
+        let (h00, h10, h01, h11) = (
+            2.0 * t * t * t - 3.0 * t * t + 1.0,
+            t * t * t - 2.0 * t * t + t,
+            -2.0 * t * t * t + 3.0 * t * t,
+            t * t * t - t * t,
+        );
         for (j, o) in out.iter_mut().enumerate() {
-            *o = h00 * self.node_q[k][j] + h10 * h * self.node_dq[k][j] + h01 * self.node_q[k + 1][j] + h11 * h * self.node_dq[k + 1][j];
+            *o = h00 * self.node_q[k][j]
+                + h10 * h * self.node_dq[k][j]
+                + h01 * self.node_q[k + 1][j]
+                + h11 * h * self.node_dq[k + 1][j];
         }
     }
 }

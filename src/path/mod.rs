@@ -2,7 +2,7 @@
 //!
 //! * Joint paths `q(s)` through waypoints: [`JointSpline`] (cubic, identical to scipy's
 //!   `CubicSpline` with natural, not-a-knot or clamped ends) and [`JointLinear`].
-//! * Cartesian tool paths `x_r(σ)` parameterised by arc length σ [m] ([`Curve`]):
+//! * Cartesian tool paths `x_r(σ)` parameterised by arc length σ \[m\] ([`Curve`]):
 //!   straight line, circle arc, polyline with circular blends, planar curve through samples.
 //! * [`CartesianJointPath`]: a Cartesian path mapped to joints by inverse kinematics
 //!   (closed form for a planar two-link arm, damped least squares otherwise), giving

@@ -38,7 +38,13 @@ fn check_knots(x: &[f64], rows: usize) -> Result<(), PathError> {
         return Err(PathError::Invalid(format!("knot {i} is not finite")));
     }
     if let Some(i) = x.windows(2).position(|w| !(w[1] > w[0])) {
-        return Err(PathError::Invalid(format!("knots must increase strictly (knot {} = {} ≥ knot {} = {})", i, x[i], i + 1, x[i + 1])));
+        return Err(PathError::Invalid(format!(
+            "knots must increase strictly (knot {} = {} ≥ knot {} = {})",
+            i,
+            x[i],
+            i + 1,
+            x[i + 1]
+        )));
     }
     Ok(())
 }
@@ -108,15 +114,17 @@ impl CubicSpline {
         if n == 3 && end == EndCondition::NotAKnot {
             // scipy builds the parabola through the three points.
             let a = nalgebra::Matrix3::new(
-                1.0, 1.0, 0.0, //
-                dx[1], 2.0 * (dx[0] + dx[1]), dx[0], //
-                0.0, 1.0, 1.0,
+                1.0,
+                1.0,
+                0.0, //
+                dx[1],
+                2.0 * (dx[0] + dx[1]),
+                dx[0], //
+                0.0,
+                1.0,
+                1.0,
             );
-            let b = nalgebra::Vector3::new(
-                2.0 * slope[0],
-                3.0 * (dx[0] * slope[1] + dx[1] * slope[0]),
-                2.0 * slope[1],
-            );
+            let b = nalgebra::Vector3::new(2.0 * slope[0], 3.0 * (dx[0] * slope[1] + dx[1] * slope[0]), 2.0 * slope[1]);
             let s = a.lu().solve(&b).unwrap_or(b);
             return vec![s[0], s[1], s[2]];
         }
