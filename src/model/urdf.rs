@@ -1,7 +1,8 @@
 //! URDF → [`RobotModel`]: chain extraction, fixed-joint merging and validation.
 
 use super::{
-    pose_from_xyz_rpy, BodyInertia, Friction, Joint, JointCache, JointKind, JointLimits, ModelError, RobotModel, STANDARD_GRAVITY,
+    pose_from_xyz_rpy, BodyInertia, Friction, Joint, JointCache, JointKind, JointLimits, ModelError, RobotModel,
+    STANDARD_GRAVITY,
 };
 use nalgebra::{Isometry3, Matrix3, Point3, SymmetricEigen, Vector3};
 use std::collections::{HashMap, HashSet};
