@@ -10,9 +10,14 @@
 //!   kinematics, Jacobian and `J̇q̇` on a preallocated [`dynamics::Workspace`] (§1).
 //! * [`path`] — joint splines (identical to scipy's `CubicSpline`), Cartesian tool
 //!   paths parameterised by arc length, inverse kinematics and the path frame (§2, §5).
+//! * [`plan`] — offline time-optimal planning: Verscheure's SOCP (Clarabel), TOPP-RA
+//!   reachability and Bobrow shooting (§3–4).
+//! * [`task`] — the TOML task file every command reads.
 //! * [`report`] — the values `pathvel dynamics` prints.
 
 pub mod dynamics;
 pub mod model;
 pub mod path;
+pub mod plan;
 pub mod report;
+pub mod task;

@@ -1,0 +1,382 @@
+//! Offline time-optimal path parameterisation (FORMULATION §2–4).
+//!
+//! Given a joint path `q(s)` and limits, find the fastest `ṡ(s)` with
+//! `tau = m(s) s̈ + c(s) ṡ² + g(s)` within the torque limits (plus joint speed,
+//! joint acceleration and tool speed limits), in the variables `a = s̈`, `b = ṡ²`:
+//!
+//! * [`Method::Socp`] — Verscheure et al.'s convex program on Clarabel, with the optional
+//!   thermal-energy (γ1) and torque-rate (γ2) terms ([`socp`]).
+//! * [`Method::Reach`] — TOPP-RA reachability: controllable sets backward, greedy forward;
+//!   the fast path for the pure time-optimal problem ([`reach`]).
+//! * [`Method::Shoot`] — Bobrow shooting with switching points, for cross-checking ([`shoot`]).
+//!
+//! All three read one [`PathSamples`] and so solve the same discrete problem. The result
+//! is a [`Plan`]: grid `s_k`, `b_k`, `a_k`, midpoint torques, time stamps
+//! `t_{k+1} = t_k + 2Δs_k/(√b_k + √b_{k+1})`, the maximum-velocity curve, and a
+//! time-indexed reference `(σ, σ̇, σ̈)` at any sample period ([`Plan::sample`]).
+
+pub mod reach;
+pub mod samples;
+pub mod shoot;
+pub mod socp;
+
+pub use samples::PathSamples;
+
+use crate::model::RobotModel;
+use crate::path::JointPath;
+use serde::Serialize;
+use std::time::{Duration, Instant};
+
+/// Resolved limits, one entry per joint.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Limits {
+    /// Symmetric torque limits \[N m\].
+    pub torque: Vec<f64>,
+    /// Joint speed limits \[rad/s\] (∞: none).
+    pub joint_velocity: Vec<f64>,
+    /// Joint acceleration limits \[rad/s²\] (∞: none).
+    pub joint_acceleration: Vec<f64>,
+    /// Tool speed limit \[m/s\] (∞: none).
+    pub tool_speed: f64,
+}
+
+impl Limits {
+    /// Torque limits only (from the model's URDF efforts).
+    pub fn torque_only(model: &RobotModel) -> Self {
+        let n = model.n_dof();
+        Self {
+            torque: model.effort_limits(),
+            joint_velocity: vec![f64::INFINITY; n],
+            joint_acceleration: vec![f64::INFINITY; n],
+            tool_speed: f64::INFINITY,
+        }
+    }
+}
+
+/// Planning method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Second-order cone program (Verscheure), Clarabel.
+    Socp,
+    /// Reachability (TOPP-RA).
+    Reach,
+    /// Bobrow shooting.
+    Shoot,
+}
+
+impl std::str::FromStr for Method {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "socp" => Ok(Method::Socp),
+            "reach" => Ok(Method::Reach),
+            "shoot" => Ok(Method::Shoot),
+            other => Err(format!("unknown method \"{other}\" (socp, reach, shoot)")),
+        }
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Method::Socp => "socp",
+            Method::Reach => "reach",
+            Method::Shoot => "shoot",
+        })
+    }
+}
+
+/// Outcome of a plan.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlanStatus {
+    /// Solved to full accuracy.
+    Solved,
+    /// Clarabel's reduced-accuracy solution: usable, but say so.
+    AlmostSolved,
+    /// Iteration or time limit reached.
+    MaxIterations,
+    /// The solver found the problem infeasible.
+    Infeasible,
+    /// The solver failed numerically.
+    NumericalError,
+}
+
+impl std::fmt::Display for PlanStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let s = serde_json::to_value(self).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default();
+        f.write_str(&s)
+    }
+}
+
+/// Why planning failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    /// No feasible speed at a path position.
+    #[error("infeasible at path position s = {s:.6}: {detail}")]
+    Infeasible {
+        /// The first position found infeasible.
+        s: f64,
+        /// Why.
+        detail: String,
+    },
+    /// The path has zero length.
+    #[error("the path has zero length")]
+    ZeroLength,
+    /// `q'(s) = 0`: the path does not move the joints there.
+    #[error("degenerate path: q'(s) = 0 at s = {s:.6} (the path does not move the joints; remove the segment)")]
+    Degenerate {
+        /// Where.
+        s: f64,
+    },
+    /// Bad arguments.
+    #[error("{0}")]
+    Invalid(String),
+    /// The solver rejected the problem.
+    #[error("{0}")]
+    Solver(String),
+}
+
+/// Planner settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanSettings {
+    /// Method.
+    pub method: Method,
+    /// Grid intervals N.
+    pub grid: usize,
+    /// γ1 (SOCP only).
+    pub gamma_energy: f64,
+    /// γ2 (SOCP only).
+    pub gamma_rate: f64,
+    /// Path speed at the start.
+    pub start_speed: f64,
+    /// Path speed at the end.
+    pub end_speed: f64,
+}
+
+impl Default for PlanSettings {
+    fn default() -> Self {
+        Self { method: Method::Reach, grid: 1000, gamma_energy: 0.0, gamma_rate: 0.0, start_speed: 0.0, end_speed: 0.0 }
+    }
+}
+
+impl PlanSettings {
+    /// Checks the settings.
+    ///
+    /// # Errors
+    /// A message naming the bad setting.
+    pub fn validate(&self) -> Result<(), PlanError> {
+        if self.grid < 2 {
+            return Err(PlanError::Invalid(format!("grid must be at least 2, got {}", self.grid)));
+        }
+        for (name, v) in [
+            ("gamma_energy", self.gamma_energy),
+            ("gamma_rate", self.gamma_rate),
+            ("start_speed", self.start_speed),
+            ("end_speed", self.end_speed),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(PlanError::Invalid(format!("{name} must be finite and ≥ 0, got {v}")));
+            }
+        }
+        if self.method != Method::Socp && (self.gamma_energy > 0.0 || self.gamma_rate > 0.0) {
+            return Err(PlanError::Invalid(format!(
+                "gamma_energy and gamma_rate need the socp method ({} is time-optimal only)",
+                self.method
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// A time-parameterised path.
+#[derive(Debug, Clone, Serialize)]
+pub struct Plan {
+    /// Method used.
+    pub method: Method,
+    /// Outcome.
+    pub status: PlanStatus,
+    /// Grid nodes `s_k`.
+    pub s: Vec<f64>,
+    /// `b_k = ṡ²` on the nodes.
+    pub b: Vec<f64>,
+    /// `a_k = s̈` per interval.
+    pub a: Vec<f64>,
+    /// Time at every node \[s\].
+    pub t: Vec<f64>,
+    /// Torques at every interval midpoint, `tau[k][i]` \[N m\].
+    pub tau: Vec<Vec<f64>>,
+    /// The maximum-velocity curve in `b` per interval (∞ when unbounded).
+    pub mvc: Vec<f64>,
+    /// Symmetric torque limits used.
+    pub torque_limit: Vec<f64>,
+    /// Total time \[s\].
+    pub duration: f64,
+    /// Thermal energy `∫ Σ (τ_i/τ_max,i)² dt` \[s\].
+    pub energy: f64,
+    /// Wall-clock time of the solve (after sampling).
+    #[serde(skip)]
+    pub solve_time: Duration,
+}
+
+/// One sample of a time-indexed reference.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RefPoint {
+    /// Time \[s\].
+    pub t: f64,
+    /// Path position σ.
+    pub sigma: f64,
+    /// Path speed σ̇.
+    pub sigma_dot: f64,
+    /// Path acceleration σ̈.
+    pub sigma_ddot: f64,
+}
+
+/// Plans on a path: samples the dynamics, then solves.
+///
+/// # Errors
+/// [`PlanError`]: infeasible task (naming the first infeasible position), zero-length or
+/// degenerate path, bad settings.
+pub fn plan(
+    model: &RobotModel,
+    path: &dyn JointPath,
+    limits: &Limits,
+    settings: &PlanSettings,
+) -> Result<Plan, PlanError> {
+    settings.validate()?;
+    let samples = PathSamples::new(model, path, limits, settings.grid)?;
+    solve(&samples, settings)
+}
+
+/// Solves on already sampled path dynamics.
+///
+/// # Errors
+/// As [`plan`].
+pub fn solve(samples: &PathSamples, settings: &PlanSettings) -> Result<Plan, PlanError> {
+    settings.validate()?;
+    let (b0, bn) = (settings.start_speed.powi(2), settings.end_speed.powi(2));
+    let start = Instant::now();
+    let (b, status) = match settings.method {
+        Method::Reach => (reach::solve(samples, b0, bn)?, PlanStatus::Solved),
+        Method::Shoot => (shoot::solve(samples, b0, bn)?, PlanStatus::Solved),
+        Method::Socp => {
+            if let Some((s, detail)) = reach::first_infeasible(samples) {
+                return Err(PlanError::Infeasible { s, detail });
+            }
+            let w = socp::Weights { energy: settings.gamma_energy, rate: settings.gamma_rate };
+            let sol = socp::solve(samples, b0, bn, w)?;
+            if sol.status == PlanStatus::Infeasible {
+                // Name the position with the reachability analysis.
+                reach::solve(samples, b0, bn)?;
+            }
+            (sol.b, sol.status)
+        }
+    };
+    let solve_time = start.elapsed();
+    Ok(Plan::from_profile(samples, settings.method, status, b, solve_time))
+}
+
+impl Plan {
+    /// Builds a plan from `b` on the nodes: accelerations, torques, times, energy.
+    pub fn from_profile(
+        samples: &PathSamples,
+        method: Method,
+        status: PlanStatus,
+        b: Vec<f64>,
+        solve_time: Duration,
+    ) -> Self {
+        let n = samples.intervals();
+        let nj = samples.n_dof;
+        let mut a = vec![0.0; n];
+        let mut t = vec![0.0; n + 1];
+        let mut tau = vec![vec![0.0; nj]; n];
+        let mut energy = 0.0;
+        for k in 0..n {
+            let ds = samples.ds(k);
+            a[k] = (b[k + 1] - b[k]) / (2.0 * ds);
+            let denom = b[k].sqrt() + b[k + 1].sqrt();
+            let dt = if denom > 0.0 { 2.0 * ds / denom } else { f64::INFINITY };
+            t[k + 1] = t[k] + dt;
+            samples.torque(k, a[k], b[k], b[k + 1], &mut tau[k]);
+            energy += tau[k].iter().zip(&samples.tau_max).map(|(x, m)| (x / m).powi(2)).sum::<f64>() * dt;
+        }
+        let mvc = reach::max_velocity_curve(samples).into_iter().map(|v| v.unwrap_or(0.0)).collect();
+        Self {
+            method,
+            status,
+            s: samples.s.clone(),
+            duration: t[n],
+            b,
+            a,
+            t,
+            tau,
+            mvc,
+            torque_limit: samples.tau_max.clone(),
+            energy,
+            solve_time,
+        }
+    }
+
+    /// Path speed `ṡ` at the nodes.
+    pub fn speed(&self) -> Vec<f64> {
+        self.b.iter().map(|b| b.sqrt()).collect()
+    }
+
+    /// Nominal path speed at path position `s` (`√b` interpolated linearly in `b`; the exact
+    /// speed of a constant-acceleration interval). Clamped to the path.
+    pub fn speed_at(&self, s: f64) -> f64 {
+        let n = self.s.len() - 1;
+        let s = s.clamp(self.s[0], self.s[n]);
+        let k = self.s.partition_point(|&x| x <= s).saturating_sub(1).min(n - 1);
+        (self.b[k] + 2.0 * self.a[k] * (s - self.s[k])).max(0.0).sqrt()
+    }
+
+    /// Nominal path acceleration at `s`.
+    pub fn accel_at(&self, s: f64) -> f64 {
+        let n = self.s.len() - 1;
+        let k = self.s.partition_point(|&x| x <= s).saturating_sub(1).min(n - 1);
+        self.a[k]
+    }
+
+    /// Time-indexed reference sampled every `period` seconds from 0 to the duration
+    /// (the last sample at the end). Within an interval `s̈ = a_k` is constant, so
+    /// `σ(t)` is exactly quadratic there.
+    pub fn sample(&self, period: f64) -> Vec<RefPoint> {
+        let mut out = Vec::new();
+        if !(period > 0.0) || !self.duration.is_finite() {
+            return out;
+        }
+        let n = self.s.len() - 1;
+        let steps = (self.duration / period).floor() as usize;
+        let mut k = 0;
+        for i in 0..=steps {
+            let t = (i as f64 * period).min(self.duration);
+            while k + 1 < n && self.t[k + 1] <= t {
+                k += 1;
+            }
+            let tau = t - self.t[k];
+            let v0 = self.b[k].sqrt();
+            out.push(RefPoint {
+                t,
+                sigma: (self.s[k] + v0 * tau + 0.5 * self.a[k] * tau * tau).min(self.s[n]),
+                sigma_dot: (v0 + self.a[k] * tau).max(0.0),
+                sigma_ddot: self.a[k],
+            });
+        }
+        if out.last().is_some_and(|p| p.t < self.duration) {
+            out.push(RefPoint {
+                t: self.duration,
+                sigma: self.s[n],
+                sigma_dot: self.b[n].sqrt(),
+                sigma_ddot: self.a[n - 1],
+            });
+        }
+        out
+    }
+
+    /// Largest violation of the torque limits over all intervals \[N m\] (0 when none).
+    pub fn max_torque_violation(&self) -> f64 {
+        self.tau.iter().flat_map(|row| row.iter().zip(&self.torque_limit).map(|(t, m)| t.abs() - m)).fold(0.0, f64::max)
+    }
+}

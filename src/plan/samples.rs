@@ -1,0 +1,186 @@
+//! The path dynamics sampled on the planning grid (FORMULATION §2–3).
+//!
+//! On a uniform grid `s_0 < … < s_N` every interval `k` carries the projected dynamics
+//! at its midpoint `s_{k+½}`: `tau = m a_k + c b_mid + g` with `b_mid = (b_k + b_{k+1})/2
+//! = b_k + Δs a_k`, `m = M q'`, `c = M q'' + C(q, q') q'`, `g = G + Fs sgn(q')`. With
+//! `b_{k+1} = b_k + 2 Δs a_k` every constraint of the interval is a linear row in
+//! `(a_k, b_k)`: `L a_k + K b_k ≤ h` ([`Row`]). Nodes carry the speed bounds
+//! `b_k ≤ b_max,k` from joint speed and tool speed limits. The SOCP, reachability and
+//! shooting planners all read this one structure, so they solve the same discrete problem.
+
+use crate::dynamics::{self, Workspace};
+use crate::model::RobotModel;
+use crate::path::{JointPath, JointPoint};
+use crate::plan::{Limits, PlanError};
+
+/// One linear constraint `L a + K b ≤ h` of an interval, in `(a_k, b_k)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Row {
+    /// Coefficient of `a_k`.
+    pub l: f64,
+    /// Coefficient of `b_k`.
+    pub k: f64,
+    /// Right-hand side.
+    pub h: f64,
+}
+
+/// Path dynamics on the grid.
+#[derive(Debug, Clone)]
+pub struct PathSamples {
+    /// Grid nodes `s_0 … s_N`.
+    pub s: Vec<f64>,
+    /// Number of joints.
+    pub n_dof: usize,
+    /// Per interval and joint: `m_i(s_{k+½})` (`k * n + i`).
+    pub m: Vec<f64>,
+    /// Per interval and joint: `c_i(s_{k+½})`.
+    pub c: Vec<f64>,
+    /// Per interval and joint: `g_i(s_{k+½})` (gravity and Coulomb friction).
+    pub g: Vec<f64>,
+    /// Per interval and joint: `q_i'(s_{k+½})`.
+    pub dq_mid: Vec<f64>,
+    /// Per interval and joint: `q_i''(s_{k+½})`.
+    pub ddq_mid: Vec<f64>,
+    /// Per node: the speed bound `b_max,k` (∞ when none).
+    pub b_max: Vec<f64>,
+    /// Symmetric torque limits.
+    pub tau_max: Vec<f64>,
+    /// Symmetric joint acceleration limits (∞: none).
+    pub qdd_max: Vec<f64>,
+}
+
+impl PathSamples {
+    /// Samples `path` for `model` on `grid` intervals.
+    ///
+    /// # Errors
+    /// [`PlanError::ZeroLength`] for an empty range; [`PlanError::Degenerate`] where
+    /// `q'(s) = 0` (the path does not move the joints, so the path speed is unbounded).
+    pub fn new(model: &RobotModel, path: &dyn JointPath, limits: &Limits, grid: usize) -> Result<Self, PlanError> {
+        let n = model.n_dof();
+        if path.n_dof() != n {
+            return Err(PlanError::Invalid(format!("the path has {} joints, the model {n}", path.n_dof())));
+        }
+        if limits.torque.len() != n || limits.joint_velocity.len() != n || limits.joint_acceleration.len() != n {
+            return Err(PlanError::Invalid("limits need one entry per joint".into()));
+        }
+        if grid < 1 {
+            return Err(PlanError::Invalid("the grid needs at least one interval".into()));
+        }
+        let (s0, sf) = path.range();
+        if !(sf - s0 > 1e-12) {
+            return Err(PlanError::ZeroLength);
+        }
+        let s: Vec<f64> = (0..=grid).map(|k| s0 + (sf - s0) * k as f64 / grid as f64).collect();
+        let mut ws = Workspace::new(model);
+        let mut pt = JointPoint::zeros(n);
+        let zeros = vec![0.0; n];
+        let mut me = Self {
+            s,
+            n_dof: n,
+            m: vec![0.0; grid * n],
+            c: vec![0.0; grid * n],
+            g: vec![0.0; grid * n],
+            dq_mid: vec![0.0; grid * n],
+            ddq_mid: vec![0.0; grid * n],
+            b_max: vec![f64::INFINITY; grid + 1],
+            tau_max: limits.torque.clone(),
+            qdd_max: limits.joint_acceleration.clone(),
+        };
+        let scale = path_scale(path, &mut pt);
+        for k in 0..grid {
+            let sm = 0.5 * (me.s[k] + me.s[k + 1]);
+            path.eval(sm, &mut pt);
+            if pt.dq.amax() <= 1e-9 * scale {
+                return Err(PlanError::Degenerate { s: sm });
+            }
+            let (q, dq, ddq) = (pt.q.as_slice(), pt.dq.as_slice(), pt.ddq.as_slice());
+            let mm = dynamics::velocity_product(model, &mut ws, q, &zeros, dq).clone();
+            let cc = dynamics::velocity_product(model, &mut ws, q, dq, ddq).clone();
+            let gg = dynamics::gravity(model, &mut ws, q).clone();
+            for i in 0..n {
+                let j = k * n + i;
+                me.m[j] = mm[i];
+                me.c[j] = cc[i];
+                me.g[j] = gg[i] + model.joints[i].friction.coulomb * dq[i].signum() * f64::from(dq[i] != 0.0);
+                me.dq_mid[j] = dq[i];
+                me.ddq_mid[j] = ddq[i];
+            }
+        }
+        for k in 0..=grid {
+            path.eval(me.s[k], &mut pt);
+            let mut bmax = f64::INFINITY;
+            for i in 0..n {
+                let v = limits.joint_velocity[i];
+                if v.is_finite() && pt.dq[i].abs() > 0.0 {
+                    bmax = bmax.min((v / pt.dq[i]).powi(2));
+                }
+            }
+            if limits.tool_speed.is_finite() {
+                let jac = dynamics::jacobian(model, &mut ws, pt.q.as_slice());
+                let mut v = [0.0; 3];
+                for r in 0..3 {
+                    v[r] = (0..n).map(|c| jac[(r, c)] * pt.dq[c]).sum();
+                }
+                let speed2 = v.iter().map(|x| x * x).sum::<f64>();
+                if speed2 > 0.0 {
+                    bmax = bmax.min(limits.tool_speed.powi(2) / speed2);
+                }
+            }
+            me.b_max[k] = bmax;
+        }
+        Ok(me)
+    }
+
+    /// Number of intervals N.
+    pub fn intervals(&self) -> usize {
+        self.s.len() - 1
+    }
+
+    /// Width of interval `k`.
+    pub fn ds(&self, k: usize) -> f64 {
+        self.s[k + 1] - self.s[k]
+    }
+
+    /// The linear rows of interval `k` (torque, then joint acceleration), written into `out`.
+    pub fn rows(&self, k: usize, out: &mut Vec<Row>) {
+        out.clear();
+        let n = self.n_dof;
+        let d = self.ds(k);
+        for i in 0..n {
+            let j = k * n + i;
+            let (m, c, g) = (self.m[j], self.c[j], self.g[j]);
+            let t = self.tau_max[i];
+            // tau = (m + c Δ) a + c b + g ∈ [−t, t]
+            out.push(Row { l: m + c * d, k: c, h: t - g });
+            out.push(Row { l: -(m + c * d), k: -c, h: t + g });
+        }
+        for i in 0..n {
+            let a = self.qdd_max[i];
+            if a.is_finite() {
+                let j = k * n + i;
+                let (dq, ddq) = (self.dq_mid[j], self.ddq_mid[j]);
+                out.push(Row { l: dq + ddq * d, k: ddq, h: a });
+                out.push(Row { l: -(dq + ddq * d), k: -ddq, h: a });
+            }
+        }
+    }
+
+    /// Torques of interval `k` at `(a_k, b_k, b_{k+1})`, into `out`.
+    pub fn torque(&self, k: usize, a: f64, b0: f64, b1: f64, out: &mut [f64]) {
+        let n = self.n_dof;
+        for i in 0..n {
+            let j = k * n + i;
+            out[i] = self.m[j] * a + self.c[j] * 0.5 * (b0 + b1) + self.g[j];
+        }
+    }
+}
+
+fn path_scale(path: &dyn JointPath, pt: &mut JointPoint) -> f64 {
+    let (s0, sf) = path.range();
+    let mut m: f64 = 0.0;
+    for k in 0..=16 {
+        path.eval(s0 + (sf - s0) * k as f64 / 16.0, pt);
+        m = m.max(pt.dq.amax());
+    }
+    m.max(1e-300)
+}

@@ -1,0 +1,206 @@
+//! Time-optimal path tracking as a second-order cone program (Verscheure et al. 2009;
+//! FORMULATION §3), solved with Clarabel.
+//!
+//! Direct transcription with `b_k` on the nodes, `a_k` per interval and the torque at the
+//! interval midpoint, `τ_k = m a_k + c (b_k + b_{k+1})/2 + g` eliminated (it is affine in
+//! the variables). Variables, in this order:
+//!
+//! ```text
+//! b_0..b_N,  a_0..a_{N−1},  c_0..c_N (c_k ≤ √b_k),  d_0..d_{N−1} (d_k ≥ 1/(c_k + c_{k+1})),
+//! [e_0..e_{N−1}  (γ1 > 0: e_k ≥ ‖τ_k/τ_max‖² / (c_k + c_{k+1}))],
+//! [r_{k,i}, k < N−1  (γ2 > 0: r ≥ |τ_{k+1,i} − τ_{k,i}|)]
+//! ```
+//!
+//! ```text
+//! minimise   Σ 2Δs_k d_k  +  γ1 Σ 2Δs_k e_k  +  γ2 Σ r_{k,i}
+//! subject to b_{k+1} − b_k − 2Δs_k a_k = 0,   b_0 = ṡ_0²,  b_N = ṡ_N²
+//!            −τ_max ≤ τ_k ≤ τ_max,   −q̈_max ≤ q' a_k + q'' (b_k + b_{k+1})/2 ≤ q̈_max
+//!            0 ≤ b_k ≤ b_max,k  (joint and tool speed)
+//!            ‖(2c_k, b_k − 1)‖ ≤ b_k + 1,   ‖(2, d_k − c_k − c_{k+1})‖ ≤ d_k + c_k + c_{k+1}
+//!            ‖(2τ_k/τ_max, e_k − c_k − c_{k+1})‖ ≤ e_k + c_k + c_{k+1}
+//! ```
+//!
+//! The sparsity pattern depends only on N, the number of joints and which terms are
+//! enabled. The outcome is reported as a [`PlanStatus`]: `AlmostSolved` is not `Solved`.
+
+use super::samples::PathSamples;
+use super::{PlanError, PlanStatus};
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+
+/// Weights of the SOCP objective.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Weights {
+    /// γ1: thermal energy `∫ Σ (τ_i/τ_max,i)² dt`.
+    pub energy: f64,
+    /// γ2: torque variation `Σ_i ∫ |τ_i'(s)| ds`.
+    pub rate: f64,
+}
+
+/// The solved profile.
+#[derive(Debug, Clone)]
+pub struct SocpSolution {
+    /// `b_k` on the nodes.
+    pub b: Vec<f64>,
+    /// `a_k` per interval.
+    pub a: Vec<f64>,
+    /// Solver outcome.
+    pub status: PlanStatus,
+    /// Interior-point iterations.
+    pub iterations: u32,
+}
+
+struct Builder {
+    rows: usize,
+    i: Vec<usize>,
+    j: Vec<usize>,
+    v: Vec<f64>,
+    rhs: Vec<f64>,
+}
+
+impl Builder {
+    fn row(&mut self, entries: &[(usize, f64)], rhs: f64) {
+        for &(col, val) in entries {
+            if val != 0.0 {
+                self.i.push(self.rows);
+                self.j.push(col);
+                self.v.push(val);
+            }
+        }
+        self.rhs.push(rhs);
+        self.rows += 1;
+    }
+}
+
+/// Solves the SOCP on the sampled path with boundary speeds² `b_start`, `b_end`.
+///
+/// # Errors
+/// [`PlanError::Solver`] if Clarabel rejects the problem data.
+pub fn solve(samples: &PathSamples, b_start: f64, b_end: f64, w: Weights) -> Result<SocpSolution, PlanError> {
+    let nn = samples.intervals();
+    let nj = samples.n_dof;
+    let ib = |k: usize| k;
+    let ia = |k: usize| nn + 1 + k;
+    let ic = |k: usize| 2 * nn + 1 + k;
+    let id = |k: usize| 3 * nn + 2 + k;
+    let mut nvar = 4 * nn + 2;
+    let ie0 = nvar;
+    if w.energy > 0.0 {
+        nvar += nn;
+    }
+    let ir0 = nvar;
+    let n_rate = if w.rate > 0.0 && nn > 1 { (nn - 1) * nj } else { 0 };
+    nvar += n_rate;
+    let ir = |k: usize, i: usize| ir0 + k * nj + i;
+
+    let mut q = vec![0.0; nvar];
+    for k in 0..nn {
+        q[id(k)] = 2.0 * samples.ds(k);
+        if w.energy > 0.0 {
+            q[ie0 + k] = w.energy * 2.0 * samples.ds(k);
+        }
+    }
+    for x in q.iter_mut().skip(ir0).take(n_rate) {
+        *x = w.rate;
+    }
+
+    let mut bld = Builder { rows: 0, i: Vec::new(), j: Vec::new(), v: Vec::new(), rhs: Vec::new() };
+    let mut cones: Vec<SupportedConeT<f64>> = Vec::new();
+    // Equalities.
+    for k in 0..nn {
+        bld.row(&[(ib(k + 1), 1.0), (ib(k), -1.0), (ia(k), -2.0 * samples.ds(k))], 0.0);
+    }
+    bld.row(&[(ib(0), 1.0)], b_start);
+    bld.row(&[(ib(nn), 1.0)], b_end);
+    cones.push(SupportedConeT::ZeroConeT(nn + 2));
+    // Inequalities A x ≤ rhs.
+    let start = bld.rows;
+    let tau_row = |k: usize, i: usize| {
+        let j = k * nj + i;
+        let (m, c) = (samples.m[j], samples.c[j]);
+        [(ia(k), m), (ib(k), 0.5 * c), (ib(k + 1), 0.5 * c)]
+    };
+    for k in 0..nn {
+        for i in 0..nj {
+            let t = samples.tau_max[i];
+            let g = samples.g[k * nj + i];
+            let r = tau_row(k, i);
+            bld.row(&r, t - g);
+            bld.row(&r.map(|(c, v)| (c, -v)), t + g);
+            let amax = samples.qdd_max[i];
+            if amax.is_finite() {
+                let j = k * nj + i;
+                let (dq, ddq) = (samples.dq_mid[j], samples.ddq_mid[j]);
+                let r = [(ia(k), dq), (ib(k), 0.5 * ddq), (ib(k + 1), 0.5 * ddq)];
+                bld.row(&r, amax);
+                bld.row(&r.map(|(c, v)| (c, -v)), amax);
+            }
+        }
+    }
+    for k in 0..=nn {
+        bld.row(&[(ib(k), -1.0)], 0.0);
+        if samples.b_max[k].is_finite() {
+            bld.row(&[(ib(k), 1.0)], samples.b_max[k]);
+        }
+    }
+    for k in 0..n_rate / nj.max(1) {
+        for i in 0..nj {
+            // ±(τ_{k+1} − τ_k) − r ≤ ∓(g_{k+1} − g_k)
+            let (r0, r1) = (tau_row(k, i), tau_row(k + 1, i));
+            let dg = samples.g[(k + 1) * nj + i] - samples.g[k * nj + i];
+            let mut e: Vec<(usize, f64)> = r1.to_vec();
+            e.extend(r0.iter().map(|&(c, v)| (c, -v)));
+            e.push((ir(k, i), -1.0));
+            bld.row(&e, -dg);
+            let mut e2: Vec<(usize, f64)> = r1.iter().map(|&(c, v)| (c, -v)).collect();
+            e2.extend(r0);
+            e2.push((ir(k, i), -1.0));
+            bld.row(&e2, dg);
+        }
+    }
+    cones.push(SupportedConeT::NonnegativeConeT(bld.rows - start));
+    // Second-order cones: s = rhs − A x ∈ SOC.
+    for k in 0..=nn {
+        bld.row(&[(ib(k), -1.0)], 1.0);
+        bld.row(&[(ic(k), -2.0)], 0.0);
+        bld.row(&[(ib(k), -1.0)], -1.0);
+        cones.push(SupportedConeT::SecondOrderConeT(3));
+    }
+    for k in 0..nn {
+        bld.row(&[(id(k), -1.0), (ic(k), -1.0), (ic(k + 1), -1.0)], 0.0);
+        bld.row(&[], 2.0);
+        bld.row(&[(id(k), -1.0), (ic(k), 1.0), (ic(k + 1), 1.0)], 0.0);
+        cones.push(SupportedConeT::SecondOrderConeT(3));
+    }
+    if w.energy > 0.0 {
+        for k in 0..nn {
+            let e = ie0 + k;
+            bld.row(&[(e, -1.0), (ic(k), -1.0), (ic(k + 1), -1.0)], 0.0);
+            for i in 0..nj {
+                let t = samples.tau_max[i];
+                let g = samples.g[k * nj + i];
+                let r = tau_row(k, i).map(|(c, v)| (c, -2.0 * v / t));
+                bld.row(&r, 2.0 * g / t);
+            }
+            bld.row(&[(e, -1.0), (ic(k), 1.0), (ic(k + 1), 1.0)], 0.0);
+            cones.push(SupportedConeT::SecondOrderConeT(nj + 2));
+        }
+    }
+    let a = CscMatrix::new_from_triplets(bld.rows, nvar, bld.i, bld.j, bld.v);
+    let p = CscMatrix::zeros((nvar, nvar));
+    let settings = DefaultSettings::<f64> { verbose: false, ..DefaultSettings::default() };
+    let mut solver = DefaultSolver::new(&p, &q, &a, &bld.rhs, &cones, settings)
+        .map_err(|e| PlanError::Solver(format!("Clarabel rejected the problem: {e}")))?;
+    solver.solve();
+    let sol = &solver.solution;
+    let status = match sol.status {
+        SolverStatus::Solved => PlanStatus::Solved,
+        SolverStatus::AlmostSolved => PlanStatus::AlmostSolved,
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => PlanStatus::Infeasible,
+        SolverStatus::MaxIterations | SolverStatus::MaxTime => PlanStatus::MaxIterations,
+        _ => PlanStatus::NumericalError,
+    };
+    let b: Vec<f64> = (0..=nn).map(|k| sol.x[ib(k)].max(0.0)).collect();
+    let a: Vec<f64> = (0..nn).map(|k| sol.x[ia(k)]).collect();
+    Ok(SocpSolution { b, a, status, iterations: sol.iterations })
+}
