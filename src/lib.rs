@@ -13,11 +13,14 @@
 //! * [`plan`] — offline time-optimal planning: Verscheure's SOCP (Clarabel), TOPP-RA
 //!   reachability and Bobrow shooting (§3–4).
 //! * [`task`] — the TOML task file every command reads.
-//! * [`report`] — the values `pathvel dynamics` prints.
+//! * [`report`] — the values `pathvel dynamics` prints; [`commands`] — the CLI verbs' work;
+//!   [`plot`] — PNG figures.
 
+pub mod commands;
 pub mod dynamics;
 pub mod model;
 pub mod path;
 pub mod plan;
+pub mod plot;
 pub mod report;
 pub mod task;

@@ -2,8 +2,10 @@
 
 use clap::{Parser, Subcommand};
 use nalgebra::Vector3;
+use pathvel::commands::PlanOptions;
 use pathvel::dynamics::Wrench;
 use pathvel::model::RobotModel;
+use pathvel::plan::Method;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -18,6 +20,93 @@ struct Cli {
 enum Command {
     /// Rigid-body dynamics of a model at one state: tau, M, bias, gravity, tool pose, J.
     Dynamics(DynamicsArgs),
+    /// Offline time-optimal plan of a task (SOCP, reachability or shooting).
+    Plan(PlanArgs),
+}
+
+#[derive(clap::Args)]
+struct PlanArgs {
+    /// Task file (TOML).
+    #[arg(long)]
+    task: PathBuf,
+    /// Grid intervals N (overrides planner.grid).
+    #[arg(long)]
+    grid: Option<usize>,
+    /// socp | reach | shoot (overrides planner.method).
+    #[arg(long)]
+    method: Option<Method>,
+    /// γ1, weight of the thermal energy (socp).
+    #[arg(long)]
+    gamma_energy: Option<f64>,
+    /// γ2, weight of the torque variation (socp).
+    #[arg(long)]
+    gamma_rate: Option<f64>,
+    /// Sample period of reference.csv [s] (default: the task's control period).
+    #[arg(long)]
+    sample_period: Option<f64>,
+    /// Write the time/energy trade-off curve (CSV + PNG) instead of one plan.
+    #[arg(long)]
+    sweep_energy: bool,
+    /// Print a JSON summary.
+    #[arg(long)]
+    json: bool,
+    /// Output folder for CSV and PNG files.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+fn plan(args: PlanArgs) -> Result<(), String> {
+    let opts = PlanOptions {
+        task: args.task,
+        grid: args.grid,
+        method: args.method,
+        gamma_energy: args.gamma_energy,
+        gamma_rate: args.gamma_rate,
+        out: args.out,
+        sample_period: args.sample_period,
+    };
+    if args.sweep_energy {
+        let (points, files) = pathvel::commands::sweep_energy_command(&opts)?;
+        if args.json {
+            let v = serde_json::json!({ "sweep": points, "files": files });
+            println!("{}", serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?);
+        } else {
+            println!(
+                "{:>12} {:>12} {:>12} {:>10} {:>10}  status",
+                "gamma_energy", "duration_s", "energy", "T/T0", "E/E0"
+            );
+            for p in &points {
+                println!(
+                    "{:>12} {:>12.6} {:>12.6} {:>10.4} {:>10.4}  {}",
+                    p.gamma_energy, p.duration_s, p.energy, p.duration_ratio, p.energy_ratio, p.status
+                );
+            }
+            for f in files {
+                println!("wrote {f}");
+            }
+        }
+        return Ok(());
+    }
+    let (summary, _) = pathvel::commands::plan_command(&opts)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?);
+    } else {
+        println!(
+            "{}: {} on {} intervals: duration {:.6} s, status {}, solve {:.2} ms (sampling {:.2} ms), energy {:.6}",
+            summary.task,
+            summary.method,
+            summary.grid,
+            summary.duration_s,
+            summary.status,
+            summary.solve_ms,
+            summary.sample_ms,
+            summary.energy
+        );
+        for f in &summary.files {
+            println!("wrote {f}");
+        }
+    }
+    Ok(())
 }
 
 #[derive(clap::Args)]
@@ -69,6 +158,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Dynamics(args) => dynamics(args),
+        Command::Plan(args) => plan(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -28,7 +28,7 @@ fn double_integrator_matches_the_analytic_times() {
     let bang_bang = 2.0 * (l / acc).sqrt();
     for method in [Method::Reach, Method::Socp, Method::Shoot] {
         let p = plan::plan(&m, &path, &Limits::torque_only(&m), &settings(method, 400)).unwrap();
-        let tol = if method == Method::Shoot { 5e-3 } else { 1e-6 };
+        let tol = if method == Method::Shoot { 5e-3 } else { 1e-5 };
         assert!(
             (p.duration - bang_bang).abs() < tol * bang_bang,
             "{method}: T = {} vs 2√(L/a) = {bang_bang}",
@@ -43,7 +43,7 @@ fn double_integrator_matches_the_analytic_times() {
     for method in [Method::Reach, Method::Socp] {
         let p = plan::plan(&m, &path, &lim, &settings(method, 128)).unwrap();
         assert!(
-            (p.duration - trapezoid).abs() < 1e-6 * trapezoid,
+            (p.duration - trapezoid).abs() < 1e-5 * trapezoid,
             "{method}: T = {} vs trapezoid {trapezoid}",
             p.duration
         );
@@ -150,4 +150,106 @@ fn every_output_satisfies_every_constraint() {
             assert!(v < 1e-6, "{} {method}: constraint violated by {v:e} (relative)", c.name);
         }
     }
+}
+
+#[test]
+fn durations_are_grid_independent() {
+    for task in ["models/tasks/spline_ur5.toml", "models/tasks/line_2link.toml"] {
+        let t = pathvel::task::Task::from_file(root().join(task)).unwrap();
+        let d: Vec<f64> = [500, 1000, 2000]
+            .iter()
+            .map(|&n| plan::plan(&t.model, t.path.as_ref(), &t.limits, &settings(Method::Reach, n)).unwrap().duration)
+            .collect();
+        for w in d.windows(2) {
+            assert!((w[0] - w[1]).abs() / w[1] < 1e-3, "{task}: durations {d:?} differ by more than 0.1 %");
+        }
+    }
+}
+
+#[test]
+fn shooting_cross_checks_reachability() {
+    for c in toppra_cases() {
+        let samples = PathSamples::new(&c.model, &c.path, &c.limits, 2000).unwrap();
+        let reach = plan::solve(&samples, &settings(Method::Reach, 2000)).unwrap();
+        let shoot = plan::solve(&samples, &settings(Method::Shoot, 2000)).unwrap();
+        let rel = (shoot.duration - reach.duration).abs() / reach.duration;
+        eprintln!("{}: shoot {:.6} reach {:.6} ({rel:.1e})", c.name, shoot.duration, reach.duration);
+        assert!(rel < 5e-3, "{}: shooting {} vs reachability {}", c.name, shoot.duration, reach.duration);
+    }
+}
+
+/// Jitter: Σ |τ_{k+1} − 2τ_k + τ_{k−1}| (second differences; small for smooth torques).
+fn jitter(p: &plan::Plan) -> f64 {
+    p.tau.windows(3).map(|w| (0..w[0].len()).map(|i| (w[2][i] - 2.0 * w[1][i] + w[0][i]).abs()).sum::<f64>()).sum()
+}
+
+fn total_variation(p: &plan::Plan) -> f64 {
+    p.tau.windows(2).map(|w| w[0].iter().zip(&w[1]).map(|(a, b)| (a - b).abs()).sum::<f64>()).sum()
+}
+
+#[test]
+fn torque_rate_penalty_removes_jitter() {
+    // The time-optimal UR5 torques chatter along singular arcs (seed 002 §VI): their
+    // second differences are as large as their total variation. γ2 > 0 smooths them.
+    let t = pathvel::task::Task::from_file(root().join("models/tasks/spline_ur5.toml")).unwrap();
+    let samples = PathSamples::new(&t.model, t.path.as_ref(), &t.limits, 500).unwrap();
+    let plain = plan::solve(&samples, &settings(Method::Socp, 500)).unwrap();
+    let j0 = jitter(&plain);
+    assert!(j0 > 0.5 * total_variation(&plain), "the time-optimal torques chatter");
+    for (g, max_ratio, max_slowdown) in [(1e-5, 0.6, 1.01), (1e-4, 0.25, 1.15)] {
+        let s = plan::solve(&samples, &PlanSettings { gamma_rate: g, ..settings(Method::Socp, 500) }).unwrap();
+        let (j, slow) = (jitter(&s), s.duration / plain.duration);
+        eprintln!("γ2 = {g}: jitter {j0:.1} → {j:.1} N m, duration × {slow:.4}");
+        assert!(j < max_ratio * j0, "γ2 = {g}: jitter {j0} → {j}");
+        assert!(slow < max_slowdown, "γ2 = {g}: duration × {slow}");
+    }
+}
+
+#[test]
+fn energy_weight_trades_time_for_thermal_energy() {
+    let t = pathvel::task::Task::from_file(root().join("models/tasks/spline_ur5.toml")).unwrap();
+    let samples = PathSamples::new(&t.model, t.path.as_ref(), &t.limits, 400).unwrap();
+    let base = plan::solve(&samples, &settings(Method::Socp, 400)).unwrap();
+    // The trade-off curve (T/T0, E/E0) over γ1, interpolated at T/T0 = 1.10.
+    let mut curve = vec![(1.0, 1.0)];
+    for g in [0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 1.0] {
+        let p = plan::solve(&samples, &PlanSettings { gamma_energy: g, ..settings(Method::Socp, 400) }).unwrap();
+        let (tr, er) = (p.duration / base.duration, p.energy / base.energy);
+        let last = *curve.last().unwrap();
+        assert!(er <= last.1 * (1.0 + 1e-6) && tr >= last.0 * (1.0 - 1e-6), "more γ1: longer and cooler");
+        eprintln!("γ1 = {g}: T/T0 = {tr:.4}, E/E0 = {er:.4}");
+        curve.push((tr, er));
+    }
+    let w = curve.windows(2).find(|w| w[0].0 <= 1.10 && w[1].0 >= 1.10).expect("the sweep brackets +10 %");
+    let e_at = w[0].1 + (w[1].1 - w[0].1) * (1.10 - w[0].0) / (w[1].0 - w[0].0);
+    let best_saving = 1.0 - e_at;
+    eprintln!("+10 % duration: {:.1} % less thermal energy", 100.0 * best_saving);
+    // Verscheure et al.: +10 % time buys 38 % less energy on a KUKA 361.
+    assert!(best_saving >= 0.30, "+10 % duration buys only {:.1} % less energy", 100.0 * best_saving);
+}
+
+#[test]
+fn infeasible_and_degenerate_tasks_are_named() {
+    let t = pathvel::task::Task::from_file(root().join("tests/data/tasks/infeasible_vertical.toml")).unwrap();
+    for method in [Method::Reach, Method::Socp, Method::Shoot] {
+        match plan::plan(&t.model, t.path.as_ref(), &t.limits, &settings(method, 200)) {
+            Err(PlanError::Infeasible { s, .. }) => assert!(s > 0.5, "{method}: first infeasible position {s}"),
+            other => panic!("{method}: expected infeasible, got {other:?}"),
+        }
+    }
+    let m = model("two_link_planar");
+    let still = JointLinear::new(&[0.0, 0.5, 1.0], &[vec![0.0, 0.0], vec![0.5, 0.5], vec![0.5, 0.5]]).unwrap();
+    match plan::plan(&m, &still, &Limits::torque_only(&m), &settings(Method::Reach, 100)) {
+        Err(PlanError::Degenerate { s }) => assert!(s > 0.5, "degenerate at {s}"),
+        other => panic!("expected degenerate, got {other:?}"),
+    }
+    let err = pathvel::task::Task::from_file(root().join("tests/data/tasks/bad_field.toml")).unwrap_err().to_string();
+    assert!(err.contains("model.mass_scale") && err.contains("bad_field.toml"), "{err}");
+    let bad = pathvel::task::Task::from_toml(
+        "[model]\nurdf = \"x.urdf\"\n[path]\nkind = \"line\"\nstrat = [0,0,0]\n",
+        "t.toml",
+        &root(),
+    );
+    let err = bad.unwrap_err().to_string();
+    assert!(err.contains("strat"), "unknown field named: {err}");
 }

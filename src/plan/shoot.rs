@@ -38,6 +38,8 @@ pub fn solve(samples: &PathSamples, b_start: f64, b_end: f64) -> Result<Vec<f64>
             detail: "no path speed keeps every torque within its limits".into(),
         });
     }
+    // The end must be reachable at all (the reachability pass names where it is not).
+    super::reach::solve(samples, b_start, b_end)?;
     // Node k uses interval k's rows (the last node those of the last interval).
     let mvc: Vec<f64> = (0..=n).map(|k| mvc_int[k.min(n - 1)].unwrap_or(0.0).min(samples.b_max[k])).collect();
     let mut rows = Vec::new();
@@ -84,9 +86,7 @@ pub fn solve(samples: &PathSamples, b_start: f64, b_end: f64) -> Result<Vec<f64>
                 let (_, beta) = accel_range(samples, j, x, &mut st, &mut rows);
                 x + two_ds(j) * beta <= mvc[j + 1] * (1.0 + 1e-9) || (!fin[j + 1].is_nan() && x >= fin[j])
             };
-            let (alpha, _) = accel_range(samples, j - 1, x, &mut st, &mut rows);
-            let bwd_ok = x - two_ds(j - 1) * alpha <= mvc[j - 1] * (1.0 + 1e-9);
-            fwd_ok && bwd_ok
+            fwd_ok
         });
         let Some(j) = switch else {
             return Err(PlanError::Infeasible {

@@ -2,20 +2,21 @@
 //! FORMULATION §3), solved with Clarabel.
 //!
 //! Direct transcription with `b_k` on the nodes, `a_k` per interval and the torque at the
-//! interval midpoint, `τ_k = m a_k + c (b_k + b_{k+1})/2 + g` eliminated (it is affine in
-//! the variables). Variables, in this order:
+//! interval midpoint, `τ_k = m a_k + c (b_k + b_{k+1})/2 + g`. Both `τ_k` and
+//! `a_k = (b_{k+1} − b_k)/(2Δs_k)` are eliminated (affine in `b`), which keeps the cone
+//! program small. Variables, in this order:
 //!
 //! ```text
-//! b_0..b_N,  a_0..a_{N−1},  c_0..c_N (c_k ≤ √b_k),  d_0..d_{N−1} (d_k ≥ 1/(c_k + c_{k+1})),
+//! b_0..b_N,  c_0..c_N (c_k ≤ √b_k),  d_0..d_{N−1} (d_k ≥ 1/(c_k + c_{k+1})),
 //! [e_0..e_{N−1}  (γ1 > 0: e_k ≥ ‖τ_k/τ_max‖² / (c_k + c_{k+1}))],
 //! [r_{k,i}, k < N−1  (γ2 > 0: r ≥ |τ_{k+1,i} − τ_{k,i}|)]
 //! ```
 //!
 //! ```text
 //! minimise   Σ 2Δs_k d_k  +  γ1 Σ 2Δs_k e_k  +  γ2 Σ r_{k,i}
-//! subject to b_{k+1} − b_k − 2Δs_k a_k = 0,   b_0 = ṡ_0²,  b_N = ṡ_N²
+//! subject to b_0 = ṡ_0²,  b_N = ṡ_N²   (a_k = (b_{k+1} − b_k)/(2Δs_k))
 //!            −τ_max ≤ τ_k ≤ τ_max,   −q̈_max ≤ q' a_k + q'' (b_k + b_{k+1})/2 ≤ q̈_max
-//!            0 ≤ b_k ≤ b_max,k  (joint and tool speed)
+//!            b_k ≤ b_max,k  (joint and tool speed; b ≥ 0 follows from the first cone)
 //!            ‖(2c_k, b_k − 1)‖ ≤ b_k + 1,   ‖(2, d_k − c_k − c_{k+1})‖ ≤ d_k + c_k + c_{k+1}
 //!            ‖(2τ_k/τ_max, e_k − c_k − c_{k+1})‖ ≤ e_k + c_k + c_{k+1}
 //! ```
@@ -77,13 +78,50 @@ impl Builder {
 /// # Errors
 /// [`PlanError::Solver`] if Clarabel rejects the problem data.
 pub fn solve(samples: &PathSamples, b_start: f64, b_end: f64, w: Weights) -> Result<SocpSolution, PlanError> {
+    // Clarabel's progress on this program is sensitive to the objective's scale (the dual
+    // is highly degenerate where torque rows never bind). Try a few scales; the first full
+    // solution wins, else the best reduced-accuracy one. The status says which it was.
+    let mut best: Option<SocpSolution> = None;
+    for scale in OBJECTIVE_SCALES {
+        let sol = solve_scaled(samples, b_start, b_end, w, scale)?;
+        if sol.status == PlanStatus::Solved {
+            return Ok(sol);
+        }
+        let rank = |s: &SocpSolution| match s.status {
+            PlanStatus::Solved => 0,
+            PlanStatus::AlmostSolved => 1,
+            PlanStatus::MaxIterations => 2,
+            PlanStatus::NumericalError => 3,
+            PlanStatus::Infeasible => 4,
+        };
+        if best.as_ref().is_none_or(|b| rank(&sol) < rank(b)) {
+            best = Some(sol);
+        }
+    }
+    best.ok_or_else(|| PlanError::Solver("no solve attempted".into()))
+}
+
+/// Objective scales tried in turn (the minimiser does not depend on them).
+const OBJECTIVE_SCALES: [f64; 3] = [1000.0, 10.0, 100.0];
+
+fn solve_scaled(
+    samples: &PathSamples,
+    b_start: f64,
+    b_end: f64,
+    w: Weights,
+    scale: f64,
+) -> Result<SocpSolution, PlanError> {
     let nn = samples.intervals();
     let nj = samples.n_dof;
     let ib = |k: usize| k;
-    let ia = |k: usize| nn + 1 + k;
-    let ic = |k: usize| 2 * nn + 1 + k;
-    let id = |k: usize| 3 * nn + 2 + k;
-    let mut nvar = 4 * nn + 2;
+    let ic = |k: usize| nn + 1 + k;
+    let id = |k: usize| 2 * nn + 2 + k;
+    let mut nvar = 3 * nn + 2;
+    // a_k = (b_{k+1} − b_k) / (2Δs_k) is eliminated too: a term `v a_k` is written on b.
+    let a_terms = |k: usize, v: f64| {
+        let w = v / (2.0 * samples.ds(k));
+        [(ib(k + 1), w), (ib(k), -w)]
+    };
     let ie0 = nvar;
     if w.energy > 0.0 {
         nvar += nn;
@@ -95,30 +133,28 @@ pub fn solve(samples: &PathSamples, b_start: f64, b_end: f64, w: Weights) -> Res
 
     let mut q = vec![0.0; nvar];
     for k in 0..nn {
-        q[id(k)] = 2.0 * samples.ds(k);
+        q[id(k)] = scale * 2.0 * samples.ds(k);
         if w.energy > 0.0 {
-            q[ie0 + k] = w.energy * 2.0 * samples.ds(k);
+            q[ie0 + k] = scale * w.energy * 2.0 * samples.ds(k);
         }
     }
     for x in q.iter_mut().skip(ir0).take(n_rate) {
-        *x = w.rate;
+        *x = scale * w.rate;
     }
 
     let mut bld = Builder { rows: 0, i: Vec::new(), j: Vec::new(), v: Vec::new(), rhs: Vec::new() };
     let mut cones: Vec<SupportedConeT<f64>> = Vec::new();
-    // Equalities.
-    for k in 0..nn {
-        bld.row(&[(ib(k + 1), 1.0), (ib(k), -1.0), (ia(k), -2.0 * samples.ds(k))], 0.0);
-    }
+    // Equalities: the boundary speeds.
     bld.row(&[(ib(0), 1.0)], b_start);
     bld.row(&[(ib(nn), 1.0)], b_end);
-    cones.push(SupportedConeT::ZeroConeT(nn + 2));
+    cones.push(SupportedConeT::ZeroConeT(2));
     // Inequalities A x ≤ rhs.
     let start = bld.rows;
     let tau_row = |k: usize, i: usize| {
         let j = k * nj + i;
         let (m, c) = (samples.m[j], samples.c[j]);
-        [(ia(k), m), (ib(k), 0.5 * c), (ib(k + 1), 0.5 * c)]
+        let [(c1, v1), (c0, v0)] = a_terms(k, m);
+        [(c1, v1 + 0.5 * c), (c0, v0 + 0.5 * c)]
     };
     for k in 0..nn {
         for i in 0..nj {
@@ -131,14 +167,15 @@ pub fn solve(samples: &PathSamples, b_start: f64, b_end: f64, w: Weights) -> Res
             if amax.is_finite() {
                 let j = k * nj + i;
                 let (dq, ddq) = (samples.dq_mid[j], samples.ddq_mid[j]);
-                let r = [(ia(k), dq), (ib(k), 0.5 * ddq), (ib(k + 1), 0.5 * ddq)];
+                let [(c1, v1), (c0, v0)] = a_terms(k, dq);
+                let r = [(c1, v1 + 0.5 * ddq), (c0, v0 + 0.5 * ddq)];
                 bld.row(&r, amax);
                 bld.row(&r.map(|(c, v)| (c, -v)), amax);
             }
         }
     }
+    // b ≥ 0 follows from the cones c_k² ≤ b_k.
     for k in 0..=nn {
-        bld.row(&[(ib(k), -1.0)], 0.0);
         if samples.b_max[k].is_finite() {
             bld.row(&[(ib(k), 1.0)], samples.b_max[k]);
         }
@@ -188,11 +225,14 @@ pub fn solve(samples: &PathSamples, b_start: f64, b_end: f64, w: Weights) -> Res
     }
     let a = CscMatrix::new_from_triplets(bld.rows, nvar, bld.i, bld.j, bld.v);
     let p = CscMatrix::zeros((nvar, nvar));
-    let settings = DefaultSettings::<f64> { verbose: false, ..DefaultSettings::default() };
+    // PATHVEL_SOCP_VERBOSE=1 prints Clarabel's iteration log (diagnosis of hard cases).
+    let verbose = std::env::var_os("PATHVEL_SOCP_VERBOSE").is_some();
+    let settings = DefaultSettings::<f64> { verbose, ..DefaultSettings::default() };
     let mut solver = DefaultSolver::new(&p, &q, &a, &bld.rhs, &cones, settings)
         .map_err(|e| PlanError::Solver(format!("Clarabel rejected the problem: {e}")))?;
     solver.solve();
     let sol = &solver.solution;
+
     let status = match sol.status {
         SolverStatus::Solved => PlanStatus::Solved,
         SolverStatus::AlmostSolved => PlanStatus::AlmostSolved,
@@ -201,6 +241,6 @@ pub fn solve(samples: &PathSamples, b_start: f64, b_end: f64, w: Weights) -> Res
         _ => PlanStatus::NumericalError,
     };
     let b: Vec<f64> = (0..=nn).map(|k| sol.x[ib(k)].max(0.0)).collect();
-    let a: Vec<f64> = (0..nn).map(|k| sol.x[ia(k)]).collect();
+    let a: Vec<f64> = (0..nn).map(|k| (b[k + 1] - b[k]) / (2.0 * samples.ds(k))).collect();
     Ok(SocpSolution { b, a, status, iterations: sol.iterations })
 }

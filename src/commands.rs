@@ -1,0 +1,267 @@
+//! The work behind the CLI verbs (`main.rs` only parses arguments): loading the task,
+//! running, writing CSV and PNG outputs, and the JSON summaries scripts read.
+
+use crate::plan::{self, Method, PathSamples, Plan, PlanSettings};
+use crate::plot::{write_png, Panel, Series};
+use crate::task::Task;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Options of `pathvel plan`.
+#[derive(Debug, Clone, Default)]
+pub struct PlanOptions {
+    /// Task file.
+    pub task: PathBuf,
+    /// Overrides `planner.grid`.
+    pub grid: Option<usize>,
+    /// Overrides `planner.method`.
+    pub method: Option<Method>,
+    /// Overrides `planner.gamma_energy`.
+    pub gamma_energy: Option<f64>,
+    /// Overrides `planner.gamma_rate`.
+    pub gamma_rate: Option<f64>,
+    /// Output folder for CSV and PNG files.
+    pub out: Option<PathBuf>,
+    /// Sample period of the time-indexed reference in `reference.csv` \[s\] (default: the
+    /// task's control period).
+    pub sample_period: Option<f64>,
+}
+
+/// The JSON summary of `pathvel plan` (keys are a contract: extend, never rename).
+#[derive(Debug, Clone, Serialize)]
+pub struct PlanSummary {
+    /// Task name.
+    pub task: String,
+    /// Total time \[s\].
+    pub duration_s: f64,
+    /// Grid intervals N.
+    pub grid: usize,
+    /// `socp`, `reach` or `shoot`.
+    pub method: Method,
+    /// `solved`, `almost_solved`, …
+    pub status: String,
+    /// Solve time after sampling \[ms\].
+    pub solve_ms: f64,
+    /// Thermal energy `∫ Σ (τ_i/τ_max,i)² dt` \[s\].
+    pub energy: f64,
+    /// Time to sample the path dynamics \[ms\].
+    pub sample_ms: f64,
+    /// Largest torque beyond its limit at any grid interval \[N m\].
+    pub max_torque_violation_nm: f64,
+    /// Path range `[s0, sf]`.
+    pub path_range: [f64; 2],
+    /// Files written.
+    pub files: Vec<String>,
+}
+
+fn settings_for(task: &Task, o: &PlanOptions) -> PlanSettings {
+    let mut s = task.plan_settings();
+    if let Some(g) = o.grid {
+        s.grid = g;
+    }
+    if let Some(m) = o.method {
+        s.method = m;
+    }
+    if let Some(g) = o.gamma_energy {
+        s.gamma_energy = g;
+    }
+    if let Some(g) = o.gamma_rate {
+        s.gamma_rate = g;
+    }
+    if s.method != Method::Socp && o.method.is_none() && (s.gamma_energy > 0.0 || s.gamma_rate > 0.0) {
+        s.method = Method::Socp;
+    }
+    s
+}
+
+/// Runs `pathvel plan`.
+///
+/// # Errors
+/// A message for a bad task, an infeasible plan, or unwritable outputs.
+pub fn plan_command(o: &PlanOptions) -> Result<(PlanSummary, Plan), String> {
+    let task = Task::from_file(&o.task).map_err(|e| e.to_string())?;
+    let settings = settings_for(&task, o);
+    settings.validate().map_err(|e| e.to_string())?;
+    let t0 = std::time::Instant::now();
+    let samples =
+        PathSamples::new(&task.model, task.path.as_ref(), &task.limits, settings.grid).map_err(|e| e.to_string())?;
+    let sample_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let p = plan::solve(&samples, &settings).map_err(|e| e.to_string())?;
+    let mut files = Vec::new();
+    if let Some(dir) = &o.out {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let period = o.sample_period.unwrap_or(1.0 / task.raw.rates.control_hz);
+        files = write_plan_outputs(dir, &task, &p, period)?;
+    }
+    let (s0, sf) = task.path.range();
+    Ok((
+        PlanSummary {
+            task: task.name.clone(),
+            duration_s: p.duration,
+            grid: settings.grid,
+            method: settings.method,
+            status: p.status.to_string(),
+            solve_ms: p.solve_time.as_secs_f64() * 1e3,
+            energy: p.energy,
+            sample_ms,
+            max_torque_violation_nm: p.max_torque_violation(),
+            path_range: [s0, sf],
+            files,
+        },
+        p,
+    ))
+}
+
+fn write_file(path: &Path, text: &str) -> Result<String, String> {
+    std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(path.display().to_string())
+}
+
+/// Writes `plan.csv`, `reference.csv` and the figures; returns the file names.
+///
+/// # Errors
+/// When a file cannot be written.
+pub fn write_plan_outputs(dir: &Path, task: &Task, p: &Plan, period: f64) -> Result<Vec<String>, String> {
+    let n = p.tau.len();
+    let nj = p.torque_limit.len();
+    let mut csv = String::from("s,t,sigma_dot,sigma_ddot");
+    for i in 0..nj {
+        let _ = write!(csv, ",tau_{}", i + 1);
+    }
+    csv.push_str(",sigma_dot_max\n");
+    for k in 0..=n {
+        let j = k.min(n - 1);
+        let _ = write!(csv, "{:.9},{:.9},{:.9},{:.9}", p.s[k], p.t[k], p.b[k].sqrt(), p.a[j]);
+        for i in 0..nj {
+            let _ = write!(csv, ",{:.9}", p.tau[j][i]);
+        }
+        let _ = writeln!(csv, ",{:.9}", p.mvc[j].sqrt());
+    }
+    let mut files = vec![write_file(&dir.join("plan.csv"), &csv)?];
+    let mut r = String::from("t,sigma,sigma_dot,sigma_ddot\n");
+    for pt in p.sample(period) {
+        let _ = writeln!(r, "{:.9},{:.9},{:.9},{:.9}", pt.t, pt.sigma, pt.sigma_dot, pt.sigma_ddot);
+    }
+    files.push(write_file(&dir.join("reference.csv"), &r)?);
+
+    let s_mid: Vec<f64> = (0..n).map(|k| 0.5 * (p.s[k] + p.s[k + 1])).collect();
+    let t_mid: Vec<f64> = (0..n).map(|k| 0.5 * (p.t[k] + p.t[k + 1])).collect();
+    let names = task.model.joint_names();
+    let torque_panels = |x: &[f64], x_label: &str, what: &str| -> Vec<Panel> {
+        (0..nj)
+            .map(|i| {
+                let lim = p.torque_limit[i];
+                let (x0, x1) = (x[0], x[n - 1]);
+                Panel {
+                    title: format!("{} — τ{} ({}) {what}", task.name, i + 1, names[i]),
+                    x_label: x_label.into(),
+                    y_label: "torque [N m]".into(),
+                    series: vec![
+                        Series::line(format!("τ{}", i + 1), x.iter().zip(&p.tau).map(|(x, t)| (*x, t[i])).collect(), i),
+                        Series::dashed("limits", vec![(x0, lim), (x1, lim)], 7),
+                        Series::dashed("", vec![(x0, -lim), (x1, -lim)], 7),
+                    ],
+                }
+            })
+            .collect()
+    };
+    let path = dir.join("plan_torque_s.png");
+    write_png(&path, &torque_panels(&s_mid, "path position s", "over s"), 900)?;
+    files.push(path.display().to_string());
+    let path = dir.join("plan_torque_t.png");
+    write_png(&path, &torque_panels(&t_mid, "time [s]", "over time"), 900)?;
+    files.push(path.display().to_string());
+    let speed = Panel {
+        title: format!("{} — path speed ({}, T = {:.4} s)", task.name, p.method, p.duration),
+        x_label: "path position s".into(),
+        y_label: "ds/dt".into(),
+        series: vec![
+            Series::line("ṡ(s)", p.s.iter().zip(&p.b).map(|(s, b)| (*s, b.sqrt())).collect(), 0),
+            Series::dashed(
+                "maximum velocity curve",
+                s_mid.iter().zip(&p.mvc).filter(|(_, m)| m.is_finite()).map(|(s, m)| (*s, m.sqrt())).collect(),
+                1,
+            ),
+        ],
+    };
+    let accel = Panel {
+        title: "path acceleration".into(),
+        x_label: "path position s".into(),
+        y_label: "d²s/dt²".into(),
+        series: vec![Series::line("s̈(s)", s_mid.iter().zip(&p.a).map(|(s, a)| (*s, *a)).collect(), 2)],
+    };
+    let path = dir.join("plan_speed.png");
+    write_png(&path, &[speed, accel], 900)?;
+    files.push(path.display().to_string());
+    Ok(files)
+}
+
+/// One point of the time/energy trade-off.
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepPoint {
+    /// γ1.
+    pub gamma_energy: f64,
+    /// Duration \[s\].
+    pub duration_s: f64,
+    /// Thermal energy \[s\].
+    pub energy: f64,
+    /// Duration over the time-optimal duration.
+    pub duration_ratio: f64,
+    /// Energy over the time-optimal plan's energy.
+    pub energy_ratio: f64,
+    /// Solver status.
+    pub status: String,
+}
+
+/// The γ1 values of the trade-off sweep.
+pub const SWEEP_GAMMAS: [f64; 12] = [0.0, 0.003, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0];
+
+/// Runs `pathvel plan --sweep-energy`: SOCP plans over γ1, the normalised trade-off curve
+/// (seed 002 Fig. 10) as CSV and PNG in `out` (default `out/<task>`).
+///
+/// # Errors
+/// As [`plan_command`].
+pub fn sweep_energy_command(o: &PlanOptions) -> Result<(Vec<SweepPoint>, Vec<String>), String> {
+    let task = Task::from_file(&o.task).map_err(|e| e.to_string())?;
+    let mut settings = settings_for(&task, o);
+    settings.method = Method::Socp;
+    settings.gamma_rate = o.gamma_rate.unwrap_or(task.raw.planner.gamma_rate);
+    let samples =
+        PathSamples::new(&task.model, task.path.as_ref(), &task.limits, settings.grid).map_err(|e| e.to_string())?;
+    let mut points: Vec<SweepPoint> = Vec::new();
+    for &g in &SWEEP_GAMMAS {
+        settings.gamma_energy = g;
+        let p = plan::solve(&samples, &settings).map_err(|e| e.to_string())?;
+        let (t0, e0) = points.first().map_or((p.duration, p.energy), |f| (f.duration_s, f.energy));
+        points.push(SweepPoint {
+            gamma_energy: g,
+            duration_s: p.duration,
+            energy: p.energy,
+            duration_ratio: p.duration / t0,
+            energy_ratio: p.energy / e0,
+            status: p.status.to_string(),
+        });
+    }
+    let dir = o.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&task.name));
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let mut csv = String::from("gamma_energy,duration_s,energy,duration_ratio,energy_ratio,status\n");
+    for p in &points {
+        let _ = writeln!(
+            csv,
+            "{},{:.9},{:.9},{:.9},{:.9},{}",
+            p.gamma_energy, p.duration_s, p.energy, p.duration_ratio, p.energy_ratio, p.status
+        );
+    }
+    let mut files = vec![write_file(&dir.join("sweep_energy.csv"), &csv)?];
+    let panel = Panel {
+        title: format!("{} — time/energy trade-off (Verscheure et al. Fig. 10)", task.name),
+        x_label: "normalised thermal energy E/E(γ1=0)".into(),
+        y_label: "normalised duration T/T(γ1=0)".into(),
+        series: vec![Series::line("γ1 sweep", points.iter().map(|p| (p.energy_ratio, p.duration_ratio)).collect(), 0)],
+    };
+    let path = dir.join("sweep_energy.png");
+    write_png(&path, &[panel], 800)?;
+    files.push(path.display().to_string());
+    Ok((points, files))
+}
