@@ -82,11 +82,10 @@ pub fn solve(samples: &PathSamples, b_start: f64, b_end: f64) -> Result<Vec<f64>
         // The forward curve hits the maximum-velocity curve: find a switching point.
         let switch = (k + 1..=n).find(|&j| {
             let x = mvc[j];
-            let fwd_ok = j == n || {
+            j == n || {
                 let (_, beta) = accel_range(samples, j, x, &mut st, &mut rows);
                 x + two_ds(j) * beta <= mvc[j + 1] * (1.0 + 1e-9) || (!fin[j + 1].is_nan() && x >= fin[j])
-            };
-            fwd_ok
+            }
         });
         let Some(j) = switch else {
             return Err(PlanError::Infeasible {

@@ -17,7 +17,8 @@
 //! subject to b_0 = ṡ_0²,  b_N = ṡ_N²   (a_k = (b_{k+1} − b_k)/(2Δs_k))
 //!            −τ_max ≤ τ_k ≤ τ_max,   −q̈_max ≤ q' a_k + q'' (b_k + b_{k+1})/2 ≤ q̈_max
 //!            b_k ≤ b_max,k  (joint and tool speed; b ≥ 0 follows from the first cone)
-//!            ‖(2c_k, b_k − 1)‖ ≤ b_k + 1,   ‖(2, d_k − c_k − c_{k+1})‖ ≤ d_k + c_k + c_{k+1}
+//!            ‖(2c_k, b_k − 1)‖ ≤ b_k + 1 (interior k; c = √b fixed at the ends),
+//!            ‖(2, d_k − c_k − c_{k+1})‖ ≤ d_k + c_k + c_{k+1}
 //!            ‖(2τ_k/τ_max, e_k − c_k − c_{k+1})‖ ≤ e_k + c_k + c_{k+1}
 //! ```
 //!
@@ -144,10 +145,14 @@ fn solve_scaled(
 
     let mut bld = Builder { rows: 0, i: Vec::new(), j: Vec::new(), v: Vec::new(), rhs: Vec::new() };
     let mut cones: Vec<SupportedConeT<f64>> = Vec::new();
-    // Equalities: the boundary speeds.
+    // Equalities: the boundary speeds, and c = √b there. (The cone c² ≤ b on a fixed
+    // b = 0 has no strictly feasible point and stalls the interior-point method; fixing c
+    // is exact since the objective does not increase with c.)
     bld.row(&[(ib(0), 1.0)], b_start);
     bld.row(&[(ib(nn), 1.0)], b_end);
-    cones.push(SupportedConeT::ZeroConeT(2));
+    bld.row(&[(ic(0), 1.0)], b_start.sqrt());
+    bld.row(&[(ic(nn), 1.0)], b_end.sqrt());
+    cones.push(SupportedConeT::ZeroConeT(4));
     // Inequalities A x ≤ rhs.
     let start = bld.rows;
     let tau_row = |k: usize, i: usize| {
@@ -174,7 +179,10 @@ fn solve_scaled(
             }
         }
     }
-    // b ≥ 0 follows from the cones c_k² ≤ b_k.
+    // b ≥ 0 follows from the cones c_k² ≤ b_k; c ≥ 0 on the interior nodes.
+    for k in 1..nn {
+        bld.row(&[(ic(k), -1.0)], 0.0);
+    }
     for k in 0..=nn {
         if samples.b_max[k].is_finite() {
             bld.row(&[(ib(k), 1.0)], samples.b_max[k]);
@@ -197,7 +205,7 @@ fn solve_scaled(
     }
     cones.push(SupportedConeT::NonnegativeConeT(bld.rows - start));
     // Second-order cones: s = rhs − A x ∈ SOC.
-    for k in 0..=nn {
+    for k in 1..nn {
         bld.row(&[(ib(k), -1.0)], 1.0);
         bld.row(&[(ic(k), -2.0)], 0.0);
         bld.row(&[(ib(k), -1.0)], -1.0);
