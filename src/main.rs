@@ -41,7 +41,7 @@ struct PlanArgs {
     /// γ2, weight of the torque variation (socp).
     #[arg(long)]
     gamma_rate: Option<f64>,
-    /// Sample period of reference.csv [s] (default: the task's control period).
+    /// Sample period of reference.csv \[s\] (default: the task's control period).
     #[arg(long)]
     sample_period: Option<f64>,
     /// Write the time/energy trade-off curve (CSV + PNG) instead of one plan.
@@ -117,7 +117,7 @@ struct DynamicsArgs {
     /// Tool link (default: the leaf of the chain).
     #[arg(long)]
     tool: Option<String>,
-    /// Joint positions, comma separated [rad or m].
+    /// Joint positions, comma separated \[rad or m\].
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true, required = true)]
     q: Vec<f64>,
     /// Joint velocities (default zeros).

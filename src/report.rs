@@ -15,24 +15,24 @@ pub struct DynamicsReport {
     pub model: String,
     /// Joint names in chain order.
     pub joints: Vec<String>,
-    /// Joint positions [rad or m].
+    /// Joint positions \[rad or m\].
     pub q: Vec<f64>,
     /// Joint velocities.
     pub qd: Vec<f64>,
     /// Joint accelerations.
     pub qdd: Vec<f64>,
-    /// Rigid-body inverse dynamics `M qdd + C qd + G`, without friction [N m].
+    /// Rigid-body inverse dynamics `M qdd + C qd + G`, without friction \[N m\].
     pub tau: Vec<f64>,
-    /// Friction torque `Fv qd + Fs sgn(qd)` [N m].
+    /// Friction torque `Fv qd + Fs sgn(qd)` \[N m\].
     pub friction: Vec<f64>,
-    /// `tau − Jᵀ f_ext` when an external wrench was given [N m].
+    /// `tau − Jᵀ f_ext` when an external wrench was given \[N m\].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tau_external: Option<Vec<f64>>,
-    /// `M(q)`, row-major [kg m²].
+    /// `M(q)`, row-major \[kg m²\].
     pub mass_matrix: Vec<Vec<f64>>,
-    /// `C(q, qd) qd + G(q)` [N m].
+    /// `C(q, qd) qd + G(q)` \[N m\].
     pub bias: Vec<f64>,
-    /// `G(q)` [N m].
+    /// `G(q)` \[N m\].
     pub gravity: Vec<f64>,
     /// Tool position, world frame \[m\].
     pub tool_position: [f64; 3],

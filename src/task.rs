@@ -103,28 +103,28 @@ pub enum PathKind {
 pub struct PathSection {
     /// The path kind.
     pub kind: PathKind,
-    /// `line`, `arc`: start point [m].
+    /// `line`, `arc`: start point \[m\].
     #[serde(default)]
     pub start: Option<[f64; 3]>,
-    /// `line`: end point [m].
+    /// `line`: end point \[m\].
     #[serde(default)]
     pub end: Option<[f64; 3]>,
-    /// `arc`: centre [m].
+    /// `arc`: centre \[m\].
     #[serde(default)]
     pub center: Option<[f64; 3]>,
     /// `arc`: rotation axis, right-hand rule (default z).
     #[serde(default)]
     pub normal: Option<[f64; 3]>,
-    /// `arc`: swept angle [deg].
+    /// `arc`: swept angle \[deg\].
     #[serde(default)]
     pub sweep_deg: Option<f64>,
-    /// `polyline`: corner points [m].
+    /// `polyline`: corner points \[m\].
     #[serde(default)]
     pub points: Option<Vec<[f64; 3]>>,
-    /// `polyline`: blend radius [m].
+    /// `polyline`: blend radius \[m\].
     #[serde(default)]
     pub blend_radius: Option<f64>,
-    /// `samples`: points in plane coordinates [m].
+    /// `samples`: points in plane coordinates \[m\].
     #[serde(default)]
     pub samples: Option<Vec<[f64; 2]>>,
     /// `samples`: the plane (default: the x-y plane through the origin).
@@ -153,7 +153,7 @@ pub struct PathSection {
     /// Cartesian paths: joints held at their `q_init` value (default: the last `n − task dims`).
     #[serde(default)]
     pub lock_joints: Option<Vec<usize>>,
-    /// Cartesian paths: IK node spacing along the path [m] (default 0.002).
+    /// Cartesian paths: IK node spacing along the path \[m\] (default 0.002).
     #[serde(default)]
     pub ik_step: Option<f64>,
 }
@@ -162,7 +162,7 @@ pub struct PathSection {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlaneSection {
-    /// A point of the plane [m].
+    /// A point of the plane \[m\].
     #[serde(default)]
     pub origin: [f64; 3],
     /// First axis.
@@ -175,13 +175,13 @@ pub struct PlaneSection {
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LimitsSection {
-    /// Symmetric torque limits per joint [N m] (default: the URDF efforts).
+    /// Symmetric torque limits per joint \[N m\] (default: the URDF efforts).
     #[serde(default)]
     pub torque: Option<Vec<f64>>,
     /// Factor on the torque limits (default 1).
     #[serde(default)]
     pub torque_scale: Option<f64>,
-    /// Joint speed limits [rad/s] (default: none; `true` in `use_urdf_velocity` takes the URDF's).
+    /// Joint speed limits \[rad/s\] (default: none; `true` in `use_urdf_velocity` takes the URDF's).
     #[serde(default)]
     pub joint_velocity: Option<Vec<f64>>,
     /// Use the URDF `<limit velocity>` values as joint speed limits.
@@ -190,10 +190,10 @@ pub struct LimitsSection {
     /// Factor on the joint speed limits (default 1).
     #[serde(default)]
     pub velocity_scale: Option<f64>,
-    /// Symmetric joint acceleration limits [rad/s²] (default: none).
+    /// Symmetric joint acceleration limits \[rad/s²\] (default: none).
     #[serde(default)]
     pub joint_acceleration: Option<Vec<f64>>,
-    /// Tool speed limit [m/s] (default: none).
+    /// Tool speed limit \[m/s\] (default: none).
     #[serde(default)]
     pub tool_speed: Option<f64>,
 }
@@ -214,7 +214,7 @@ pub struct PlannerSection {
     /// γ2, weight of the torque variation Σ∫|τ_i'(s)| ds.
     #[serde(default)]
     pub gamma_rate: f64,
-    /// Path speed at the start [path units/s].
+    /// Path speed at the start \[path units/s\].
     #[serde(default)]
     pub start_speed: f64,
     /// Path speed at the end.
@@ -239,13 +239,13 @@ impl Default for PlannerSection {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WallSection {
-    /// A point on the surface [m].
+    /// A point on the surface \[m\].
     pub point: [f64; 3],
     /// Outward unit normal (pointing away from the wall, into free space).
     pub normal: [f64; 3],
-    /// Stiffness K_w [N/m].
+    /// Stiffness K_w \[N/m\].
     pub stiffness: f64,
-    /// Damping D_w [N s/m].
+    /// Damping D_w \[N s/m\].
     #[serde(default)]
     pub damping: f64,
 }
@@ -257,13 +257,13 @@ pub struct EnvironmentSection {
     /// Contact planes.
     #[serde(default)]
     pub walls: Vec<WallSection>,
-    /// Force-sensor low-pass time constant T_f [s] (0: none).
+    /// Force-sensor low-pass time constant T_f \[s\] (0: none).
     #[serde(default)]
     pub force_filter_s: f64,
-    /// Force-sensor noise standard deviation [N].
+    /// Force-sensor noise standard deviation \[N\].
     #[serde(default)]
     pub force_noise_n: f64,
-    /// Encoder resolution [rad] (0: exact).
+    /// Encoder resolution \[rad\] (0: exact).
     #[serde(default)]
     pub encoder_resolution: f64,
     /// Seed of all simulated randomness.
@@ -275,16 +275,16 @@ pub struct EnvironmentSection {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ImpedanceSection {
-    /// Stiffness diag(K_v) along (tangent, normal[, binormal]) [N/m] (seed: 750, 30).
+    /// Stiffness diag(K_v) along (tangent, normal[, binormal]) \[N/m\] (seed: 750, 30).
     #[serde(default = "stiffness")]
     pub stiffness: Vec<f64>,
-    /// Damping diag(D_v) [N s/m] (default: critical for `mass`).
+    /// Damping diag(D_v) \[N s/m\] (default: critical for `mass`).
     #[serde(default)]
     pub damping: Option<Vec<f64>>,
-    /// Target mass diag(M_v) [kg].
+    /// Target mass diag(M_v) \[kg\].
     #[serde(default = "imp_mass")]
     pub mass: Vec<f64>,
-    /// Reference offset along the path-frame normal [m] (e.g. into a wall, for a contact force).
+    /// Reference offset along the path-frame normal \[m\] (e.g. into a wall, for a contact force).
     #[serde(default)]
     pub normal_offset: f64,
 }
@@ -317,13 +317,13 @@ pub struct ControllerSection {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RatesSection {
-    /// Control rate of the robot-side controller [Hz].
+    /// Control rate of the robot-side controller \[Hz\].
     #[serde(default = "control_hz")]
     pub control_hz: f64,
     /// Simulator integration steps per control period.
     #[serde(default = "substeps")]
     pub sim_substeps: usize,
-    /// Maximum simulated time [s].
+    /// Maximum simulated time \[s\].
     #[serde(default = "max_time")]
     pub max_time_s: f64,
 }

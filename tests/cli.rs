@@ -72,3 +72,93 @@ fn dynamics_rejects_bad_input_with_a_clear_error() {
         assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
     }
 }
+
+fn tmp_dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("pathvel-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn plan_json_summary_and_output_files() {
+    let dir = tmp_dir("plan");
+    let out = pathvel(&[
+        "plan",
+        "--task",
+        "models/tasks/line_2link.toml",
+        "--method",
+        "socp",
+        "--grid",
+        "300",
+        "--json",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    for key in ["duration_s", "grid", "method", "status", "solve_ms", "energy"] {
+        assert!(v.get(key).is_some(), "key {key} missing in {v}");
+    }
+    assert_eq!(v["grid"], 300);
+    assert_eq!(v["method"], "socp");
+    assert_eq!(v["status"], "solved");
+    let d = v["duration_s"].as_f64().unwrap();
+    assert!(d > 1.0 && d < 3.0, "duration {d}");
+    assert!(v["max_torque_violation_nm"].as_f64().unwrap() < 1e-6);
+    let csv = std::fs::read_to_string(dir.join("plan.csv")).unwrap();
+    assert!(csv.starts_with("s,t,sigma_dot,sigma_ddot,tau_1,tau_2"), "{}", &csv[..60]);
+    assert_eq!(csv.lines().count(), 302, "header + 301 nodes");
+    let reference = std::fs::read_to_string(dir.join("reference.csv")).unwrap();
+    assert!(reference.starts_with("t,sigma,sigma_dot,sigma_ddot"));
+    for png in ["plan_torque_s.png", "plan_torque_t.png", "plan_speed.png"] {
+        let bytes = std::fs::read(dir.join(png)).unwrap();
+        assert!(bytes.len() > 1000 && bytes.starts_with(b"\x89PNG"), "{png} is a PNG");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn plan_energy_sweep_writes_the_trade_off_curve() {
+    let dir = tmp_dir("sweep");
+    let out = pathvel(&[
+        "plan",
+        "--task",
+        "models/tasks/spline_vertical_2link.toml",
+        "--grid",
+        "200",
+        "--sweep-energy",
+        "--json",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let pts = v["sweep"].as_array().unwrap();
+    assert!(pts.len() >= 8);
+    // Normalised: the first point is the time-optimal plan; more γ1 → longer and cooler.
+    assert_eq!(pts[0]["duration_ratio"].as_f64().unwrap(), 1.0);
+    for w in pts.windows(2) {
+        assert!(w[1]["duration_ratio"].as_f64().unwrap() >= w[0]["duration_ratio"].as_f64().unwrap() - 1e-6);
+        assert!(w[1]["energy_ratio"].as_f64().unwrap() <= w[0]["energy_ratio"].as_f64().unwrap() + 1e-6);
+    }
+    assert!(std::fs::read_to_string(dir.join("sweep_energy.csv")).unwrap().starts_with("gamma_energy,"));
+    assert!(std::fs::read(dir.join("sweep_energy.png")).unwrap().starts_with(b"\x89PNG"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn plan_reports_bad_tasks_clearly() {
+    let cases: [(&[&str], &str); 4] = [
+        (&["plan", "--task", "tests/data/tasks/infeasible_vertical.toml"], "infeasible at path position s ="),
+        (&["plan", "--task", "tests/data/tasks/bad_field.toml"], "field `model.mass_scale`"),
+        (&["plan", "--task", "models/tasks/none.toml"], "cannot read"),
+        (&["plan", "--task", "models/tasks/line_2link.toml", "--grid", "1"], "grid must be at least 2"),
+    ];
+    for (args, msg) in cases {
+        let out = pathvel(args);
+        assert!(!out.status.success(), "{args:?} should fail");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(msg), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    }
+}

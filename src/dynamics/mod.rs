@@ -33,7 +33,7 @@ use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Rotation3, Translation3, Un
 pub struct Wrench {
     /// Force \[N\].
     pub force: Vector3<f64>,
-    /// Moment about the tool point [N m].
+    /// Moment about the tool point \[N m\].
     pub torque: Vector3<f64>,
 }
 
@@ -254,7 +254,7 @@ fn rnea_impl(
     }
 }
 
-/// Inverse dynamics `tau = M qdd + C qd + G − Jᵀ f_ext` (no friction) [N m]; the result is
+/// Inverse dynamics `tau = M qdd + C qd + G − Jᵀ f_ext` (no friction) \[N m\]; the result is
 /// also left in `ws.tau`.
 pub fn rnea<'w>(
     model: &RobotModel,
@@ -270,7 +270,7 @@ pub fn rnea<'w>(
     &ws.tau
 }
 
-/// `C(q, qd) qd + G(q)` [N m].
+/// `C(q, qd) qd + G(q)` \[N m\].
 pub fn bias<'w>(model: &RobotModel, ws: &'w mut Workspace, q: &[f64], qd: &[f64]) -> &'w DVector<f64> {
     check(ws, model, "qd", qd);
     let zeros = std::mem::take(&mut ws.zeros);
@@ -279,7 +279,7 @@ pub fn bias<'w>(model: &RobotModel, ws: &'w mut Workspace, q: &[f64], qd: &[f64]
     &ws.tau
 }
 
-/// `G(q)` [N m].
+/// `G(q)` \[N m\].
 pub fn gravity<'w>(model: &RobotModel, ws: &'w mut Workspace, q: &[f64]) -> &'w DVector<f64> {
     let zeros = std::mem::take(&mut ws.zeros);
     rnea_impl(model, ws, q, &zeros, &zeros, true, None);
@@ -287,7 +287,7 @@ pub fn gravity<'w>(model: &RobotModel, ws: &'w mut Workspace, q: &[f64]) -> &'w 
     &ws.tau
 }
 
-/// `M(q) a + C(q, v) v` without gravity or friction [N m]: with `v = q'(s)`, `a = q''(s)`
+/// `M(q) a + C(q, v) v` without gravity or friction \[N m\]: with `v = q'(s)`, `a = q''(s)`
 /// this is the path coefficient `c(s)` of FORMULATION §2; with `v = 0`, `a = q'(s)` it is `m(s)`.
 pub fn velocity_product<'w>(
     model: &RobotModel,
@@ -302,7 +302,7 @@ pub fn velocity_product<'w>(
     &ws.tau
 }
 
-/// Joint friction `Fv qd + Fs sgn(qd)` [N m] (sgn(0) = 0), written into `out`.
+/// Joint friction `Fv qd + Fs sgn(qd)` \[N m\] (sgn(0) = 0), written into `out`.
 pub fn friction(model: &RobotModel, qd: &[f64], out: &mut [f64]) {
     assert_eq!(qd.len(), model.n_dof(), "qd: expected {} entries", model.n_dof());
     assert_eq!(out.len(), model.n_dof(), "out: expected {} entries", model.n_dof());
@@ -318,7 +318,7 @@ pub fn friction(model: &RobotModel, qd: &[f64], out: &mut [f64]) {
     }
 }
 
-/// Joint-space inertia matrix `M(q)` by the composite rigid body algorithm [kg m²].
+/// Joint-space inertia matrix `M(q)` by the composite rigid body algorithm \[kg m²\].
 pub fn crba<'w>(model: &RobotModel, ws: &'w mut Workspace, q: &[f64]) -> &'w DMatrix<f64> {
     forward_kinematics(model, ws, q);
     let n = ws.n;
@@ -420,7 +420,7 @@ pub fn tool_velocity(model: &RobotModel, ws: &mut Workspace, q: &[f64], qd: &[f6
     out
 }
 
-/// Forward dynamics: `qdd = M⁻¹ (tau − C qd − G − Fv qd − Fs sgn(qd) + Jᵀ f_ext)` [rad/s²];
+/// Forward dynamics: `qdd = M⁻¹ (tau − C qd − G − Fv qd − Fs sgn(qd) + Jᵀ f_ext)` \[rad/s²\];
 /// the result is also left in `ws.qdd`.
 pub fn forward_dynamics<'w>(
     model: &RobotModel,

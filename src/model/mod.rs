@@ -11,7 +11,7 @@
 //! rigid body it carries (mass, centre of mass, rotational inertia, with every
 //! link attached through `fixed` joints merged in), its limits (`<limit effort
 //! velocity lower upper>`) and its friction (`<dynamics damping friction>`:
-//! viscous `Fv` [N m s/rad], Coulomb `Fs` [N m]). The tool frame is the leaf
+//! viscous `Fv` \[N m s/rad\], Coulomb `Fs` \[N m\]). The tool frame is the leaf
 //! link of the chain (or a named link), fixed to the last moving body.
 //!
 //! Models are immutable and `Send + Sync`: share them with `Arc`; every
@@ -24,7 +24,7 @@ use std::path::{Path, PathBuf};
 
 pub use urdf::parse_urdf;
 
-/// Standard gravity acceleration in the world frame [m/s²] (URDF convention: z up).
+/// Standard gravity acceleration in the world frame \[m/s²\] (URDF convention: z up).
 pub const STANDARD_GRAVITY: Vector3<f64> = Vector3::new(0.0, 0.0, -9.81);
 
 /// The kind of a moving joint.
@@ -40,22 +40,22 @@ pub enum JointKind {
 /// Limits of one joint, from URDF `<limit>`.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct JointLimits {
-    /// Lowest position [rad or m] (−∞ for continuous joints).
+    /// Lowest position \[rad or m\] (−∞ for continuous joints).
     pub lower: f64,
-    /// Highest position [rad or m] (+∞ for continuous joints).
+    /// Highest position \[rad or m\] (+∞ for continuous joints).
     pub upper: f64,
-    /// Largest actuator effort, symmetric [N m or N].
+    /// Largest actuator effort, symmetric \[N m or N\].
     pub effort: f64,
-    /// Largest speed, symmetric [rad/s or m/s].
+    /// Largest speed, symmetric \[rad/s or m/s\].
     pub velocity: f64,
 }
 
 /// Joint friction `tau_f = viscous * qd + coulomb * sgn(qd)`, from URDF `<dynamics>`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct Friction {
-    /// Viscous coefficient `Fv` [N m s/rad] (URDF `damping`).
+    /// Viscous coefficient `Fv` \[N m s/rad\] (URDF `damping`).
     pub viscous: f64,
-    /// Coulomb torque `Fs` [N m] (URDF `friction`).
+    /// Coulomb torque `Fs` \[N m\] (URDF `friction`).
     pub coulomb: f64,
 }
 
@@ -66,7 +66,7 @@ pub struct BodyInertia {
     pub mass: f64,
     /// Centre of mass in the joint frame \[m\].
     pub com: Vector3<f64>,
-    /// Rotational inertia about the centre of mass, axes of the joint frame [kg m²].
+    /// Rotational inertia about the centre of mass, axes of the joint frame \[kg m²\].
     pub inertia_com: Matrix3<f64>,
 }
 
@@ -101,12 +101,12 @@ impl BodyInertia {
         Self { mass, com, inertia_com: shift(self) + shift(other) }
     }
 
-    /// First moment of mass `m c` [kg m].
+    /// First moment of mass `m c` \[kg m\].
     pub fn first_moment(&self) -> Vector3<f64> {
         self.com * self.mass
     }
 
-    /// Rotational inertia about the frame origin [kg m²].
+    /// Rotational inertia about the frame origin \[kg m²\].
     pub fn inertia_origin(&self) -> Matrix3<f64> {
         let c = self.com;
         self.inertia_com + self.mass * (Matrix3::identity() * c.norm_squared() - c * c.transpose())
@@ -171,7 +171,7 @@ pub struct RobotModel {
     pub joints: Vec<Joint>,
     /// Tool frame in the last joint frame.
     pub tool: Isometry3<f64>,
-    /// Gravity acceleration in the world (base) frame [m/s²].
+    /// Gravity acceleration in the world (base) frame \[m/s²\].
     pub gravity: Vector3<f64>,
 }
 
@@ -235,12 +235,12 @@ impl RobotModel {
         self.joints.len()
     }
 
-    /// Effort limits [N m or N].
+    /// Effort limits \[N m or N\].
     pub fn effort_limits(&self) -> Vec<f64> {
         self.joints.iter().map(|j| j.limits.effort).collect()
     }
 
-    /// Speed limits [rad/s or m/s].
+    /// Speed limits \[rad/s or m/s\].
     pub fn velocity_limits(&self) -> Vec<f64> {
         self.joints.iter().map(|j| j.limits.velocity).collect()
     }

@@ -37,7 +37,7 @@ pub enum PathError {
     /// Inverse kinematics found no configuration.
     #[error("path point at s = {s:.6} is unreachable: {detail}")]
     Unreachable {
-        /// Path position [m or path units].
+        /// Path position \[m or path units\].
         s: f64,
         /// Why.
         detail: String,
@@ -65,7 +65,7 @@ pub enum PathError {
 /// `q(s)`, `q'(s) = dq/ds`, `q''(s) = d²q/ds²` at one path position.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JointPoint {
-    /// Joint positions [rad or m].
+    /// Joint positions \[rad or m\].
     pub q: DVector<f64>,
     /// First derivative with respect to the path parameter.
     pub dq: DVector<f64>,

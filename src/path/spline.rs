@@ -66,7 +66,7 @@ fn check_values(y: &[Vec<f64>]) -> Result<usize, PathError> {
 }
 
 /// Solves a tridiagonal system in place (Thomas algorithm): `sub[i] x[i−1] + diag[i] x[i] +
-/// sup[i] x[i+1] = rhs[i]`.
+/// sup\[i\] x[i+1] = rhs\[i\]`.
 fn solve_tridiagonal(sub: &[f64], diag: &mut [f64], sup: &[f64], rhs: &mut [f64]) {
     let n = diag.len();
     for i in 1..n {

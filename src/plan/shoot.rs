@@ -6,7 +6,9 @@
 //! Integration is explicit Euler in `b = ṡ²` on the planning grid (`b_{k+1} = b_k + 2 Δs
 //! β_k(b_k)`), with `α`, `β` from the same interval rows as the other planners. A
 //! switching point is the first grid node on the maximum-velocity curve from which the
-//! extremal accelerations stay below the curve on both sides. Being explicit, the result
+//! largest acceleration stays below the curve (or meets the final deceleration curve);
+//! from there the smallest acceleration is integrated backward until it meets the
+//! forward curve. Being explicit, the result
 //! approaches the reachability solution as the grid is refined; it is a cross-check.
 
 use super::reach::{max_velocity_curve, StageBounds};
