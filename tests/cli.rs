@@ -9,6 +9,15 @@ fn pathvel(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_pathvel")).args(args).current_dir(root()).output().expect("runs")
 }
 
+/// The command fails, says `msg` on stderr, and does not panic.
+fn assert_fails_with(args: &[&str], msg: &str) {
+    let out = pathvel(args);
+    assert!(!out.status.success(), "{args:?} should fail");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains(msg), "{args:?}: {err}");
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+}
+
 fn join(v: &[f64]) -> String {
     v.iter().map(|x| format!("{x:e}")).collect::<Vec<_>>().join(",")
 }
@@ -65,11 +74,7 @@ fn dynamics_rejects_bad_input_with_a_clear_error() {
         ),
     ];
     for (args, msg) in cases {
-        let out = pathvel(args);
-        assert!(!out.status.success(), "{args:?} should fail");
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(err.contains(msg), "{args:?}: {err}");
-        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+        assert_fails_with(args, msg);
     }
 }
 
@@ -155,10 +160,6 @@ fn plan_reports_bad_tasks_clearly() {
         (&["plan", "--task", "models/tasks/line_2link.toml", "--grid", "1"], "grid must be at least 2"),
     ];
     for (args, msg) in cases {
-        let out = pathvel(args);
-        assert!(!out.status.success(), "{args:?} should fail");
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(err.contains(msg), "{args:?}: {err}");
-        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+        assert_fails_with(args, msg);
     }
 }

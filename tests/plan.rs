@@ -119,7 +119,9 @@ fn max_violation(samples: &PathSamples, p: &plan::Plan) -> f64 {
         assert!((a - p.a[k]).abs() <= 1e-9 * (1.0 + a.abs()), "a_k consistent with b");
         samples.torque(k, a, b0, b1, &mut tau);
         for i in 0..n {
-            worst = worst.max((tau[i].abs() - samples.tau_max[i]) / samples.tau_max[i]);
+            let j = k * n + i;
+            worst = worst.max((tau[i] - samples.tau_hi[j]) / samples.tau_max[i]);
+            worst = worst.max((samples.tau_lo[j] - tau[i]) / samples.tau_max[i]);
             if samples.qdd_max[i].is_finite() {
                 let j = k * n + i;
                 let qdd = samples.dq_mid[j] * a + samples.ddq_mid[j] * 0.5 * (b0 + b1);
@@ -252,4 +254,26 @@ fn infeasible_and_degenerate_tasks_are_named() {
     );
     let err = bad.unwrap_err().to_string();
     assert!(err.contains("strat"), "unknown field named: {err}");
+}
+
+#[test]
+fn path_dependent_torque_bounds_are_respected_by_every_method() {
+    // Halve joint 1's upper bound on the middle third of the UR5 path, make it asymmetric.
+    let t = pathvel::task::Task::from_file(root().join("models/tasks/spline_ur5.toml")).unwrap();
+    let mut samples = PathSamples::new(&t.model, t.path.as_ref(), &t.limits, 400).unwrap();
+    let full = plan::solve(&samples, &settings(Method::Reach, 400)).unwrap();
+    let lim = t.limits.torque.clone();
+    samples
+        .set_torque_bounds(|s, i| {
+            let hi = if i == 0 && (1.0 / 3.0..2.0 / 3.0).contains(&s) { 0.5 * lim[i] } else { lim[i] };
+            (-0.8 * lim[i], hi)
+        })
+        .unwrap();
+    for method in [Method::Reach, Method::Socp] {
+        let p = plan::solve(&samples, &settings(method, 400)).unwrap();
+        let v = max_violation(&samples, &p);
+        assert!(v < 1e-6, "{method}: bounds violated by {v:e}");
+        assert!(p.duration > full.duration, "{method}: tighter bounds cannot be faster");
+    }
+    assert!(samples.set_torque_bounds(|_, _| (1.0, -1.0)).is_err());
 }

@@ -375,7 +375,8 @@ impl Plan {
         out
     }
 
-    /// Largest violation of the torque limits over all intervals \[N m\] (0 when none).
+    /// Largest violation of the nominal symmetric torque limits over all intervals \[N m\]
+    /// (0 when none).
     pub fn max_torque_violation(&self) -> f64 {
         self.tau.iter().flat_map(|row| row.iter().zip(&self.torque_limit).map(|(t, m)| t.abs() - m)).fold(0.0, f64::max)
     }

@@ -43,8 +43,13 @@ pub struct PathSamples {
     pub ddq_mid: Vec<f64>,
     /// Per node: the speed bound `b_max,k` (∞ when none).
     pub b_max: Vec<f64>,
-    /// Symmetric torque limits.
+    /// Nominal symmetric torque limits (the energy term's normalisation).
     pub tau_max: Vec<f64>,
+    /// Per interval and joint: the lower torque bound at the midpoint (`−tau_max` unless
+    /// changed by [`PathSamples::set_torque_bounds`]).
+    pub tau_lo: Vec<f64>,
+    /// Per interval and joint: the upper torque bound at the midpoint.
+    pub tau_hi: Vec<f64>,
     /// Symmetric joint acceleration limits (∞: none).
     pub qdd_max: Vec<f64>,
 }
@@ -84,6 +89,8 @@ impl PathSamples {
             ddq_mid: vec![0.0; grid * n],
             b_max: vec![f64::INFINITY; grid + 1],
             tau_max: limits.torque.clone(),
+            tau_lo: (0..grid * n).map(|j| -limits.torque[j % n]).collect(),
+            tau_hi: (0..grid * n).map(|j| limits.torque[j % n]).collect(),
             qdd_max: limits.joint_acceleration.clone(),
         };
         let scale = path_scale(path, &mut pt);
@@ -131,6 +138,30 @@ impl PathSamples {
         Ok(me)
     }
 
+    /// Replaces the torque bounds by path-dependent ones: `bounds(s, i) = (lo, hi)` at
+    /// every interval midpoint (e.g. limits reduced by a compensation-torque envelope).
+    ///
+    /// # Errors
+    /// A bound that is not finite or has `lo > hi`, named by position and joint.
+    pub fn set_torque_bounds(&mut self, bounds: impl Fn(f64, usize) -> (f64, f64)) -> Result<(), PlanError> {
+        let n = self.n_dof;
+        for k in 0..self.intervals() {
+            let sm = 0.5 * (self.s[k] + self.s[k + 1]);
+            for i in 0..n {
+                let (lo, hi) = bounds(sm, i);
+                if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+                    return Err(PlanError::Invalid(format!(
+                        "torque bounds of joint {} at s = {sm:.6} are invalid: [{lo}, {hi}]",
+                        i + 1
+                    )));
+                }
+                self.tau_lo[k * n + i] = lo;
+                self.tau_hi[k * n + i] = hi;
+            }
+        }
+        Ok(())
+    }
+
     /// Number of intervals N.
     pub fn intervals(&self) -> usize {
         self.s.len() - 1
@@ -149,10 +180,9 @@ impl PathSamples {
         for i in 0..n {
             let j = k * n + i;
             let (m, c, g) = (self.m[j], self.c[j], self.g[j]);
-            let t = self.tau_max[i];
-            // tau = (m + c Δ) a + c b + g ∈ [−t, t]
-            out.push(Row { l: m + c * d, k: c, h: t - g });
-            out.push(Row { l: -(m + c * d), k: -c, h: t + g });
+            // tau = (m + c Δ) a + c b + g ∈ [lo, hi]
+            out.push(Row { l: m + c * d, k: c, h: self.tau_hi[j] - g });
+            out.push(Row { l: -(m + c * d), k: -c, h: g - self.tau_lo[j] });
         }
         for i in 0..n {
             let a = self.qdd_max[i];

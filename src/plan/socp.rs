@@ -15,7 +15,7 @@
 //! ```text
 //! minimise   Σ 2Δs_k d_k  +  γ1 Σ 2Δs_k e_k  +  γ2 Σ r_{k,i}
 //! subject to b_0 = ṡ_0²,  b_N = ṡ_N²   (a_k = (b_{k+1} − b_k)/(2Δs_k))
-//!            −τ_max ≤ τ_k ≤ τ_max,   −q̈_max ≤ q' a_k + q'' (b_k + b_{k+1})/2 ≤ q̈_max
+//!            τ_lo,k ≤ τ_k ≤ τ_hi,k  (per interval: path-dependent bounds allowed),   −q̈_max ≤ q' a_k + q'' (b_k + b_{k+1})/2 ≤ q̈_max
 //!            b_k ≤ b_max,k  (joint and tool speed; b ≥ 0 follows from the first cone)
 //!            ‖(2c_k, b_k − 1)‖ ≤ b_k + 1 (interior k; c = √b fixed at the ends),
 //!            ‖(2, d_k − c_k − c_{k+1})‖ ≤ d_k + c_k + c_{k+1}
@@ -163,11 +163,11 @@ fn solve_scaled(
     };
     for k in 0..nn {
         for i in 0..nj {
-            let t = samples.tau_max[i];
-            let g = samples.g[k * nj + i];
+            let j = k * nj + i;
+            let g = samples.g[j];
             let r = tau_row(k, i);
-            bld.row(&r, t - g);
-            bld.row(&r.map(|(c, v)| (c, -v)), t + g);
+            bld.row(&r, samples.tau_hi[j] - g);
+            bld.row(&r.map(|(c, v)| (c, -v)), g - samples.tau_lo[j]);
             let amax = samples.qdd_max[i];
             if amax.is_finite() {
                 let j = k * nj + i;
