@@ -432,7 +432,7 @@ impl Task {
         let n = model.n_dof();
         let limits = resolve_limits(&raw.limits, &model).map_err(|(f, d)| field(&f, d))?;
         validate_planner(&raw.planner).map_err(|(f, d)| field(&f, d))?;
-        validate_rest(&raw, n).map_err(|(f, d)| field(&f, d))?;
+        validate_rest(&raw).map_err(|(f, d)| field(&f, d))?;
         let path_err = |source| TaskError::Path { file: file.into(), source };
         let p = &raw.path;
         let (path, curve, frame_normal): (Arc<dyn JointPath>, Option<Curve>, Option<FrameNormal>) = match p.kind {
@@ -645,9 +645,7 @@ fn resolve_limits(l: &LimitsSection, model: &RobotModel) -> Result<Limits, (Stri
 }
 
 fn validate_planner(p: &PlannerSection) -> Result<(), (String, String)> {
-    if !["socp", "reach", "shoot"].contains(&p.method.as_str()) {
-        return Err(("planner.method".into(), format!("unknown method \"{}\" (socp, reach, shoot)", p.method)));
-    }
+    p.method.parse::<Method>().map_err(|e| ("planner.method".to_string(), e))?;
     if p.grid < 2 || p.grid > 1_000_000 {
         return Err(("planner.grid".into(), format!("must be between 2 and 1000000, got {}", p.grid)));
     }
@@ -664,8 +662,7 @@ fn validate_planner(p: &PlannerSection) -> Result<(), (String, String)> {
     Ok(())
 }
 
-fn validate_rest(raw: &TaskFile, n: usize) -> Result<(), (String, String)> {
-    let _ = n;
+fn validate_rest(raw: &TaskFile) -> Result<(), (String, String)> {
     for (i, w) in raw.environment.walls.iter().enumerate() {
         let f = |s: &str| format!("environment.walls[{i}].{s}");
         if v3(w.normal).norm() < 1e-9 || w.normal.iter().any(|x| !x.is_finite()) {
