@@ -3,6 +3,9 @@
 
 use crate::plan::{self, Method, PathSamples, Plan, PlanSettings};
 use crate::plot::{write_png, Panel, Series};
+use crate::pvc::InadmissiblePolicy;
+use crate::sim::closed_loop::SimSummary;
+use crate::sim::scenario::{write_outputs, ControllerKind, Scenario};
 use crate::task::Task;
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -84,8 +87,8 @@ pub fn plan_command(o: &PlanOptions) -> Result<(PlanSummary, Plan), String> {
     let settings = settings_for(&task, o);
     settings.validate().map_err(|e| e.to_string())?;
     let t0 = std::time::Instant::now();
-    let samples =
-        PathSamples::new(&task.model, task.path.as_ref(), &task.limits, settings.grid).map_err(|e| e.to_string())?;
+    let samples = PathSamples::new(&task.model, task.path.as_ref(), &task.plan_limits(), settings.grid)
+        .map_err(|e| e.to_string())?;
     let sample_ms = t0.elapsed().as_secs_f64() * 1e3;
     let p = plan::solve(&samples, &settings).map_err(|e| e.to_string())?;
     let mut files = Vec::new();
@@ -227,8 +230,8 @@ pub fn sweep_energy_command(o: &PlanOptions) -> Result<(Vec<SweepPoint>, Vec<Str
     let mut settings = settings_for(&task, o);
     settings.method = Method::Socp;
     settings.gamma_rate = o.gamma_rate.unwrap_or(task.raw.planner.gamma_rate);
-    let samples =
-        PathSamples::new(&task.model, task.path.as_ref(), &task.limits, settings.grid).map_err(|e| e.to_string())?;
+    let samples = PathSamples::new(&task.model, task.path.as_ref(), &task.plan_limits(), settings.grid)
+        .map_err(|e| e.to_string())?;
     let mut points: Vec<SweepPoint> = Vec::new();
     for &g in &SWEEP_GAMMAS {
         settings.gamma_energy = g;
@@ -264,4 +267,83 @@ pub fn sweep_energy_command(o: &PlanOptions) -> Result<(Vec<SweepPoint>, Vec<Str
     write_png(&path, &[panel], 800)?;
     files.push(path.display().to_string());
     Ok((points, files))
+}
+
+/// Options of `pathvel simulate`.
+#[derive(Debug, Clone)]
+pub struct SimulateOptions {
+    /// Task file.
+    pub task: PathBuf,
+    /// Controller.
+    pub controller: ControllerKind,
+    /// Inadmissible policy override.
+    pub policy: Option<InadmissiblePolicy>,
+    /// Output folder.
+    pub out: Option<PathBuf>,
+    /// Show progress on stderr.
+    pub progress: bool,
+}
+
+/// `pathvel simulate`: one closed-loop run; returns the summary and the files written.
+///
+/// # Errors
+/// A message for a bad task, a non-Cartesian path, an infeasible plan or unwritable outputs.
+pub fn simulate_command(o: &SimulateOptions) -> Result<(SimSummary, Vec<String>), String> {
+    let task = Task::from_file(&o.task).map_err(|e| e.to_string())?;
+    let mut sc = Scenario::new(task, o.controller, o.policy)?;
+    let max = sc.settings.max_time;
+    let mut show = |t: f64| {
+        eprint!("\r{}: t = {t:6.2} s (max {max:.1} s)", o.controller);
+    };
+    let log = if o.progress { sc.run(Some(&mut show)) } else { sc.run(None) };
+    if o.progress {
+        eprintln!();
+    }
+    let summary = sc.summarize(&log);
+    let files = match &o.out {
+        Some(dir) => write_outputs(dir, &sc, &log, &o.controller.to_string())?,
+        None => Vec::new(),
+    };
+    Ok((summary, files))
+}
+
+/// A text table of simulation summaries, one row per run.
+pub fn summary_table(rows: &[SimSummary]) -> String {
+    let opt = |v: Option<f64>| v.map(|x| format!("{x:.4}")).unwrap_or_else(|| "-".into());
+    let mut s = format!(
+        "{:<10} {:>8} {:>10} {:>9} {:>11} {:>9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>9} {:>9}\n",
+        "controller",
+        "finished",
+        "duration_s",
+        "cycles",
+        "max_viol_nm",
+        "viol_cyc",
+        "inadm_cyc",
+        "limit_cyc",
+        "e_t_mm",
+        "e_n_mm",
+        "F_mean_n",
+        "F_std_n",
+        "solve_p99"
+    );
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "{:<10} {:>8} {:>10.4} {:>9} {:>11.4} {:>9} {:>9} {:>10} {:>10.4} {:>9.3} {:>9} {:>9} {:>9.1}",
+            r.controller,
+            r.finished,
+            r.duration_s,
+            r.cycles,
+            r.max_torque_violation_nm,
+            r.torque_violation_cycles,
+            r.inadmissible_cycles,
+            r.limited_cycles,
+            r.max_tangential_error_mm,
+            r.max_normal_error_mm,
+            opt(r.contact_force_mean_n),
+            opt(r.contact_force_std_n),
+            r.solve_us_p99
+        );
+    }
+    s
 }

@@ -12,15 +12,24 @@
 //!   paths parameterised by arc length, inverse kinematics and the path frame (§2, §5).
 //! * [`plan`] — offline time-optimal planning: Verscheure's SOCP (Clarabel), TOPP-RA
 //!   reachability and Bobrow shooting (§3–4).
+//! * [`impedance`] — Cartesian impedance control in the rotating path frame and its affine
+//!   form `τ = β1 σ̈ + β2` (§5).
+//! * [`pvc`] — instantaneous path velocity control: σ̈ bounds, inadmissible limits (§6).
+//! * [`control`] — the per-cycle interface of every path-velocity controller.
+//! * [`sim`] — the embedded simulator: true robot, contact walls, sensors, closed loop (§8).
 //! * [`task`] — the TOML task file every command reads.
 //! * [`report`] — the values `pathvel dynamics` prints; [`commands`] — the CLI verbs' work;
 //!   [`plot`] — PNG figures.
 
 pub mod commands;
+pub mod control;
 pub mod dynamics;
+pub mod impedance;
 pub mod model;
 pub mod path;
 pub mod plan;
 pub mod plot;
+pub mod pvc;
 pub mod report;
+pub mod sim;
 pub mod task;

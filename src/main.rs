@@ -2,10 +2,12 @@
 
 use clap::{Parser, Subcommand};
 use nalgebra::Vector3;
-use pathvel::commands::PlanOptions;
+use pathvel::commands::{PlanOptions, SimulateOptions};
 use pathvel::dynamics::Wrench;
 use pathvel::model::RobotModel;
 use pathvel::plan::Method;
+use pathvel::pvc::InadmissiblePolicy;
+use pathvel::sim::scenario::ControllerKind;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -22,6 +24,50 @@ enum Command {
     Dynamics(DynamicsArgs),
     /// Offline time-optimal plan of a task (SOCP, reachability or shooting).
     Plan(PlanArgs),
+    /// Closed-loop run on the embedded simulator (true robot, walls, sensors).
+    Simulate(SimulateArgs),
+}
+
+#[derive(clap::Args)]
+struct SimulateArgs {
+    /// Task file (TOML) with a Cartesian path.
+    #[arg(long)]
+    task: PathBuf,
+    /// nominal | pvc.
+    #[arg(long, default_value = "pvc")]
+    controller: ControllerKind,
+    /// PVC's policy for inadmissible limits: least_violation | decelerate (overrides the task).
+    #[arg(long)]
+    inadmissible: Option<InadmissiblePolicy>,
+    /// Print the JSON summary.
+    #[arg(long)]
+    json: bool,
+    /// Output folder for sim.csv and the figures.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+fn simulate(args: SimulateArgs) -> Result<(), String> {
+    use std::io::IsTerminal;
+    let opts = SimulateOptions {
+        task: args.task,
+        controller: args.controller,
+        policy: args.inadmissible,
+        out: args.out,
+        progress: std::io::stderr().is_terminal(),
+    };
+    let (summary, files) = pathvel::commands::simulate_command(&opts)?;
+    if args.json {
+        let mut v = serde_json::to_value(&summary).map_err(|e| e.to_string())?;
+        v["files"] = serde_json::json!(files);
+        println!("{}", serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?);
+    } else {
+        print!("{}", pathvel::commands::summary_table(&[summary]));
+        for f in files {
+            println!("wrote {f}");
+        }
+    }
+    Ok(())
 }
 
 #[derive(clap::Args)]
@@ -159,6 +205,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Dynamics(args) => dynamics(args),
         Command::Plan(args) => plan(args),
+        Command::Simulate(args) => simulate(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -6,7 +6,7 @@
 //! are relative to the file. [`Task::from_file`] parses, validates (errors name the field)
 //! and builds the model and the joint path; the README documents every field.
 
-use crate::model::{ModelError, RobotModel};
+use crate::model::{Friction, ModelError, RobotModel};
 use crate::path::{
     CartesianJointPath, Curve, EndCondition, FrameNormal, IkSolver, JointLinear, JointPath, JointSpline, PathError,
     Piecewise, Sampled, TaskSpace,
@@ -73,6 +73,12 @@ pub struct ModelSection {
     /// (seed 000: the model is 0.95 of the robot, `mass_scale = 1/0.95`).
     #[serde(default = "one")]
     pub mass_scale: f64,
+    /// The simulated plant's viscous friction per joint \[N m s/rad\] (default: the URDF's).
+    #[serde(default)]
+    pub plant_viscous: Option<Vec<f64>>,
+    /// The simulated plant's Coulomb friction per joint \[N m\] (default: the URDF's).
+    #[serde(default)]
+    pub plant_coulomb: Option<Vec<f64>>,
 }
 
 fn one() -> f64 {
@@ -220,6 +226,10 @@ pub struct PlannerSection {
     /// Path speed at the end.
     #[serde(default)]
     pub end_speed: f64,
+    /// Fraction of the torque limits the offline plan may use (seed 000: limits "artificially
+    /// set lower on purpose" leave headroom for feedback); the controllers keep the full limits.
+    #[serde(default = "one")]
+    pub torque_fraction: f64,
 }
 
 fn socp() -> String {
@@ -231,7 +241,15 @@ fn grid() -> usize {
 
 impl Default for PlannerSection {
     fn default() -> Self {
-        Self { method: socp(), grid: grid(), gamma_energy: 0.0, gamma_rate: 0.0, start_speed: 0.0, end_speed: 0.0 }
+        Self {
+            method: socp(),
+            grid: grid(),
+            gamma_energy: 0.0,
+            gamma_rate: 0.0,
+            start_speed: 0.0,
+            end_speed: 0.0,
+            torque_fraction: 1.0,
+        }
     }
 }
 
@@ -287,6 +305,19 @@ pub struct ImpedanceSection {
     /// Reference offset along the path-frame normal \[m\] (e.g. into a wall, for a contact force).
     #[serde(default)]
     pub normal_offset: f64,
+    /// Orientation stiffness (acceleration level) for 6+ joint arms on 3D paths \[1/s²\].
+    #[serde(default = "rot_stiffness")]
+    pub rotational_stiffness: f64,
+    /// Null-space joint damping of redundant arms \[1/s\].
+    #[serde(default = "null_damping")]
+    pub null_damping: f64,
+}
+
+fn rot_stiffness() -> f64 {
+    400.0
+}
+fn null_damping() -> f64 {
+    10.0
 }
 
 fn stiffness() -> Vec<f64> {
@@ -298,7 +329,14 @@ fn imp_mass() -> Vec<f64> {
 
 impl Default for ImpedanceSection {
     fn default() -> Self {
-        Self { stiffness: stiffness(), damping: None, mass: imp_mass(), normal_offset: 0.0 }
+        Self {
+            stiffness: stiffness(),
+            damping: None,
+            mass: imp_mass(),
+            normal_offset: 0.0,
+            rotational_stiffness: rot_stiffness(),
+            null_damping: null_damping(),
+        }
     }
 }
 
@@ -308,6 +346,9 @@ pub struct ControllerSection {
     /// Prediction horizon K (MPC).
     #[serde(default)]
     pub horizon: Option<usize>,
+    /// PVC's policy for inadmissible limits: `least_violation` (default) or `decelerate`.
+    #[serde(default)]
+    pub inadmissible: Option<String>,
     /// Any further controller-specific settings are kept as TOML for their module.
     #[serde(default, flatten)]
     pub extra: toml::Table,
@@ -326,6 +367,10 @@ pub struct RatesSection {
     /// Maximum simulated time \[s\].
     #[serde(default = "max_time")]
     pub max_time_s: f64,
+    /// Simulated time before t = 0 with the reference held at the path start, so the robot
+    /// settles against walls and gravity \[s\].
+    #[serde(default)]
+    pub settle_s: f64,
 }
 
 fn control_hz() -> f64 {
@@ -340,7 +385,7 @@ fn max_time() -> f64 {
 
 impl Default for RatesSection {
     fn default() -> Self {
-        Self { control_hz: control_hz(), sim_substeps: substeps(), max_time_s: max_time() }
+        Self { control_hz: control_hz(), sim_substeps: substeps(), max_time_s: max_time(), settle_s: 0.0 }
     }
 }
 
@@ -430,6 +475,15 @@ impl Task {
         }
         let model = Arc::new(RobotModel::from_urdf_file_with_tool(&urdf, raw.model.tool_link.as_deref())?);
         let n = model.n_dof();
+        for (name, v) in
+            [("model.plant_viscous", &raw.model.plant_viscous), ("model.plant_coulomb", &raw.model.plant_coulomb)]
+        {
+            if let Some(v) = v {
+                if v.len() != n || v.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
+                    return Err(field(name, format!("needs {n} finite entries ≥ 0, got {v:?}")));
+                }
+            }
+        }
         let limits = resolve_limits(&raw.limits, &model).map_err(|(f, d)| field(&f, d))?;
         validate_planner(&raw.planner).map_err(|(f, d)| field(&f, d))?;
         validate_rest(&raw).map_err(|(f, d)| field(&f, d))?;
@@ -486,9 +540,24 @@ impl Task {
         }
     }
 
-    /// The simulated plant: the model with the task's deviations.
+    /// The limits the offline plan uses: the task's, torques scaled by `planner.torque_fraction`.
+    pub fn plan_limits(&self) -> Limits {
+        let mut l = self.limits.clone();
+        l.torque.iter_mut().for_each(|t| *t *= self.raw.planner.torque_fraction);
+        l
+    }
+
+    /// The simulated plant: the model with the task's deviations (masses, friction).
     pub fn plant_model(&self) -> RobotModel {
-        self.model.with_mass_scale(self.raw.model.mass_scale)
+        let m = self.model.with_mass_scale(self.raw.model.mass_scale);
+        let mut friction: Vec<Friction> = m.joints.iter().map(|j| j.friction).collect();
+        if let Some(v) = &self.raw.model.plant_viscous {
+            friction.iter_mut().zip(v).for_each(|(f, v)| f.viscous = *v);
+        }
+        if let Some(c) = &self.raw.model.plant_coulomb {
+            friction.iter_mut().zip(c).for_each(|(f, c)| f.coulomb = *c);
+        }
+        m.with_friction(&friction)
     }
 }
 
@@ -646,6 +715,9 @@ fn resolve_limits(l: &LimitsSection, model: &RobotModel) -> Result<Limits, (Stri
 
 fn validate_planner(p: &PlannerSection) -> Result<(), (String, String)> {
     p.method.parse::<Method>().map_err(|e| ("planner.method".to_string(), e))?;
+    if !(p.torque_fraction > 0.0 && p.torque_fraction <= 1.0) {
+        return Err(("planner.torque_fraction".into(), format!("must be in (0, 1], got {}", p.torque_fraction)));
+    }
     if p.grid < 2 || p.grid > 1_000_000 {
         return Err(("planner.grid".into(), format!("must be between 2 and 1000000, got {}", p.grid)));
     }
@@ -712,6 +784,18 @@ fn validate_rest(raw: &TaskFile) -> Result<(), (String, String)> {
     }
     if r.sim_substeps == 0 || r.sim_substeps > 1000 {
         return Err(("rates.sim_substeps".into(), format!("must be 1..=1000, got {}", r.sim_substeps)));
+    }
+    if !(r.settle_s >= 0.0 && r.settle_s <= 600.0) {
+        return Err(("rates.settle_s".into(), format!("must be in [0, 600], got {}", r.settle_s)));
+    }
+    if !(imp.rotational_stiffness > 0.0 && imp.rotational_stiffness.is_finite()) {
+        return Err(("impedance.rotational_stiffness".into(), "must be positive".into()));
+    }
+    if !(imp.null_damping >= 0.0 && imp.null_damping.is_finite()) {
+        return Err(("impedance.null_damping".into(), "must be finite and ≥ 0".into()));
+    }
+    if let Some(p) = &raw.controller.inadmissible {
+        p.parse::<crate::pvc::InadmissiblePolicy>().map_err(|e| ("controller.inadmissible".to_string(), e))?;
     }
     if !(r.max_time_s > 0.0 && r.max_time_s.is_finite()) {
         return Err(("rates.max_time_s".into(), format!("must be positive, got {}", r.max_time_s)));

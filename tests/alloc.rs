@@ -116,3 +116,45 @@ fn path_evaluation_in_the_loop_allocates_nothing() {
     });
     assert_eq!(count, 0, "path evaluation allocated {count} times");
 }
+
+#[test]
+fn closed_loop_cycle_allocates_nothing() {
+    use pathvel::control::Command;
+    use pathvel::impedance::Measured;
+    use pathvel::sim::scenario::{ControllerKind, Scenario};
+    use pathvel::sim::{Plant, Sensors};
+    for (rel, kind) in [
+        ("models/tasks/wall_2link.toml", ControllerKind::Pvc),
+        ("models/tasks/inadmissible_2link.toml", ControllerKind::Pvc),
+        ("models/tasks/polyline_panda.toml", ControllerKind::Nominal),
+    ] {
+        let task = pathvel::task::Task::from_file(common::root().join(rel)).unwrap();
+        let mut sc = Scenario::new(task, kind, None).unwrap();
+        let n = sc.plant.n_dof();
+        let mut sensors = Sensors::zeros(n);
+        let mut cmd = Command::default();
+        let dt = sc.settings.period;
+        let mut cycle = |sc: &mut Scenario, k: usize| {
+            sc.plant.measure(&mut sensors);
+            let m = Measured {
+                sigma: sc.robot.sigma,
+                sigma_d: sc.robot.sigma_d,
+                q: sensors.q.as_slice(),
+                qd: sensors.qd.as_slice(),
+                force: sensors.force,
+            };
+            sc.controller.step(k as f64 * dt, &m, &mut cmd);
+            sc.robot.torques(&sensors, cmd.sigma_dd);
+            sc.plant.advance(sc.robot.tau_app.as_slice(), dt);
+            sc.robot.integrate(cmd.sigma_dd, dt);
+        };
+        cycle(&mut sc, 0);
+        let count = allocations_in(|| {
+            for k in 1..300 {
+                cycle(&mut sc, k);
+            }
+        });
+        assert_eq!(count, 0, "{rel}: {count} allocations in 299 control cycles");
+        assert!(sc.robot.sigma > 0.0, "{rel}: the loop ran");
+    }
+}

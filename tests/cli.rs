@@ -163,3 +163,65 @@ fn plan_reports_bad_tasks_clearly() {
         assert_fails_with(args, msg);
     }
 }
+
+#[test]
+fn simulate_json_has_the_contract_keys() {
+    let dir = std::env::temp_dir().join(format!("pathvel-sim-{}", std::process::id()));
+    let out = pathvel(&[
+        "simulate",
+        "--task",
+        "models/tasks/wall_2link.toml",
+        "--controller",
+        "pvc",
+        "--json",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    for key in [
+        "controller",
+        "finished",
+        "duration_s",
+        "cycles",
+        "max_torque_violation_nm",
+        "torque_violation_cycles",
+        "inadmissible_cycles",
+        "limited_cycles",
+        "max_tangential_error_mm",
+        "max_normal_error_mm",
+        "contact_force_mean_n",
+        "contact_force_std_n",
+        "solve_us_p50",
+        "solve_us_p99",
+        "solve_us_max",
+    ] {
+        assert!(v.get(key).is_some(), "missing key {key}: {v}");
+    }
+    assert_eq!(v["controller"], "pvc");
+    assert_eq!(v["finished"], true);
+    // The series-spring contact force of the task file's comment.
+    assert!((v["contact_force_mean_n"].as_f64().unwrap() - 0.2).abs() < 0.02, "{v}");
+    for f in ["sim.csv", "sim_speed.png", "sim_torque.png", "sim_contact.png", "sim_path.png"] {
+        let meta = std::fs::metadata(dir.join(f)).unwrap_or_else(|_| panic!("{f} written"));
+        assert!(meta.len() > 1000, "{f} is not empty");
+    }
+    let csv = std::fs::read_to_string(dir.join("sim.csv")).unwrap();
+    assert!(csv.starts_with("t,sigma,sigma_dot,"), "header");
+    assert_eq!(csv.lines().count(), v["cycles"].as_u64().unwrap() as usize + 1);
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn simulate_rejects_bad_input() {
+    assert_fails_with(
+        &["simulate", "--task", "models/tasks/wall_2link.toml", "--controller", "magic"],
+        "unknown controller",
+    );
+    assert_fails_with(&["simulate", "--task", "models/tasks/spline_ur5.toml"], "needs a Cartesian path");
+    assert_fails_with(&["simulate", "--task", "models/tasks/nope.toml"], "nope.toml");
+    assert_fails_with(
+        &["simulate", "--task", "models/tasks/wall_2link.toml", "--inadmissible", "pray"],
+        "unknown inadmissible policy",
+    );
+}

@@ -20,7 +20,7 @@ mod spline;
 
 pub use curve::{Curve, CurvePoint, Piecewise, Sampled, Segment};
 pub use frame::{FrameNormal, PathFrame};
-pub use ik::{CartesianJointPath, IkSolver, TaskSpace, IK_TOLERANCE};
+pub use ik::{rotation_log, CartesianJointPath, IkSolver, TaskSpace, IK_TOLERANCE};
 pub use spline::{CubicSpline, EndCondition, JointLinear, JointSpline};
 
 use nalgebra::DVector;

@@ -1,0 +1,500 @@
+//! Cartesian impedance control along a path, in the rotating path frame (FORMULATION §5,
+//! seed 000 eqs. 12, 17–22).
+//!
+//! Reference `x_r(σ) = c(σ) + δ n(σ)` (the curve `c`, optionally offset by `δ` along the
+//! path-frame normal, e.g. into a wall). With the path frame `R(σ)` (first `d` columns:
+//! tangent, normal[, binormal]; `d = 2` for a curve in a plane, `3` for a curve on a
+//! surface), the deviation `e = x(q) − x_r(σ)` is regulated in the path frame to the target
+//!
+//! ```text
+//! M_v ë_D + D_v ė_D + K_v e_D = f_D,      e_D = Rᵀ e,  f_D = Rᵀ F
+//! ```
+//!
+//! which gives the desired tool acceleration
+//! `ẍ* = x_r' σ̈ + x_r'' σ̇² + R (ë_D* − R̈ᵀ e − 2 Ṙᵀ ė)` with `Ṙ = R' σ̇`,
+//! `R̈ = R' σ̈ + R'' σ̇²`. Arms with at least six joints on a 3D path also hold the tool
+//! orientation (an acceleration-level PD on the rotation error to the orientation at the
+//! path's start); joints beyond the task dimension are damped in the null space. The task
+//! acceleration maps to joints with the model, `q̈* = J⁺ (a* − J̇ q̇)` (minimum norm), and
+//!
+//! ```text
+//! τ = M̂ q̈* + Ĉ q̇ + Ĝ + F̂(q̇) − Jᵀ F  =  β1(q, σ) σ̈ + β2(σ, σ̇, q, q̇, F)      (6)
+//! ```
+//!
+//! [`Impedance::affine`] computes `β1, β2` (CRBA + RNEA bias);
+//! [`Impedance::torque`] evaluates `τ(σ̈)` directly (inverse dynamics by RNEA) and serves
+//! as the independent check of the affine form. Both allocate nothing after
+//! [`Impedance::new`].
+
+use crate::dynamics::{self, Workspace, Wrench};
+use crate::model::RobotModel;
+use crate::path::{rotation_log, Curve, CurvePoint, FrameNormal, PathFrame};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use std::sync::Arc;
+use thiserror::Error;
+
+/// Set-up errors of the impedance controller.
+#[derive(Debug, Error, PartialEq)]
+pub enum ImpedanceError {
+    /// A setting is out of range.
+    #[error("impedance: {0}")]
+    Invalid(String),
+}
+
+/// Target impedance and the gains of the remaining task directions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ImpedanceSettings {
+    /// `diag(K_v)` along (tangent, normal[, binormal]) \[N/m\] (seed: 750, 30).
+    pub stiffness: Vec<f64>,
+    /// `diag(D_v)` \[N s/m\].
+    pub damping: Vec<f64>,
+    /// `diag(M_v)` \[kg\].
+    pub mass: Vec<f64>,
+    /// Reference offset `δ` along the path-frame normal \[m\].
+    pub normal_offset: f64,
+    /// Orientation stiffness, acceleration level \[1/s²\] (6+ joint arms on 3D paths).
+    pub rotational_stiffness: f64,
+    /// Null-space joint damping \[1/s\] (redundant arms).
+    pub null_damping: f64,
+}
+
+impl Default for ImpedanceSettings {
+    fn default() -> Self {
+        Self::critically_damped(vec![750.0, 30.0], vec![1.0, 1.0])
+    }
+}
+
+impl ImpedanceSettings {
+    /// Stiffness and mass with critical damping `D = 2 √(K M)`.
+    pub fn critically_damped(stiffness: Vec<f64>, mass: Vec<f64>) -> Self {
+        let damping = stiffness.iter().zip(&mass).map(|(k, m)| 2.0 * (k * m).sqrt()).collect();
+        Self { stiffness, damping, mass, normal_offset: 0.0, rotational_stiffness: 400.0, null_damping: 10.0 }
+    }
+
+    /// Checks dimensions (2 or 3, all equal) and signs.
+    ///
+    /// # Errors
+    /// [`ImpedanceError::Invalid`] naming the setting.
+    pub fn validate(&self) -> Result<(), ImpedanceError> {
+        let d = self.stiffness.len();
+        let bad = |s: String| Err(ImpedanceError::Invalid(s));
+        if !(2..=3).contains(&d) {
+            return bad(format!("stiffness needs 2 (planar) or 3 entries, got {d}"));
+        }
+        if self.damping.len() != d || self.mass.len() != d {
+            return bad(format!("stiffness, damping and mass need {d} entries each"));
+        }
+        let pos = |v: &[f64]| v.iter().all(|x| x.is_finite() && *x > 0.0);
+        if !pos(&self.stiffness) || !pos(&self.mass) || !self.damping.iter().all(|x| x.is_finite() && *x >= 0.0) {
+            return bad("stiffness and mass must be positive, damping ≥ 0".into());
+        }
+        let finite = self.normal_offset.is_finite()
+            && self.rotational_stiffness.is_finite()
+            && self.rotational_stiffness > 0.0
+            && self.null_damping.is_finite()
+            && self.null_damping >= 0.0;
+        if !finite {
+            return bad("normal offset, rotational stiffness and null damping must be finite (stiffness > 0)".into());
+        }
+        Ok(())
+    }
+
+    /// Task dimension `d`.
+    pub fn dims(&self) -> usize {
+        self.stiffness.len()
+    }
+}
+
+/// The controller's view of the robot and path at one instant.
+#[derive(Debug, Clone, Copy)]
+pub struct Measured<'a> {
+    /// Path position of the reference σ \[m\].
+    pub sigma: f64,
+    /// Path speed σ̇ \[m/s\].
+    pub sigma_d: f64,
+    /// Joint positions \[rad\].
+    pub q: &'a [f64],
+    /// Joint velocities \[rad/s\].
+    pub qd: &'a [f64],
+    /// Force the environment applies to the tool, world axes \[N\].
+    pub force: Vector3<f64>,
+}
+
+/// Deviation from the reference in the path frame (entries beyond `d` are zero).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Deviation {
+    /// `e_D = Rᵀ (x − x_r)` \[m\].
+    pub e: Vector3<f64>,
+    /// `ė_D` \[m/s\].
+    pub ed: Vector3<f64>,
+    /// Reference point `x_r(σ)` \[m\].
+    pub reference: Vector3<f64>,
+    /// Tool position `x(q)` \[m\].
+    pub tool: Vector3<f64>,
+}
+
+/// Cartesian impedance controller on a model (the controller's or, for tests, the plant's).
+#[derive(Debug, Clone)]
+pub struct Impedance {
+    model: Arc<RobotModel>,
+    curve: Curve,
+    normal: FrameNormal,
+    settings: ImpedanceSettings,
+    d: usize,
+    /// Fixed world basis of the translational task space (columns; `d` used).
+    basis: Matrix3<f64>,
+    /// Orientation reference, when the orientation is controlled.
+    orientation: Option<Matrix3<f64>>,
+    range: (f64, f64),
+    ws: Workspace,
+    /// Task Jacobian, `m × n`.
+    jt: DMatrix<f64>,
+    /// `J Jᵀ + λ I`, then its Cholesky factor.
+    gram: DMatrix<f64>,
+    rhs: DVector<f64>,
+    x0: DVector<f64>,
+    x1: DVector<f64>,
+    tmp: DVector<f64>,
+    fric: DVector<f64>,
+    /// `β1` of the last [`Impedance::affine`] call \[N m s²/m\].
+    pub beta1: DVector<f64>,
+    /// `β2` of the last [`Impedance::affine`] call \[N m\].
+    pub beta2: DVector<f64>,
+    /// Deviation of the last call.
+    pub deviation: Deviation,
+}
+
+/// Kinematic quantities of one evaluation.
+struct Kin {
+    x: Vector3<f64>,
+    xd: Vector3<f64>,
+    omega: Vector3<f64>,
+    rot: Matrix3<f64>,
+    jdqd_lin: Vector3<f64>,
+    jdqd_ang: Vector3<f64>,
+}
+
+impl Impedance {
+    /// Builds the controller; `q_start` is the arm at the path start (orientation reference).
+    ///
+    /// # Errors
+    /// [`ImpedanceError`] for bad settings or a task dimension the arm cannot serve.
+    pub fn new(
+        model: Arc<RobotModel>,
+        curve: Curve,
+        normal: FrameNormal,
+        settings: ImpedanceSettings,
+        q_start: &[f64],
+    ) -> Result<Self, ImpedanceError> {
+        settings.validate()?;
+        let n = model.n_dof();
+        let d = settings.dims();
+        if q_start.len() != n {
+            return Err(ImpedanceError::Invalid(format!("q_start has {} entries, the model {n}", q_start.len())));
+        }
+        if n < d {
+            return Err(ImpedanceError::Invalid(format!("{d}-dimensional impedance needs ≥ {d} joints, got {n}")));
+        }
+        let r0 = PathFrame::at(&curve.eval(0.0), normal).r;
+        let basis = match (d, normal) {
+            (2, FrameNormal::InPlane(_)) => r0,
+            (2, FrameNormal::Surface(_)) => {
+                return Err(ImpedanceError::Invalid(
+                    "2 stiffness entries (planar) need a planar path frame; give 3 for a surface".into(),
+                ))
+            }
+            _ => Matrix3::identity(),
+        };
+        let mut ws = Workspace::new(&model);
+        let orientation = if d == 3 && n >= 6 {
+            Some(dynamics::tool_pose(&model, &mut ws, q_start).rotation.to_rotation_matrix().into_inner())
+        } else {
+            None
+        };
+        let m = d + if orientation.is_some() { 3 } else { 0 };
+        let range = (0.0, curve.length());
+        Ok(Self {
+            curve,
+            normal,
+            settings,
+            d,
+            basis,
+            orientation,
+            range,
+            ws,
+            jt: DMatrix::zeros(m, n),
+            gram: DMatrix::zeros(m, m),
+            rhs: DVector::zeros(m),
+            x0: DVector::zeros(n),
+            x1: DVector::zeros(n),
+            tmp: DVector::zeros(n),
+            fric: DVector::zeros(n),
+            beta1: DVector::zeros(n),
+            beta2: DVector::zeros(n),
+            deviation: Deviation::default(),
+            model,
+        })
+    }
+
+    /// The model the torques are computed with.
+    pub fn model(&self) -> &Arc<RobotModel> {
+        &self.model
+    }
+
+    /// Task dimension `d` (2 planar, 3 spatial).
+    pub fn dims(&self) -> usize {
+        self.d
+    }
+
+    /// Settings in use.
+    pub fn settings(&self) -> &ImpedanceSettings {
+        &self.settings
+    }
+
+    /// The fixed world basis of the translational task space (first `d` columns).
+    pub fn basis(&self) -> &Matrix3<f64> {
+        &self.basis
+    }
+
+    /// Reference point, its σ-derivatives and the frame at `σ` (clamped to the path).
+    pub fn reference(&self, sigma: f64) -> (CurvePoint, PathFrame) {
+        let cp = self.curve.eval(sigma.clamp(self.range.0, self.range.1));
+        let f = PathFrame::at(&cp, self.normal);
+        let off = self.settings.normal_offset;
+        let point = CurvePoint {
+            p: cp.p + f.r.column(1) * off,
+            d1: cp.d1 + f.dr.column(1) * off,
+            d2: cp.d2 + f.ddr.column(1) * off,
+            d3: cp.d3,
+        };
+        (point, f)
+    }
+
+    fn mask(&self, mut v: Vector3<f64>) -> Vector3<f64> {
+        if self.d == 2 {
+            v.z = 0.0;
+        }
+        v
+    }
+
+    fn kinematics(&mut self, q: &[f64], qd: &[f64]) -> Kin {
+        let jd = dynamics::jdot_qdot(&self.model, &mut self.ws, q, qd);
+        let pose = dynamics::tool_pose(&self.model, &mut self.ws, q);
+        dynamics::jacobian(&self.model, &mut self.ws, q);
+        let (mut xd, mut omega) = (Vector3::zeros(), Vector3::zeros());
+        for (i, &v) in qd.iter().enumerate() {
+            for r in 0..3 {
+                xd[r] += self.ws.jac[(r, i)] * v;
+                omega[r] += self.ws.jac[(r + 3, i)] * v;
+            }
+        }
+        // Task Jacobian rows: basis-projected translation, then rotation.
+        let n = q.len();
+        for i in 0..n {
+            let lin = Vector3::new(self.ws.jac[(0, i)], self.ws.jac[(1, i)], self.ws.jac[(2, i)]);
+            for r in 0..self.d {
+                self.jt[(r, i)] = self.basis.column(r).dot(&lin);
+            }
+            if self.orientation.is_some() {
+                for r in 0..3 {
+                    self.jt[(self.d + r, i)] = self.ws.jac[(r + 3, i)];
+                }
+            }
+        }
+        Kin {
+            x: pose.translation.vector,
+            xd,
+            omega,
+            rot: pose.rotation.to_rotation_matrix().into_inner(),
+            jdqd_lin: Vector3::new(jd[0], jd[1], jd[2]),
+            jdqd_ang: Vector3::new(jd[3], jd[4], jd[5]),
+        }
+    }
+
+    /// The target impedance (5) solved for `ë_D`.
+    fn target(&self, e_d: &Vector3<f64>, ed_d: &Vector3<f64>, f_d: &Vector3<f64>) -> Vector3<f64> {
+        let s = &self.settings;
+        let mut edd_d = Vector3::zeros();
+        for i in 0..self.d {
+            edd_d[i] = (f_d[i] - s.damping[i] * ed_d[i] - s.stiffness[i] * e_d[i]) / s.mass[i];
+        }
+        edd_d
+    }
+
+    /// Desired tool accelerations split in the σ̈-free part and the σ̈ coefficient, plus
+    /// the deviation. Uses the frame at σ.
+    fn task_acceleration(&mut self, m: &Measured, k: &Kin) -> (Vector3<f64>, Vector3<f64>) {
+        let (xr, f) = self.reference(m.sigma);
+        let sd = m.sigma_d;
+        let e = k.x - xr.p;
+        let ed = k.xd - xr.d1 * sd;
+        let rd = f.dr * sd;
+        let e_d = self.mask(f.r.transpose() * e);
+        let ed_d = self.mask(rd.transpose() * e + f.r.transpose() * ed);
+        let f_d = self.mask(f.r.transpose() * m.force);
+        let edd_d = self.target(&e_d, &ed_d, &f_d);
+        // ë = R (ë_D − R̈ᵀ e − 2 Ṙᵀ ė), R̈ = R' σ̈ + R'' σ̇².
+        let free = f.r * self.mask(edd_d - (f.ddr * (sd * sd)).transpose() * e - 2.0 * rd.transpose() * ed);
+        let coef = -(f.r * self.mask(f.dr.transpose() * e));
+        self.deviation = Deviation { e: e_d, ed: ed_d, reference: xr.p, tool: k.x };
+        (xr.d2 * (sd * sd) + free, xr.d1 + coef)
+    }
+
+    /// Fills `rhs` with the task-space right-hand side for a desired tool acceleration.
+    fn task_rhs(&mut self, xdd: &Vector3<f64>, k: &Kin, with_bias: bool) {
+        let lin = if with_bias { xdd - k.jdqd_lin } else { *xdd };
+        for r in 0..self.d {
+            self.rhs[r] = self.basis.column(r).dot(&lin);
+        }
+        if let Some(rref) = &self.orientation {
+            let d = self.d;
+            if with_bias {
+                let err = rotation_log(&(k.rot * rref.transpose()));
+                let kr = self.settings.rotational_stiffness;
+                let alpha = err * -kr - k.omega * (2.0 * kr.sqrt()) - k.jdqd_ang;
+                for r in 0..3 {
+                    self.rhs[d + r] = alpha[r];
+                }
+            } else {
+                for r in 0..3 {
+                    self.rhs[d + r] = 0.0;
+                }
+            }
+        }
+    }
+
+    /// Factorises `J Jᵀ + λ I` (λ tiny: regularises singular configurations).
+    fn factor(&mut self) {
+        let (m, n) = self.jt.shape();
+        let mut scale: f64 = 0.0;
+        for r in 0..m {
+            for c in 0..=r {
+                let mut v = 0.0;
+                for i in 0..n {
+                    v += self.jt[(r, i)] * self.jt[(c, i)];
+                }
+                self.gram[(r, c)] = v;
+                self.gram[(c, r)] = v;
+            }
+            scale = scale.max(self.gram[(r, r)]);
+        }
+        let lambda = 1e-12 * scale.max(1e-12);
+        for r in 0..m {
+            self.gram[(r, r)] += lambda;
+        }
+        dynamics::cholesky_in_place(&mut self.gram);
+    }
+
+    /// `out = J⁺ rhs` with the factor of [`Self::factor`].
+    fn min_norm(&mut self, which: u8) {
+        dynamics::cholesky_solve_in_place(&self.gram, self.rhs.as_mut_slice());
+        let out = if which == 0 { &mut self.x0 } else { &mut self.x1 };
+        out.fill(0.0);
+        let (m, n) = self.jt.shape();
+        for i in 0..n {
+            for r in 0..m {
+                out[i] += self.jt[(r, i)] * self.rhs[r];
+            }
+        }
+    }
+
+    /// Adds the null-space damping `(I − J⁺J)(−k q̇)` to `x0` (redundant arms only).
+    fn null_space(&mut self, qd: &[f64]) {
+        let (m, n) = self.jt.shape();
+        if m >= n || self.settings.null_damping == 0.0 {
+            return;
+        }
+        let k = self.settings.null_damping;
+        for r in 0..m {
+            let mut v = 0.0;
+            for i in 0..n {
+                v += self.jt[(r, i)] * (-k * qd[i]);
+            }
+            self.rhs[r] = v;
+        }
+        dynamics::cholesky_solve_in_place(&self.gram, self.rhs.as_mut_slice());
+        for i in 0..n {
+            let mut proj = 0.0;
+            for r in 0..m {
+                proj += self.jt[(r, i)] * self.rhs[r];
+            }
+            self.x0[i] += -k * qd[i] - proj;
+        }
+    }
+
+    fn check(&self, m: &Measured) -> bool {
+        let n = self.model.n_dof();
+        m.q.len() == n && m.qd.len() == n
+    }
+
+    /// Computes `β1`, `β2` of (6) into [`Self::beta1`], [`Self::beta2`] (and the deviation).
+    ///
+    /// # Panics
+    /// If `q` or `qd` do not have one entry per joint (callers validate inputs).
+    pub fn affine(&mut self, m: &Measured) {
+        assert!(self.check(m), "impedance: q/qd length differs from the model's joints");
+        let k = self.kinematics(m.q, m.qd);
+        self.factor();
+        let (free, coef) = self.task_acceleration(m, &k);
+        self.task_rhs(&free, &k, true);
+        self.min_norm(0);
+        self.null_space(m.qd);
+        self.task_rhs(&coef, &k, false);
+        self.min_norm(1);
+        // β1 = M̂ x1, β2 = M̂ x0 + Ĉ q̇ + Ĝ + F̂ − Jᵀ F.
+        dynamics::friction(&self.model, m.qd, self.fric.as_mut_slice());
+        let bias = dynamics::bias(&self.model, &mut self.ws, m.q, m.qd);
+        self.tmp.copy_from(bias);
+        self.tmp += &self.fric;
+        // ws.jac still holds the Jacobian: bias and crba write only tau and mass.
+        for i in 0..self.tmp.len() {
+            let col = Vector3::new(self.ws.jac[(0, i)], self.ws.jac[(1, i)], self.ws.jac[(2, i)]);
+            self.tmp[i] -= col.dot(&m.force);
+        }
+        let mass = dynamics::crba(&self.model, &mut self.ws, m.q);
+        mass.mul_to(&self.x1, &mut self.beta1);
+        mass.mul_to(&self.x0, &mut self.beta2);
+        self.beta2 += &self.tmp;
+    }
+
+    /// Evaluates `τ(σ̈)` directly — `R̈` and `ẍ_r` with this σ̈, inverse dynamics by RNEA
+    /// with the measured force as tool wrench — into `out`. Independent of [`Self::affine`]
+    /// (which it verifies).
+    ///
+    /// # Panics
+    /// If `q`, `qd` or `out` do not have one entry per joint.
+    pub fn torque(&mut self, m: &Measured, sigma_dd: f64, out: &mut [f64]) {
+        assert!(self.check(m) && out.len() == m.q.len(), "impedance: wrong vector length");
+        let k = self.kinematics(m.q, m.qd);
+        self.factor();
+        let (xr, f) = self.reference(m.sigma);
+        let sd = m.sigma_d;
+        let e = k.x - xr.p;
+        let ed = k.xd - xr.d1 * sd;
+        let rd = f.dr * sd;
+        let rdd = f.dr * sigma_dd + f.ddr * (sd * sd);
+        let e_d = self.mask(f.r.transpose() * e);
+        let ed_d = self.mask(rd.transpose() * e + f.r.transpose() * ed);
+        let f_d = self.mask(f.r.transpose() * m.force);
+        let edd_d = self.target(&e_d, &ed_d, &f_d);
+        let edd = f.r * self.mask(edd_d - rdd.transpose() * e - 2.0 * rd.transpose() * ed);
+        let xdd = xr.d1 * sigma_dd + xr.d2 * (sd * sd) + edd;
+        self.task_rhs(&xdd, &k, true);
+        self.min_norm(0);
+        self.null_space(m.qd);
+        let wrench = Wrench::force(m.force);
+        let tau = dynamics::rnea(&self.model, &mut self.ws, m.q, m.qd, self.x0.as_slice(), Some(&wrench));
+        out.copy_from_slice(tau.as_slice());
+        dynamics::friction(&self.model, m.qd, self.fric.as_mut_slice());
+        for (o, f) in out.iter_mut().zip(self.fric.iter()) {
+            *o += f;
+        }
+    }
+
+    /// `τ = β1 σ̈ + β2` from the last [`Self::affine`] call, into `out`.
+    pub fn torque_from_affine(&self, sigma_dd: f64, out: &mut [f64]) {
+        for ((o, b1), b2) in out.iter_mut().zip(self.beta1.iter()).zip(self.beta2.iter()) {
+            *o = b1 * sigma_dd + b2;
+        }
+    }
+}

@@ -1,0 +1,102 @@
+//! Cartesian impedance control along a path (FORMULATION §5): the affine form
+//! `τ(σ̈) = β1 σ̈ + β2` against the direct RNEA evaluation at random states, and the
+//! closed-loop deviation of a perfect model against the analytic solution of the target
+//! impedance ODE `M ë + D ė + K e = 0` in the rotating path frame.
+
+mod common;
+
+use common::{root, Rng};
+use nalgebra::Vector3;
+use pathvel::control::{Command, PathController};
+use pathvel::impedance::Measured;
+use pathvel::sim::closed_loop::{self, LoopSettings, RobotSide};
+use pathvel::sim::scenario::impedance_for;
+use pathvel::sim::{Environment, SensorSettings, SimPlant};
+use pathvel::task::Task;
+
+fn task(rel: &str) -> Task {
+    Task::from_file(root().join(rel)).expect("task loads")
+}
+
+#[test]
+fn affine_form_matches_direct_inverse_dynamics() {
+    for rel in ["models/tasks/wall_2link.toml", "tests/data/tasks/arc_2link.toml", "models/tasks/polyline_panda.toml"] {
+        let t = task(rel);
+        let (mut imp, q0) = impedance_for(&t).unwrap();
+        let n = q0.len();
+        let len = t.path.range().1;
+        let mut rng = Rng(11);
+        let (mut tau, mut direct) = (vec![0.0; n], vec![0.0; n]);
+        for _ in 0..50 {
+            let q: Vec<f64> = q0.iter().map(|x| x + rng.uniform(-0.2, 0.2)).collect();
+            let qd = rng.vec(n, -1.0, 1.0);
+            let force = Vector3::new(rng.uniform(-2.0, 2.0), rng.uniform(-2.0, 2.0), rng.uniform(-2.0, 2.0));
+            let m = Measured { sigma: rng.uniform(0.0, len), sigma_d: rng.uniform(0.0, 1.0), q: &q, qd: &qd, force };
+            imp.affine(&m);
+            for sdd in [-3.0, 0.0, 0.7, 5.0] {
+                imp.torque_from_affine(sdd, &mut tau);
+                imp.torque(&m, sdd, &mut direct);
+                for i in 0..n {
+                    let scale = direct[i].abs().max(1.0);
+                    assert!(
+                        (tau[i] - direct[i]).abs() <= 1e-10 * scale,
+                        "{rel}: joint {i}: {} vs {}",
+                        tau[i],
+                        direct[i]
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// Commands a constant σ̈ = 0: the reference moves at its initial speed.
+struct Coast;
+
+impl PathController for Coast {
+    fn name(&self) -> &str {
+        "coast"
+    }
+    fn step(&mut self, _t: f64, _input: &Measured, out: &mut Command) {
+        *out = Command::default();
+    }
+}
+
+#[test]
+fn perfect_model_deviation_follows_the_target_impedance() {
+    // Perfect model, no contact, no saturation: e_D obeys M ë + D ė + K e = 0 per axis
+    // (critically damped: e(t) = (e0 + (ė0 + ω e0) t) e^{−ωt}, ω = √(K/M)), also while the
+    // frame rotates along the arc.
+    let t = task("tests/data/tasks/arc_2link.toml");
+    let (imp, q0) = impedance_for(&t).unwrap();
+    let q_start = [q0[0] + 0.01, q0[1] - 0.015];
+    let mut plant =
+        SimPlant::new((*t.model).clone(), Environment::default(), SensorSettings::default(), &q_start, 1e-4);
+    let mut robot = RobotSide::new(imp, 0.0, t.path.range().1, &[1e9, 1e9]);
+    robot.sigma_d = 0.2;
+    let settings = LoopSettings { period: 1e-3, max_time: 1.0, settle_time: 0.0 };
+    let log = closed_loop::run(&mut Coast, &mut plant, &mut robot, &settings, None);
+    assert!(log.cycles() > 900);
+    let s = robot.impedance.settings().clone();
+    let dt = 1e-3;
+    // Initial deviation and rate from the first two samples' analytic neighbourhood: use the
+    // logged deviation at k = 0 and its rate from the impedance law's own measurement.
+    let e0 = [log.error[0], log.error[1]];
+    // ė_D(0): the plant starts at rest, the reference moves at 0.2 m/s along the tangent.
+    let m0 = Measured { sigma: 0.0, sigma_d: 0.2, q: &q_start, qd: &[0.0, 0.0], force: Vector3::zeros() };
+    robot.impedance.affine(&m0);
+    let ed0 = [robot.impedance.deviation.ed[0], robot.impedance.deviation.ed[1]];
+    for axis in 0..2 {
+        let w = (s.stiffness[axis] / s.mass[axis]).sqrt();
+        let mut worst: f64 = 0.0;
+        let mut peak: f64 = 0.0;
+        for k in 0..log.cycles() {
+            let tk = k as f64 * dt;
+            let exact = (e0[axis] + (ed0[axis] + w * e0[axis]) * tk) * (-w * tk).exp();
+            worst = worst.max((log.error[3 * k + axis] - exact).abs());
+            peak = peak.max(exact.abs());
+        }
+        assert!(peak > 1e-3, "axis {axis}: a visible transient ({peak:.2e} m)");
+        assert!(worst < 0.02 * peak, "axis {axis}: deviation from the ODE {worst:.3e} m vs peak {peak:.3e} m");
+    }
+}

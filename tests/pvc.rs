@@ -1,0 +1,148 @@
+//! Instantaneous PVC (FORMULATION §6): the σ̈ bounds are tight and respected (checked with the
+//! direct RNEA torque, not the affine form that produced them), inadmissible limits are
+//! detected, and the closed-loop acceptance of seed 000's wall run and the inadmissible task.
+
+mod common;
+
+use common::{root, Rng};
+use nalgebra::Vector3;
+use pathvel::control::CycleStatus;
+use pathvel::impedance::Measured;
+use pathvel::pvc::{acceleration_bounds, inadmissible_command, worst_violation, InadmissiblePolicy};
+use pathvel::sim::closed_loop::{torque_violation, SimSummary};
+use pathvel::sim::scenario::{impedance_for, ControllerKind, Scenario};
+use pathvel::task::Task;
+
+fn task(rel: &str) -> Task {
+    Task::from_file(root().join(rel)).expect("task loads")
+}
+
+#[test]
+fn bounds_keep_every_joint_within_limits_and_are_tight() {
+    for rel in
+        ["models/tasks/wall_2link.toml", "models/tasks/inadmissible_2link.toml", "models/tasks/polyline_panda.toml"]
+    {
+        let t = task(rel);
+        let (mut imp, q0) = impedance_for(&t).unwrap();
+        let n = q0.len();
+        let lim = t.limits.torque.clone();
+        let lo: Vec<f64> = lim.iter().map(|x| -x).collect();
+        let mut rng = Rng(5);
+        let mut tau = vec![0.0; n];
+        let (mut admissible, mut inadmissible) = (0, 0);
+        for _ in 0..300 {
+            let q: Vec<f64> = q0.iter().map(|x| x + rng.uniform(-0.1, 0.1)).collect();
+            let qd = rng.vec(n, -1.5, 1.5);
+            let force = Vector3::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), 0.0);
+            let m = Measured {
+                sigma: rng.uniform(0.0, t.path.range().1),
+                sigma_d: rng.uniform(0.0, 2.0),
+                q: &q,
+                qd: &qd,
+                force,
+            };
+            imp.affine(&m);
+            let b = acceleration_bounds(imp.beta1.as_slice(), imp.beta2.as_slice(), &lo, &lim);
+            if !b.admissible {
+                inadmissible += 1;
+                // Whatever σ̈: some joint is beyond its limit (direct torque).
+                for sdd in [b.lo, b.hi, 0.5 * (b.lo + b.hi)] {
+                    let sdd = if sdd.is_finite() { sdd } else { 0.0 };
+                    imp.torque(&m, sdd, &mut tau);
+                    assert!(
+                        tau.iter().zip(&lim).any(|(t, l)| t.abs() > l - 1e-9),
+                        "{rel}: inadmissible but σ̈ = {sdd} fits"
+                    );
+                }
+                let u = inadmissible_command(
+                    InadmissiblePolicy::LeastViolation,
+                    imp.beta1.as_slice(),
+                    imp.beta2.as_slice(),
+                    &lo,
+                    &lim,
+                    &b,
+                );
+                let v = worst_violation(imp.beta1.as_slice(), imp.beta2.as_slice(), &lo, &lim, u);
+                for sdd in [u - 0.01, u + 0.01, b.lo, b.hi] {
+                    if sdd.is_finite() {
+                        let w = worst_violation(imp.beta1.as_slice(), imp.beta2.as_slice(), &lo, &lim, sdd);
+                        assert!(v <= w + 1e-9, "{rel}: least violation {v} at {u}, {w} at {sdd}");
+                    }
+                }
+                continue;
+            }
+            admissible += 1;
+            for sdd in [b.lo, b.hi] {
+                imp.torque(&m, sdd, &mut tau);
+                for i in 0..n {
+                    assert!(tau[i].abs() <= lim[i] * (1.0 + 1e-9), "{rel}: joint {i} τ = {} at σ̈ = {sdd}", tau[i]);
+                }
+            }
+            // Tight: slightly beyond a finite bound some joint leaves its limits.
+            for (sdd, d) in [(b.lo, -1e-6), (b.hi, 1e-6)] {
+                if sdd.is_finite() {
+                    let s = sdd + d * sdd.abs().max(1.0);
+                    imp.torque(&m, s, &mut tau);
+                    assert!(tau.iter().zip(&lim).any(|(t, l)| t.abs() > *l), "{rel}: bound {sdd} not tight");
+                }
+            }
+        }
+        assert!(admissible > 30, "{rel}: {admissible} admissible states");
+        let _ = inadmissible;
+    }
+}
+
+fn run(rel: &str, kind: ControllerKind) -> (SimSummary, Vec<(f64, CycleStatus, f64)>) {
+    let mut sc = Scenario::new(task(rel), kind, None).unwrap();
+    let log = sc.run(None);
+    let rows = (0..log.cycles())
+        .map(|k| (log.t[k], log.status[k], torque_violation(&log, &sc.task.limits.torque, k)))
+        .collect();
+    (sc.summarize(&log), rows)
+}
+
+#[test]
+fn wall_run_of_seed_000() {
+    let (pvc, rows) = run("models/tasks/wall_2link.toml", ControllerKind::Pvc);
+    assert!(pvc.finished, "{pvc:?}");
+    // Torques within ±10 Nm outside inadmissible cycles (there are none here).
+    for (t, st, v) in &rows {
+        assert!(*st == CycleStatus::Inadmissible || *v <= 1e-9, "t = {t}: violation {v} Nm ({st})");
+    }
+    assert_eq!(pvc.inadmissible_cycles, 0);
+    // PVC limits the acceleration in the initial phase (seed: t ≈ 0–1.2 s), not later.
+    let early: Vec<_> = rows.iter().filter(|r| r.0 < 0.9).collect();
+    let limited_early = early.iter().filter(|r| r.1 == CycleStatus::Limited).count();
+    assert!(
+        limited_early as f64 >= 0.95 * early.len() as f64,
+        "{limited_early} of {} early cycles limited",
+        early.len()
+    );
+    assert!(rows.iter().all(|r| r.0 < 1.2 || r.1 != CycleStatus::Limited), "limited after 1.2 s");
+    // Constant contact force of 0.2 N = d K_w K_n / (K_w + K_n) (series springs), ±10 %, std ≤ 5 %.
+    let t = task("models/tasks/wall_2link.toml");
+    let wall = &t.raw.environment.walls[0];
+    let depth = t.raw.path.start.unwrap()[0] - wall.point[0];
+    let k_n = t.raw.impedance.stiffness[1];
+    let expect = depth * wall.stiffness * k_n / (wall.stiffness + k_n);
+    let mean = pvc.contact_force_mean_n.unwrap();
+    assert!((mean - expect).abs() <= 0.1 * expect, "mean force {mean} vs {expect}");
+    assert!(pvc.contact_force_std_n.unwrap() <= 0.05 * mean, "{pvc:?}");
+    assert!(pvc.steady_contact_cycles + 10 >= pvc.cycles, "in contact all along");
+    assert!(pvc.max_tangential_error_mm <= 1.0, "{pvc:?}");
+    // Without PVC the optimistic plan violates the limits: the reason PVC exists.
+    let (nominal, _) = run("models/tasks/wall_2link.toml", ControllerKind::Nominal);
+    assert!(nominal.max_torque_violation_nm > 0.5 && nominal.torque_violation_cycles > 100, "{nominal:?}");
+}
+
+#[test]
+fn inadmissible_task_defeats_instantaneous_pvc() {
+    let (pvc, rows) = run("models/tasks/inadmissible_2link.toml", ControllerKind::Pvc);
+    assert!(pvc.finished, "{pvc:?}");
+    assert!(pvc.inadmissible_cycles > 10, "{pvc:?}");
+    assert!(pvc.max_torque_violation_nm > 0.1 && pvc.torque_violation_cycles > 0, "{pvc:?}");
+    // Violations only where the limits were inadmissible.
+    for (t, st, v) in &rows {
+        assert!(*st == CycleStatus::Inadmissible || *v <= 1e-9, "t = {t}: violation {v} Nm ({st})");
+    }
+}

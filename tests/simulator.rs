@@ -1,0 +1,111 @@
+//! The embedded simulator's physics: energy conservation of the unforced frictionless robot,
+//! the unilateral spring–damper contact at the tool, seeded encoders and noise.
+
+mod common;
+
+use common::{model, Rng};
+use nalgebra::{DVector, Vector3};
+use pathvel::dynamics::{self, Workspace};
+use pathvel::model::Friction;
+use pathvel::sim::{Environment, Plant, SensorSettings, Sensors, SimPlant, Wall};
+
+#[test]
+fn unforced_frictionless_simulation_conserves_energy() {
+    for name in ["two_link_vertical", "ur5"] {
+        let m = model(name);
+        let n = m.n_dof();
+        let m = m.with_friction(&vec![Friction::default(); n]);
+        let q0: Vec<f64> = (0..n).map(|i| 0.4 - 0.25 * i as f64).collect();
+        let qd0: Vec<f64> = (0..n).map(|i| 1.0 - 0.3 * i as f64).collect();
+        let mut p = SimPlant::new(m, Environment::default(), SensorSettings::default(), &q0, 2.5e-4);
+        p.set_state(&q0, &qd0);
+        let e0 = p.truth().unwrap().energy;
+        let mut ws = Workspace::new(p.model());
+        let scale = dynamics::kinetic_energy(p.model(), &mut ws, &q0, &qd0)
+            + dynamics::potential_energy(p.model(), &mut ws, &q0).abs();
+        let tau = vec![0.0; n];
+        let mut worst: f64 = 0.0;
+        for _ in 0..1000 {
+            p.advance(&tau, 0.01);
+            worst = worst.max((p.truth().unwrap().energy - e0).abs());
+        }
+        assert!((p.time() - 10.0).abs() < 1e-9);
+        assert!(worst / scale < 1e-6, "{name}: energy drift {:.3e} relative over 10 s", worst / scale);
+        // The motion is not trivial: the arm swings.
+        let (q, _) = p.state();
+        assert!(q.iter().zip(&q0).any(|(a, b)| (a - b).abs() > 0.1), "{name}: the arm did not move");
+    }
+}
+
+#[test]
+fn contact_force_is_unilateral_spring_damper() {
+    let wall = Wall { point: Vector3::new(1.0, 0.0, 0.0), normal: -Vector3::x(), stiffness: 5.0, damping: 1.0 };
+    let mut rng = Rng(3);
+    for _ in 0..200 {
+        let x = Vector3::new(rng.uniform(0.9, 1.1), rng.uniform(-1.0, 1.0), 0.0);
+        let xd = Vector3::new(rng.uniform(-0.5, 0.5), rng.uniform(-1.0, 1.0), 0.0);
+        let f = wall.force(&x, &xd);
+        let p = x.x - 1.0;
+        let pd = xd.x;
+        let expect = if p > 0.0 { (5.0 * p + 1.0 * pd).max(0.0) } else { 0.0 };
+        assert!((f.x + expect).abs() < 1e-14 && f.y == 0.0 && f.z == 0.0, "x {x:?} xd {xd:?}: {f:?}");
+        assert!(f.x <= 0.0, "the wall never pulls");
+    }
+}
+
+#[test]
+fn plant_applies_the_wall_force_at_the_tool_and_filters_the_sensor() {
+    let m = model("two_link_planar");
+    // Tool at (1.2, 0): q2 from the law of cosines, q1 aligning the tool with x.
+    let c2 = (1.2f64 * 1.2 - 2.0) / 2.0;
+    let q2 = -c2.acos();
+    let q1 = -(q2.sin()).atan2(1.0 + q2.cos());
+    let q = [q1, q2];
+    let mut ws = Workspace::new(&m);
+    let x = dynamics::tool_position(&m, &mut ws, &q);
+    assert!((x - Vector3::new(1.2, 0.0, 0.0)).norm() < 1e-12);
+    let wall = Wall { point: Vector3::new(1.15, 0.0, 0.0), normal: -Vector3::x(), stiffness: 5.0, damping: 1.0 };
+    let sensors = SensorSettings { force_filter_s: 0.01, ..Default::default() };
+    let mut p = SimPlant::new(m.clone(), Environment { walls: vec![wall] }, sensors, &q, 2.5e-4);
+    let f0 = p.contact_force();
+    assert!((f0.x + 5.0 * 0.05).abs() < 1e-12, "K_w p at rest: {f0:?}");
+    // Held in place by the torque that balances the contact force, the force stays and the
+    // sensor (starting at the true value) stays on it.
+    let jac = dynamics::jacobian(&m, &mut ws, &q).clone();
+    let tau: Vec<f64> = (0..2).map(|i| -(jac[(0, i)] * f0.x + jac[(1, i)] * f0.y)).collect();
+    p.advance(&tau, 0.01);
+    let mut s = Sensors::zeros(2);
+    p.measure(&mut s);
+    assert!((s.force - f0).norm() < 1e-9, "{:?} vs {f0:?}", s.force);
+    let (qn, qdn) = p.state();
+    assert!((qn - DVector::from_column_slice(&q)).norm() < 1e-9 && qdn.norm() < 1e-9, "balanced: no motion");
+    // Outside the wall there is no force.
+    let mut p = SimPlant::new(m, Environment { walls: vec![wall] }, sensors, &[q1 + 0.3, q2 - 0.6], 2.5e-4);
+    assert_eq!(p.contact_force(), Vector3::zeros(), "outside the wall");
+}
+
+#[test]
+fn encoder_quantisation_and_noise_are_seeded() {
+    let m = model("two_link_planar");
+    let sensors = SensorSettings { encoder_resolution: 1e-3, force_noise_n: 0.1, seed: 7, ..Default::default() };
+    let wall = Wall { point: Vector3::new(1.15, 0.0, 0.0), normal: -Vector3::x(), stiffness: 5.0, damping: 1.0 };
+    let run = || {
+        let mut p = SimPlant::new(m.clone(), Environment { walls: vec![wall] }, sensors, &[0.5234, -1.1111], 2.5e-4);
+        let mut s = Sensors::zeros(2);
+        let mut out = Vec::new();
+        for _ in 0..5 {
+            p.measure(&mut s);
+            out.push((s.q.clone(), s.force));
+            p.advance(&[0.5, -0.2], 1e-3);
+        }
+        out
+    };
+    let (a, b) = (run(), run());
+    assert_eq!(a, b, "same seed, same readings");
+    for (q, _) in &a {
+        for v in q.iter() {
+            assert!(((v / 1e-3) - (v / 1e-3).round()).abs() < 1e-9, "quantised: {v}");
+        }
+    }
+    assert!(a.iter().any(|(_, f)| f.z != 0.0), "noise on every axis");
+}
