@@ -146,3 +146,42 @@ fn inadmissible_task_defeats_instantaneous_pvc() {
         assert!(*st == CycleStatus::Inadmissible || *v <= 1e-9, "t = {t}: violation {v} Nm ({st})");
     }
 }
+
+#[test]
+fn decelerate_policy_is_named_and_selectable() {
+    let t = task("models/tasks/inadmissible_2link.toml");
+    let mut sc = Scenario::new(t, ControllerKind::Pvc, Some(InadmissiblePolicy::Decelerate)).unwrap();
+    let log = sc.run(None);
+    let s = sc.summarize(&log);
+    assert!(s.finished && s.inadmissible_cycles > 0, "{s:?}");
+    // At inadmissible states, least violation is never worse than decelerate, and decelerate
+    // takes the smaller bound.
+    let (mut imp, q0) = impedance_for(&task("models/tasks/inadmissible_2link.toml")).unwrap();
+    let (lim, lo) = ([30.0, 15.0], [-30.0, -15.0]);
+    let mut rng = Rng(9);
+    let mut found = 0;
+    for _ in 0..2000 {
+        let q = [q0[0] + rng.uniform(-0.5, 0.5), q0[1] + rng.uniform(-0.5, 0.5)];
+        let qd = [rng.uniform(-8.0, 8.0), rng.uniform(-8.0, 8.0)];
+        let m = Measured {
+            sigma: rng.uniform(0.0, 1.1),
+            sigma_d: rng.uniform(0.0, 4.0),
+            q: &q,
+            qd: &qd,
+            force: Vector3::zeros(),
+        };
+        imp.affine(&m);
+        let (b1, b2) = (imp.beta1.as_slice(), imp.beta2.as_slice());
+        let b = acceleration_bounds(b1, b2, &lo, &lim);
+        if b.admissible || b.lo <= b.hi {
+            continue;
+        }
+        found += 1;
+        let lv = inadmissible_command(InadmissiblePolicy::LeastViolation, b1, b2, &lo, &lim, &b);
+        let de = inadmissible_command(InadmissiblePolicy::Decelerate, b1, b2, &lo, &lim, &b);
+        assert!(lv.is_finite() && de.is_finite());
+        assert!(worst_violation(b1, b2, &lo, &lim, lv) <= worst_violation(b1, b2, &lo, &lim, de) + 1e-9);
+        assert_eq!(de, b.hi, "decelerate takes the smaller bound");
+    }
+    assert!(found > 20, "{found} inadmissible states sampled");
+}
