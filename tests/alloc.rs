@@ -120,7 +120,6 @@ fn path_evaluation_in_the_loop_allocates_nothing() {
 #[test]
 fn closed_loop_cycle_allocates_nothing() {
     use pathvel::control::Command;
-    use pathvel::impedance::Measured;
     use pathvel::sim::scenario::{ControllerKind, Scenario};
     use pathvel::sim::{Plant, Sensors};
     for (rel, kind) in [
@@ -136,13 +135,7 @@ fn closed_loop_cycle_allocates_nothing() {
         let dt = sc.settings.period;
         let mut cycle = |sc: &mut Scenario, k: usize| {
             sc.plant.measure(&mut sensors);
-            let m = Measured {
-                sigma: sc.robot.sigma,
-                sigma_d: sc.robot.sigma_d,
-                q: sensors.q.as_slice(),
-                qd: sensors.qd.as_slice(),
-                force: sensors.force,
-            };
+            let m = sc.robot.measured(&sensors);
             sc.controller.step(k as f64 * dt, &m, &mut cmd);
             sc.robot.torques(&sensors, cmd.sigma_dd);
             sc.plant.advance(sc.robot.tau_app.as_slice(), dt);

@@ -55,15 +55,20 @@ impl RobotSide {
         }
     }
 
-    /// Requested and applied torques for σ̈ at the measured state.
-    pub fn torques(&mut self, sensors: &Sensors, sigma_dd: f64) {
-        let m = Measured {
+    /// The controller input: the reference state with the sensor readings.
+    pub fn measured<'a>(&self, sensors: &'a Sensors) -> Measured<'a> {
+        Measured {
             sigma: self.sigma,
             sigma_d: self.sigma_d,
             q: sensors.q.as_slice(),
             qd: sensors.qd.as_slice(),
             force: sensors.force,
-        };
+        }
+    }
+
+    /// Requested and applied torques for σ̈ at the measured state.
+    pub fn torques(&mut self, sensors: &Sensors, sigma_dd: f64) {
+        let m = self.measured(sensors);
         self.impedance.affine(&m);
         self.impedance.torque_from_affine(sigma_dd, self.tau_req.as_mut_slice());
         for i in 0..self.tau_req.len() {
@@ -239,13 +244,7 @@ pub fn run(
             break;
         }
         plant.measure(&mut sensors);
-        let m = Measured {
-            sigma: robot.sigma,
-            sigma_d: robot.sigma_d,
-            q: sensors.q.as_slice(),
-            qd: sensors.qd.as_slice(),
-            force: sensors.force,
-        };
+        let m = robot.measured(&sensors);
         let start = Instant::now();
         if robot.finished {
             cmd = Command { sigma_dd: 0.0, nominal: 0.0, status: CycleStatus::Finished, ..cmd };
@@ -364,7 +363,7 @@ pub fn percentile(v: &[f64], p: f64) -> f64 {
     s[k]
 }
 
-/// Summary of a run; `tolerance` \[N m\] absorbs rounding in the torque-violation count.
+/// Summary of a run; a torque counts as violating beyond its limit + 1e-9 N m (rounding).
 pub fn summarize(task: &str, controller: &str, plan_duration: f64, log: &SimLog, tau_max: &[f64]) -> SimSummary {
     let cycles = log.cycles();
     let tol = 1e-9;
