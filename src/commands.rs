@@ -278,6 +278,8 @@ pub struct SimulateOptions {
     pub controller: ControllerKind,
     /// Inadmissible policy override.
     pub policy: Option<InadmissiblePolicy>,
+    /// MPC horizon override.
+    pub horizon: Option<usize>,
     /// Output folder.
     pub out: Option<PathBuf>,
     /// Show progress on stderr.
@@ -289,7 +291,10 @@ pub struct SimulateOptions {
 /// # Errors
 /// A message for a bad task, a non-Cartesian path, an infeasible plan or unwritable outputs.
 pub fn simulate_command(o: &SimulateOptions) -> Result<(SimSummary, Vec<String>), String> {
-    let task = Task::from_file(&o.task).map_err(|e| e.to_string())?;
+    let mut task = Task::from_file(&o.task).map_err(|e| e.to_string())?;
+    if o.horizon.is_some() {
+        task.raw.controller.horizon = o.horizon;
+    }
     let mut sc = Scenario::new(task, o.controller, o.policy)?;
     let max = sc.settings.max_time;
     let mut show = |t: f64| {
@@ -343,6 +348,144 @@ pub fn summary_table(rows: &[SimSummary]) -> String {
             opt(r.contact_force_mean_n),
             opt(r.contact_force_std_n),
             r.solve_us_p99
+        );
+    }
+    s
+}
+
+/// What `pathvel tune-horizon` does.
+#[derive(Debug, Clone)]
+pub struct TuneOptions {
+    /// Task file.
+    pub task: PathBuf,
+    /// Horizons K to run.
+    pub horizons: Vec<usize>,
+    /// Output folder for `tune_horizon.csv` and `tune_horizon.png`.
+    pub out: Option<PathBuf>,
+    /// Show progress on stderr.
+    pub progress: bool,
+}
+
+/// One row of the horizon study.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct TuneRow {
+    /// Horizon K.
+    pub horizon: usize,
+    /// The run's summary (the `simulate` keys).
+    #[serde(flatten)]
+    pub summary: SimSummary,
+}
+
+/// Runs the closed loop with the MPC once per horizon; returns the rows and the files written.
+///
+/// # Errors
+/// A message for an unreadable task, bad settings or an unwritable output folder.
+pub fn tune_horizon_command(o: &TuneOptions) -> Result<(Vec<TuneRow>, Vec<String>), String> {
+    if o.horizons.is_empty() {
+        return Err("--horizons: give at least one horizon".into());
+    }
+    let base = Task::from_file(&o.task).map_err(|e| e.to_string())?;
+    let mut rows = Vec::new();
+    for (i, &k) in o.horizons.iter().enumerate() {
+        let mut task = base.clone();
+        task.raw.controller.horizon = Some(k);
+        let mut sc = Scenario::new(task, ControllerKind::Mpc, None)?;
+        let max = sc.settings.max_time;
+        let total = o.horizons.len();
+        let mut show = |t: f64| {
+            let frac = ((i as f64 + (t / max).min(1.0)) / total as f64 * 30.0) as usize;
+            eprint!("\r[{:<30}] K = {k:<4} t = {t:6.2} s", "#".repeat(frac.min(30)));
+        };
+        let log = if o.progress { sc.run(Some(&mut show)) } else { sc.run(None) };
+        rows.push(TuneRow { horizon: k, summary: sc.summarize(&log) });
+    }
+    if o.progress {
+        eprintln!();
+    }
+    let files = match &o.out {
+        Some(dir) => write_tune_outputs(dir, &rows)?,
+        None => Vec::new(),
+    };
+    Ok((rows, files))
+}
+
+fn write_tune_outputs(dir: &Path, rows: &[TuneRow]) -> Result<Vec<String>, String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let mut csv = String::from(
+        "horizon,solve_us_p50,solve_us_p99,solve_us_max,inadmissible_cycles,max_torque_violation_nm,duration_s,max_tangential_error_mm,max_normal_error_mm,predicted_inadmissible_steps,fallback_cycles,finished\n",
+    );
+    for r in rows {
+        let s = &r.summary;
+        let _ = writeln!(
+            csv,
+            "{},{:.3},{:.3},{:.3},{},{:.6},{:.6},{:.6},{:.6},{},{},{}",
+            r.horizon,
+            s.solve_us_p50,
+            s.solve_us_p99,
+            s.solve_us_max,
+            s.inadmissible_cycles,
+            s.max_torque_violation_nm,
+            s.duration_s,
+            s.max_tangential_error_mm,
+            s.max_normal_error_mm,
+            s.predicted_inadmissible_steps,
+            s.fallback_cycles,
+            s.finished
+        );
+    }
+    let csv_path = dir.join("tune_horizon.csv");
+    std::fs::write(&csv_path, csv).map_err(|e| format!("{}: {e}", csv_path.display()))?;
+    let pts =
+        |f: &dyn Fn(&SimSummary) -> f64| rows.iter().map(|r| (r.horizon as f64, f(&r.summary))).collect::<Vec<_>>();
+    let panel = |title: &str, y: &str, series: Vec<Series>| Panel {
+        title: title.into(),
+        x_label: "horizon K".into(),
+        y_label: y.into(),
+        series,
+    };
+    let panels = [
+        panel(
+            "solve time",
+            "µs",
+            vec![Series::line("p50", pts(&|s| s.solve_us_p50), 0), Series::line("p99", pts(&|s| s.solve_us_p99), 1)],
+        ),
+        panel(
+            "torque limits",
+            "cycles / N m",
+            vec![
+                Series::line("inadmissible cycles", pts(&|s| s.inadmissible_cycles as f64), 0),
+                Series::line("max torque violation [N m]", pts(&|s| s.max_torque_violation_nm), 1),
+            ],
+        ),
+        panel("duration", "s", vec![Series::line("duration", pts(&|s| s.duration_s), 0)]),
+        panel("path error", "mm", vec![Series::line("max |e_t|", pts(&|s| s.max_tangential_error_mm), 0)]),
+    ];
+    let png = dir.join("tune_horizon.png");
+    crate::plot::write_png(&png, &panels, 900)?;
+    Ok(vec![csv_path.display().to_string(), png.display().to_string()])
+}
+
+/// The horizon study as a text table.
+pub fn tune_table(rows: &[TuneRow]) -> String {
+    let mut s = format!(
+        "{:>4} {:>10} {:>10} {:>10} {:>10} {:>12} {:>11} {:>9} {:>9} {:>9}\n",
+        "K", "p50_us", "p99_us", "max_us", "inadm_cyc", "max_viol_nm", "duration_s", "e_t_mm", "fallback", "finished"
+    );
+    for r in rows {
+        let m = &r.summary;
+        let _ = writeln!(
+            s,
+            "{:>4} {:>10.1} {:>10.1} {:>10.1} {:>10} {:>12.4} {:>11.4} {:>9.3} {:>9} {:>9}",
+            r.horizon,
+            m.solve_us_p50,
+            m.solve_us_p99,
+            m.solve_us_max,
+            m.inadmissible_cycles,
+            m.max_torque_violation_nm,
+            m.duration_s,
+            m.max_tangential_error_mm,
+            m.fallback_cycles,
+            m.finished
         );
     }
     s

@@ -54,6 +54,8 @@ pub struct Command {
     pub bounds: Bounds,
     /// What was done.
     pub status: CycleStatus,
+    /// Predicted steps with inadmissible limits (MPC, under the warm start; 0 otherwise).
+    pub predicted_inadmissible: u32,
 }
 
 impl Default for Command {
@@ -63,6 +65,7 @@ impl Default for Command {
             nominal: 0.0,
             bounds: Bounds { lo: f64::NEG_INFINITY, hi: f64::INFINITY, admissible: true },
             status: CycleStatus::Ok,
+            predicted_inadmissible: 0,
         }
     }
 }
@@ -73,6 +76,11 @@ pub trait PathController: Send {
     fn name(&self) -> &str;
     /// Decides σ̈ for the measured state at time `t` \[s\]. Must not allocate.
     fn step(&mut self, t: f64, input: &Measured, out: &mut Command);
+    /// The planned σ̈ for the next steps and their length \[s\] (predictive controllers;
+    /// instantaneous ones have none).
+    fn plan(&self) -> (&[f64], f64) {
+        (&[], 0.0)
+    }
 }
 
 impl PathController for Pvc {
@@ -86,6 +94,12 @@ impl PathController for Pvc {
 
     fn step(&mut self, _t: f64, input: &Measured, out: &mut Command) {
         let o = Pvc::step(self, input);
-        *out = Command { sigma_dd: o.sigma_dd, nominal: o.nominal, bounds: o.bounds, status: o.status };
+        *out = Command {
+            sigma_dd: o.sigma_dd,
+            nominal: o.nominal,
+            bounds: o.bounds,
+            status: o.status,
+            predicted_inadmissible: 0,
+        };
     }
 }

@@ -15,6 +15,8 @@
 //! * [`impedance`] — Cartesian impedance control in the rotating path frame and its affine
 //!   form `τ = β1 σ̈ + β2` (§5).
 //! * [`pvc`] — instantaneous path velocity control: σ̈ bounds, inadmissible limits (§6).
+//! * [`mpc`] — predictive PVC: sequential QP on OSQP over a horizon of the closed-loop
+//!   impedance dynamics (§7).
 //! * [`control`] — the per-cycle interface of every path-velocity controller.
 //! * [`sim`] — the embedded simulator: true robot, contact walls, sensors, closed loop (§8).
 //! * [`task`] — the TOML task file every command reads.
@@ -26,6 +28,7 @@ pub mod control;
 pub mod dynamics;
 pub mod impedance;
 pub mod model;
+pub mod mpc;
 pub mod path;
 pub mod plan;
 pub mod plot;

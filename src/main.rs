@@ -2,7 +2,7 @@
 
 use clap::{Parser, Subcommand};
 use nalgebra::Vector3;
-use pathvel::commands::{PlanOptions, SimulateOptions};
+use pathvel::commands::{PlanOptions, SimulateOptions, TuneOptions};
 use pathvel::dynamics::Wrench;
 use pathvel::model::RobotModel;
 use pathvel::plan::Method;
@@ -26,6 +26,45 @@ enum Command {
     Plan(PlanArgs),
     /// Closed-loop run on the embedded simulator (true robot, walls, sensors).
     Simulate(SimulateArgs),
+    /// Closed-loop MPC runs over several horizons K: solve times, violations, duration, error.
+    TuneHorizon(TuneArgs),
+}
+
+#[derive(clap::Args)]
+struct TuneArgs {
+    /// Task file (TOML) with a Cartesian path.
+    #[arg(long)]
+    task: PathBuf,
+    /// Comma-separated horizons K.
+    #[arg(long, value_delimiter = ',', default_value = "1,2,5,10,20,40")]
+    horizons: Vec<usize>,
+    /// Print the rows as JSON.
+    #[arg(long)]
+    json: bool,
+    /// Output folder for tune_horizon.csv and tune_horizon.png.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+fn tune_horizon(args: TuneArgs) -> Result<(), String> {
+    use std::io::IsTerminal;
+    let opts = TuneOptions {
+        task: args.task,
+        horizons: args.horizons,
+        out: args.out,
+        progress: std::io::stderr().is_terminal(),
+    };
+    let (rows, files) = pathvel::commands::tune_horizon_command(&opts)?;
+    if args.json {
+        let v = serde_json::json!({ "runs": rows, "files": files });
+        println!("{}", serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?);
+    } else {
+        print!("{}", pathvel::commands::tune_table(&rows));
+        for f in files {
+            println!("wrote {f}");
+        }
+    }
+    Ok(())
 }
 
 #[derive(clap::Args)]
@@ -33,9 +72,12 @@ struct SimulateArgs {
     /// Task file (TOML) with a Cartesian path.
     #[arg(long)]
     task: PathBuf,
-    /// nominal | pvc.
+    /// nominal | pvc | mpc.
     #[arg(long, default_value = "pvc")]
     controller: ControllerKind,
+    /// MPC horizon K in stages (overrides the task's `controller.horizon`).
+    #[arg(long)]
+    horizon: Option<usize>,
     /// PVC's policy for inadmissible limits: least_violation | decelerate (overrides the task).
     #[arg(long)]
     inadmissible: Option<InadmissiblePolicy>,
@@ -53,6 +95,7 @@ fn simulate(args: SimulateArgs) -> Result<(), String> {
         task: args.task,
         controller: args.controller,
         policy: args.inadmissible,
+        horizon: args.horizon,
         out: args.out,
         progress: std::io::stderr().is_terminal(),
     };
@@ -206,6 +249,7 @@ fn main() -> ExitCode {
         Command::Dynamics(args) => dynamics(args),
         Command::Plan(args) => plan(args),
         Command::Simulate(args) => simulate(args),
+        Command::TuneHorizon(args) => tune_horizon(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -125,6 +125,8 @@ fn closed_loop_cycle_allocates_nothing() {
     for (rel, kind) in [
         ("models/tasks/wall_2link.toml", ControllerKind::Pvc),
         ("models/tasks/inadmissible_2link.toml", ControllerKind::Pvc),
+        ("models/tasks/wall_2link.toml", ControllerKind::Mpc),
+        ("models/tasks/inadmissible_2link.toml", ControllerKind::Mpc),
         ("models/tasks/polyline_panda.toml", ControllerKind::Nominal),
     ] {
         let task = pathvel::task::Task::from_file(common::root().join(rel)).unwrap();

@@ -131,6 +131,8 @@ pub struct Deviation {
     pub reference: Vector3<f64>,
     /// Tool position `x(q)` \[m\].
     pub tool: Vector3<f64>,
+    /// Tool velocity `ẋ = J q̇` \[m/s\].
+    pub tool_velocity: Vector3<f64>,
 }
 
 /// Cartesian impedance controller on a model (the controller's or, for tests, the plant's).
@@ -156,6 +158,8 @@ pub struct Impedance {
     x1: DVector<f64>,
     tmp: DVector<f64>,
     fric: DVector<f64>,
+    /// Cholesky factor of the mass matrix (closed-loop prediction).
+    chol: DMatrix<f64>,
     /// `β1` of the last [`Impedance::affine`] call \[N m s²/m\].
     pub beta1: DVector<f64>,
     /// `β2` of the last [`Impedance::affine`] call \[N m\].
@@ -229,6 +233,7 @@ impl Impedance {
             x1: DVector::zeros(n),
             tmp: DVector::zeros(n),
             fric: DVector::zeros(n),
+            chol: DMatrix::zeros(n, n),
             beta1: DVector::zeros(n),
             beta2: DVector::zeros(n),
             deviation: Deviation::default(),
@@ -336,7 +341,7 @@ impl Impedance {
         // ë = R (ë_D − R̈ᵀ e − 2 Ṙᵀ ė), R̈ = R' σ̈ + R'' σ̇².
         let free = f.r * self.mask(edd_d - (f.ddr * (sd * sd)).transpose() * e - 2.0 * rd.transpose() * ed);
         let coef = -(f.r * self.mask(f.dr.transpose() * e));
-        self.deviation = Deviation { e: e_d, ed: ed_d, reference: xr.p, tool: k.x };
+        self.deviation = Deviation { e: e_d, ed: ed_d, reference: xr.p, tool: k.x, tool_velocity: k.xd };
         (xr.d2 * (sd * sd) + free, xr.d1 + coef)
     }
 
@@ -488,6 +493,42 @@ impl Impedance {
         dynamics::friction(&self.model, m.qd, self.fric.as_mut_slice());
         for (o, f) in out.iter_mut().zip(self.fric.iter()) {
             *o += f;
+        }
+    }
+
+    /// The closed loop on the model after [`Self::affine`]: the joint accelerations the model
+    /// arm has under `τ = β1 σ̈ + β2` when the environment applies `f_env` (the law
+    /// compensated the measured `F`): `q̈ = q̈*(σ̈) + M̂⁻¹ Jᵀ (f_env − F)`, into `out`.
+    /// `force` is the measured force the affine form was computed with.
+    ///
+    /// # Panics
+    /// If `out` does not have one entry per joint.
+    pub fn closed_loop_acceleration(
+        &mut self,
+        sigma_dd: f64,
+        force: &Vector3<f64>,
+        f_env: &Vector3<f64>,
+        out: &mut [f64],
+    ) {
+        let n = self.x0.len();
+        assert_eq!(out.len(), n, "impedance: wrong vector length");
+        for i in 0..n {
+            out[i] = self.x1[i] * sigma_dd + self.x0[i];
+        }
+        let df = f_env - force;
+        if df.norm_squared() == 0.0 {
+            return;
+        }
+        // ws.mass and ws.jac still hold M̂ and J of the affine call.
+        self.chol.copy_from(&self.ws.mass);
+        dynamics::cholesky_in_place(&mut self.chol);
+        for i in 0..n {
+            let col = Vector3::new(self.ws.jac[(0, i)], self.ws.jac[(1, i)], self.ws.jac[(2, i)]);
+            self.tmp[i] = col.dot(&df);
+        }
+        dynamics::cholesky_solve_in_place(&self.chol, self.tmp.as_mut_slice());
+        for i in 0..n {
+            out[i] += self.tmp[i];
         }
     }
 

@@ -190,6 +190,11 @@ impl NominalProfile {
         self.s[k.min(self.s.len() - 1)]
     }
 
+    /// Largest |σ̈| of the plan \[m/s²\].
+    pub fn max_accel(&self) -> f64 {
+        self.a.iter().fold(0.0, |m, a| m.max(a.abs()))
+    }
+
     /// Path start σ_0.
     pub fn start(&self) -> f64 {
         self.s[0]

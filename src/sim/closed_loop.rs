@@ -139,6 +139,8 @@ pub struct SimLog {
     pub status: Vec<CycleStatus>,
     /// Controller step time \[µs\].
     pub solve_us: Vec<f64>,
+    /// Predicted inadmissible steps (MPC warm start).
+    pub predicted_inadmissible: Vec<u32>,
     /// Measured q.
     pub q: Vec<f64>,
     /// Measured q̇.
@@ -179,6 +181,7 @@ impl SimLog {
             hi: c(1),
             status: Vec::with_capacity(cycles),
             solve_us: c(1),
+            predicted_inadmissible: Vec::with_capacity(cycles),
             q: c(n),
             qd: c(n),
             tau_req: c(n),
@@ -247,7 +250,13 @@ pub fn run(
         let m = robot.measured(&sensors);
         let start = Instant::now();
         if robot.finished {
-            cmd = Command { sigma_dd: 0.0, nominal: 0.0, status: CycleStatus::Finished, ..cmd };
+            cmd = Command {
+                sigma_dd: 0.0,
+                nominal: 0.0,
+                status: CycleStatus::Finished,
+                predicted_inadmissible: 0,
+                ..cmd
+            };
         } else {
             controller.step(t, &m, &mut cmd);
             if !cmd.sigma_dd.is_finite() {
@@ -272,6 +281,7 @@ pub fn run(
         log.hi.push(cmd.bounds.hi);
         log.status.push(cmd.status);
         log.solve_us.push(solve_us);
+        log.predicted_inadmissible.push(cmd.predicted_inadmissible);
         log.q.extend_from_slice(sensors.q.as_slice());
         log.qd.extend_from_slice(sensors.qd.as_slice());
         log.tau_req.extend_from_slice(robot.tau_req.as_slice());
@@ -339,6 +349,10 @@ pub struct SimSummary {
     pub contact_force_mean_n: Option<f64>,
     /// Standard deviation of |contact force| over the steady contact phase \[N\].
     pub contact_force_std_n: Option<f64>,
+    /// Predicted inadmissible steps summed over the run, on the warm starts (MPC; 0 otherwise).
+    pub predicted_inadmissible_steps: u64,
+    /// Cycles that used a fallback command.
+    pub fallback_cycles: usize,
     /// Controller step time, median \[µs\].
     pub solve_us_p50: f64,
     /// 99th percentile \[µs\].
@@ -368,7 +382,7 @@ pub fn summarize(task: &str, controller: &str, plan_duration: f64, log: &SimLog,
     let cycles = log.cycles();
     let tol = 1e-9;
     let (mut maxv, mut maxv_adm, mut viol) = (0.0f64, 0.0f64, 0);
-    let (mut inad, mut limited) = (0, 0);
+    let (mut inad, mut limited, mut fallback) = (0, 0, 0);
     let (mut lf, mut ll) = (None, None);
     let (mut et, mut en) = (0.0f64, 0.0f64);
     let mut contact_since = log.contact_since_start;
@@ -381,6 +395,7 @@ pub fn summarize(task: &str, controller: &str, plan_duration: f64, log: &SimLog,
         }
         match log.status[k] {
             CycleStatus::Inadmissible => inad += 1,
+            CycleStatus::Fallback => fallback += 1,
             CycleStatus::Limited => {
                 limited += 1;
                 lf = lf.or(Some(log.t[k]));
@@ -430,6 +445,8 @@ pub fn summarize(task: &str, controller: &str, plan_duration: f64, log: &SimLog,
         steady_contact_cycles: steady.len(),
         contact_force_mean_n: mean,
         contact_force_std_n: std,
+        predicted_inadmissible_steps: log.predicted_inadmissible.iter().map(|&p| u64::from(p)).sum(),
+        fallback_cycles: fallback,
         solve_us_p50: percentile(&log.solve_us, 0.5),
         solve_us_p99: percentile(&log.solve_us, 0.99),
         solve_us_max: log.solve_us.iter().copied().fold(0.0, f64::max),

@@ -7,12 +7,14 @@ use super::closed_loop::{self, LoopSettings, RobotSide, SimLog, SimSummary};
 use super::{Environment, SensorSettings, SimPlant, Wall};
 use crate::control::PathController;
 use crate::impedance::{Impedance, ImpedanceSettings};
+use crate::mpc::{Mpc, MpcSettings};
 use crate::path::{FrameNormal, JointPoint};
-use crate::plan::{self, Plan};
+use crate::plan::{self, PathSamples, Plan};
 use crate::plot::{write_png, Panel, Series};
 use crate::pvc::{InadmissiblePolicy, NominalProfile, Pvc};
 use crate::task::Task;
 use nalgebra::Vector3;
+use serde::Deserialize;
 use std::fmt::{self, Write as _};
 use std::path::Path;
 use std::str::FromStr;
@@ -24,6 +26,8 @@ pub enum ControllerKind {
     Nominal,
     /// Instantaneous PVC (FORMULATION §6).
     Pvc,
+    /// Predictive PVC: sequential QP over a horizon (FORMULATION §7).
+    Mpc,
 }
 
 impl FromStr for ControllerKind {
@@ -32,7 +36,8 @@ impl FromStr for ControllerKind {
         match s {
             "nominal" => Ok(Self::Nominal),
             "pvc" => Ok(Self::Pvc),
-            other => Err(format!("unknown controller \"{other}\" (nominal, pvc)")),
+            "mpc" => Ok(Self::Mpc),
+            other => Err(format!("unknown controller \"{other}\" (nominal, pvc, mpc)")),
         }
     }
 }
@@ -42,6 +47,7 @@ impl fmt::Display for ControllerKind {
         f.write_str(match self {
             Self::Nominal => "nominal",
             Self::Pvc => "pvc",
+            Self::Mpc => "mpc",
         })
     }
 }
@@ -99,6 +105,75 @@ pub fn impedance_for(task: &Task) -> Result<(Impedance, Vec<f64>), String> {
     Ok((imp, q0))
 }
 
+/// `[controller]` keys of the MPC (besides `horizon`); all optional.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MpcSection {
+    step_s: Option<f64>,
+    w_speed: Option<f64>,
+    w_input: Option<f64>,
+    w_rate: Option<f64>,
+    slack_penalty: Option<f64>,
+    inertia_margin: Option<f64>,
+    max_sqp_iterations: Option<usize>,
+    sqp_tolerance: Option<f64>,
+    time_budget_us: Option<f64>,
+    eps_abs: Option<f64>,
+    eps_rel: Option<f64>,
+    max_qp_iterations: Option<u32>,
+    rho_interval: Option<u32>,
+    sensitivity_grid: Option<usize>,
+}
+
+/// The MPC settings of a task: defaults, overridden by `[controller]`.
+///
+/// # Errors
+/// A message naming an unknown or invalid key.
+pub fn mpc_settings(task: &Task) -> Result<MpcSettings, String> {
+    let c = &task.raw.controller;
+    let sec: MpcSection = toml::Value::Table(c.extra.clone())
+        .try_into()
+        .map_err(|e| format!("{}: [controller]: {e}", task.file.display()))?;
+    let mut s = MpcSettings::default();
+    if let Some(k) = c.horizon {
+        s.horizon = k;
+    }
+    macro_rules! set {
+        ($($f:ident => $g:ident),*) => { $( if let Some(v) = sec.$f { s.$g = v; } )* };
+    }
+    set!(step_s => step, w_speed => w_speed, w_input => w_input, w_rate => w_rate,
+        slack_penalty => slack_penalty, inertia_margin => inertia_margin,
+        max_sqp_iterations => max_sqp_iterations, sqp_tolerance => sqp_tolerance,
+        eps_abs => eps_abs, eps_rel => eps_rel, max_qp_iterations => max_qp_iterations,
+        rho_interval => rho_interval, sensitivity_grid => sensitivity_grid);
+    s.time_budget_us = sec.time_budget_us.or(s.time_budget_us);
+    s.validate().map_err(|e| format!("{}: [controller]: {e}", task.file.display()))?;
+    Ok(s)
+}
+
+/// The MPC of a task: prediction on the task's model, environment and force filter.
+///
+/// # Errors
+/// A message for invalid settings or when the path samples or OSQP cannot be set up.
+pub fn mpc_for(task: &Task, plan: &Plan, impedance: Impedance, policy: InadmissiblePolicy) -> Result<Mpc, String> {
+    let settings = mpc_settings(task)?;
+    let samples = PathSamples::new(&task.model, task.path.as_ref(), &task.plan_limits(), settings.sensitivity_grid)
+        .map_err(|e| format!("{}: mpc path samples: {e}", task.file.display()))?;
+    let (env, sensors) = environment(task);
+    let mut mpc = Mpc::new(
+        impedance,
+        env,
+        sensors.force_filter_s,
+        NominalProfile::new(plan),
+        &samples,
+        &task.limits.torque,
+        settings,
+    )
+    .map_err(|e| format!("{}: {e}", task.file.display()))?;
+    mpc.policy = policy;
+    Ok(mpc)
+}
+
 /// The contact environment and sensors of a task.
 pub fn environment(task: &Task) -> (Environment, SensorSettings) {
     let e = &task.raw.environment;
@@ -144,7 +219,12 @@ impl Scenario {
             (None, None) => InadmissiblePolicy::default(),
         };
         let settings = LoopSettings { period, max_time: r.max_time_s, settle_time: r.settle_s };
-        Ok(Self { task, plan, plant, robot, controller: Box::new(pvc), settings, kind })
+        let controller: Box<dyn PathController> = if kind == ControllerKind::Mpc {
+            Box::new(mpc_for(&task, &plan, pvc.impedance.clone(), pvc.policy)?)
+        } else {
+            Box::new(pvc)
+        };
+        Ok(Self { task, plan, plant, robot, controller, settings, kind })
     }
 
     /// Runs the closed loop.

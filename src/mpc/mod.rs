@@ -1,0 +1,673 @@
+//! Predictive path velocity control (FORMULATION §7, seed 000 "Predictive velocity control
+//! and impedance control", Fig. 8): a receding-horizon sequential QP on OSQP that keeps the
+//! joint torques within limits along the whole horizon, so the path speed drops *before*
+//! the instantaneous limits of §6 become inadmissible.
+//!
+//! Each cycle, from the measured `ξ_0 = (σ, σ̇, q, q̇, F)`:
+//! 1. warm start: the previous plan shifted by the elapsed time (first cycle: the nominal);
+//! 2. roll the closed loop out on the model ([`predict::Rollout`]) and linearise the torque
+//!    map around it ([`predict::PathTable`]);
+//! 3. solve the QP ([`qp::Qp`]: speed tracking of the offline plan `σ̇_nom(σ)`, input and
+//!    input-rate penalties, soft torque limits with an exact penalty, `σ̇ ≥ 0`, `σ ≤ σ_f`);
+//! 4. repeat 2–3 until the input step is below the tolerance, the iteration limit or the
+//!    optional time budget is reached;
+//! 5. apply `u_0`, projected onto the exact instantaneous bounds at `ξ_0` when those are
+//!    admissible (the QP's stage-0 row is the same constraint, up to OSQP's tolerance).
+//!
+//! Failures (QP infeasible / not converged / over budget, a non-finite prediction or input)
+//! fall back, in this order, to the shifted previous plan, the PVC clamp of the nominal, and
+//! maximal admissible deceleration; the status is then `fallback`. The next cycle starts
+//! afresh: failures are not sticky.
+//!
+//! # Memory allocation
+//! Everything is allocated in [`Mpc::new`]; [`Mpc::step`] allocates nothing (the OSQP
+//! workspace is set up once, updates keep its pattern).
+
+pub mod predict;
+pub mod qp;
+
+use crate::control::{Command, CycleStatus, PathController};
+use crate::impedance::{Impedance, Measured};
+use crate::plan::PathSamples;
+use crate::pvc::{inadmissible_command, Bounds, InadmissiblePolicy, NominalProfile};
+use crate::sim::Environment;
+use predict::{PathTable, Rollout};
+use qp::{Qp, QpData, QpFailure, QpSettings, Weights};
+use std::time::{Duration, Instant};
+use thiserror::Error;
+
+/// Set-up errors of the MPC.
+#[derive(Debug, Error, PartialEq)]
+pub enum MpcError {
+    /// A setting is out of range.
+    #[error("mpc: {0}")]
+    Invalid(String),
+    /// OSQP could not be set up.
+    #[error("mpc: {0}")]
+    Solver(String),
+}
+
+/// MPC settings (`[controller]` in the task file; defaults in [`MpcSettings::default`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MpcSettings {
+    /// Horizon K (stages).
+    pub horizon: usize,
+    /// Stage length h \[s\].
+    pub step: f64,
+    /// Speed-tracking weight `w_v` (residuals normalised by `h U`).
+    pub w_speed: f64,
+    /// Input weight `w_u` (on `û = u / U`).
+    pub w_input: f64,
+    /// Input-rate weight `w_Δ` (on `û`).
+    pub w_rate: f64,
+    /// Exact-penalty weight ρ per unit of torque slack (fractions of the limits); a
+    /// quadratic term `0.1 ρ ŝ²` is added.
+    pub slack_penalty: f64,
+    /// Robustness to a heavier robot than the model: at the predicted stages `k ≥ 1` the
+    /// inertial torque `β1 u` counts `1 + μ` times (stage 0, measured, counts once). Unlike a
+    /// cut of the limits it costs nothing at rest (a gravity-loaded arm is not held back).
+    pub inertia_margin: f64,
+    /// SQP iterations per cycle at most.
+    pub max_sqp_iterations: usize,
+    /// SQP stops when no input changes by more than this \[m/s²\].
+    pub sqp_tolerance: f64,
+    /// Optional time budget per cycle \[µs\] (`None`: bounded by iteration counts only, so a
+    /// closed-loop result is the same on every machine).
+    pub time_budget_us: Option<f64>,
+    /// OSQP absolute tolerance.
+    pub eps_abs: f64,
+    /// OSQP relative tolerance.
+    pub eps_rel: f64,
+    /// OSQP iteration limit per QP.
+    pub max_qp_iterations: u32,
+    /// OSQP iterations between rho adaptations (fixed for determinism).
+    pub rho_interval: u32,
+    /// Grid of the path-projected sensitivity table (intervals).
+    pub sensitivity_grid: usize,
+}
+
+impl Default for MpcSettings {
+    fn default() -> Self {
+        Self {
+            horizon: 20,
+            step: 0.01,
+            w_speed: 1.0,
+            w_input: 1e-4,
+            w_rate: 1e-3,
+            slack_penalty: 1000.0,
+            inertia_margin: 0.0,
+            max_sqp_iterations: 3,
+            sqp_tolerance: 1e-2,
+            time_budget_us: None,
+            eps_abs: 1e-4,
+            eps_rel: 1e-4,
+            max_qp_iterations: 400,
+            rho_interval: 25,
+            sensitivity_grid: 500,
+        }
+    }
+}
+
+impl MpcSettings {
+    /// Checks ranges.
+    ///
+    /// # Errors
+    /// [`MpcError::Invalid`] naming the setting.
+    pub fn validate(&self) -> Result<(), MpcError> {
+        let bad = |s: &str| Err(MpcError::Invalid(s.into()));
+        let pos = |x: f64| x.is_finite() && x > 0.0;
+        let nonneg = |x: f64| x.is_finite() && x >= 0.0;
+        if !(1..=400).contains(&self.horizon) {
+            return bad("horizon must be 1 … 400 stages");
+        }
+        if !pos(self.step) || self.step > 1.0 {
+            return bad("step_s must be in (0, 1] s");
+        }
+        if !pos(self.w_speed) || !nonneg(self.w_input) || !nonneg(self.w_rate) || !pos(self.slack_penalty) {
+            return bad("w_speed and slack_penalty must be > 0, w_input and w_rate ≥ 0");
+        }
+        if !(nonneg(self.inertia_margin) && self.inertia_margin <= 1.0) {
+            return bad("inertia_margin must be in [0, 1]");
+        }
+        if self.max_sqp_iterations == 0 || !pos(self.sqp_tolerance) {
+            return bad("max_sqp_iterations must be ≥ 1 and sqp_tolerance > 0");
+        }
+        if let Some(b) = self.time_budget_us {
+            if !pos(b) {
+                return bad("time_budget_us must be > 0");
+            }
+        }
+        if !pos(self.eps_abs) || !pos(self.eps_rel) || self.max_qp_iterations == 0 || self.rho_interval == 0 {
+            return bad("OSQP tolerances must be > 0, max_qp_iterations and rho_interval ≥ 1");
+        }
+        if self.sensitivity_grid < 2 {
+            return bad("sensitivity_grid must be ≥ 2");
+        }
+        Ok(())
+    }
+}
+
+/// Which fallback a cycle used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fallback {
+    /// The previous plan, shifted by the elapsed time.
+    ShiftedPlan,
+    /// PVC: the nominal clamped to the instantaneous bounds.
+    PvcClamp,
+    /// The largest admissible deceleration (least violation when none is admissible).
+    Decelerate,
+}
+
+impl Fallback {
+    /// Snake-case name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::ShiftedPlan => "shifted_plan",
+            Self::PvcClamp => "pvc_clamp",
+            Self::Decelerate => "decelerate",
+        }
+    }
+}
+
+/// What the last cycle did, beyond the [`Command`].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MpcReport {
+    /// Predicted inadmissible stages under the warm start.
+    pub inadmissible_warm: u32,
+    /// Predicted inadmissible stages after the optimisation (linearised prediction).
+    pub inadmissible_final: u32,
+    /// SQP iterations.
+    pub sqp_iterations: u32,
+    /// OSQP iterations, summed over the SQP iterations.
+    pub qp_iterations: u32,
+    /// Why the QP failed, when it did.
+    pub failure: Option<QpFailure>,
+    /// The fallback used, if any.
+    pub fallback: Option<Fallback>,
+    /// Time of the cycle \[µs\].
+    pub solve_us: f64,
+    /// Largest torque slack in the plan \[N m\].
+    pub max_slack: f64,
+}
+
+/// The predictive path-velocity controller.
+pub struct Mpc {
+    settings: MpcSettings,
+    rollout: Rollout,
+    table: PathTable,
+    nominal: NominalProfile,
+    qp: Qp,
+    data: QpData,
+    tau_lo: Vec<f64>,
+    tau_hi: Vec<f64>,
+    /// Inadmissible policy of the last fallback stage.
+    pub policy: InadmissiblePolicy,
+    /// Linearisation point / current plan (K inputs).
+    u_bar: Vec<f64>,
+    /// Instantaneous bounds at every predicted stage of the applied plan.
+    plan_bounds: Vec<Bounds>,
+    /// The plan published: inputs and their start time.
+    plan: Vec<f64>,
+    plan_t: f64,
+    plan_valid: bool,
+    u_applied: f64,
+    d_sigma: Vec<f64>,
+    d_speed: Vec<f64>,
+    v_ref: Vec<f64>,
+    a_ref: Vec<f64>,
+    end: f64,
+    brake: f64,
+    report: MpcReport,
+}
+
+impl std::fmt::Debug for Mpc {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Mpc").field("settings", &self.settings).finish_non_exhaustive()
+    }
+}
+
+impl Mpc {
+    /// Builds the controller: the prediction on `impedance`'s model with `env` and the force
+    /// filter `force_filter` \[s\], the nominal from the offline plan, the sensitivity table
+    /// from `samples` (the planner's path dynamics on the same model), symmetric limits.
+    ///
+    /// # Errors
+    /// [`MpcError`] for bad settings, dimensions, or when OSQP cannot be set up.
+    pub fn new(
+        impedance: Impedance,
+        env: Environment,
+        force_filter: f64,
+        nominal: NominalProfile,
+        samples: &PathSamples,
+        tau_max: &[f64],
+        settings: MpcSettings,
+    ) -> Result<Self, MpcError> {
+        settings.validate()?;
+        let n = impedance.model().n_dof();
+        if tau_max.len() != n || samples.n_dof != n {
+            return Err(MpcError::Invalid(format!("torque limits and path samples need {n} joints")));
+        }
+        if !tau_max.iter().all(|t| t.is_finite() && *t > 0.0) {
+            return Err(MpcError::Invalid("torque limits must be finite and > 0".into()));
+        }
+        if !(force_filter.is_finite() && force_filter >= 0.0) {
+            return Err(MpcError::Invalid("force filter time constant must be ≥ 0".into()));
+        }
+        let (k, h) = (settings.horizon, settings.step);
+        let viscous = impedance.model().joints.iter().map(|j| j.friction.viscous).collect();
+        let table = PathTable::new(samples, viscous);
+        let rollout = Rollout::new(impedance, env, force_filter, tau_max, k, h);
+        let mut data = QpData::new(k, n);
+        data.h = h;
+        data.sigma_f = nominal.end();
+        data.tau_max.copy_from_slice(tau_max);
+        data.u_scale = nominal.max_accel().max(0.1);
+        let weights = Weights {
+            speed: settings.w_speed,
+            input: settings.w_input,
+            rate: settings.w_rate,
+            slack: settings.slack_penalty,
+            slack_quadratic: settings.slack_penalty * 0.1,
+        };
+        let qps = QpSettings {
+            eps_abs: settings.eps_abs,
+            eps_rel: settings.eps_rel,
+            max_iter: settings.max_qp_iterations,
+            rho_interval: settings.rho_interval,
+            check_termination: 5,
+        };
+        for j in 0..k * n {
+            data.beta1[j] = 1.0;
+            data.d_sigma[j] = 1.0;
+            data.d_speed[j] = 1.0;
+            data.tau_hi[j] = tau_max[j % n];
+            data.tau_lo[j] = -tau_max[j % n];
+        }
+        for s in data.v_slope.iter_mut() {
+            *s = 1.0;
+        }
+        let qp = Qp::new(k, n, &data, weights, &qps).map_err(MpcError::Solver)?;
+        let brake = nominal_brake(&nominal);
+        Ok(Self {
+            end: nominal.end(),
+            brake,
+            settings,
+            rollout,
+            table,
+            nominal,
+            qp,
+            data,
+            tau_lo: tau_max.iter().map(|t| -t).collect(),
+            tau_hi: tau_max.to_vec(),
+            policy: InadmissiblePolicy::default(),
+            u_bar: vec![0.0; k],
+            plan_bounds: vec![Bounds { lo: f64::NEG_INFINITY, hi: f64::INFINITY, admissible: true }; k],
+            plan: vec![0.0; k],
+            plan_t: 0.0,
+            plan_valid: false,
+            u_applied: 0.0,
+            d_sigma: vec![0.0; n],
+            d_speed: vec![0.0; n],
+            v_ref: vec![0.0; k],
+            a_ref: vec![0.0; k],
+            report: MpcReport::default(),
+        })
+    }
+
+    /// Settings in use.
+    pub fn settings(&self) -> &MpcSettings {
+        &self.settings
+    }
+
+    /// The last cycle's report.
+    pub fn report(&self) -> &MpcReport {
+        &self.report
+    }
+
+    /// The planned σ̈ sequence of the last cycle (one value per stage of [`Self::plan_dt`]).
+    pub fn plan(&self) -> &[f64] {
+        &self.plan
+    }
+
+    /// Stage length of the plan \[s\].
+    pub fn plan_dt(&self) -> f64 {
+        self.settings.step
+    }
+
+    /// The instantaneous bounds at every predicted stage of the last plan.
+    pub fn plan_bounds(&self) -> &[Bounds] {
+        &self.plan_bounds
+    }
+
+    /// The prediction model.
+    pub fn rollout(&self) -> &Rollout {
+        &self.rollout
+    }
+
+    /// The previous plan's input at time `t` (`None` when there is none or it has run out).
+    fn shifted(&self, t: f64) -> Option<f64> {
+        if !self.plan_valid {
+            return None;
+        }
+        let j = ((t - self.plan_t) / self.settings.step + 1e-9).floor();
+        if !(j >= 0.0) || j as usize >= self.settings.horizon {
+            return None;
+        }
+        Some(self.plan[j as usize])
+    }
+
+    /// The speed reference of this cycle: from the measured `(σ, σ̇)`, stage by stage, the
+    /// acceleration that reaches the plan's speed `σ̇_nom(σ)` at the predicted position one
+    /// stage ahead, `a = (b(σ + Δ) − σ̇²) / (2Δ)` with `Δ = max(σ̇, 1 mm/s) h` (on the plan this is
+    /// the plan's own σ̈, the secant of `b = σ̇_nom²`), limited to `±2U`
+    /// (`U` the plan's largest |σ̈|). Below the plan it catches up, above it brakes onto the
+    /// plan's curve, and it ends at σ_f with σ̇ = 0 (where `b = 0`). Inputs into `a_ref`,
+    /// speeds into `v_ref`.
+    fn reference(&mut self, m: &Measured) {
+        let (h, end, us) = (self.settings.step, self.end, self.data.u_scale);
+        let (mut s, mut v) = (m.sigma.min(end), m.sigma_d.max(0.0));
+        for k in 0..self.settings.horizon {
+            let ahead = v.max(1e-3) * h;
+            let target = self.nominal.b_at((s + ahead).min(end));
+            let mut a = ((target - v * v) / (2.0 * ahead)).clamp(-2.0 * us, 2.0 * us);
+            if !a.is_finite() {
+                a = 0.0;
+            }
+            if v + h * a < 0.0 {
+                a = -v / h;
+            }
+            let v1 = (v + h * a).max(0.0);
+            let s1 = s + 0.5 * (v + v1) * h;
+            if s1 >= end {
+                s = end;
+                v = 0.0;
+            } else {
+                s = s1;
+                v = v1;
+            }
+            self.a_ref[k] = a;
+            self.v_ref[k] = v;
+        }
+    }
+
+    /// Fills the warm start `u_bar` for time `t`.
+    fn warm_start(&mut self, t: f64, _m: &Measured) {
+        let k = self.settings.horizon;
+        if self.plan_valid {
+            let h = self.settings.step;
+            let last = self.plan[k - 1];
+            for j in 0..k {
+                let tj = t + j as f64 * h;
+                self.u_bar[j] = self.shifted(tj).unwrap_or(last);
+            }
+        } else {
+            self.u_bar.copy_from_slice(&self.a_ref);
+        }
+    }
+
+    /// Linearises around the current rollout into the QP data.
+    fn linearise(&mut self) {
+        let (k, n) = (self.settings.horizon, self.rollout.n_dof());
+        let r = &self.rollout;
+        let d = &mut self.data;
+        d.sigma0 = r.sigma[0];
+        d.sigma_d0 = r.sigma_d[0];
+        d.u_prev = self.u_applied;
+        let margin = 1.0 + self.settings.inertia_margin;
+        for s in 0..k {
+            let (sig, v, u) = (r.sigma[s], r.sigma_d[s], self.u_bar[s]);
+            if s > 0 {
+                self.table.sensitivities(sig, v, u, &mut self.d_sigma, &mut self.d_speed);
+            } else {
+                self.d_sigma.fill(0.0);
+                self.d_speed.fill(0.0);
+            }
+            let inertia = if s == 0 { 1.0 } else { margin };
+            for i in 0..n {
+                let j = s * n + i;
+                let b1 = r.beta1[j];
+                d.beta1[j] = b1 * inertia;
+                d.d_sigma[j] = self.d_sigma[i];
+                d.d_speed[j] = self.d_speed[i];
+                d.offset[j] = r.beta2[j] - self.d_sigma[i] * sig - self.d_speed[i] * v;
+                d.tau_hi[j] = self.tau_hi[i];
+                d.tau_lo[j] = self.tau_lo[i];
+            }
+            // Tracking of state s + 1: the nominal reference of this cycle (fixed, see `reference`).
+            d.v_ref[s] = self.v_ref[s];
+            d.v_slope[s] = 0.0;
+            d.sigma_bar[s] = r.sigma[s + 1];
+        }
+    }
+
+    /// Predicted inadmissible stages of the linearised prediction at the QP solution.
+    fn inadmissible_after(&self) -> u32 {
+        let (k, n) = (self.settings.horizon, self.rollout.n_dof());
+        let r = &self.rollout;
+        let mut count = 0;
+        for s in 0..k {
+            let (ds, dv) = if s == 0 {
+                (0.0, 0.0)
+            } else {
+                let (sig, v) = self.qp.state(s - 1);
+                (sig - r.sigma[s], v - r.sigma_d[s])
+            };
+            let (mut lo, mut hi, mut ok) = (f64::NEG_INFINITY, f64::INFINITY, true);
+            for i in 0..n {
+                let j = s * n + i;
+                let b1 = r.beta1[j];
+                let b2 = r.beta2[j] + self.data.d_sigma[j] * ds + self.data.d_speed[j] * dv;
+                if b1.abs() < 1e-9 {
+                    ok &= b2 >= self.tau_lo[i] && b2 <= self.tau_hi[i];
+                    continue;
+                }
+                let (a, b) = ((self.tau_lo[i] - b2) / b1, (self.tau_hi[i] - b2) / b1);
+                lo = lo.max(a.min(b));
+                hi = hi.min(a.max(b));
+            }
+            if !ok || lo > hi {
+                count += 1;
+            }
+        }
+        count
+    }
+
+    /// The fallback chain for time `t`; `bounds` are the instantaneous bounds when known.
+    fn fallback(&mut self, t: f64, m: &Measured, bounds: Option<Bounds>) -> (f64, Fallback) {
+        let usable =
+            |u: f64, b: &Option<Bounds>| u.is_finite() && b.is_none_or(|b| b.admissible && u >= b.lo && u <= b.hi);
+        if let Some(u) = self.shifted(t) {
+            if usable(u, &bounds) {
+                return (u, Fallback::ShiftedPlan);
+            }
+        }
+        if let Some(b) = bounds {
+            let nominal = self.nominal.accel(m.sigma, m.sigma_d, self.settings.step);
+            if b.admissible && nominal.is_finite() {
+                return (nominal.clamp(b.lo, b.hi), Fallback::PvcClamp);
+            }
+            let n = self.rollout.n_dof();
+            let (b1, b2) = (&self.rollout.beta1[..n], &self.rollout.beta2[..n]);
+            let u = if b.admissible {
+                if m.sigma_d > 0.0 {
+                    b.lo.max(-self.brake * 4.0)
+                } else {
+                    0.0
+                }
+            } else {
+                inadmissible_command(self.policy, b1, b2, &self.tau_lo, &self.tau_hi, &b)
+            };
+            if u.is_finite() {
+                return (u, Fallback::Decelerate);
+            }
+        }
+        // Nothing is known about the torques: brake with the plan's hardest deceleration.
+        let u = if m.sigma_d.is_finite() && m.sigma_d > 0.0 { -self.brake } else { 0.0 };
+        (u, Fallback::Decelerate)
+    }
+
+    fn input_ok(&self, m: &Measured) -> bool {
+        let n = self.rollout.n_dof();
+        m.q.len() == n
+            && m.qd.len() == n
+            && m.sigma.is_finite()
+            && m.sigma_d.is_finite()
+            && m.sigma_d >= 0.0
+            && m.q.iter().chain(m.qd.iter()).all(|x| x.is_finite())
+            && m.force.iter().all(|x| x.is_finite())
+    }
+
+    /// One cycle at time `t` \[s\]; see the module docs. Allocation-free.
+    pub fn step(&mut self, t: f64, m: &Measured, out: &mut Command) {
+        let start = Instant::now();
+        let budget = self.settings.time_budget_us.map(|us| Duration::from_secs_f64(us * 1e-6));
+        self.report = MpcReport::default();
+        let nominal = self.nominal.accel(m.sigma, m.sigma_d, self.settings.step);
+        if !self.input_ok(m) {
+            let (u, fb) = self.fallback(t, m, None);
+            self.finish_fallback(
+                t,
+                u,
+                fb,
+                nominal,
+                Bounds { lo: f64::NEG_INFINITY, hi: f64::INFINITY, admissible: false },
+                out,
+                start,
+            );
+            return;
+        }
+        self.reference(m);
+        self.warm_start(t, m);
+        let mut failure = None;
+        let mut bounds0 = None;
+        let k = self.settings.horizon;
+        for it in 0..self.settings.max_sqp_iterations {
+            if !self.rollout.run(m, &self.u_bar) {
+                failure = Some(QpFailure::Invalid);
+                break;
+            }
+            if it == 0 {
+                bounds0 = Some(self.rollout.bounds[0]);
+                self.report.inadmissible_warm = self.rollout.inadmissible_steps();
+            }
+            self.linearise();
+            if let Err(f) = self.qp.update(&self.data) {
+                failure = Some(f);
+                break;
+            }
+            self.qp.warm_start(&self.u_bar);
+            if let Some(b) = budget {
+                let left = b.saturating_sub(start.elapsed());
+                if left.is_zero() {
+                    failure = Some(QpFailure::OverBudget);
+                    break;
+                }
+                self.qp.set_time_limit(Some(left));
+            }
+            let res = self.qp.solve();
+            self.report.qp_iterations += self.qp.iterations;
+            self.report.sqp_iterations = it as u32 + 1;
+            if let Err(f) = res {
+                failure = Some(f);
+                break;
+            }
+            let mut step: f64 = 0.0;
+            for s in 0..k {
+                let u = self.qp.input(s);
+                step = step.max((u - self.u_bar[s]).abs());
+                self.u_bar[s] = u;
+            }
+            if step < self.settings.sqp_tolerance || budget.is_some_and(|b| start.elapsed() >= b) {
+                break;
+            }
+        }
+        let b0 = bounds0.unwrap_or(Bounds { lo: f64::NEG_INFINITY, hi: f64::INFINITY, admissible: false });
+        if let Some(f) = failure {
+            self.report.failure = Some(f);
+            let (u, fb) = self.fallback(t, m, bounds0);
+            self.finish_fallback(t, u, fb, nominal, b0, out, start);
+            return;
+        }
+        self.report.inadmissible_final = self.inadmissible_after();
+        let mut limited = false;
+        let mut max_slack: f64 = 0.0;
+        for s in 0..k {
+            max_slack = max_slack.max(self.qp.slack(s));
+            limited |= self.qp.torque_dual(s) > 1e-7;
+        }
+        self.report.max_slack = max_slack;
+        let u_qp = self.u_bar[0];
+        let (u, status) = if b0.admissible {
+            // The stage-0 row is the instantaneous constraint itself: project onto it exactly.
+            let u = u_qp.clamp(b0.lo, b0.hi);
+            let st = if limited || u != u_qp { CycleStatus::Limited } else { CycleStatus::Ok };
+            (u, st)
+        } else {
+            (u_qp, CycleStatus::Inadmissible)
+        };
+        self.plan.copy_from_slice(&self.u_bar);
+        self.plan[0] = u;
+        self.plan_bounds.copy_from_slice(&self.rollout.bounds);
+        self.plan_t = t;
+        self.plan_valid = true;
+        self.u_applied = u;
+        self.report.solve_us = start.elapsed().as_secs_f64() * 1e6;
+        *out =
+            Command { sigma_dd: u, nominal, bounds: b0, status, predicted_inadmissible: self.report.inadmissible_warm };
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn finish_fallback(
+        &mut self,
+        t: f64,
+        u: f64,
+        fb: Fallback,
+        nominal: f64,
+        bounds: Bounds,
+        out: &mut Command,
+        start: Instant,
+    ) {
+        self.report.fallback = Some(fb);
+        // The shifted plan stays the plan (it is still being followed); otherwise there is none.
+        if fb != Fallback::ShiftedPlan {
+            self.plan_valid = false;
+            self.plan.fill(u);
+            self.plan_t = t;
+        }
+        self.u_applied = u;
+        self.report.solve_us = start.elapsed().as_secs_f64() * 1e6;
+        *out = Command {
+            sigma_dd: u,
+            nominal: if nominal.is_finite() { nominal } else { 0.0 },
+            bounds,
+            status: CycleStatus::Fallback,
+            predicted_inadmissible: self.report.inadmissible_warm,
+        };
+    }
+}
+
+/// The hardest deceleration of the plan \[m/s²\] (≥ 0.1).
+fn nominal_brake(nominal: &NominalProfile) -> f64 {
+    let (s0, sf) = (nominal.start(), nominal.end());
+    let mut a: f64 = 0.1;
+    for j in 0..200 {
+        let s = s0 + (sf - s0) * j as f64 / 200.0;
+        let v = nominal.speed_at(s);
+        a = a.max(-nominal.accel(s, v, 1e-3));
+    }
+    a
+}
+
+impl PathController for Mpc {
+    fn name(&self) -> &str {
+        "mpc"
+    }
+
+    fn step(&mut self, t: f64, input: &Measured, out: &mut Command) {
+        Mpc::step(self, t, input, out);
+    }
+
+    fn plan(&self) -> (&[f64], f64) {
+        (&self.plan, self.settings.step)
+    }
+}
