@@ -217,6 +217,7 @@ pub struct Mpc {
     a_ref: Vec<f64>,
     end: f64,
     brake: f64,
+    v_creep: f64,
     report: MpcReport,
 }
 
@@ -288,9 +289,11 @@ impl Mpc {
         }
         let qp = Qp::new(k, n, &data, weights, &qps).map_err(MpcError::Solver)?;
         let brake = nominal_brake(&nominal);
+        let v_creep = 0.02 * top_speed(&nominal);
         Ok(Self {
             end: nominal.end(),
             brake,
+            v_creep,
             settings,
             rollout,
             table,
@@ -356,20 +359,21 @@ impl Mpc {
         Some(self.plan[j as usize])
     }
 
-    /// The speed reference of this cycle: from the measured `(σ, σ̇)`, stage by stage, the
-    /// acceleration that reaches the plan's speed `σ̇_nom(σ)` at the predicted position one
-    /// stage ahead, `a = (b(σ + Δ) − σ̇²) / (2Δ)` with `Δ = max(σ̇, 1 mm/s) h` (on the plan this is
-    /// the plan's own σ̈, the secant of `b = σ̇_nom²`), limited to `±2U`
-    /// (`U` the plan's largest |σ̈|). Below the plan it catches up, above it brakes onto the
-    /// plan's curve, and it ends at σ_f with σ̇ = 0 (where `b = 0`). Inputs into `a_ref`,
+    /// The speed reference of this cycle: PVC's nominal phase-plane tracker of the offline
+    /// plan ([`NominalProfile::accel`]: it follows `σ̇_nom(σ)`, λ-scaled when below the plan so
+    /// that it reaches the same stops, and brakes when above) rolled out from the measured
+    /// `(σ, σ̇)`, with a creep: below `v_creep` (2 % of the plan's top speed) it accelerates to
+    /// `v_creep`, so a robot that stopped short of σ_f still arrives. Inputs into `a_ref`,
     /// speeds into `v_ref`.
     fn reference(&mut self, m: &Measured) {
         let (h, end, us) = (self.settings.step, self.end, self.data.u_scale);
         let (mut s, mut v) = (m.sigma.min(end), m.sigma_d.max(0.0));
         for k in 0..self.settings.horizon {
-            let ahead = v.max(1e-3) * h;
-            let target = self.nominal.b_at((s + ahead).min(end));
-            let mut a = ((target - v * v) / (2.0 * ahead)).clamp(-2.0 * us, 2.0 * us);
+            let mut a = self.nominal.accel(s, v, h);
+            if v < self.v_creep && s < end - 1e-4 {
+                a = a.max((self.v_creep - v) / h);
+            }
+            a = a.clamp(-2.0 * us, 2.0 * us);
             if !a.is_finite() {
                 a = 0.0;
             }
@@ -644,6 +648,12 @@ impl Mpc {
             predicted_inadmissible: self.report.inadmissible_warm,
         };
     }
+}
+
+/// The plan's top speed \[m/s\].
+fn top_speed(nominal: &NominalProfile) -> f64 {
+    let (s0, sf) = (nominal.start(), nominal.end());
+    (0..=400).map(|j| nominal.speed_at(s0 + (sf - s0) * j as f64 / 400.0)).fold(0.0, f64::max)
 }
 
 /// The hardest deceleration of the plan \[m/s²\] (≥ 0.1).

@@ -10,7 +10,7 @@
 //! min  Σ_k w_v (r_{k+1} / (h U))² + w_u û_k² + w_Δ (û_k − û_{k−1})² + ρ ŝ_k + ρ₂ ŝ_k²
 //!      r = σ̇ − v̄ − v' (σ − σ̄)                         (tracking σ̇_nom(σ), linearised)
 //! s.t. τ_lo,k/τ_max − ŝ_k ≤ τ_k/τ_max ≤ τ_hi,k/τ_max + ŝ_k,   ŝ_k ≥ 0
-//!      σ̇_{k+1} ≥ 0,   σ_{k+1} ≤ σ_f                       (k = 0 … K−1)
+//!      0 ≤ σ̇_{k+1} ≤ v̄_{k+1},   σ_{k+1} ≤ σ_f              (k = 0 … K−1)
 //! ```
 //!
 //! The slack is an exact (ℓ1) penalty: with ρ above the torque rows' multipliers the soft
@@ -292,8 +292,9 @@ fn bounds_entries(d: &QpData, kk: usize, n: usize, l: &mut [f64], u: &mut [f64])
         }
         l[row + 2 * n] = 0.0;
         u[row + 2 * n] = INF;
+        // 0 ≤ σ̇_{k+1} ≤ the reference speed (the MPC only ever slows the nominal down).
         l[row + 2 * n + 1] = -vel0 / (h * us);
-        u[row + 2 * n + 1] = INF;
+        u[row + 2 * n + 1] = ((d.v_ref[k] - vel0) / (h * us)).max(l[row + 2 * n + 1]) + 1e-9;
         let kn = (k + 1) as f64;
         l[row + 2 * n + 2] = -INF;
         u[row + 2 * n + 2] = ((d.sigma_f - d.sigma0 - kn * h * d.sigma_d0) / (h * h * us)).max(-INF);
