@@ -30,6 +30,7 @@ use crate::control::{Command, CycleStatus, PathController};
 use crate::impedance::{Impedance, Measured};
 use crate::plan::PathSamples;
 use crate::pvc::{inadmissible_command, Bounds, InadmissiblePolicy, NominalProfile};
+use crate::sim::closed_loop::END_TOLERANCE;
 use crate::sim::Environment;
 use predict::{PathTable, Rollout};
 use qp::{Qp, QpData, QpFailure, QpSettings, Weights};
@@ -60,13 +61,21 @@ pub struct MpcSettings {
     pub w_input: f64,
     /// Input-rate weight `w_Δ` (on `û`).
     pub w_rate: f64,
-    /// Exact-penalty weight ρ per unit of torque slack (fractions of the limits); a
-    /// quadratic term `0.1 ρ ŝ²` is added.
+    /// Exact-penalty weight ρ per unit of torque slack (fractions of the limits).
     pub slack_penalty: f64,
     /// Robustness to a heavier robot than the model: at the predicted stages `k ≥ 1` the
     /// inertial torque `β1 u` counts `1 + μ` times (stage 0, measured, counts once). Unlike a
     /// cut of the limits it costs nothing at rest (a gravity-loaded arm is not held back).
     pub inertia_margin: f64,
+    /// Quadratic slack weight ρ₂ (with the ℓ1 term it keeps the slack's curvature positive).
+    pub slack_quadratic: f64,
+    /// Fraction of the maximum-velocity-curve speed kept free (the MVC is the model's; the
+    /// robot and its tracking error are not).
+    pub mvc_margin: f64,
+    /// Linearise the predicted torques in the path state too (`∂τ/∂σ`, `∂τ/∂σ̇` from the
+    /// path-projected dynamics); without, each predicted stage bounds its σ̈ by the limits at
+    /// the predicted state (seed 000 eq. 15) and the speed caps carry the speed dependence.
+    pub state_sensitivities: bool,
     /// SQP iterations per cycle at most.
     pub max_sqp_iterations: usize,
     /// SQP stops when no input changes by more than this \[m/s²\].
@@ -82,6 +91,13 @@ pub struct MpcSettings {
     pub max_qp_iterations: u32,
     /// OSQP iterations between rho adaptations (fixed for determinism).
     pub rho_interval: u32,
+    /// OSQP's Ruiz scaling iterations (0: off — the QP is normalised by construction).
+    pub osqp_scaling: u32,
+    /// OSQP's initial ADMM step rho.
+    pub osqp_rho: f64,
+    /// An OSQP solve that runs out of iterations is still used when its primal residual
+    /// (normalised: fractions of the torque limits, stage speeds) is at most this (0: never).
+    pub accept_residual: f64,
     /// Grid of the path-projected sensitivity table (intervals).
     pub sensitivity_grid: usize,
 }
@@ -95,7 +111,10 @@ impl Default for MpcSettings {
             w_input: 1e-4,
             w_rate: 1e-3,
             slack_penalty: 1000.0,
+            slack_quadratic: 100.0,
             inertia_margin: 0.0,
+            mvc_margin: 0.03,
+            state_sensitivities: false,
             max_sqp_iterations: 3,
             sqp_tolerance: 1e-2,
             time_budget_us: None,
@@ -103,6 +122,9 @@ impl Default for MpcSettings {
             eps_rel: 1e-4,
             max_qp_iterations: 400,
             rho_interval: 25,
+            osqp_scaling: 0,
+            osqp_rho: 0.1,
+            accept_residual: 1e-2,
             sensitivity_grid: 500,
         }
     }
@@ -123,11 +145,14 @@ impl MpcSettings {
         if !pos(self.step) || self.step > 1.0 {
             return bad("step_s must be in (0, 1] s");
         }
-        if !pos(self.w_speed) || !nonneg(self.w_input) || !nonneg(self.w_rate) || !pos(self.slack_penalty) {
-            return bad("w_speed and slack_penalty must be > 0, w_input and w_rate ≥ 0");
+        if !pos(self.w_speed) || !nonneg(self.w_input) || !nonneg(self.w_rate) || !pos(self.slack_penalty) || !pos(self.slack_quadratic) {
+            return bad("w_speed, slack_penalty and slack_quadratic must be > 0, w_input and w_rate ≥ 0");
         }
         if !(nonneg(self.inertia_margin) && self.inertia_margin <= 1.0) {
             return bad("inertia_margin must be in [0, 1]");
+        }
+        if !(nonneg(self.mvc_margin) && self.mvc_margin < 1.0) {
+            return bad("mvc_margin must be in [0, 1)");
         }
         if self.max_sqp_iterations == 0 || !pos(self.sqp_tolerance) {
             return bad("max_sqp_iterations must be ≥ 1 and sqp_tolerance > 0");
@@ -137,8 +162,11 @@ impl MpcSettings {
                 return bad("time_budget_us must be > 0");
             }
         }
-        if !pos(self.eps_abs) || !pos(self.eps_rel) || self.max_qp_iterations == 0 || self.rho_interval == 0 {
+        if !pos(self.eps_abs) || !nonneg(self.eps_rel) || self.max_qp_iterations == 0 || self.rho_interval == 0 {
             return bad("OSQP tolerances must be > 0, max_qp_iterations and rho_interval ≥ 1");
+        }
+        if !pos(self.osqp_rho) || self.osqp_scaling > 100 || !nonneg(self.accept_residual) {
+            return bad("osqp_rho must be > 0, osqp_scaling ≤ 100, accept_residual ≥ 0");
         }
         if self.sensitivity_grid < 2 {
             return bad("sensitivity_grid must be ≥ 2");
@@ -180,6 +208,8 @@ pub struct MpcReport {
     pub sqp_iterations: u32,
     /// OSQP iterations, summed over the SQP iterations.
     pub qp_iterations: u32,
+    /// A QP ran out of iterations and its (primal feasible) iterate was used.
+    pub approximate: bool,
     /// Why the QP failed, when it did.
     pub failure: Option<QpFailure>,
     /// The fallback used, if any.
@@ -216,6 +246,8 @@ pub struct Mpc {
     v_ref: Vec<f64>,
     a_ref: Vec<f64>,
     end: f64,
+    final_deceleration: f64,
+    lambda: f64,
     brake: f64,
     v_creep: f64,
     report: MpcReport,
@@ -268,7 +300,7 @@ impl Mpc {
             input: settings.w_input,
             rate: settings.w_rate,
             slack: settings.slack_penalty,
-            slack_quadratic: settings.slack_penalty * 0.1,
+            slack_quadratic: settings.slack_quadratic,
         };
         let qps = QpSettings {
             eps_abs: settings.eps_abs,
@@ -276,6 +308,9 @@ impl Mpc {
             max_iter: settings.max_qp_iterations,
             rho_interval: settings.rho_interval,
             check_termination: 5,
+            scaling: settings.osqp_scaling,
+            rho: settings.osqp_rho,
+            accept_residual: settings.accept_residual,
         };
         for j in 0..k * n {
             data.beta1[j] = 1.0;
@@ -284,14 +319,13 @@ impl Mpc {
             data.tau_hi[j] = tau_max[j % n];
             data.tau_lo[j] = -tau_max[j % n];
         }
-        for s in data.v_slope.iter_mut() {
-            *s = 1.0;
-        }
         let qp = Qp::new(k, n, &data, weights, &qps).map_err(MpcError::Solver)?;
         let brake = nominal_brake(&nominal);
         let v_creep = 0.02 * top_speed(&nominal);
         Ok(Self {
             end: nominal.end(),
+            final_deceleration: nominal.final_deceleration(),
+            lambda: 1.0,
             brake,
             v_creep,
             settings,
@@ -342,6 +376,16 @@ impl Mpc {
         &self.plan_bounds
     }
 
+    /// The speed reference of the last cycle, one value per stage end \[m/s\].
+    pub fn reference_speeds(&self) -> &[f64] {
+        &self.v_ref
+    }
+
+    /// The QP of the last cycle (diagnostics).
+    pub fn qp(&self) -> &Qp {
+        &self.qp
+    }
+
     /// The prediction model.
     pub fn rollout(&self) -> &Rollout {
         &self.rollout
@@ -359,19 +403,24 @@ impl Mpc {
         Some(self.plan[j as usize])
     }
 
-    /// The speed reference of this cycle: PVC's nominal phase-plane tracker of the offline
-    /// plan ([`NominalProfile::accel`]: it follows `σ̇_nom(σ)`, λ-scaled when below the plan so
-    /// that it reaches the same stops, and brakes when above) rolled out from the measured
-    /// `(σ, σ̇)`, with a creep: below `v_creep` (2 % of the plan's top speed) it accelerates to
-    /// `v_creep`, so a robot that stopped short of σ_f still arrives. Inputs into `a_ref`,
-    /// speeds into `v_ref`.
+    /// The speed reference of this cycle (the tracking objective), rolled out stage by stage
+    /// from the measured `(σ, σ̇)`: the acceleration that reaches the plan's speed
+    /// `σ̇_nom(σ) = √b(σ)` one stage ahead, `a = (b(σ + Δ) − σ̇²)/(2Δ)`, `Δ = max(σ̇, 1 mm/s) h`
+    /// (on the plan, the plan's own σ̈), limited to `±2U`, with a creep below `v_creep`
+    /// (2 % of the plan's top speed, at most the remaining distance per stage) so a robot that
+    /// stopped short of σ_f still arrives. The speed cap ([`speed_cap`]) keeps the MPC on or
+    /// below the plan's curve at every position.
     fn reference(&mut self, m: &Measured) {
         let (h, end, us) = (self.settings.step, self.end, self.data.u_scale);
         let (mut s, mut v) = (m.sigma.min(end), m.sigma_d.max(0.0));
         for k in 0..self.settings.horizon {
-            let mut a = self.nominal.accel(s, v, h);
-            if v < self.v_creep && s < end - 1e-4 {
-                a = a.max((self.v_creep - v) / h);
+            let ahead = v.max(1e-3) * h;
+            let mut a = (self.nominal.b_at((s + ahead).min(end)) - v * v) / (2.0 * ahead);
+            // Creep (never overshooting the end within the stage); within the finishing
+            // tolerance the tracker brakes to the stop.
+            let creep = self.v_creep.min((end - s) / h);
+            if v < creep && end - s > END_TOLERANCE {
+                a = a.max((creep - v) / h);
             }
             a = a.clamp(-2.0 * us, 2.0 * us);
             if !a.is_finite() {
@@ -392,6 +441,19 @@ impl Mpc {
             self.a_ref[k] = a;
             self.v_ref[k] = v;
         }
+    }
+
+    /// λ of the final-deceleration cap for the measured state.
+    fn cap_scale(&self, m: &Measured) -> f64 {
+        if m.sigma < self.final_deceleration {
+            return 1.0;
+        }
+        let b0 = self.nominal.b_at(m.sigma);
+        if b0 <= 1e-12 {
+            return 1.0;
+        }
+        let creep = self.v_creep.min(((self.end - m.sigma) / self.settings.step).max(0.0));
+        ((m.sigma_d * m.sigma_d).max(creep * creep) / b0).min(1.0)
     }
 
     /// Fills the warm start `u_bar` for time `t`.
@@ -420,8 +482,8 @@ impl Mpc {
         let margin = 1.0 + self.settings.inertia_margin;
         for s in 0..k {
             let (sig, v, u) = (r.sigma[s], r.sigma_d[s], self.u_bar[s]);
-            if s > 0 {
-                self.table.sensitivities(sig, v, u, &mut self.d_sigma, &mut self.d_speed);
+            if s > 0 && self.settings.state_sensitivities {
+                self.table.sensitivities(sig, v, u, (v * self.settings.step).abs(), &mut self.d_sigma, &mut self.d_speed);
             } else {
                 self.d_sigma.fill(0.0);
                 self.d_speed.fill(0.0);
@@ -439,8 +501,19 @@ impl Mpc {
             }
             // Tracking of state s + 1: the nominal reference of this cycle (fixed, see `reference`).
             d.v_ref[s] = self.v_ref[s];
-            d.v_slope[s] = 0.0;
-            d.sigma_bar[s] = r.sigma[s + 1];
+            // Position-indexed speed cap at state s + 1, linearised over one stage's travel.
+            let h = self.settings.step;
+            let at = r.sigma[s + 1].clamp(self.nominal.start(), self.end);
+            let w = 0.5 * (r.sigma_d[s + 1].abs() * h).max(1e-5);
+            let (lo, hi) = ((at - w).max(self.nominal.start()), (at + w).min(self.end));
+            let cap = |x: f64| speed_cap(&self.nominal, self.final_deceleration, self.lambda, x);
+            let slope = if hi > lo { (cap(hi) - cap(lo)) / (hi - lo) } else { 0.0 };
+            let a = r.sigma[s];
+            let b = if s + 2 <= k { r.sigma[s + 2] } else { 2.0 * r.sigma[s + 1] - r.sigma[s] };
+            let mvc = self.table.mvc_speed(a, b.clamp(self.nominal.start(), self.end)) * (1.0 - self.settings.mvc_margin);
+            d.cap[s] = cap(at).min(mvc);
+            d.cap_slope[s] = if d.cap[s] < mvc { slope.clamp(-1.0 / h, 1.0 / h) } else { 0.0 };
+            d.cap_at[s] = at;
         }
     }
 
@@ -478,11 +551,13 @@ impl Mpc {
 
     /// The fallback chain for time `t`; `bounds` are the instantaneous bounds when known.
     fn fallback(&mut self, t: f64, m: &Measured, bounds: Option<Bounds>) -> (f64, Fallback) {
-        let usable =
-            |u: f64, b: &Option<Bounds>| u.is_finite() && b.is_none_or(|b| b.admissible && u >= b.lo && u <= b.hi);
-        if let Some(u) = self.shifted(t) {
-            if usable(u, &bounds) {
-                return (u, Fallback::ShiftedPlan);
+        // The previous plan still carries the look-ahead (where to brake): follow it, projected
+        // onto the instantaneous bounds when they are known and admissible.
+        if let Some(u) = self.shifted(t).filter(|u| u.is_finite()) {
+            match bounds {
+                None => return (u, Fallback::ShiftedPlan),
+                Some(b) if b.admissible => return (u.clamp(b.lo, b.hi), Fallback::ShiftedPlan),
+                Some(_) => {}
             }
         }
         if let Some(b) = bounds {
@@ -541,6 +616,7 @@ impl Mpc {
             return;
         }
         self.reference(m);
+        self.lambda = self.cap_scale(m);
         self.warm_start(t, m);
         let mut failure = None;
         let mut bounds0 = None;
@@ -559,7 +635,7 @@ impl Mpc {
                 failure = Some(f);
                 break;
             }
-            self.qp.warm_start(&self.u_bar);
+            self.qp.warm_start(&self.u_bar, false);
             if let Some(b) = budget {
                 let left = b.saturating_sub(start.elapsed());
                 if left.is_zero() {
@@ -570,6 +646,7 @@ impl Mpc {
             }
             let res = self.qp.solve();
             self.report.qp_iterations += self.qp.iterations;
+            self.report.approximate |= self.qp.approximate;
             self.report.sqp_iterations = it as u32 + 1;
             if let Err(f) = res {
                 failure = Some(f);
@@ -647,6 +724,18 @@ impl Mpc {
             status: CycleStatus::Fallback,
             predicted_inadmissible: self.report.inadmissible_warm,
         };
+    }
+}
+
+/// The speed cap at position σ: the plan's speed `√b(σ)`, in the final deceleration
+/// scaled to the curve `√(λ b(σ))` through the measured state (`λ ≤ 1`, at least what the
+/// creep speed needs) — it ends at σ_f with σ̇ = 0 from wherever the robot is.
+fn speed_cap(nominal: &NominalProfile, final_deceleration: f64, lambda: f64, sigma: f64) -> f64 {
+    let b = nominal.b_at(sigma);
+    if sigma >= final_deceleration {
+        (lambda * b).sqrt()
+    } else {
+        b.sqrt()
     }
 }
 

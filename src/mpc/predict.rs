@@ -17,6 +17,7 @@
 //! from the nonlinear rollout, so a converged SQP point satisfies the nonlinear constraints.
 
 use crate::impedance::{Impedance, Measured};
+use crate::plan::reach::max_velocity_curve;
 use crate::plan::PathSamples;
 use crate::pvc::{acceleration_bounds, Bounds};
 use crate::sim::Environment;
@@ -34,6 +35,8 @@ pub struct PathTable {
     g: Vec<f64>,
     dq: Vec<f64>,
     viscous: Vec<f64>,
+    /// Maximum-velocity curve per interval \[m/s\] (∞ where none or no speed is feasible).
+    mvc: Vec<f64>,
 }
 
 impl PathTable {
@@ -52,26 +55,47 @@ impl PathTable {
             g: samples.g.clone(),
             dq: samples.dq_mid.clone(),
             viscous,
+            mvc: max_velocity_curve(samples).into_iter().map(|b| b.map_or(f64::INFINITY, f64::sqrt)).collect(),
         }
     }
 
-    /// `∂τ/∂σ` and `∂τ/∂σ̇` at `(σ, σ̇, u)`, into `d_sigma`, `d_speed`.
-    pub fn sensitivities(&self, sigma: f64, sigma_d: f64, u: f64, d_sigma: &mut [f64], d_speed: &mut [f64]) {
-        let n = self.n;
-        // Linear interpolation between midpoints: x = (σ − s0)/ds − ½.
+    /// The smallest maximum-velocity-curve speed over `[a, b]` \[m/s\]: the fastest the path
+    /// can be passed there on the model at all (e.g. at zero-inertia points, where a joint's
+    /// torque does not depend on σ̈ and only the speed keeps it within its limits).
+    pub fn mvc_speed(&self, a: f64, b: f64) -> f64 {
+        let (lo, hi) = (a.min(b), a.max(b));
+        let cell = |x: f64| (((x - self.s0) / self.ds).floor().max(0.0) as usize).min(self.cells - 1);
+        self.mvc[cell(lo)..=cell(hi)].iter().copied().fold(f64::INFINITY, f64::min)
+    }
+
+    /// Cell index and weight of the linear interpolation between midpoints at `σ`.
+    fn locate(&self, sigma: f64) -> (usize, usize, f64) {
         let x = ((sigma - self.s0) / self.ds - 0.5).clamp(0.0, (self.cells - 1) as f64);
         let k = (x.floor() as usize).min(self.cells.saturating_sub(2));
         let k1 = (k + 1).min(self.cells - 1);
-        let w = (x - k as f64).clamp(0.0, 1.0);
-        let inv = if k1 > k { 1.0 / self.ds } else { 0.0 };
+        (k, k1, (x - k as f64).clamp(0.0, 1.0))
+    }
+
+    fn value(&self, t: &[f64], at: (usize, usize, f64), i: usize) -> f64 {
+        let (k, k1, w) = at;
+        let (a, b) = (t[k * self.n + i], t[k1 * self.n + i]);
+        a + w * (b - a)
+    }
+
+    /// `∂τ/∂σ` and `∂τ/∂σ̇` at `(σ, σ̇, u)`, into `d_sigma`, `d_speed`. The σ-slopes are
+    /// secants over `window` (at least one cell): the distance a stage travels, the scale the
+    /// linearisation is used on — a tangent at a curvature jump (a blend's end) would be huge
+    /// and meaningless one stage away.
+    pub fn sensitivities(&self, sigma: f64, sigma_d: f64, u: f64, window: f64, d_sigma: &mut [f64], d_speed: &mut [f64]) {
+        let half = 0.5 * window.max(self.ds);
+        let (lo, hi) = (sigma - half, sigma + half);
+        let (a0, a1, am) = (self.locate(lo), self.locate(hi), self.locate(sigma));
         let v2 = sigma_d * sigma_d;
-        for i in 0..n {
-            let (a, b) = (k * n + i, k1 * n + i);
-            let lerp = |t: &[f64]| t[a] + w * (t[b] - t[a]);
-            let slope = |t: &[f64]| (t[b] - t[a]) * inv;
+        for i in 0..self.n {
+            let slope = |t: &[f64]| (self.value(t, a1, i) - self.value(t, a0, i)) / (hi - lo);
             d_sigma[i] =
                 slope(&self.m) * u + slope(&self.c) * v2 + slope(&self.g) + self.viscous[i] * slope(&self.dq) * sigma_d;
-            d_speed[i] = 2.0 * lerp(&self.c) * sigma_d + self.viscous[i] * lerp(&self.dq);
+            d_speed[i] = 2.0 * self.value(&self.c, am, i) * sigma_d + self.viscous[i] * self.value(&self.dq, am, i);
         }
     }
 }

@@ -1,24 +1,25 @@
-//! The MPC's quadratic program, condensed, on OSQP 0.6.3.
+//! The MPC's quadratic program on OSQP 0.6.3: sparse, banded, normalised.
 //!
-//! The path states are exact linear functions of the inputs (double integrator, stage `h`):
-//! `σ̇_k = σ̇_0 + h Σ_{j<k} u_j`, `σ_k = σ_0 + k h σ̇_0 + Σ_{j<k} h² (k − j − ½) u_j`, so the
-//! variables are the inputs and one torque slack per stage, normalised —
-//! `û_k = u_k / U` (`U` the plan's acceleration scale), `ŝ_k` in fractions of the limits.
-//! With the linearisation `τ_k ≈ τ̄_k + β1_k (u_k − ū_k) + g^σ_k (σ_k − σ̄_k) + g^σ̇_k (σ̇_k − σ̄̇_k)`:
+//! Variables per stage `k = 0 … K−1`, interleaved so the KKT matrix is banded:
+//! `x_k = (û_k, ŝ_k, p̂_{k+1}, v̂_{k+1})` — the input `u = U û` (`U` the plan's acceleration
+//! scale), the stage's torque slack in fractions of the limits, and the next path state in the
+//! stage's natural units, `σ − σ_0 = h² U p̂`, `σ̇ = h U v̂`. The double integrator then reads
+//! `p̂⁺ = p̂ + v̂ + û/2`, `v̂⁺ = v̂ + û` — every coefficient is O(1), which is what OSQP's ADMM
+//! needs. With the torque linearised, `τ_k ≈ τ̄_k + β1_k (u_k − ū_k) + g^σ_k (σ_k − σ̄_k) +
+//! g^σ̇_k (σ̇_k − σ̄̇_k)`:
 //!
 //! ```text
-//! min  Σ_k w_v (r_{k+1} / (h U))² + w_u û_k² + w_Δ (û_k − û_{k−1})² + ρ ŝ_k + ρ₂ ŝ_k²
-//!      r = σ̇ − v̄ − v' (σ − σ̄)                         (tracking σ̇_nom(σ), linearised)
-//! s.t. τ_lo,k/τ_max − ŝ_k ≤ τ_k/τ_max ≤ τ_hi,k/τ_max + ŝ_k,   ŝ_k ≥ 0
-//!      0 ≤ σ̇_{k+1} ≤ v̄_{k+1},   σ_{k+1} ≤ σ_f              (k = 0 … K−1)
+//! min  Σ_k w_v (v̂_{k+1} − v̂ref_{k+1})² + w_u û_k² + w_Δ (û_k − û_{k−1})² + ρ ŝ_k + ρ₂ ŝ_k²
+//! s.t. dynamics (equalities; p̂_0 = 0, v̂_0 measured)
+//!      τ_lo,k/τ_max − ŝ_k ≤ τ_k/τ_max ≤ τ_hi,k/τ_max + ŝ_k,   ŝ_k ≥ 0
+//!      v̂_{k+1} ≥ 0,   p̂_{k+1} ≤ p̂_f,   σ̇_{k+1} ≤ cap(σ_{k+1}) (linearised)   (k = 0 … K−1)
 //! ```
 //!
 //! The slack is an exact (ℓ1) penalty: with ρ above the torque rows' multipliers the soft
-//! constraints hold whenever they can. The condensed form is better conditioned for OSQP's
-//! ADMM than the sparse one with the dynamics as equalities, and smaller. Every cycle only the
-//! values change ([`Qp::update`] writes them through the pattern fixed in [`Qp::new`]);
-//! OSQP keeps its symbolic factorisation and warm-starts. No allocation after set-up: the
-//! matrices are borrowed into [`CscMatrix`] views of our own buffers.
+//! constraints hold whenever they can. `P` and the dynamics rows are constant; every cycle only
+//! the torque rows and the bounds change ([`Qp::update`] writes them through the pattern fixed
+//! in [`Qp::new`]); OSQP keeps its symbolic factorisation and warm-starts. No allocation after
+//! set-up: the matrices are borrowed into [`CscMatrix`] views of our own buffers.
 
 use osqp::{CscMatrix, Problem, Settings, Status};
 use std::borrow::Cow;
@@ -52,12 +53,16 @@ pub struct QpData {
     pub tau_lo: Vec<f64>,
     /// Upper limits.
     pub tau_hi: Vec<f64>,
-    /// Per stage `k` (state `k + 1`): the tracked speed `v̄` and its slope `v'` at σ̄.
+    /// Per stage `k`: the reference speed of state `k + 1` \[m/s\].
     pub v_ref: Vec<f64>,
-    /// Slope `v'` of the nominal speed.
-    pub v_slope: Vec<f64>,
-    /// σ̄_{k+1} of the linearisation point.
-    pub sigma_bar: Vec<f64>,
+    /// Per stage `k`: the speed cap of state `k + 1` as a function of its position,
+    /// linearised: `σ̇ ≤ cap + cap_slope (σ − cap_at)` \[m/s\] (the scaled plan curve and the
+    /// maximum-velocity curve, see the controller).
+    pub cap: Vec<f64>,
+    /// Slope of the cap \[1/s\].
+    pub cap_slope: Vec<f64>,
+    /// Where the cap is linearised \[m\].
+    pub cap_at: Vec<f64>,
 }
 
 impl QpData {
@@ -79,8 +84,9 @@ impl QpData {
             tau_lo: z(k * n),
             tau_hi: z(k * n),
             v_ref: z(k),
-            v_slope: z(k),
-            sigma_bar: z(k),
+            cap: vec![f64::INFINITY; k],
+            cap_slope: z(k),
+            cap_at: z(k),
         }
     }
 }
@@ -192,112 +198,118 @@ impl Sink for Values<'_> {
     }
 }
 
-/// Rows per stage: `2n` torque rows, slack ≥ 0, σ̇_{k+1} ≥ 0, σ_{k+1} ≤ σ_f.
+/// Rows per stage: 2 dynamics, `2n` torque rows, slack ≥ 0, σ̇ ≥ 0, position bound, speed cap.
 fn rows_per_stage(n: usize) -> usize {
-    2 * n + 3
+    2 * n + 6
 }
 
-/// `∂σ_k/∂u_j = h² (k − j − ½)` for `j < k`.
-fn dpos(h: f64, k: usize, j: usize) -> f64 {
-    h * h * (k as f64 - j as f64 - 0.5)
+fn col_u(k: usize) -> usize {
+    4 * k
+}
+fn col_s(k: usize) -> usize {
+    4 * k + 1
+}
+fn col_p(k: usize) -> usize {
+    4 * k + 2
+}
+fn col_v(k: usize) -> usize {
+    4 * k + 3
 }
 
-/// Writes the constraint matrix entries (in a fixed order): column `j < K` is `û_j`,
-/// column `K + k` the slack `ŝ_k`.
+/// Writes the constraint matrix entries (in a fixed order).
 fn constraint_entries(d: &QpData, kk: usize, n: usize, sink: &mut dyn Sink) {
     let (h, us) = (d.h, d.u_scale);
+    let (ps, vs) = (h * h * us, h * us);
     let r = rows_per_stage(n);
     for k in 0..kk {
         let row = k * r;
+        // p̂_{k+1} − p̂_k − v̂_k − û_k/2 = 0,  v̂_{k+1} − v̂_k − û_k = 0.
+        sink.put(row, col_p(k), 1.0);
+        sink.put(row, col_u(k), -0.5);
+        sink.put(row + 1, col_v(k), 1.0);
+        sink.put(row + 1, col_u(k), -1.0);
+        if k > 0 {
+            sink.put(row, col_p(k - 1), -1.0);
+            sink.put(row, col_v(k - 1), -1.0);
+            sink.put(row + 1, col_v(k - 1), -1.0);
+        }
         for i in 0..n {
             let jj = k * n + i;
             let t = 1.0 / d.tau_max[i];
             for (side, sgn) in [(0, -1.0), (1, 1.0)] {
-                let rr = row + 2 * i + side;
-                for j in 0..k {
-                    let c = d.d_sigma[jj] * dpos(h, k, j) + d.d_speed[jj] * h;
-                    sink.put(rr, j, c * us * t);
+                let rr = row + 2 + 2 * i + side;
+                sink.put(rr, col_u(k), d.beta1[jj] * us * t);
+                sink.put(rr, col_s(k), sgn);
+                if k > 0 {
+                    sink.put(rr, col_p(k - 1), d.d_sigma[jj] * ps * t);
+                    sink.put(rr, col_v(k - 1), d.d_speed[jj] * vs * t);
                 }
-                sink.put(rr, k, d.beta1[jj] * us * t);
-                sink.put(rr, kk + k, sgn);
             }
         }
-        sink.put(row + 2 * n, kk + k, 1.0);
-        // State k + 1 (rows scaled by 1/(h U) and 1/(h² U)).
-        for j in 0..=k {
-            sink.put(row + 2 * n + 1, j, 1.0);
-        }
-        for j in 0..=k {
-            sink.put(row + 2 * n + 2, j, dpos(h, k + 1, j) / (h * h));
-        }
+        sink.put(row + 2 + 2 * n, col_s(k), 1.0);
+        sink.put(row + 3 + 2 * n, col_v(k), 1.0);
+        sink.put(row + 4 + 2 * n, col_p(k), 1.0);
+        // Speed cap: v̂ − (cap' h) p̂ ≤ …  (σ̇ = hU v̂, σ = σ_0 + h²U p̂).
+        sink.put(row + 5 + 2 * n, col_p(k), -d.cap_slope[k] * h);
+        sink.put(row + 5 + 2 * n, col_v(k), 1.0);
     }
 }
 
-/// Writes the upper triangle of `P` (in a fixed order) and the linear cost `q`; `g` is a
-/// `K × K` scratch for the tracking residuals' gradient.
-fn cost_entries(d: &QpData, w: &Weights, kk: usize, g: &mut [f64], e: &mut [f64], sink: &mut dyn Sink, q: &mut [f64]) {
-    let (h, us) = (d.h, d.u_scale);
-    // Residual of state k + 1: r_k = Σ_j G_kj û_j − e_k (normalised by h U).
-    for k in 0..kk {
-        let (vs, kn) = (d.v_slope[k], k + 1);
-        for j in 0..kk {
-            g[k * kk + j] = if j <= k { (h - vs * dpos(h, kn, j)) * us / (h * us) } else { 0.0 };
-        }
-        let free_pos = d.sigma0 + kn as f64 * h * d.sigma_d0;
-        e[k] = (d.v_ref[k] - vs * d.sigma_bar[k] + vs * free_pos - d.sigma_d0) / (h * us);
-    }
+/// Writes the upper triangle of `P` (in a fixed order) and the linear cost `q`.
+fn cost_entries(d: &QpData, w: &Weights, kk: usize, sink: &mut dyn Sink, q: &mut [f64]) {
+    let vs = d.h * d.u_scale;
     q.fill(0.0);
-    for j in 0..kk {
-        for i in 0..=j {
-            let mut v = 0.0;
-            for k in j..kk {
-                v += g[k * kk + i] * g[k * kk + j];
-            }
-            v *= 2.0 * w.speed;
-            if i == j {
-                let rate = if j + 1 < kk { 2.0 } else { 1.0 };
-                v += 2.0 * w.input + 2.0 * w.rate * rate;
-            } else if i + 1 == j {
-                v -= 2.0 * w.rate;
-            }
-            sink.put(i, j, v);
-        }
-        let mut lin = 0.0;
-        for k in j..kk {
-            lin += g[k * kk + j] * e[k];
-        }
-        q[j] = -2.0 * w.speed * lin;
-    }
-    q[0] += -2.0 * w.rate * d.u_prev / us;
     for k in 0..kk {
-        sink.put(kk + k, kk + k, 2.0 * w.slack_quadratic);
-        q[kk + k] = w.slack;
+        let (u, s, v) = (col_u(k), col_s(k), col_v(k));
+        let rate = if k + 1 < kk { 2.0 } else { 1.0 };
+        if k > 0 {
+            sink.put(col_u(k - 1), u, -2.0 * w.rate);
+        }
+        sink.put(u, u, 2.0 * w.input + 2.0 * w.rate * rate);
+        sink.put(s, s, 2.0 * w.slack_quadratic);
+        sink.put(col_p(k), col_p(k), 1e-9);
+        sink.put(v, v, 2.0 * w.speed);
+        q[s] = w.slack;
+        q[v] = -2.0 * w.speed * d.v_ref[k] / vs;
     }
+    q[col_u(0)] += -2.0 * w.rate * d.u_prev / d.u_scale;
 }
 
 fn bounds_entries(d: &QpData, kk: usize, n: usize, l: &mut [f64], u: &mut [f64]) {
     let (h, us, r) = (d.h, d.u_scale, rows_per_stage(n));
+    let (ps, vs) = (h * h * us, h * us);
+    let v0 = d.sigma_d0 / vs;
     for k in 0..kk {
         let row = k * r;
-        let (pos0, vel0) = (d.sigma0 + k as f64 * h * d.sigma_d0, d.sigma_d0);
+        let (b0, b1) = if k == 0 { (v0, v0) } else { (0.0, 0.0) };
+        l[row] = b0;
+        u[row] = b0;
+        l[row + 1] = b1;
+        u[row + 1] = b1;
         for i in 0..n {
             let j = k * n + i;
             let t = 1.0 / d.tau_max[i];
-            // τ = row·x + rest; upper: τ − s ≤ τ_hi, lower: τ + s ≥ τ_lo.
-            let rest = if k == 0 { d.offset[j] } else { d.offset[j] + d.d_sigma[j] * pos0 + d.d_speed[j] * vel0 };
-            l[row + 2 * i] = -INF;
-            u[row + 2 * i] = (d.tau_hi[j] - rest) * t;
-            l[row + 2 * i + 1] = (d.tau_lo[j] - rest) * t;
-            u[row + 2 * i + 1] = INF;
+            // τ = (row · x) τ_max + rest, with σ = σ_0 + h²U p̂ and σ̇ = hU v̂ in the rows.
+            let rest = if k == 0 { d.offset[j] } else { d.offset[j] + d.d_sigma[j] * d.sigma0 };
+            l[row + 2 + 2 * i] = -INF;
+            u[row + 2 + 2 * i] = (d.tau_hi[j] - rest) * t;
+            l[row + 3 + 2 * i] = (d.tau_lo[j] - rest) * t;
+            u[row + 3 + 2 * i] = INF;
         }
-        l[row + 2 * n] = 0.0;
-        u[row + 2 * n] = INF;
+        l[row + 2 + 2 * n] = 0.0;
+        u[row + 2 + 2 * n] = INF;
         // 0 ≤ σ̇_{k+1} ≤ the reference speed (the MPC only ever slows the nominal down).
-        l[row + 2 * n + 1] = -vel0 / (h * us);
-        u[row + 2 * n + 1] = ((d.v_ref[k] - vel0) / (h * us)).max(l[row + 2 * n + 1]) + 1e-9;
+        l[row + 3 + 2 * n] = 0.0;
+        u[row + 3 + 2 * n] = INF;
+        l[row + 4 + 2 * n] = -INF;
         let kn = (k + 1) as f64;
-        l[row + 2 * n + 2] = -INF;
-        u[row + 2 * n + 2] = ((d.sigma_f - d.sigma0 - kn * h * d.sigma_d0) / (h * h * us)).max(-INF);
+        // The path end, where the horizon can reach it (a far bound only slows ADMM down).
+        let reach = d.sigma_d0 * h * kn + 0.5 * (h * kn).powi(2) * 4.0 * us;
+        u[row + 4 + 2 * n] = if d.sigma_f - d.sigma0 > reach { INF } else { ((d.sigma_f - d.sigma0) / ps).max(0.0) };
+        // cap + cap' (σ_0 − cap_at) is the cap at p̂ = 0.
+        l[row + 5 + 2 * n] = -INF;
+        let c0 = d.cap[k] + d.cap_slope[k] * (d.sigma0 - d.cap_at[k]);
+        u[row + 5 + 2 * n] = if c0.is_finite() { c0 / vs } else { INF };
     }
 }
 
@@ -315,6 +327,13 @@ pub struct QpSettings {
     pub rho_interval: u32,
     /// Iterations between termination checks.
     pub check_termination: u32,
+    /// OSQP's Ruiz scaling iterations (0: off; the QP is normalised by construction).
+    pub scaling: u32,
+    /// Initial ADMM step rho.
+    pub rho: f64,
+    /// Largest primal residual (normalised units) of an iterate that ran out of iterations
+    /// and is still used (0: never).
+    pub accept_residual: f64,
 }
 
 /// The QP of one MPC cycle.
@@ -327,8 +346,6 @@ pub struct Qp {
     q: Vec<f64>,
     l: Vec<f64>,
     u: Vec<f64>,
-    g: Vec<f64>,
-    e: Vec<f64>,
     x0: Vec<f64>,
     h: f64,
     u_scale: f64,
@@ -341,6 +358,10 @@ pub struct Qp {
     problem: Problem,
     /// OSQP iterations of the last solve.
     pub iterations: u32,
+    /// The last solve ran out of iterations but its iterate was primal feasible to
+    /// [`QpSettings::accept_residual`] and was used.
+    pub approximate: bool,
+    accept_residual: f64,
 }
 
 impl std::fmt::Debug for Qp {
@@ -355,21 +376,19 @@ impl Qp {
     /// # Errors
     /// OSQP's set-up error, as text.
     pub fn new(k: usize, n: usize, data: &QpData, weights: Weights, settings: &QpSettings) -> Result<Self, String> {
-        let nv = 2 * k;
+        let nv = 4 * k;
         let m = k * rows_per_stage(n);
-        let mut g = vec![0.0; k * k];
-        let mut e = vec![0.0; k];
         let mut pos = Positions(Vec::new());
         constraint_entries(data, k, n, &mut pos);
         let mut a = Pattern::new(m, nv, &pos.0);
         let mut posp = Positions(Vec::new());
         let mut q = vec![0.0; nv];
-        cost_entries(data, &weights, k, &mut g, &mut e, &mut posp, &mut q);
+        cost_entries(data, &weights, k, &mut posp, &mut q);
         let mut p = Pattern::new(nv, nv, &posp.0);
         let (mut l, mut u) = (vec![0.0; m], vec![0.0; m]);
         bounds_entries(data, k, n, &mut l, &mut u);
         constraint_entries(data, k, n, &mut Values { perm: &a.perm, data: &mut a.data, t: 0 });
-        cost_entries(data, &weights, k, &mut g, &mut e, &mut Values { perm: &p.perm, data: &mut p.data, t: 0 }, &mut q);
+        cost_entries(data, &weights, k, &mut Values { perm: &p.perm, data: &mut p.data, t: 0 }, &mut q);
         let s = Settings::default()
             .verbose(false)
             .polish(false)
@@ -377,8 +396,12 @@ impl Qp {
             .eps_abs(settings.eps_abs)
             .eps_rel(settings.eps_rel)
             .max_iter(settings.max_iter)
+            .scaling(if settings.scaling > 0 { Some(settings.scaling) } else { None })
+            .rho(settings.rho)
             .adaptive_rho_interval(Some(settings.rho_interval))
-            .check_termination(Some(settings.check_termination));
+            .check_termination(Some(settings.check_termination))
+            .eps_prim_inf(1e-7)
+            .eps_dual_inf(1e-7);
         let problem = Problem::new(p.csc(), &q, a.csc(), &l, &u, &s).map_err(|e| format!("OSQP set-up: {e:?}"))?;
         Ok(Self {
             k,
@@ -389,13 +412,13 @@ impl Qp {
             q,
             l,
             u,
-            g,
-            e,
             x0: vec![0.0; nv],
             x: vec![0.0; nv],
             y: vec![0.0; m],
             problem,
             iterations: 0,
+            approximate: false,
+            accept_residual: settings.accept_residual,
             h: data.h,
             u_scale: data.u_scale,
             sigma0: data.sigma0,
@@ -405,7 +428,7 @@ impl Qp {
 
     /// Number of variables.
     pub fn variables(&self) -> usize {
-        2 * self.k
+        4 * self.k
     }
 
     /// Writes new values (same pattern) into OSQP. Allocation-free.
@@ -416,16 +439,7 @@ impl Qp {
     pub fn update(&mut self, data: &QpData) -> Result<(), QpFailure> {
         let (k, n) = (self.k, self.n);
         constraint_entries(data, k, n, &mut Values { perm: &self.a.perm, data: &mut self.a.data, t: 0 });
-        let (g, e) = (&mut self.g, &mut self.e);
-        cost_entries(
-            data,
-            &self.weights,
-            k,
-            g,
-            e,
-            &mut Values { perm: &self.p.perm, data: &mut self.p.data, t: 0 },
-            &mut self.q,
-        );
+        cost_entries(data, &self.weights, k, &mut Values { perm: &self.p.perm, data: &mut self.p.data, t: 0 }, &mut self.q);
         bounds_entries(data, k, n, &mut self.l, &mut self.u);
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         if !(finite(&self.a.data) && finite(&self.p.data) && finite(&self.q))
@@ -437,20 +451,33 @@ impl Qp {
         self.u_scale = data.u_scale;
         self.sigma0 = data.sigma0;
         self.sigma_d0 = data.sigma_d0;
-        let (p, a) = (&self.p, &self.a);
-        self.problem.update_P_A(p.csc(), a.csc());
+        // P is constant (its values never change); only A's torque rows do.
+        self.problem.update_A(self.a.csc());
         self.problem.update_lin_cost(&self.q);
         self.problem.update_bounds(&self.l, &self.u);
         Ok(())
     }
 
-    /// Primal warm start: inputs `u` \[m/s²\], zero slack.
-    pub fn warm_start(&mut self, u: &[f64]) {
+    /// Warm start from inputs `u` \[m/s²\]: zero slack, the states they give; with
+    /// `reset_duals` the duals start at zero (a new cycle: the previous cycle's multipliers
+    /// belong to another problem, and large stale ones loosen OSQP's relative tolerance).
+    pub fn warm_start(&mut self, u: &[f64], reset_duals: bool) {
+        let (mut p, mut v) = (0.0, self.sigma_d0 / (self.h * self.u_scale));
         for k in 0..self.k {
-            self.x0[k] = u[k] / self.u_scale;
-            self.x0[self.k + k] = 0.0;
+            let uh = u[k] / self.u_scale;
+            p += v + 0.5 * uh;
+            v += uh;
+            self.x0[col_u(k)] = uh;
+            self.x0[col_s(k)] = 0.0;
+            self.x0[col_p(k)] = p;
+            self.x0[col_v(k)] = v;
         }
-        self.problem.warm_start_x(&self.x0);
+        if reset_duals {
+            self.y.fill(0.0);
+            self.problem.warm_start(&self.x0, &self.y);
+        } else {
+            self.problem.warm_start_x(&self.x0);
+        }
     }
 
     /// Sets OSQP's time limit (`None`: none).
@@ -463,10 +490,17 @@ impl Qp {
     /// # Errors
     /// [`QpFailure`] naming why no usable solution exists.
     pub fn solve(&mut self) -> Result<(), QpFailure> {
+        self.approximate = false;
         let status = self.problem.solve();
         self.iterations = status.iter();
         let sol = match status {
             Status::Solved(s) => s,
+            // ADMM out of iterations: usable when its iterate is primal feasible to the MPC's
+            // tolerance (the applied input is projected onto the exact bounds anyway).
+            Status::MaxIterationsReached(s) | Status::SolvedInaccurate(s) if s.pri_res() <= self.accept_residual => {
+                self.approximate = true;
+                s
+            }
             Status::MaxIterationsReached(_) | Status::SolvedInaccurate(_) => return Err(QpFailure::NotConverged),
             Status::TimeLimitReached(_) => return Err(QpFailure::OverBudget),
             Status::PrimalInfeasible(_)
@@ -486,29 +520,44 @@ impl Qp {
 
     /// Input of stage `k` in the solution \[m/s²\].
     pub fn input(&self, k: usize) -> f64 {
-        self.x[k] * self.u_scale
+        self.x[col_u(k)] * self.u_scale
     }
 
     /// Slack of stage `k` in the solution (fraction of the torque limits).
     pub fn slack(&self, k: usize) -> f64 {
-        self.x[self.k + k]
+        self.x[col_s(k)]
     }
 
     /// σ_{k+1} and σ̇_{k+1} of the solution.
     pub fn state(&self, k: usize) -> (f64, f64) {
-        let h = self.h;
-        let (mut s, mut v) = (self.sigma0 + (k + 1) as f64 * h * self.sigma_d0, self.sigma_d0);
-        for j in 0..=k {
-            let u = self.input(j);
-            s += dpos(h, k + 1, j) * u;
-            v += h * u;
+        let (h, us) = (self.h, self.u_scale);
+        (self.sigma0 + self.x[col_p(k)] * h * h * us, self.x[col_v(k)] * h * us)
+    }
+
+    /// The current QP data as JSON (`P` upper triangle and `A` in CSC, `q`, `l`, `u`) — to
+    /// reproduce a solver problem outside pathvel.
+    pub fn to_json(&self) -> serde_json::Value {
+        let csc = |m: &Pattern| {
+            serde_json::json!({ "rows": m.rows, "cols": m.cols, "indptr": m.indptr, "indices": m.indices, "data": m.data })
+        };
+        let clip = |v: &[f64]| v.iter().map(|x| x.clamp(-INF, INF)).collect::<Vec<_>>();
+        serde_json::json!({ "P": csc(&self.p), "A": csc(&self.a), "q": self.q, "l": clip(&self.l), "u": clip(&self.u) })
+    }
+
+    /// Row values `A x` of the last solution, with the bounds `(l, u)` (diagnostics).
+    pub fn rows(&self) -> Vec<(f64, f64, f64)> {
+        let mut ax = vec![0.0; self.l.len()];
+        for c in 0..self.a.cols {
+            for t in self.a.indptr[c]..self.a.indptr[c + 1] {
+                ax[self.a.indices[t]] += self.a.data[t] * self.x[c];
+            }
         }
-        (s, v)
+        (0..ax.len()).map(|r| (self.l[r], ax[r], self.u[r])).collect()
     }
 
     /// Largest |dual| of the torque rows of stage `k` (> 0: a torque limit is active).
     pub fn torque_dual(&self, k: usize) -> f64 {
-        let row = k * rows_per_stage(self.n);
+        let row = k * rows_per_stage(self.n) + 2;
         self.y[row..row + 2 * self.n].iter().fold(0.0, |m, v| m.max(v.abs()))
     }
 }

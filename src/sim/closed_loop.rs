@@ -98,7 +98,7 @@ impl RobotSide {
             self.sigma = self.end;
             self.sigma_d = 0.0;
             self.finished = true;
-        } else if self.sigma_d <= 1e-9 && self.end - self.sigma < END_TOLERANCE && a <= 1e-6 {
+        } else if self.sigma_d <= 1e-6 && self.end - self.sigma < END_TOLERANCE && a <= 1e-3 {
             self.finished = true;
         }
     }

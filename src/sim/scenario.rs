@@ -114,7 +114,9 @@ struct MpcSection {
     w_input: Option<f64>,
     w_rate: Option<f64>,
     slack_penalty: Option<f64>,
+    slack_quadratic: Option<f64>,
     inertia_margin: Option<f64>,
+    mvc_margin: Option<f64>,
     max_sqp_iterations: Option<usize>,
     sqp_tolerance: Option<f64>,
     time_budget_us: Option<f64>,
@@ -122,6 +124,9 @@ struct MpcSection {
     eps_rel: Option<f64>,
     max_qp_iterations: Option<u32>,
     rho_interval: Option<u32>,
+    osqp_scaling: Option<u32>,
+    osqp_rho: Option<f64>,
+    accept_residual: Option<f64>,
     sensitivity_grid: Option<usize>,
 }
 
@@ -142,10 +147,11 @@ pub fn mpc_settings(task: &Task) -> Result<MpcSettings, String> {
         ($($f:ident => $g:ident),*) => { $( if let Some(v) = sec.$f { s.$g = v; } )* };
     }
     set!(step_s => step, w_speed => w_speed, w_input => w_input, w_rate => w_rate,
-        slack_penalty => slack_penalty, inertia_margin => inertia_margin,
+        slack_penalty => slack_penalty, slack_quadratic => slack_quadratic, inertia_margin => inertia_margin, mvc_margin => mvc_margin,
         max_sqp_iterations => max_sqp_iterations, sqp_tolerance => sqp_tolerance,
         eps_abs => eps_abs, eps_rel => eps_rel, max_qp_iterations => max_qp_iterations,
-        rho_interval => rho_interval, sensitivity_grid => sensitivity_grid);
+        rho_interval => rho_interval, osqp_scaling => osqp_scaling, osqp_rho => osqp_rho,
+        accept_residual => accept_residual, sensitivity_grid => sensitivity_grid);
     s.time_budget_us = sec.time_budget_us.or(s.time_budget_us);
     s.validate().map_err(|e| format!("{}: [controller]: {e}", task.file.display()))?;
     Ok(s)
