@@ -161,8 +161,43 @@ fn wall_run_keeps_commands_admissible() {
             assert!(u >= lo - 1e-9 && u <= hi + 1e-9, "t = {}: σ̈ {u} outside [{lo}, {hi}]", log.t[k]);
         }
     }
+    // The wall acceptance of the PVC issue: torques within limits, 0.2 N, tool on the path.
+    assert!(s.max_torque_violation_nm <= 1e-9, "{s:?}");
     let f = s.contact_force_mean_n.unwrap();
     assert!((f - 0.2).abs() < 0.005, "{f}");
     assert!(s.max_tangential_error_mm < 1.0, "{s:?}");
     assert!(s.fallback_cycles * 20 < s.cycles, "{s:?}");
+}
+
+fn summary(rel: &str, kind: ControllerKind, horizon: Option<usize>) -> pathvel::sim::closed_loop::SimSummary {
+    let mut t = task(rel);
+    t.raw.controller.horizon = horizon;
+    let mut sc = Scenario::new(t, kind, None).unwrap();
+    let log = sc.run(None);
+    sc.summarize(&log)
+}
+
+/// The issue's acceptance on `inadmissible_2link` (true robot 5 % heavier than the model):
+/// instantaneous PVC runs into inadmissible limits and violates torques; the MPC with K = 20
+/// predicts them, slows down in time and finishes with every torque within its limits; with
+/// K = 1 it is as short-sighted as PVC.
+#[test]
+fn mpc_predicts_the_inadmissible_limits_pvc_runs_into() {
+    let rel = "models/tasks/inadmissible_2link.toml";
+    let pvc = summary(rel, ControllerKind::Pvc, None);
+    assert!(pvc.inadmissible_cycles > 0 && pvc.max_torque_violation_nm > 0.1, "{pvc:?}");
+    let mpc = summary(rel, ControllerKind::Mpc, Some(20));
+    assert!(mpc.finished, "{mpc:?}");
+    assert_eq!(mpc.inadmissible_cycles, 0, "{mpc:?}");
+    assert!(mpc.max_torque_violation_nm <= 1e-3, "{mpc:?}");
+    assert!(mpc.predicted_inadmissible_steps > 0, "it saw them coming: {mpc:?}");
+    let nominal = summary(rel, ControllerKind::Nominal, None);
+    eprintln!(
+        "inadmissible_2link durations: nominal {:.3} s, pvc {:.3} s, mpc K=20 {:.3} s",
+        nominal.duration_s, pvc.duration_s, mpc.duration_s
+    );
+    // Slower than the (violating) controllers, but not by much: it only slows where it must.
+    assert!(mpc.duration_s < 1.3 * pvc.duration_s, "{mpc:?}");
+    let short = summary(rel, ControllerKind::Mpc, Some(1));
+    assert!(short.inadmissible_cycles > 0 && short.max_torque_violation_nm > 0.1, "K = 1 is PVC-like: {short:?}");
 }

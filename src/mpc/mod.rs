@@ -145,7 +145,12 @@ impl MpcSettings {
         if !pos(self.step) || self.step > 1.0 {
             return bad("step_s must be in (0, 1] s");
         }
-        if !pos(self.w_speed) || !nonneg(self.w_input) || !nonneg(self.w_rate) || !pos(self.slack_penalty) || !pos(self.slack_quadratic) {
+        if !pos(self.w_speed)
+            || !nonneg(self.w_input)
+            || !nonneg(self.w_rate)
+            || !pos(self.slack_penalty)
+            || !pos(self.slack_quadratic)
+        {
             return bad("w_speed, slack_penalty and slack_quadratic must be > 0, w_input and w_rate ≥ 0");
         }
         if !(nonneg(self.inertia_margin) && self.inertia_margin <= 1.0) {
@@ -245,6 +250,7 @@ pub struct Mpc {
     d_speed: Vec<f64>,
     v_ref: Vec<f64>,
     a_ref: Vec<f64>,
+    u_warm: Vec<f64>,
     end: f64,
     final_deceleration: f64,
     lambda: f64,
@@ -347,6 +353,7 @@ impl Mpc {
             d_speed: vec![0.0; n],
             v_ref: vec![0.0; k],
             a_ref: vec![0.0; k],
+            u_warm: vec![0.0; k],
             report: MpcReport::default(),
         })
     }
@@ -379,6 +386,17 @@ impl Mpc {
     /// The speed reference of the last cycle, one value per stage end \[m/s\].
     pub fn reference_speeds(&self) -> &[f64] {
         &self.v_ref
+    }
+
+    /// The warm start (linearisation point of the first SQP iteration) of the last cycle
+    /// \[m/s²\].
+    pub fn warm_start_inputs(&self) -> &[f64] {
+        &self.u_warm
+    }
+
+    /// The QP data of the last linearisation (reference speeds, speed caps, limits).
+    pub fn qp_data(&self) -> &QpData {
+        &self.data
     }
 
     /// The QP of the last cycle (diagnostics).
@@ -483,7 +501,14 @@ impl Mpc {
         for s in 0..k {
             let (sig, v, u) = (r.sigma[s], r.sigma_d[s], self.u_bar[s]);
             if s > 0 && self.settings.state_sensitivities {
-                self.table.sensitivities(sig, v, u, (v * self.settings.step).abs(), &mut self.d_sigma, &mut self.d_speed);
+                self.table.sensitivities(
+                    sig,
+                    v,
+                    u,
+                    (v * self.settings.step).abs(),
+                    &mut self.d_sigma,
+                    &mut self.d_speed,
+                );
             } else {
                 self.d_sigma.fill(0.0);
                 self.d_speed.fill(0.0);
@@ -510,7 +535,8 @@ impl Mpc {
             let slope = if hi > lo { (cap(hi) - cap(lo)) / (hi - lo) } else { 0.0 };
             let a = r.sigma[s];
             let b = if s + 2 <= k { r.sigma[s + 2] } else { 2.0 * r.sigma[s + 1] - r.sigma[s] };
-            let mvc = self.table.mvc_speed(a, b.clamp(self.nominal.start(), self.end)) * (1.0 - self.settings.mvc_margin);
+            let mvc =
+                self.table.mvc_speed(a, b.clamp(self.nominal.start(), self.end)) * (1.0 - self.settings.mvc_margin);
             d.cap[s] = cap(at).min(mvc);
             d.cap_slope[s] = if d.cap[s] < mvc { slope.clamp(-1.0 / h, 1.0 / h) } else { 0.0 };
             d.cap_at[s] = at;
@@ -618,6 +644,7 @@ impl Mpc {
         self.reference(m);
         self.lambda = self.cap_scale(m);
         self.warm_start(t, m);
+        self.u_warm.copy_from_slice(&self.u_bar);
         let mut failure = None;
         let mut bounds0 = None;
         let k = self.settings.horizon;

@@ -86,7 +86,15 @@ impl PathTable {
     /// secants over `window` (at least one cell): the distance a stage travels, the scale the
     /// linearisation is used on — a tangent at a curvature jump (a blend's end) would be huge
     /// and meaningless one stage away.
-    pub fn sensitivities(&self, sigma: f64, sigma_d: f64, u: f64, window: f64, d_sigma: &mut [f64], d_speed: &mut [f64]) {
+    pub fn sensitivities(
+        &self,
+        sigma: f64,
+        sigma_d: f64,
+        u: f64,
+        window: f64,
+        d_sigma: &mut [f64],
+        d_speed: &mut [f64],
+    ) {
         let half = 0.5 * window.max(self.ds);
         let (lo, hi) = (sigma - half, sigma + half);
         let (a0, a1, am) = (self.locate(lo), self.locate(hi), self.locate(sigma));

@@ -439,7 +439,13 @@ impl Qp {
     pub fn update(&mut self, data: &QpData) -> Result<(), QpFailure> {
         let (k, n) = (self.k, self.n);
         constraint_entries(data, k, n, &mut Values { perm: &self.a.perm, data: &mut self.a.data, t: 0 });
-        cost_entries(data, &self.weights, k, &mut Values { perm: &self.p.perm, data: &mut self.p.data, t: 0 }, &mut self.q);
+        cost_entries(
+            data,
+            &self.weights,
+            k,
+            &mut Values { perm: &self.p.perm, data: &mut self.p.data, t: 0 },
+            &mut self.q,
+        );
         bounds_entries(data, k, n, &mut self.l, &mut self.u);
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         if !(finite(&self.a.data) && finite(&self.p.data) && finite(&self.q))
@@ -537,9 +543,7 @@ impl Qp {
     /// The current QP data as JSON (`P` upper triangle and `A` in CSC, `q`, `l`, `u`) — to
     /// reproduce a solver problem outside pathvel.
     pub fn to_json(&self) -> serde_json::Value {
-        let csc = |m: &Pattern| {
-            serde_json::json!({ "rows": m.rows, "cols": m.cols, "indptr": m.indptr, "indices": m.indices, "data": m.data })
-        };
+        let csc = |m: &Pattern| serde_json::json!({ "rows": m.rows, "cols": m.cols, "indptr": m.indptr, "indices": m.indices, "data": m.data });
         let clip = |v: &[f64]| v.iter().map(|x| x.clamp(-INF, INF)).collect::<Vec<_>>();
         serde_json::json!({ "P": csc(&self.p), "A": csc(&self.a), "q": self.q, "l": clip(&self.l), "u": clip(&self.u) })
     }
