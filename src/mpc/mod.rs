@@ -29,7 +29,7 @@ pub mod qp;
 use crate::control::{Command, CycleStatus, PathController};
 use crate::impedance::{Impedance, Measured};
 use crate::plan::PathSamples;
-use crate::pvc::{inadmissible_command, Bounds, InadmissiblePolicy, NominalProfile};
+use crate::pvc::{acceleration_bounds, inadmissible_command, Bounds, InadmissiblePolicy, NominalProfile};
 use crate::sim::closed_loop::END_TOLERANCE;
 use crate::sim::Environment;
 use predict::{PathTable, Rollout};
@@ -72,10 +72,6 @@ pub struct MpcSettings {
     /// Fraction of the maximum-velocity-curve speed kept free (the MVC is the model's; the
     /// robot and its tracking error are not).
     pub mvc_margin: f64,
-    /// Linearise the predicted torques in the path state too (`∂τ/∂σ`, `∂τ/∂σ̇` from the
-    /// path-projected dynamics); without, each predicted stage bounds its σ̈ by the limits at
-    /// the predicted state (seed 000 eq. 15) and the speed caps carry the speed dependence.
-    pub state_sensitivities: bool,
     /// SQP iterations per cycle at most.
     pub max_sqp_iterations: usize,
     /// SQP stops when no input changes by more than this \[m/s²\].
@@ -114,7 +110,6 @@ impl Default for MpcSettings {
             slack_quadratic: 100.0,
             inertia_margin: 0.0,
             mvc_margin: 0.03,
-            state_sensitivities: false,
             max_sqp_iterations: 3,
             sqp_tolerance: 1e-2,
             time_budget_us: None,
@@ -207,7 +202,8 @@ impl Fallback {
 pub struct MpcReport {
     /// Predicted inadmissible stages under the warm start.
     pub inadmissible_warm: u32,
-    /// Predicted inadmissible stages after the optimisation (linearised prediction).
+    /// Predicted inadmissible stages on the last SQP linearisation (the warm start when one
+    /// iteration sufficed; the applied plan's own count is the next cycle's warm start).
     pub inadmissible_final: u32,
     /// SQP iterations.
     pub sqp_iterations: u32,
@@ -221,7 +217,7 @@ pub struct MpcReport {
     pub fallback: Option<Fallback>,
     /// Time of the cycle \[µs\].
     pub solve_us: f64,
-    /// Largest torque slack in the plan \[N m\].
+    /// Largest σ̈ slack in the plan \[m/s²\] (> 0: predicted torque violation).
     pub max_slack: f64,
 }
 
@@ -246,8 +242,7 @@ pub struct Mpc {
     plan_t: f64,
     plan_valid: bool,
     u_applied: f64,
-    d_sigma: Vec<f64>,
-    d_speed: Vec<f64>,
+    beta1_scaled: Vec<f64>,
     v_ref: Vec<f64>,
     a_ref: Vec<f64>,
     u_warm: Vec<f64>,
@@ -293,13 +288,11 @@ impl Mpc {
             return Err(MpcError::Invalid("force filter time constant must be ≥ 0".into()));
         }
         let (k, h) = (settings.horizon, settings.step);
-        let viscous = impedance.model().joints.iter().map(|j| j.friction.viscous).collect();
-        let table = PathTable::new(samples, viscous);
+        let table = PathTable::new(samples);
         let rollout = Rollout::new(impedance, env, force_filter, tau_max, k, h);
-        let mut data = QpData::new(k, n);
+        let mut data = QpData::new(k);
         data.h = h;
         data.sigma_f = nominal.end();
-        data.tau_max.copy_from_slice(tau_max);
         data.u_scale = nominal.max_accel().max(0.1);
         let weights = Weights {
             speed: settings.w_speed,
@@ -318,14 +311,7 @@ impl Mpc {
             rho: settings.osqp_rho,
             accept_residual: settings.accept_residual,
         };
-        for j in 0..k * n {
-            data.beta1[j] = 1.0;
-            data.d_sigma[j] = 1.0;
-            data.d_speed[j] = 1.0;
-            data.tau_hi[j] = tau_max[j % n];
-            data.tau_lo[j] = -tau_max[j % n];
-        }
-        let qp = Qp::new(k, n, &data, weights, &qps).map_err(MpcError::Solver)?;
+        let qp = Qp::new(k, &data, weights, &qps).map_err(MpcError::Solver)?;
         let brake = nominal_brake(&nominal);
         let v_creep = 0.02 * top_speed(&nominal);
         Ok(Self {
@@ -349,8 +335,7 @@ impl Mpc {
             plan_t: 0.0,
             plan_valid: false,
             u_applied: 0.0,
-            d_sigma: vec![0.0; n],
-            d_speed: vec![0.0; n],
+            beta1_scaled: vec![0.0; n],
             v_ref: vec![0.0; k],
             a_ref: vec![0.0; k],
             u_warm: vec![0.0; k],
@@ -437,10 +422,12 @@ impl Mpc {
             // Creep (never overshooting the end within the stage); within the finishing
             // tolerance the tracker brakes to the stop.
             let creep = self.v_creep.min((end - s) / h);
-            if v < creep && end - s > END_TOLERANCE {
+            if v <= self.v_creep && end - s > END_TOLERANCE {
                 a = a.max((creep - v) / h);
             }
-            a = a.clamp(-2.0 * us, 2.0 * us);
+            // Never past the path end within the stage (a reference that jumps to the end and
+            // stops there would ask for σ̇ = 0 at the stage end and never arrive).
+            a = a.clamp(-2.0 * us, 2.0 * us).min((end - s - v * h) / (h * h));
             if !a.is_finite() {
                 a = 0.0;
             }
@@ -489,7 +476,9 @@ impl Mpc {
         }
     }
 
-    /// Linearises around the current rollout into the QP data.
+    /// Fills the QP data from the current rollout: every stage's σ̈ bounds at its predicted
+    /// state (the inertial torque counted `1 + μ` times beyond stage 0), the reference
+    /// speeds, and the speed caps at the predicted positions.
     fn linearise(&mut self) {
         let (k, n) = (self.settings.horizon, self.rollout.n_dof());
         let r = &self.rollout;
@@ -497,82 +486,31 @@ impl Mpc {
         d.sigma0 = r.sigma[0];
         d.sigma_d0 = r.sigma_d[0];
         d.u_prev = self.u_applied;
-        let margin = 1.0 + self.settings.inertia_margin;
+        let mu = self.settings.inertia_margin;
+        let cap = |x: f64| speed_cap(&self.nominal, self.final_deceleration, self.lambda, x);
         for s in 0..k {
-            let (sig, v, u) = (r.sigma[s], r.sigma_d[s], self.u_bar[s]);
-            if s > 0 && self.settings.state_sensitivities {
-                self.table.sensitivities(
-                    sig,
-                    v,
-                    u,
-                    (v * self.settings.step).abs(),
-                    &mut self.d_sigma,
-                    &mut self.d_speed,
-                );
+            let inertia = if s == 0 { 1.0 } else { 1.0 + mu };
+            let (b1, b2) = (&r.beta1[s * n..(s + 1) * n], &r.beta2[s * n..(s + 1) * n]);
+            let b = if inertia == 1.0 {
+                r.bounds[s]
             } else {
-                self.d_sigma.fill(0.0);
-                self.d_speed.fill(0.0);
-            }
-            let inertia = if s == 0 { 1.0 } else { margin };
-            for i in 0..n {
-                let j = s * n + i;
-                let b1 = r.beta1[j];
-                d.beta1[j] = b1 * inertia;
-                d.d_sigma[j] = self.d_sigma[i];
-                d.d_speed[j] = self.d_speed[i];
-                d.offset[j] = r.beta2[j] - self.d_sigma[i] * sig - self.d_speed[i] * v;
-                d.tau_hi[j] = self.tau_hi[i];
-                d.tau_lo[j] = self.tau_lo[i];
-            }
-            // Tracking of state s + 1: the nominal reference of this cycle (fixed, see `reference`).
-            d.v_ref[s] = self.v_ref[s];
-            // Position-indexed speed cap at state s + 1, linearised over one stage's travel.
-            let h = self.settings.step;
-            let at = r.sigma[s + 1].clamp(self.nominal.start(), self.end);
-            let w = 0.5 * (r.sigma_d[s + 1].abs() * h).max(1e-5);
-            let (lo, hi) = ((at - w).max(self.nominal.start()), (at + w).min(self.end));
-            let cap = |x: f64| speed_cap(&self.nominal, self.final_deceleration, self.lambda, x);
-            let slope = if hi > lo { (cap(hi) - cap(lo)) / (hi - lo) } else { 0.0 };
-            let a = r.sigma[s];
-            let b = if s + 2 <= k { r.sigma[s + 2] } else { 2.0 * r.sigma[s + 1] - r.sigma[s] };
-            let mvc =
-                self.table.mvc_speed(a, b.clamp(self.nominal.start(), self.end)) * (1.0 - self.settings.mvc_margin);
-            d.cap[s] = cap(at).min(mvc);
-            d.cap_slope[s] = if d.cap[s] < mvc { slope.clamp(-1.0 / h, 1.0 / h) } else { 0.0 };
-            d.cap_at[s] = at;
-        }
-    }
-
-    /// Predicted inadmissible stages of the linearised prediction at the QP solution.
-    fn inadmissible_after(&self) -> u32 {
-        let (k, n) = (self.settings.horizon, self.rollout.n_dof());
-        let r = &self.rollout;
-        let mut count = 0;
-        for s in 0..k {
-            let (ds, dv) = if s == 0 {
-                (0.0, 0.0)
-            } else {
-                let (sig, v) = self.qp.state(s - 1);
-                (sig - r.sigma[s], v - r.sigma_d[s])
-            };
-            let (mut lo, mut hi, mut ok) = (f64::NEG_INFINITY, f64::INFINITY, true);
-            for i in 0..n {
-                let j = s * n + i;
-                let b1 = r.beta1[j];
-                let b2 = r.beta2[j] + self.data.d_sigma[j] * ds + self.data.d_speed[j] * dv;
-                if b1.abs() < 1e-9 {
-                    ok &= b2 >= self.tau_lo[i] && b2 <= self.tau_hi[i];
-                    continue;
+                for i in 0..n {
+                    self.beta1_scaled[i] = b1[i] * inertia;
                 }
-                let (a, b) = ((self.tau_lo[i] - b2) / b1, (self.tau_hi[i] - b2) / b1);
-                lo = lo.max(a.min(b));
-                hi = hi.min(a.max(b));
-            }
-            if !ok || lo > hi {
-                count += 1;
-            }
+                acceleration_bounds(&self.beta1_scaled, b2, &self.tau_lo, &self.tau_hi)
+            };
+            d.lo[s] = b.lo;
+            d.hi[s] = b.hi;
+            d.slack_scale[s] = (0..n).fold(1e-9, |m, i| m.max(b1[i].abs() * inertia / self.tau_hi[i]));
+            d.v_ref[s] = self.v_ref[s];
+            // The speed cap of state s + 1 at its predicted position; the maximum-velocity
+            // curve anywhere the path passes during this stage and the next (events between
+            // stage nodes, e.g. zero-inertia points).
+            let at = r.sigma[s + 1].clamp(self.nominal.start(), self.end);
+            let far = if s + 2 <= k { r.sigma[s + 2] } else { 2.0 * r.sigma[s + 1] - r.sigma[s] };
+            let mvc = self.table.mvc_speed(r.sigma[s], far.clamp(self.nominal.start(), self.end));
+            d.cap[s] = cap(at).min(mvc * (1.0 - self.settings.mvc_margin));
         }
-        count
     }
 
     /// The fallback chain for time `t`; `bounds` are the instantaneous bounds when known.
@@ -641,6 +579,10 @@ impl Mpc {
             );
             return;
         }
+        if self.end - m.sigma < self.v_creep * self.settings.step && m.sigma_d < self.v_creep {
+            self.terminal(t, m, nominal, out, start);
+            return;
+        }
         self.reference(m);
         self.lambda = self.cap_scale(m);
         self.warm_start(t, m);
@@ -696,12 +638,12 @@ impl Mpc {
             self.finish_fallback(t, u, fb, nominal, b0, out, start);
             return;
         }
-        self.report.inadmissible_final = self.inadmissible_after();
+        self.report.inadmissible_final = self.rollout.inadmissible_steps();
         let mut limited = false;
         let mut max_slack: f64 = 0.0;
         for s in 0..k {
             max_slack = max_slack.max(self.qp.slack(s));
-            limited |= self.qp.torque_dual(s) > 1e-7;
+            limited |= self.qp.bound_dual(s) > 1e-7;
         }
         self.report.max_slack = max_slack;
         let u_qp = self.u_bar[0];
@@ -722,6 +664,56 @@ impl Mpc {
         self.report.solve_us = start.elapsed().as_secs_f64() * 1e6;
         *out =
             Command { sigma_dd: u, nominal, bounds: b0, status, predicted_inadmissible: self.report.inadmissible_warm };
+    }
+
+    /// The last millimetre: closer to σ_f than one stage at creep speed, the horizon's stages
+    /// are too coarse to resolve the approach. A critically damped approach (bandwidth
+    /// `1/(2h)`) to just beyond σ_f, within the instantaneous bounds, brings the reference to
+    /// the end at a few mm/s.
+    fn terminal(&mut self, t: f64, m: &Measured, nominal: f64, out: &mut Command, start: Instant) {
+        let h = self.settings.step;
+        let omega = 0.5 / h;
+        let target = self.end + 0.5 * END_TOLERANCE;
+        self.u_bar.fill(0.0);
+        let ok = self.rollout.run(m, &self.u_bar);
+        let b = if ok {
+            self.rollout.bounds[0]
+        } else {
+            Bounds { lo: f64::NEG_INFINITY, hi: f64::INFINITY, admissible: false }
+        };
+        let us = self.data.u_scale;
+        let mut u = (omega * omega * (target - m.sigma) - 2.0 * omega * m.sigma_d).clamp(-2.0 * us, 2.0 * us);
+        let status = if b.admissible {
+            let c = u.clamp(b.lo, b.hi);
+            let st = if c == u { CycleStatus::Ok } else { CycleStatus::Limited };
+            u = c;
+            st
+        } else {
+            let n = self.rollout.n_dof();
+            u = inadmissible_command(
+                self.policy,
+                &self.rollout.beta1[..n],
+                &self.rollout.beta2[..n],
+                &self.tau_lo,
+                &self.tau_hi,
+                &b,
+            );
+            CycleStatus::Inadmissible
+        };
+        self.plan.fill(0.0);
+        self.plan[0] = u;
+        self.plan_bounds.copy_from_slice(&self.rollout.bounds);
+        self.plan_t = t;
+        self.plan_valid = true;
+        self.u_applied = u;
+        self.report.solve_us = start.elapsed().as_secs_f64() * 1e6;
+        *out = Command {
+            sigma_dd: u,
+            nominal,
+            bounds: b,
+            status,
+            predicted_inadmissible: self.rollout.inadmissible_steps(),
+        };
     }
 
     #[allow(clippy::too_many_arguments)]

@@ -7,14 +7,11 @@
 //! `q⁺ = q + h q̇ + h²/2 q̈`, `q̇⁺ = q̇ + h q̈` so that joints and path stay consistent, and the
 //! force sensor's low-pass exactly for the stage's environment force.
 //!
-//! Torque sensitivities. `τ_k = β1(ξ_k) u_k + β2(ξ_k)`: the coefficient of `u_k` is `β1`
-//! of the rollout, exact. The states depend on the earlier inputs mainly through `σ_k, σ̇_k`:
-//! the impedance law makes the deviation dynamics in the path frame independent of σ̈
-//! (seed 000 eqs. 17–20), so the joints move with the path and the deviation rides along.
-//! `∂τ/∂σ` and `∂τ/∂σ̇` are therefore taken from the path-projected dynamics
-//! `τ = m(σ) σ̈ + c(σ) σ̇² + g(σ) + F_v q'(σ) σ̇` ([`PathSamples`], the planner's tables):
-//! analytic, free at run time, exact for perfect tracking. The constraint *values* always come
-//! from the nonlinear rollout, so a converged SQP point satisfies the nonlinear constraints.
+//! Every stage records the affine torque form `τ = β1 u + β2` at its predicted state and
+//! the instantaneous σ̈ bounds it implies (seed 000 eq. 15); the controller bounds the
+//! stage's input by them. The speed dependence of the future torques enters through the SQP
+//! (each iteration rolls out the new plan) and through the speed caps — the plan's curve and
+//! the path's maximum-velocity curve ([`PathTable`]) at the predicted positions.
 
 use crate::impedance::{Impedance, Measured};
 use crate::plan::reach::max_velocity_curve;
@@ -23,40 +20,24 @@ use crate::pvc::{acceleration_bounds, Bounds};
 use crate::sim::Environment;
 use nalgebra::{DVector, Vector3};
 
-/// Path-projected torque coefficients on a uniform grid (per interval midpoint).
+/// The path's maximum-velocity curve (the model's, from the planner's samples) per interval.
 #[derive(Debug, Clone)]
 pub struct PathTable {
     s0: f64,
     ds: f64,
     cells: usize,
-    n: usize,
-    m: Vec<f64>,
-    c: Vec<f64>,
-    g: Vec<f64>,
-    dq: Vec<f64>,
-    viscous: Vec<f64>,
     /// Maximum-velocity curve per interval \[m/s\] (∞ where none or no speed is feasible).
     mvc: Vec<f64>,
 }
 
 impl PathTable {
-    /// From the planner's samples and the model's viscous friction.
-    pub fn new(samples: &PathSamples, viscous: Vec<f64>) -> Self {
+    /// From the planner's samples.
+    pub fn new(samples: &PathSamples) -> Self {
         let cells = samples.s.len() - 1;
         let s0 = samples.s[0];
         let ds = (samples.s[cells] - s0) / cells as f64;
-        Self {
-            s0,
-            ds,
-            cells,
-            n: samples.n_dof,
-            m: samples.m.clone(),
-            c: samples.c.clone(),
-            g: samples.g.clone(),
-            dq: samples.dq_mid.clone(),
-            viscous,
-            mvc: max_velocity_curve(samples).into_iter().map(|b| b.map_or(f64::INFINITY, f64::sqrt)).collect(),
-        }
+        let mvc = max_velocity_curve(samples).into_iter().map(|b| b.map_or(f64::INFINITY, f64::sqrt)).collect();
+        Self { s0, ds, cells, mvc }
     }
 
     /// The smallest maximum-velocity-curve speed over `[a, b]` \[m/s\]: the fastest the path
@@ -66,45 +47,6 @@ impl PathTable {
         let (lo, hi) = (a.min(b), a.max(b));
         let cell = |x: f64| (((x - self.s0) / self.ds).floor().max(0.0) as usize).min(self.cells - 1);
         self.mvc[cell(lo)..=cell(hi)].iter().copied().fold(f64::INFINITY, f64::min)
-    }
-
-    /// Cell index and weight of the linear interpolation between midpoints at `σ`.
-    fn locate(&self, sigma: f64) -> (usize, usize, f64) {
-        let x = ((sigma - self.s0) / self.ds - 0.5).clamp(0.0, (self.cells - 1) as f64);
-        let k = (x.floor() as usize).min(self.cells.saturating_sub(2));
-        let k1 = (k + 1).min(self.cells - 1);
-        (k, k1, (x - k as f64).clamp(0.0, 1.0))
-    }
-
-    fn value(&self, t: &[f64], at: (usize, usize, f64), i: usize) -> f64 {
-        let (k, k1, w) = at;
-        let (a, b) = (t[k * self.n + i], t[k1 * self.n + i]);
-        a + w * (b - a)
-    }
-
-    /// `∂τ/∂σ` and `∂τ/∂σ̇` at `(σ, σ̇, u)`, into `d_sigma`, `d_speed`. The σ-slopes are
-    /// secants over `window` (at least one cell): the distance a stage travels, the scale the
-    /// linearisation is used on — a tangent at a curvature jump (a blend's end) would be huge
-    /// and meaningless one stage away.
-    pub fn sensitivities(
-        &self,
-        sigma: f64,
-        sigma_d: f64,
-        u: f64,
-        window: f64,
-        d_sigma: &mut [f64],
-        d_speed: &mut [f64],
-    ) {
-        let half = 0.5 * window.max(self.ds);
-        let (lo, hi) = (sigma - half, sigma + half);
-        let (a0, a1, am) = (self.locate(lo), self.locate(hi), self.locate(sigma));
-        let v2 = sigma_d * sigma_d;
-        for i in 0..self.n {
-            let slope = |t: &[f64]| (self.value(t, a1, i) - self.value(t, a0, i)) / (hi - lo);
-            d_sigma[i] =
-                slope(&self.m) * u + slope(&self.c) * v2 + slope(&self.g) + self.viscous[i] * slope(&self.dq) * sigma_d;
-            d_speed[i] = 2.0 * self.value(&self.c, am, i) * sigma_d + self.viscous[i] * self.value(&self.dq, am, i);
-        }
     }
 }
 
