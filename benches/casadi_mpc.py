@@ -6,8 +6,9 @@ independently here: the two-link arm's dynamics in closed form (uniform bars, Sp
 §7.4.2 — the `two_link_planar` URDF), the Cartesian impedance law along the line in the path
 frame, the wall's spring–damper contact and the force sensor's low-pass, discretised exactly as
 pathvel does (σ exactly, the joints with the constant-acceleration rule, the filter exactly);
-the same normalised objective, soft torque limits with the same exact-penalty slack, the same
-speed caps and path end. IPOPT (exact Hessian by CasADi's AD) solves it from the same measured
+the same normalised objective, the same soft torque limits (σ̈ slack, exact penalty), the same
+speed caps and path end — but the torques along the horizon as the nonlinear functions of the
+inputs they are (pathvel bounds each stage at its predicted state and re-linearises). IPOPT (exact Hessian by CasADi's AD) solves it from the same measured
 states and the same initial guess as pathvel's warm start; we compare the solve times and the
 first inputs.
 
@@ -87,10 +88,10 @@ def build(doc):
     tau_max = np.array(doc["tau_max"])
     decay = np.exp(-h / T_FILTER)
     u_hat, s_hat = ca.SX.sym("u", k), ca.SX.sym("s", k)
-    par = ca.SX.sym("p", 2 + 2 + 2 + 2 + 1 + 1 + 1 + 4 * k)
+    par = ca.SX.sym("p", 2 + 2 + 2 + 2 + 1 + 1 + 1 + 2 * k)
     sigma, sigma_d, q, qd, force = par[0], par[1], par[2:4], par[4:6], par[6:8]
     u_prev, u_scale, sigma_f = par[8], par[9], par[10]
-    v_ref, cap, slope, at = (par[11 + j * k : 11 + (j + 1) * k] for j in range(4))
+    v_ref, cap = (par[11 + j * k : 11 + (j + 1) * k] for j in range(2))
     w_v, w_u, w_r = doc["w_speed"], doc["w_input"], doc["w_rate"]
     rho, rho2 = doc["slack_penalty"], doc["slack_quadratic"]
     mu = doc["inertia_margin"]
@@ -99,18 +100,23 @@ def build(doc):
     for j in range(k):
         u = u_hat[j] * u_scale
         tau, qdd, f_env = closed_loop(sigma, sigma_d, q, qd, force, u)
+        # τ is affine in this stage's input: β1 = τ(1) − τ(0) at the stage's state.
+        tau0, _, _ = closed_loop(sigma, sigma_d, q, qd, force, 0.0)
+        tau1, _, _ = closed_loop(sigma, sigma_d, q, qd, force, 1.0)
+        beta1 = tau1 - tau0
         if j > 0 and mu != 0.0:
-            tau0, _, _ = closed_loop(sigma, sigma_d, q, qd, force, 0.0)
             tau = tau0 + (1.0 + mu) * (tau - tau0)
+            beta1 = (1.0 + mu) * beta1
+        # The soft σ̈ bounds of pathvel's QP, per joint: |τ_i| ≤ τ_max,i + |β1_i| U ŝ.
         for i in range(2):
-            g += [(tau[i] - tau_max[i]) / tau_max[i] - s_hat[j], (-tau_max[i] - tau[i]) / tau_max[i] - s_hat[j]]
+            g += [tau[i] - tau_max[i] - ca.fabs(beta1[i]) * u_scale * s_hat[j], -tau_max[i] - tau[i] - ca.fabs(beta1[i]) * u_scale * s_hat[j]]
             lbg += [-ca.inf, -ca.inf]
             ubg += [0.0, 0.0]
         q = q + h * qd + 0.5 * h * h * qdd
         qd = qd + h * qdd
         force = f_env + (force - f_env) * decay
         sigma, sigma_d = sigma + h * sigma_d + 0.5 * h * h * u, sigma_d + h * u
-        g += [sigma_d, sigma_d - cap[j] - slope[j] * (sigma - at[j]), sigma - sigma_f]
+        g += [sigma_d, sigma_d - cap[j], sigma - sigma_f]
         lbg += [0.0, -ca.inf, -ca.inf]
         ubg += [ca.inf, 0.0, 0.0]
         obj += w_v * ((sigma_d - v_ref[j]) / (h * u_scale)) ** 2 + w_u * u_hat[j] ** 2
@@ -128,7 +134,7 @@ def main():
     for st in doc["states"]:
         f = st["force"]
         par = [st["sigma"], st["sigma_dot"], *st["q"], *st["q_dot"], f[0], f[1], st["u_prev"], st["u_scale"], st["sigma_f"]]
-        par += st["v_ref"] + [c if np.isfinite(c) else 1e3 for c in st["cap"]] + st["cap_slope"] + st["cap_at"]
+        par += st["v_ref"] + [c if c is not None and np.isfinite(c) else 1e3 for c in st["cap"]]
         x0 = np.concatenate([np.array(st["warm_start"]) / st["u_scale"], np.zeros(k)])
         lbx = np.concatenate([-np.inf * np.ones(k), np.zeros(k)])
         t0 = time.perf_counter()

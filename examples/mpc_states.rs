@@ -42,8 +42,7 @@ fn main() {
             out.push(json!({
                 "t": t, "sigma": m.sigma, "sigma_dot": m.sigma_d, "q": m.q, "q_dot": m.qd,
                 "force": [m.force.x, m.force.y, m.force.z], "u_prev": u_prev,
-                "warm_start": mpc.warm_start_inputs(), "v_ref": d.v_ref, "cap": d.cap,
-                "cap_slope": d.cap_slope, "cap_at": d.cap_at, "u_scale": d.u_scale,
+                "warm_start": mpc.warm_start_inputs(), "v_ref": d.v_ref, "cap": d.cap, "u_scale": d.u_scale,
                 "sigma_f": d.sigma_f, "u0": cmd.sigma_dd, "plan": mpc.plan(), "bounds": [cmd.bounds.lo, cmd.bounds.hi],
                 "solve_us": us, "sqp_iterations": r.sqp_iterations, "qp_iterations": r.qp_iterations,
             }));
