@@ -217,6 +217,17 @@ fn rnea_impl(
     f_ext: Option<&Wrench>,
 ) {
     forward_kinematics(model, ws, q);
+    rnea_after_fk(model, ws, qd, qdd, with_gravity, f_ext);
+}
+
+fn rnea_after_fk(
+    model: &RobotModel,
+    ws: &mut Workspace,
+    qd: &[f64],
+    qdd: &[f64],
+    with_gravity: bool,
+    f_ext: Option<&Wrench>,
+) {
     let base_acc = if with_gravity { -model.gravity } else { Vector3::zeros() };
     forward_pass(model, ws, qd, qdd, base_acc);
     let n = ws.n;
@@ -279,6 +290,16 @@ pub fn bias<'w>(model: &RobotModel, ws: &'w mut Workspace, q: &[f64], qd: &[f64]
     &ws.tau
 }
 
+/// `C(q, qd) qd + G(q)` at the placements of the last [`forward_kinematics`] \[N m\] (for
+/// callers that evaluate several quantities at one `q`).
+pub fn bias_after_fk<'w>(model: &RobotModel, ws: &'w mut Workspace, qd: &[f64]) -> &'w DVector<f64> {
+    check(ws, model, "qd", qd);
+    let zeros = std::mem::take(&mut ws.zeros);
+    rnea_after_fk(model, ws, qd, &zeros, true, None);
+    ws.zeros = zeros;
+    &ws.tau
+}
+
 /// `G(q)` \[N m\].
 pub fn gravity<'w>(model: &RobotModel, ws: &'w mut Workspace, q: &[f64]) -> &'w DVector<f64> {
     let zeros = std::mem::take(&mut ws.zeros);
@@ -321,6 +342,11 @@ pub fn friction(model: &RobotModel, qd: &[f64], out: &mut [f64]) {
 /// Joint-space inertia matrix `M(q)` by the composite rigid body algorithm \[kg m²\].
 pub fn crba<'w>(model: &RobotModel, ws: &'w mut Workspace, q: &[f64]) -> &'w DMatrix<f64> {
     forward_kinematics(model, ws, q);
+    crba_after_fk(model, ws)
+}
+
+/// `M(q)` at the placements of the last [`forward_kinematics`] \[kg m²\].
+pub fn crba_after_fk<'w>(model: &RobotModel, ws: &'w mut Workspace) -> &'w DMatrix<f64> {
     let n = ws.n;
     for i in (0..n).rev() {
         let b = &model.joints[i].body;
@@ -373,7 +399,8 @@ pub fn jacobian<'w>(model: &RobotModel, ws: &'w mut Workspace, q: &[f64]) -> &'w
     &ws.jac
 }
 
-fn jacobian_after_fk(model: &RobotModel, ws: &mut Workspace) {
+/// The geometric Jacobian at the placements of the last [`forward_kinematics`], into `ws.jac`.
+pub fn jacobian_after_fk(model: &RobotModel, ws: &mut Workspace) {
     let n = ws.n;
     let p_tool = ws.world_pos[n - 1] + ws.world_rot[n - 1] * model.tool.translation.vector;
     for (i, j) in model.joints.iter().enumerate() {
@@ -392,8 +419,13 @@ fn jacobian_after_fk(model: &RobotModel, ws: &mut Workspace) {
 /// `J̇(q, qd) qd`: the tool's classical linear and angular acceleration at `qdd = 0`,
 /// world axes, `[a; α]`.
 pub fn jdot_qdot(model: &RobotModel, ws: &mut Workspace, q: &[f64], qd: &[f64]) -> Vector6<f64> {
-    check(ws, model, "qd", qd);
     forward_kinematics(model, ws, q);
+    jdot_qdot_after_fk(model, ws, qd)
+}
+
+/// [`jdot_qdot`] at the placements of the last [`forward_kinematics`].
+pub fn jdot_qdot_after_fk(model: &RobotModel, ws: &mut Workspace, qd: &[f64]) -> Vector6<f64> {
+    check(ws, model, "qd", qd);
     let zeros = std::mem::take(&mut ws.zeros);
     forward_pass(model, ws, qd, &zeros, Vector3::zeros());
     ws.zeros = zeros;

@@ -283,9 +283,12 @@ impl Impedance {
     }
 
     fn kinematics(&mut self, q: &[f64], qd: &[f64]) -> Kin {
-        let jd = dynamics::jdot_qdot(&self.model, &mut self.ws, q, qd);
-        let pose = dynamics::tool_pose(&self.model, &mut self.ws, q);
-        dynamics::jacobian(&self.model, &mut self.ws, q);
+        // One forward kinematics for everything at this q (affine() also evaluates the bias
+        // and the mass matrix at these placements).
+        dynamics::forward_kinematics(&self.model, &mut self.ws, q);
+        let jd = dynamics::jdot_qdot_after_fk(&self.model, &mut self.ws, qd);
+        let pose = dynamics::tool_pose_after_fk(&self.model, &self.ws);
+        dynamics::jacobian_after_fk(&self.model, &mut self.ws);
         let (mut xd, mut omega) = (Vector3::zeros(), Vector3::zeros());
         for (i, &v) in qd.iter().enumerate() {
             for r in 0..3 {
@@ -448,7 +451,7 @@ impl Impedance {
         self.min_norm(1);
         // β1 = M̂ x1, β2 = M̂ x0 + Ĉ q̇ + Ĝ + F̂ − Jᵀ F.
         dynamics::friction(&self.model, m.qd, self.fric.as_mut_slice());
-        let bias = dynamics::bias(&self.model, &mut self.ws, m.q, m.qd);
+        let bias = dynamics::bias_after_fk(&self.model, &mut self.ws, m.qd);
         self.tmp.copy_from(bias);
         self.tmp += &self.fric;
         // ws.jac still holds the Jacobian: bias and crba write only tau and mass.
@@ -456,7 +459,7 @@ impl Impedance {
             let col = Vector3::new(self.ws.jac[(0, i)], self.ws.jac[(1, i)], self.ws.jac[(2, i)]);
             self.tmp[i] -= col.dot(&m.force);
         }
-        let mass = dynamics::crba(&self.model, &mut self.ws, m.q);
+        let mass = dynamics::crba_after_fk(&self.model, &mut self.ws);
         mass.mul_to(&self.x1, &mut self.beta1);
         mass.mul_to(&self.x0, &mut self.beta2);
         self.beta2 += &self.tmp;
