@@ -1,5 +1,6 @@
 //! One MPC cycle (warm start, SQP with rollouts and OSQP solves) at K = 5, 10, 20, 40, at a
-//! state 0.2 s into the closed-loop run: the two-link wall task and the 7-DOF Panda task.
+//! state 0.1 s into the closed-loop run (accelerating at the torque limits): the two-link wall
+//! task and the six-joint UR5 line task.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use pathvel::control::{Command, PathController};
@@ -12,7 +13,7 @@ fn bench_mpc(c: &mut Criterion) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut g = c.benchmark_group("mpc_cycle");
     for (name, rel) in
-        [("2link_wall", "models/tasks/wall_2link.toml"), ("panda_polyline", "models/tasks/polyline_panda.toml")]
+        [("2link_wall", "models/tasks/wall_2link.toml"), ("ur5_line", "models/tasks/line_ur5.toml")]
     {
         for k in [5usize, 10, 20, 40] {
             let mut task = Task::from_file(root.join(rel)).unwrap();
@@ -24,7 +25,7 @@ fn bench_mpc(c: &mut Criterion) {
             let mut cmd = Command::default();
             let dt = sc.settings.period;
             let mut t = 0.0;
-            for _ in 0..200 {
+            for _ in 0..100 {
                 sc.plant.measure(&mut sensors);
                 let m = sc.robot.measured(&sensors);
                 PathController::step(&mut mpc, t, &m, &mut cmd);

@@ -201,3 +201,17 @@ fn mpc_predicts_the_inadmissible_limits_pvc_runs_into() {
     let short = summary(rel, ControllerKind::Mpc, Some(1));
     assert!(short.inadmissible_cycles > 0 && short.max_torque_violation_nm > 0.1, "K = 1 is PVC-like: {short:?}");
 }
+
+/// The same on six joints: the UR5 line, planned time-optimally on a model 5 % lighter than
+/// the robot, with the orientation held. PVC runs into inadmissible limits; the MPC does not.
+#[test]
+fn six_joint_mpc_keeps_the_torques_within_limits() {
+    let rel = "models/tasks/line_ur5.toml";
+    let pvc = summary(rel, ControllerKind::Pvc, None);
+    assert!(pvc.inadmissible_cycles > 0 && pvc.max_torque_violation_nm > 0.1, "{pvc:?}");
+    let mpc = summary(rel, ControllerKind::Mpc, Some(20));
+    assert!(mpc.finished, "{mpc:?}");
+    assert_eq!(mpc.inadmissible_cycles, 0, "{mpc:?}");
+    assert!(mpc.max_torque_violation_nm <= 1e-3, "{mpc:?}");
+    assert!(mpc.max_tangential_error_mm < 5.0 && mpc.max_normal_error_mm < 1.0, "{mpc:?}");
+}
