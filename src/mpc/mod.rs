@@ -4,16 +4,19 @@
 //! the instantaneous limits of §6 become inadmissible.
 //!
 //! Each cycle, from the measured `ξ_0 = (σ, σ̇, q, q̇, F)`:
-//! 1. warm start: the previous plan shifted by the elapsed time (first cycle: the nominal);
-//! 2. roll the closed loop out on the model ([`predict::Rollout`]) and linearise the torque
-//!    map around it ([`predict::PathTable`]);
-//! 3. solve the QP ([`qp::Qp`]: speed tracking of the offline plan `σ̇_nom(σ)`, input and
-//!    input-rate penalties, soft torque limits with an exact penalty, `σ̇ ≥ 0`, `σ ≤ σ_f`);
+//! 1. warm start: the previous plan shifted by the elapsed time (first cycle: the reference);
+//! 2. roll the closed loop out on the model ([`predict::Rollout`]): every stage's affine torque
+//!    form and σ̈ bounds at its predicted state; speed caps at the predicted positions (the
+//!    plan's curve, the maximum-velocity curve of [`predict::PathTable`]);
+//! 3. solve the QP ([`qp::Qp`]: tracking of the reference speed, input and input-rate
+//!    penalties, the stage bounds softened by an exact-penalty slack, the caps, `σ̇ ≥ 0`,
+//!    `σ ≤ σ_f`);
 //! 4. repeat 2–3 until the input step is below the tolerance, the iteration limit or the
 //!    optional time budget is reached;
 //! 5. apply `u_0`, projected onto the exact instantaneous bounds at `ξ_0` when those are
 //!    admissible (the QP's stage-0 row is the same constraint, up to OSQP's tolerance).
 //!
+//! Within one stage of creep travel of σ_f a critically damped approach replaces the horizon.
 //! Failures (QP infeasible / not converged / over budget, a non-finite prediction or input)
 //! fall back, in this order, to the shifted previous plan, the PVC clamp of the nominal, and
 //! maximal admissible deceleration; the status is then `fallback`. The next cycle starts
@@ -21,7 +24,7 @@
 //!
 //! # Memory allocation
 //! Everything is allocated in [`Mpc::new`]; [`Mpc::step`] allocates nothing (the OSQP
-//! workspace is set up once, updates keep its pattern).
+//! workspace is set up once; each cycle only its vectors change).
 
 pub mod predict;
 pub mod qp;
@@ -94,8 +97,8 @@ pub struct MpcSettings {
     /// An OSQP solve that runs out of iterations is still used when its primal residual
     /// (normalised: fractions of the torque limits, stage speeds) is at most this (0: never).
     pub accept_residual: f64,
-    /// Grid of the path-projected sensitivity table (intervals).
-    pub sensitivity_grid: usize,
+    /// Grid of the maximum-velocity-curve table (intervals).
+    pub mvc_grid: usize,
 }
 
 impl Default for MpcSettings {
@@ -120,7 +123,7 @@ impl Default for MpcSettings {
             osqp_scaling: 0,
             osqp_rho: 0.1,
             accept_residual: 1e-2,
-            sensitivity_grid: 500,
+            mvc_grid: 500,
         }
     }
 }
@@ -168,8 +171,8 @@ impl MpcSettings {
         if !pos(self.osqp_rho) || self.osqp_scaling > 100 || !nonneg(self.accept_residual) {
             return bad("osqp_rho must be > 0, osqp_scaling ≤ 100, accept_residual ≥ 0");
         }
-        if self.sensitivity_grid < 2 {
-            return bad("sensitivity_grid must be ≥ 2");
+        if self.mvc_grid < 2 {
+            return bad("mvc_grid must be ≥ 2");
         }
         Ok(())
     }

@@ -127,7 +127,7 @@ struct MpcSection {
     osqp_scaling: Option<u32>,
     osqp_rho: Option<f64>,
     accept_residual: Option<f64>,
-    sensitivity_grid: Option<usize>,
+    mvc_grid: Option<usize>,
 }
 
 /// The MPC settings of a task: defaults, overridden by `[controller]`.
@@ -151,7 +151,7 @@ pub fn mpc_settings(task: &Task) -> Result<MpcSettings, String> {
         max_sqp_iterations => max_sqp_iterations, sqp_tolerance => sqp_tolerance,
         eps_abs => eps_abs, eps_rel => eps_rel, max_qp_iterations => max_qp_iterations,
         rho_interval => rho_interval, osqp_scaling => osqp_scaling, osqp_rho => osqp_rho,
-        accept_residual => accept_residual, sensitivity_grid => sensitivity_grid);
+        accept_residual => accept_residual, mvc_grid => mvc_grid);
     s.time_budget_us = sec.time_budget_us.or(s.time_budget_us);
     s.validate().map_err(|e| format!("{}: [controller]: {e}", task.file.display()))?;
     Ok(s)
@@ -163,7 +163,7 @@ pub fn mpc_settings(task: &Task) -> Result<MpcSettings, String> {
 /// A message for invalid settings or when the path samples or OSQP cannot be set up.
 pub fn mpc_for(task: &Task, plan: &Plan, impedance: Impedance, policy: InadmissiblePolicy) -> Result<Mpc, String> {
     let settings = mpc_settings(task)?;
-    let samples = PathSamples::new(&task.model, task.path.as_ref(), &task.plan_limits(), settings.sensitivity_grid)
+    let samples = PathSamples::new(&task.model, task.path.as_ref(), &task.plan_limits(), settings.mvc_grid)
         .map_err(|e| format!("{}: mpc path samples: {e}", task.file.display()))?;
     let (env, sensors) = environment(task);
     let mut mpc = Mpc::new(
