@@ -12,9 +12,7 @@ use std::path::Path;
 fn bench_mpc(c: &mut Criterion) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut g = c.benchmark_group("mpc_cycle");
-    for (name, rel) in
-        [("2link_wall", "models/tasks/wall_2link.toml"), ("ur5_line", "models/tasks/line_ur5.toml")]
-    {
+    for (name, rel) in [("2link_wall", "models/tasks/wall_2link.toml"), ("ur5_line", "models/tasks/line_ur5.toml")] {
         for k in [5usize, 10, 20, 40] {
             let mut task = Task::from_file(root.join(rel)).unwrap();
             task.raw.controller.horizon = Some(k);
