@@ -490,3 +490,97 @@ pub fn tune_table(rows: &[TuneRow]) -> String {
     }
     s
 }
+
+/// What `pathvel sim-client` (and the client half of `pathvel demo`) does.
+#[derive(Debug, Clone)]
+pub struct SimClientOptions {
+    /// Task file (sent to the service as TOML text).
+    pub task: PathBuf,
+    /// Robot id.
+    pub robot: String,
+    /// Key prefix.
+    pub prefix: String,
+    /// Zenoh endpoints of the client (connect to the service).
+    pub endpoints: crate::transport::service::Endpoints,
+    /// Output folder for sim.csv and the figures.
+    pub out: Option<PathBuf>,
+    /// Show progress on stderr.
+    pub progress: bool,
+}
+
+/// The outcome of a simulator-client run.
+#[derive(Debug, Clone)]
+pub struct SimClientReport {
+    /// The `simulate` summary of the run (solve times are the round trips).
+    pub summary: SimSummary,
+    /// Files written.
+    pub files: Vec<String>,
+    /// Errors the service sent.
+    pub errors: Vec<String>,
+    /// Cycles without an answer in time.
+    pub timeouts: u64,
+}
+
+/// Runs the embedded simulator against a pathvel service over Zenoh, lock-step: each state
+/// waits for the command answering it, so the run equals the in-process `simulate`.
+///
+/// # Errors
+/// A message for an unreadable task, a Zenoh failure or a service that does not answer.
+pub fn sim_client_command(o: &SimClientOptions) -> Result<SimClientReport, String> {
+    use crate::sim::closed_loop;
+    use crate::transport::client::RemoteController;
+    let text = std::fs::read_to_string(&o.task).map_err(|e| format!("{}: {e}", o.task.display()))?;
+    let task = Task::from_file(&o.task).map_err(|e| e.to_string())?;
+    let kind = crate::transport::session::controller_kind(&task)?;
+    let mut sc = Scenario::new(task, ControllerKind::Pvc, None)?;
+    let force_dims = if sc.robot.impedance.dims() == 2 { 2 } else { 3 };
+    let brake = sc.plan.a.iter().fold(0.1f64, |m, a| m.max(a.abs()));
+    let z = crate::transport::service::open(&o.endpoints)?;
+    let wait = std::time::Duration::from_secs(30);
+    let mut remote = RemoteController::connect(z, &o.prefix, &o.robot, &text, force_dims, brake, wait)?;
+    let max = sc.settings.max_time;
+    let mut show = |t: f64| eprint!("\r{} over Zenoh ({}): t = {t:6.2} s (max {max:.1} s)", kind, o.robot);
+    let log = if o.progress {
+        closed_loop::run(&mut remote, &mut sc.plant, &mut sc.robot, &sc.settings, Some(&mut show))
+    } else {
+        closed_loop::run(&mut remote, &mut sc.plant, &mut sc.robot, &sc.settings, None)
+    };
+    if o.progress {
+        eprintln!();
+    }
+    let summary =
+        closed_loop::summarize(&sc.task.name, &kind.to_string(), sc.plan.duration, &log, &sc.task.limits.torque);
+    let files = match &o.out {
+        Some(dir) => write_outputs(dir, &sc, &log, &kind.to_string())?,
+        None => Vec::new(),
+    };
+    Ok(SimClientReport { summary, files, errors: remote.errors.clone(), timeouts: remote.timeouts })
+}
+
+/// A free TCP port on the loopback interface (for the demo's embedded service).
+pub fn free_port() -> Result<u16, String> {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").map_err(|e| format!("no free port: {e}"))?;
+    l.local_addr().map(|a| a.port()).map_err(|e| e.to_string())
+}
+
+/// `pathvel demo`: the service and the simulator client in one process over loopback Zenoh.
+///
+/// # Errors
+/// As [`sim_client_command`], and when the service cannot start.
+pub fn demo_command(task: &Path, out: Option<PathBuf>, progress: bool) -> Result<SimClientReport, String> {
+    use crate::transport::service::{open, Endpoints, Service};
+    let port = free_port()?;
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let base = task.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
+    let z = open(&Endpoints { listen: vec![endpoint.clone()], connect: Vec::new(), config_file: None })?;
+    let _service = Service::start(z, "pathvel", &base)?;
+    let o = SimClientOptions {
+        task: task.to_path_buf(),
+        robot: "demo".into(),
+        prefix: "pathvel".into(),
+        endpoints: Endpoints { listen: Vec::new(), connect: vec![endpoint], config_file: None },
+        out,
+        progress,
+    };
+    sim_client_command(&o)
+}

@@ -20,6 +20,7 @@
 //! * [`control`] — the per-cycle interface of every path-velocity controller.
 //! * [`sim`] — the embedded simulator: true robot, contact walls, sensors, closed loop (§8).
 //! * [`task`] — the TOML task file every command reads.
+//! * [`transport`] — the Zenoh service, its wire contract and the simulator client.
 //! * [`report`] — the values `pathvel dynamics` prints; [`commands`] — the CLI verbs' work;
 //!   [`plot`] — PNG figures.
 
@@ -36,3 +37,4 @@ pub mod pvc;
 pub mod report;
 pub mod sim;
 pub mod task;
+pub mod transport;

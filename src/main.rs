@@ -28,6 +28,145 @@ enum Command {
     Simulate(SimulateArgs),
     /// Closed-loop MPC runs over several horizons K: solve times, violations, duration, error.
     TuneHorizon(TuneArgs),
+    /// The pathvel service over Zenoh (embedded peer, no router needed).
+    Serve(ServeArgs),
+    /// The embedded simulator as a Zenoh client of a running service.
+    SimClient(SimClientArgs),
+    /// Service and simulator client in one process over loopback Zenoh.
+    Demo(DemoArgs),
+}
+
+#[derive(clap::Args)]
+struct ServeArgs {
+    /// A task to serve from the start: FILE or FILE=ROBOT (robot id default: the task's name). Repeatable.
+    #[arg(long)]
+    task: Vec<String>,
+    /// Zenoh endpoint to listen on (repeatable).
+    #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+    listen: Vec<String>,
+    /// Zenoh endpoint to connect to (repeatable).
+    #[arg(long)]
+    connect: Vec<String>,
+    /// Zenoh configuration file (JSON5) to start from.
+    #[arg(long)]
+    zenoh_config: Option<PathBuf>,
+    /// Key prefix.
+    #[arg(long, default_value = "pathvel")]
+    prefix: String,
+    /// Folder that relative paths in tasks put over Zenoh resolve against.
+    #[arg(long, default_value = "models/tasks")]
+    task_base: PathBuf,
+}
+
+#[derive(clap::Args)]
+struct SimClientArgs {
+    /// Task file (TOML), sent to the service.
+    #[arg(long)]
+    task: PathBuf,
+    /// Robot id.
+    #[arg(long)]
+    robot: String,
+    /// lockstep (each step waits for its command). `realtime` is not available yet.
+    #[arg(long, default_value = "lockstep")]
+    mode: String,
+    /// Zenoh endpoint of the service (repeatable).
+    #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+    connect: Vec<String>,
+    /// Key prefix.
+    #[arg(long, default_value = "pathvel")]
+    prefix: String,
+    /// Print the JSON summary.
+    #[arg(long)]
+    json: bool,
+    /// Output folder for sim.csv and the figures.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+struct DemoArgs {
+    /// Task file (TOML).
+    #[arg(long, default_value = "models/tasks/wall_2link.toml")]
+    task: PathBuf,
+    /// Output folder for sim.csv and the figures.
+    #[arg(long, default_value = "out/demo")]
+    out: PathBuf,
+    /// Print the JSON summary.
+    #[arg(long)]
+    json: bool,
+}
+
+fn print_client_report(r: &pathvel::commands::SimClientReport, json: bool) -> Result<(), String> {
+    if json {
+        let mut v = serde_json::to_value(&r.summary).map_err(|e| e.to_string())?;
+        v["files"] = serde_json::json!(r.files);
+        v["service_errors"] = serde_json::json!(r.errors);
+        v["timeouts"] = serde_json::json!(r.timeouts);
+        println!("{}", serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?);
+    } else {
+        print!("{}", pathvel::commands::summary_table(std::slice::from_ref(&r.summary)));
+        println!("(solve times are round trips over Zenoh)");
+        for e in &r.errors {
+            println!("service error: {e}");
+        }
+        for f in &r.files {
+            println!("wrote {f}");
+        }
+    }
+    Ok(())
+}
+
+fn serve(args: ServeArgs) -> Result<(), String> {
+    use pathvel::transport::service::{open, Endpoints, Service};
+    let e = Endpoints { listen: args.listen.clone(), connect: args.connect, config_file: args.zenoh_config };
+    let z = open(&e)?;
+    let service = Service::start(z, &args.prefix, &args.task_base)?;
+    for spec in &args.task {
+        let (file, robot) = match spec.split_once('=') {
+            Some((f, r)) => (f.to_string(), Some(r.to_string())),
+            None => (spec.clone(), None),
+        };
+        let task = pathvel::task::Task::from_file(&file).map_err(|e| e.to_string())?;
+        let robot = robot.unwrap_or_else(|| task.name.clone());
+        service.add(&robot, task)?;
+    }
+    eprintln!(
+        "pathvel serve: prefix {}, listening on {}, robots [{}] (put a task on {}/<robot>/task for more; Ctrl-C ends)",
+        args.prefix,
+        args.listen.join(", "),
+        service.robots().join(", "),
+        args.prefix
+    );
+    loop {
+        std::thread::park();
+    }
+}
+
+fn sim_client(args: SimClientArgs) -> Result<(), String> {
+    use std::io::IsTerminal;
+    if args.mode != "lockstep" {
+        return Err(format!("--mode {}: only lockstep is available (realtime is not implemented yet)", args.mode));
+    }
+    let o = pathvel::commands::SimClientOptions {
+        task: args.task,
+        robot: args.robot,
+        prefix: args.prefix,
+        endpoints: pathvel::transport::service::Endpoints {
+            listen: Vec::new(),
+            connect: args.connect,
+            config_file: None,
+        },
+        out: args.out,
+        progress: std::io::stderr().is_terminal(),
+    };
+    let r = pathvel::commands::sim_client_command(&o)?;
+    print_client_report(&r, args.json)
+}
+
+fn demo(args: DemoArgs) -> Result<(), String> {
+    use std::io::IsTerminal;
+    let r = pathvel::commands::demo_command(&args.task, Some(args.out), std::io::stderr().is_terminal())?;
+    print_client_report(&r, args.json)
 }
 
 #[derive(clap::Args)]
@@ -250,6 +389,9 @@ fn main() -> ExitCode {
         Command::Plan(args) => plan(args),
         Command::Simulate(args) => simulate(args),
         Command::TuneHorizon(args) => tune_horizon(args),
+        Command::Serve(args) => serve(args),
+        Command::SimClient(args) => sim_client(args),
+        Command::Demo(args) => demo(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -343,6 +343,9 @@ impl Default for ImpedanceSection {
 /// `[controller]`: settings of the path-velocity controllers (PVC, MPC, robust).
 #[derive(Debug, Clone, Default, Deserialize)]
 pub struct ControllerSection {
+    /// The controller the service runs for this task: `nominal`, `pvc` or `mpc` (default).
+    #[serde(default)]
+    pub kind: Option<String>,
     /// Prediction horizon K (MPC).
     #[serde(default)]
     pub horizon: Option<usize>,

@@ -1,0 +1,236 @@
+//! One robot's session in the service: its task, its controller, the checks every state
+//! passes before the controller sees it, counters and solve-time statistics. Synchronous and
+//! network-free (the Zenoh edge in [`crate::transport::service`] feeds it).
+
+use super::wire::{CommandMsg, ErrorKind, StateMsg, StatusMsg, WireError};
+use crate::control::{Command, CycleStatus, PathController};
+use crate::impedance::Measured;
+use crate::sim::scenario::{ControllerKind, Scenario};
+use crate::task::Task;
+use nalgebra::Vector3;
+use std::path::Path;
+use std::time::Instant;
+
+/// Solve times kept for the status percentiles.
+const HISTORY: usize = 4096;
+
+/// A robot's session.
+pub struct RobotSession {
+    /// Robot id.
+    pub robot: String,
+    /// Task name.
+    pub task: String,
+    controller: Box<dyn PathController>,
+    kind: ControllerKind,
+    n: usize,
+    force_dims: usize,
+    range: (f64, f64),
+    brake: f64,
+    last: Option<(u64, f64)>,
+    cmd: Command,
+    history: Vec<f64>,
+    next: usize,
+    filled: usize,
+    /// States received.
+    pub states: u64,
+    /// Commands sent.
+    pub commands: u64,
+    /// Errors sent.
+    pub errors: u64,
+    /// Fallback commands sent.
+    pub fallbacks: u64,
+}
+
+/// The controller a task asks for (`controller.kind`, default `mpc`).
+///
+/// # Errors
+/// A message for an unknown kind.
+pub fn controller_kind(task: &Task) -> Result<ControllerKind, String> {
+    match task.raw.controller.kind.as_deref() {
+        None => Ok(ControllerKind::Mpc),
+        Some(k) => k.parse(),
+    }
+}
+
+impl RobotSession {
+    /// A session from a task's TOML text; relative paths in it resolve against `base`.
+    ///
+    /// # Errors
+    /// [`ErrorKind::InvalidTask`] with the task's own message.
+    pub fn from_toml(robot: &str, text: &str, base: &Path) -> Result<Self, WireError> {
+        let bad = |e: String| WireError::new(ErrorKind::InvalidTask, e, None);
+        let task = Task::from_toml(text, &format!("{robot}/task"), base).map_err(|e| bad(e.to_string()))?;
+        Self::new(robot, task).map_err(bad)
+    }
+
+    /// A session for `task`.
+    ///
+    /// # Errors
+    /// A message when the task cannot be run in closed loop.
+    pub fn new(robot: &str, task: Task) -> Result<Self, String> {
+        let kind = controller_kind(&task)?;
+        let sc = Scenario::new(task, kind, None)?;
+        let brake = sc.plan.a.iter().fold(0.1f64, |m, a| m.max(a.abs()));
+        let force_dims = if sc.robot.impedance.dims() == 2 { 2 } else { 3 };
+        Ok(Self {
+            robot: robot.into(),
+            task: sc.task.name.clone(),
+            n: sc.task.model.n_dof(),
+            force_dims,
+            range: sc.task.path.range(),
+            brake,
+            controller: sc.controller,
+            kind,
+            last: None,
+            cmd: Command::default(),
+            history: vec![0.0; HISTORY],
+            next: 0,
+            filled: 0,
+            states: 0,
+            commands: 0,
+            errors: 0,
+            fallbacks: 0,
+        })
+    }
+
+    /// Joints of the robot.
+    pub fn n_dof(&self) -> usize {
+        self.n
+    }
+
+    /// Entries of the force vector (2 planar, 3 otherwise).
+    pub fn force_dims(&self) -> usize {
+        self.force_dims
+    }
+
+    /// The checks a state passes before the controller sees it.
+    fn check(&self, s: &StateMsg) -> Result<(), WireError> {
+        let err = |k: ErrorKind, d: String| Err(WireError::new(k, d, Some(s.seq)));
+        if s.q.len() != self.n || s.q_dot.len() != self.n {
+            return err(
+                ErrorKind::Dimension,
+                format!("q and q_dot need {} entries, got {} and {}", self.n, s.q.len(), s.q_dot.len()),
+            );
+        }
+        if s.force.len() != self.force_dims {
+            return err(
+                ErrorKind::Dimension,
+                format!("force needs {} entries, got {}", self.force_dims, s.force.len()),
+            );
+        }
+        let finite =
+            [s.t, s.sigma, s.sigma_dot].iter().chain(&s.q).chain(&s.q_dot).chain(&s.force).all(|x| x.is_finite());
+        if !finite {
+            return err(ErrorKind::NotFinite, "NaN or infinity in the state".into());
+        }
+        if s.sigma_dot < 0.0 {
+            return err(ErrorKind::NegativeSpeed, format!("sigma_dot = {} < 0", s.sigma_dot));
+        }
+        let (a, b) = self.range;
+        if s.sigma < a - 1e-9 || s.sigma > b + 1e-9 {
+            return err(ErrorKind::OutOfRange, format!("sigma = {} outside the path [{a}, {b}]", s.sigma));
+        }
+        if let Some((seq, t)) = self.last {
+            if s.seq <= seq || s.t <= t {
+                return err(
+                    ErrorKind::NotIncreasing,
+                    format!("seq {} / t {} after seq {seq} / t {t}: both must increase", s.seq, s.t),
+                );
+            }
+        }
+        Ok(())
+    }
+
+    fn measured<'a>(&self, s: &'a StateMsg) -> Measured<'a> {
+        let f = &s.force;
+        Measured {
+            sigma: s.sigma,
+            sigma_d: s.sigma_dot,
+            q: &s.q,
+            qd: &s.q_dot,
+            force: Vector3::new(f[0], f[1], if f.len() > 2 { f[2] } else { 0.0 }),
+        }
+    }
+
+    fn command(&mut self, s: &StateMsg, solve_us: f64) -> CommandMsg {
+        self.commands += 1;
+        if self.cmd.status == CycleStatus::Fallback {
+            self.fallbacks += 1;
+        }
+        self.history[self.next] = solve_us;
+        self.next = (self.next + 1) % HISTORY;
+        self.filled = (self.filled + 1).min(HISTORY);
+        let (plan, dt) = self.controller.plan();
+        let fin = |x: f64| if x.is_finite() { Some(x) } else { None };
+        CommandMsg {
+            seq: s.seq,
+            t: s.t,
+            sigma_ddot: self.cmd.sigma_dd,
+            plan: plan.to_vec(),
+            plan_dt: dt,
+            bounds: [fin(self.cmd.bounds.lo), fin(self.cmd.bounds.hi)],
+            status: self.cmd.status.as_str().into(),
+            predicted_inadmissible: self.cmd.predicted_inadmissible,
+            solve_us,
+        }
+    }
+
+    /// One state: the command, or the rejection — with a decelerating fallback command when the
+    /// state is numerically invalid (NaN, σ̇ < 0, σ off the path) and a plan is running.
+    pub fn handle(&mut self, s: &StateMsg) -> (Option<CommandMsg>, Option<WireError>) {
+        self.states += 1;
+        if let Err(e) = self.check(s) {
+            self.errors += 1;
+            let numeric = matches!(e.kind, ErrorKind::NotFinite | ErrorKind::NegativeSpeed | ErrorKind::OutOfRange);
+            if !(numeric && self.last.is_some() && s.q.len() == self.n && s.q_dot.len() == self.n) {
+                return (None, Some(e));
+            }
+            let start = Instant::now();
+            if self.kind == ControllerKind::Mpc && s.force.len() == self.force_dims {
+                // The MPC's own chain: the shifted plan, else braking.
+                let m = self.measured(s);
+                let t = if s.t.is_finite() { s.t } else { 0.0 };
+                self.controller.step(t, &m, &mut self.cmd);
+            } else {
+                let v = if s.sigma_dot.is_finite() { s.sigma_dot } else { 1.0 };
+                self.cmd.sigma_dd = if v > 0.0 { -self.brake } else { 0.0 };
+            }
+            if !self.cmd.sigma_dd.is_finite() {
+                self.cmd.sigma_dd = -self.brake;
+            }
+            self.cmd.status = CycleStatus::Fallback;
+            let us = start.elapsed().as_secs_f64() * 1e6;
+            return (Some(self.command(s, us)), Some(e));
+        }
+        let start = Instant::now();
+        let m = self.measured(s);
+        self.controller.step(s.t, &m, &mut self.cmd);
+        if !self.cmd.sigma_dd.is_finite() {
+            self.cmd.sigma_dd = 0.0;
+            self.cmd.status = CycleStatus::Fallback;
+        }
+        let us = start.elapsed().as_secs_f64() * 1e6;
+        self.last = Some((s.seq, s.t));
+        (Some(self.command(s, us)), None)
+    }
+
+    /// The status reply.
+    pub fn status(&self) -> StatusMsg {
+        let mut v: Vec<f64> = self.history[..self.filled].to_vec();
+        v.sort_by(f64::total_cmp);
+        let pct =
+            |p: f64| if v.is_empty() { 0.0 } else { v[((p * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1] };
+        StatusMsg {
+            robot: self.robot.clone(),
+            task: self.task.clone(),
+            controller: self.controller.name().into(),
+            states: self.states,
+            commands: self.commands,
+            errors: self.errors,
+            fallbacks: self.fallbacks,
+            solve_us_p50: pct(0.5),
+            solve_us_p99: pct(0.99),
+            solve_us_max: v.last().copied().unwrap_or(0.0),
+        }
+    }
+}

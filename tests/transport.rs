@@ -1,0 +1,168 @@
+//! The wire contract and the Zenoh service: every bad input gets its error kind (and a
+//! fallback command when a plan runs), the lock-step simulator client over Zenoh reproduces the
+//! in-process run exactly, and a robot sending garbage does not disturb another.
+
+mod common;
+
+use pathvel::commands::{free_port, sim_client_command, SimClientOptions};
+use pathvel::sim::scenario::{ControllerKind, Scenario};
+use pathvel::task::Task;
+use pathvel::transport::service::{open, Endpoints, Service};
+use pathvel::transport::session::RobotSession;
+use pathvel::transport::wire::{parse_state, ErrorKind, ErrorMsg, StateMsg, MAX_PAYLOAD};
+use std::sync::mpsc::channel;
+use std::time::Duration;
+use zenoh::Wait;
+
+fn task(rel: &str) -> Task {
+    Task::from_file(common::root().join(rel)).unwrap()
+}
+
+fn state(seq: u64, t: f64, n: usize, f: usize) -> StateMsg {
+    StateMsg {
+        seq,
+        t,
+        sigma: 0.0,
+        sigma_dot: 0.0,
+        q: vec![0.56, -1.77][..n].to_vec(),
+        q_dot: vec![0.0; n],
+        force: vec![0.0; f],
+    }
+}
+
+#[test]
+fn every_bad_state_gets_its_kind() {
+    assert_eq!(parse_state(b"{\"seq\": 3, \"t\": ").unwrap_err().kind, ErrorKind::Malformed);
+    let e = parse_state(b"{\"seq\": 4, \"t\": 0.1, \"sigma\": 0}").unwrap_err();
+    assert_eq!((e.kind, e.seq), (ErrorKind::Malformed, Some(4)), "missing fields, seq recovered");
+    let e = parse_state(
+        br#"{"seq": 5, "t": NaN, "sigma": 0, "sigma_dot": 0, "q": [0, 0], "q_dot": [0, 0], "force": [0, 0]}"#,
+    )
+    .unwrap_err();
+    assert_eq!((e.kind, e.seq), (ErrorKind::NotFinite, Some(5)), "Python's json writes NaN");
+    assert_eq!(parse_state(&vec![b' '; MAX_PAYLOAD + 1]).unwrap_err().kind, ErrorKind::Oversized);
+
+    let mut s = RobotSession::new("r", task("models/tasks/wall_2link.toml")).unwrap();
+    let (n, f) = (s.n_dof(), s.force_dims());
+    assert_eq!((n, f), (2, 2));
+    let (cmd, err) = s.handle(&state(1, 0.0, n, f));
+    assert!(cmd.is_some() && err.is_none());
+    let cases: Vec<(StateMsg, ErrorKind)> = vec![
+        (StateMsg { q: vec![0.0; 3], ..state(2, 0.001, n, f) }, ErrorKind::Dimension),
+        (StateMsg { force: vec![0.0; 3], ..state(2, 0.001, n, f) }, ErrorKind::Dimension),
+        (StateMsg { sigma_dot: -0.1, ..state(2, 0.001, n, f) }, ErrorKind::NegativeSpeed),
+        (StateMsg { sigma: 5.0, ..state(2, 0.001, n, f) }, ErrorKind::OutOfRange),
+        (StateMsg { q_dot: vec![f64::INFINITY, 0.0], ..state(2, 0.001, n, f) }, ErrorKind::NotFinite),
+        (state(1, 0.001, n, f), ErrorKind::NotIncreasing),
+        (state(2, 0.0, n, f), ErrorKind::NotIncreasing),
+    ];
+    for (msg, kind) in cases {
+        let (cmd, err) = s.handle(&msg);
+        let err = err.unwrap_or_else(|| panic!("{msg:?} accepted"));
+        assert_eq!(err.kind, kind, "{msg:?}: {err}");
+        assert_eq!(err.seq, Some(msg.seq));
+        // A numerically invalid state of a running robot still gets a decelerating command.
+        if matches!(kind, ErrorKind::NegativeSpeed | ErrorKind::OutOfRange | ErrorKind::NotFinite) {
+            let c = cmd.expect("fallback command");
+            assert_eq!(c.status, "fallback");
+            assert!(c.sigma_ddot.is_finite() && c.sigma_ddot <= 0.0, "{c:?}");
+        } else {
+            assert!(cmd.is_none());
+        }
+    }
+    // Good input is served again.
+    let (cmd, err) = s.handle(&state(9, 0.002, n, f));
+    assert!(err.is_none() && cmd.unwrap().status != "fallback");
+    let st = s.status();
+    assert_eq!((st.states, st.errors), (9, 7));
+    assert!(RobotSession::from_toml("x", "name = 1", &common::root()).is_err_and(|e| e.kind == ErrorKind::InvalidTask));
+}
+
+fn endpoints(port: u16, listen: bool) -> Endpoints {
+    let e = format!("tcp/127.0.0.1:{port}");
+    if listen {
+        Endpoints { listen: vec![e], connect: Vec::new(), config_file: None }
+    } else {
+        Endpoints { listen: Vec::new(), connect: vec![e], config_file: None }
+    }
+}
+
+/// Lock-step over Zenoh equals the in-process run, while another robot floods the service with
+/// malformed, unknown-robot and invalid-task messages (each answered with its error kind).
+#[test]
+fn lockstep_over_zenoh_equals_in_process_and_robots_are_isolated() {
+    let rel = "models/tasks/wall_2link.toml";
+    let port = free_port().unwrap();
+    let service =
+        Service::start(open(&endpoints(port, true)).unwrap(), "pathvel", &common::root().join("models/tasks")).unwrap();
+
+    // A second client: garbage for robot "b" and an unknown robot "ghost".
+    let z = open(&endpoints(port, false)).unwrap();
+    let (tx, rx) = channel();
+    let tx2 = tx.clone();
+    let _eb = z
+        .declare_subscriber("pathvel/b/error")
+        .callback(move |s| {
+            let _ = tx.send(serde_json::from_slice::<ErrorMsg>(&s.payload().to_bytes()).unwrap());
+        })
+        .wait()
+        .unwrap();
+    let _eg = z
+        .declare_subscriber("pathvel/ghost/error")
+        .callback(move |s| {
+            let _ = tx2.send(serde_json::from_slice::<ErrorMsg>(&s.payload().to_bytes()).unwrap());
+        })
+        .wait()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    z.put("pathvel/b/task", "this is not toml [").wait().unwrap();
+    let got = rx.recv_timeout(Duration::from_secs(10)).expect("an error for the bad task");
+    assert_eq!(got.kind, "invalid_task", "{got:?}");
+    z.put("pathvel/ghost/state", serde_json::to_string(&state(1, 0.0, 2, 2)).unwrap()).wait().unwrap();
+    let got = rx.recv_timeout(Duration::from_secs(5)).expect("an error for the unknown robot");
+    assert_eq!((got.kind.as_str(), got.seq), ("unknown_robot", Some(1)));
+
+    let flood = {
+        let z = z.clone();
+        std::thread::spawn(move || {
+            for k in 0..200 {
+                let _ = z.put("pathvel/ghost/state", format!("{{\"seq\": {k}, garbage")).wait();
+                std::thread::sleep(Duration::from_millis(2));
+            }
+        })
+    };
+    let o = SimClientOptions {
+        task: common::root().join(rel),
+        robot: "a".into(),
+        prefix: "pathvel".into(),
+        endpoints: endpoints(port, false),
+        out: None,
+        progress: false,
+    };
+    let remote = sim_client_command(&o).unwrap();
+    flood.join().unwrap();
+    assert!(remote.errors.is_empty() && remote.timeouts == 0, "{:?} {}", remote.errors, remote.timeouts);
+    assert_eq!(service.robots(), vec!["a".to_string()]);
+
+    let mut sc = Scenario::new(task(rel), ControllerKind::Mpc, None).unwrap();
+    let log = sc.run(None);
+    let local = sc.summarize(&log);
+    let r = &remote.summary;
+    assert!(r.finished);
+    assert_eq!(r.cycles, local.cycles);
+    assert_eq!(r.duration_s, local.duration_s);
+    assert_eq!(r.max_torque_violation_nm, local.max_torque_violation_nm);
+    assert_eq!(r.limited_cycles, local.limited_cycles);
+    assert_eq!(r.max_tangential_error_mm, local.max_tangential_error_mm);
+    assert_eq!(r.contact_force_mean_n, local.contact_force_mean_n);
+
+    // The status queryable counts what robot "a" did.
+    let replies = z.get("pathvel/a/status").wait().unwrap();
+    let reply = replies.recv_timeout(Duration::from_secs(5)).unwrap().expect("a status reply");
+    let st: serde_json::Value = serde_json::from_slice(&reply.result().unwrap().payload().to_bytes()).unwrap();
+    assert_eq!(st["task"], "wall_2link");
+    assert_eq!(st["controller"], "mpc");
+    let commands = st["commands"].as_u64().unwrap() as usize;
+    assert!(commands + 1 >= local.cycles && commands <= local.cycles, "{commands} commands, {} cycles", local.cycles);
+    assert_eq!(st["errors"], 0);
+}
