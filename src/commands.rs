@@ -536,7 +536,7 @@ pub fn sim_client_command(o: &SimClientOptions) -> Result<SimClientReport, Strin
     let force_dims = if sc.robot.impedance.dims() == 2 { 2 } else { 3 };
     let brake = sc.plan.a.iter().fold(0.1f64, |m, a| m.max(a.abs()));
     let z = crate::transport::service::open(&o.endpoints)?;
-    let wait = std::time::Duration::from_secs(30);
+    let wait = std::time::Duration::from_secs(10);
     let mut remote = RemoteController::connect(z, &o.prefix, &o.robot, &text, force_dims, brake, wait)?;
     let max = sc.settings.max_time;
     let mut show = |t: f64| eprint!("\r{} over Zenoh ({}): t = {t:6.2} s (max {max:.1} s)", kind, o.robot);

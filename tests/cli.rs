@@ -260,3 +260,22 @@ fn tune_horizon_writes_rows_and_files() {
     );
     let _ = std::fs::remove_dir_all(dir);
 }
+
+#[test]
+fn demo_runs_the_wall_over_zenoh() {
+    let dir = tmp_dir("demo");
+    let out = pathvel(&["demo", "--json", "--out", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(v["finished"], true);
+    assert_eq!(v["controller"], "mpc");
+    assert_eq!(v["timeouts"], 0);
+    assert!(v["service_errors"].as_array().unwrap().is_empty());
+    assert!((v["contact_force_mean_n"].as_f64().unwrap() - 0.2).abs() < 0.005, "{v}");
+    assert!(std::fs::metadata(dir.join("sim_speed.png")).unwrap().len() > 1000);
+    assert_fails_with(
+        &["sim-client", "--task", "models/tasks/wall_2link.toml", "--robot", "r", "--mode", "realtime"],
+        "lockstep",
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}
