@@ -1,0 +1,99 @@
+#!/usr/bin/env python3
+"""A minimal pathvel client in Python (eclipse-zenoh), speaking the wire contract.
+
+It puts the wall task on `pathvel/{robot}/task`, then runs a lock-step loop at 1 kHz of
+simulated time: publish the state on `pathvel/{robot}/state`, wait for the command with the
+same `seq` on `pathvel/{robot}/command`, integrate σ with the commanded σ̈. The "robot" is ideal
+(it is exactly on the reference: closed-form inverse kinematics of the planar two-link arm of
+`models/two_link_planar.urdf` along the task's line, no contact force) — enough to show the
+protocol; `pathvel sim-client` is the real simulator client.
+
+    cargo run --release -- serve &          # the service, embedded peer on tcp/127.0.0.1:7447
+    pip install eclipse-zenoh
+    python3 examples/python_client.py       # [--connect tcp/HOST:PORT] [--robot ID]
+"""
+
+import argparse
+import json
+import math
+import queue
+import time
+
+import zenoh
+
+L1 = L2 = 1.0  # two_link_planar.urdf
+START, LENGTH = (1.2, -0.4), 0.8  # models/tasks/wall_2link.toml: x = 1.2, y from -0.4 to 0.4
+
+
+def ik(x, y):
+    """Elbow branch q2 < 0 (the task's q_init)."""
+    c2 = (x * x + y * y - L1 * L1 - L2 * L2) / (2 * L1 * L2)
+    q2 = -math.acos(max(-1.0, min(1.0, c2)))
+    q1 = math.atan2(y, x) - math.atan2(L2 * math.sin(q2), L1 + L2 * math.cos(q2))
+    return q1, q2
+
+
+def joint_speeds(q, xd, yd):
+    s1, c1 = math.sin(q[0]), math.cos(q[0])
+    s12, c12 = math.sin(q[0] + q[1]), math.cos(q[0] + q[1])
+    j = [[-L1 * s1 - L2 * s12, -L2 * s12], [L1 * c1 + L2 * c12, L2 * c12]]
+    det = j[0][0] * j[1][1] - j[0][1] * j[1][0]
+    return ((j[1][1] * xd - j[0][1] * yd) / det, (-j[1][0] * xd + j[0][0] * yd) / det)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--connect", default="tcp/127.0.0.1:7447")
+    ap.add_argument("--robot", default="py")
+    ap.add_argument("--task", default="models/tasks/wall_2link.toml")
+    args = ap.parse_args()
+
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"peer"')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("connect/endpoints", json.dumps([args.connect]))
+    base = f"pathvel/{args.robot}"
+    inbox = queue.Queue()
+    with zenoh.open(conf) as session:
+        session.declare_subscriber(f"{base}/command", lambda s: inbox.put(("command", json.loads(s.payload.to_string()))))
+        session.declare_subscriber(f"{base}/error", lambda s: inbox.put(("error", json.loads(s.payload.to_string()))))
+        session.put(f"{base}/task", open(args.task).read())
+        deadline = time.time() + 10
+        while not list(session.liveliness().get(f"pathvel/alive/{args.robot}")):
+            if time.time() > deadline:
+                raise SystemExit(f"no session for {args.robot}: is `pathvel serve` running on {args.connect}?")
+            time.sleep(0.05)
+
+        sigma, sigma_dot, dt, seq = 0.0, 0.0, 1e-3, 0
+        t0 = time.perf_counter()
+        statuses = {}
+        while True:
+            seq += 1
+            q = ik(START[0], START[1] + sigma)
+            qd = joint_speeds(q, 0.0, sigma_dot)
+            state = {"seq": seq, "t": seq * dt, "sigma": sigma, "sigma_dot": sigma_dot,
+                     "q": list(q), "q_dot": list(qd), "force": [0.0, 0.0]}
+            session.put(f"{base}/state", json.dumps(state))
+            while True:
+                kind, msg = inbox.get(timeout=5)
+                if kind == "error":
+                    print("service error:", msg)
+                    continue
+                if msg["seq"] == seq:
+                    break
+            statuses[msg["status"]] = statuses.get(msg["status"], 0) + 1
+            a = msg["sigma_ddot"]
+            v1 = max(0.0, sigma_dot + a * dt)
+            sigma, sigma_dot = sigma + 0.5 * (sigma_dot + v1) * dt, v1
+            if sigma >= LENGTH - 1e-4 or (msg["status"] == "finished"):
+                sigma = min(sigma, LENGTH)
+                break
+            if seq * dt > 10:
+                break
+        wall = time.perf_counter() - t0
+        print(f"reached sigma = {sigma:.4f} m of {LENGTH} m after {seq * dt:.3f} s simulated, {seq} commands,"
+              f" {wall / seq * 1e6:.0f} us per round trip; statuses {statuses}")
+
+
+if __name__ == "__main__":
+    main()
