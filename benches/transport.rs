@@ -1,0 +1,183 @@
+//! Round trips over loopback Zenoh at 1 kHz (`cargo bench --bench transport`): a raw Zenoh echo
+//! beside the pathvel service (PVC on `wall_2link`, so the solve is ~1 µs), in the same run; then
+//! 8 robots at 1 kHz at once. Prints p50/p99/max and the share of replies later than 1 ms.
+
+use pathvel::commands::free_port;
+use pathvel::transport::service::{open, Endpoints, Service};
+use pathvel::transport::wire::{CommandMsg, StateMsg};
+use std::path::Path;
+use std::sync::mpsc::channel;
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+
+fn endpoints(port: u16, listen: bool) -> Endpoints {
+    let e = format!("tcp/127.0.0.1:{port}");
+    if listen {
+        Endpoints { listen: vec![e], connect: Vec::new(), config_file: None }
+    } else {
+        Endpoints { listen: Vec::new(), connect: vec![e], config_file: None }
+    }
+}
+
+fn pct(v: &mut [f64], p: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((p * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1]
+}
+
+fn report(name: &str, v: &mut [f64]) {
+    let late = v.iter().filter(|x| **x > 1000.0).count() as f64 / v.len() as f64;
+    println!(
+        "{name:<34} n = {:5}  p50 {:7.1} µs  p99 {:7.1} µs  max {:8.1} µs  later than 1 ms {:.3} %",
+        v.len(),
+        pct(v, 0.5),
+        pct(v, 0.99),
+        pct(v, 1.0),
+        100.0 * late
+    );
+}
+
+/// A wall_2link task served with PVC (the transport's cost, not the solver's).
+fn task_text(root: &Path) -> String {
+    let t = std::fs::read_to_string(root.join("models/tasks/wall_2link.toml")).unwrap();
+    t.replace("[rates]", "[controller]\nkind = \"pvc\"\n\n[rates]")
+}
+
+/// One robot's lock-step loop at 1 kHz: `cycles` states, the round trips and solve times.
+fn robot_loop(z: &zenoh::Session, robot: &str, cycles: usize) -> (Vec<f64>, Vec<f64>) {
+    let (tx, rx) = channel();
+    let _sub = z
+        .declare_subscriber(format!("pathvel/{robot}/command"))
+        .callback(move |s| {
+            if let Ok(c) = serde_json::from_slice::<CommandMsg>(&s.payload().to_bytes()) {
+                let _ = tx.send((Instant::now(), c));
+            }
+        })
+        .wait()
+        .unwrap();
+    let (mut rtt, mut solve) = (Vec::new(), Vec::new());
+    let start = Instant::now();
+    for k in 1..=cycles {
+        // Sleep (not spin) to the next millisecond: eight spinning clients would take the two
+        // cores from the service.
+        let due = start + Duration::from_millis(k as u64);
+        std::thread::sleep(due.saturating_duration_since(Instant::now()));
+        let msg = StateMsg {
+            seq: k as u64,
+            t: k as f64 * 1e-3,
+            sigma: 0.0,
+            sigma_dot: 0.0,
+            q: vec![0.56, -1.77],
+            q_dot: vec![0.0, 0.0],
+            force: vec![0.0, 0.0],
+        };
+        let sent = Instant::now();
+        z.put(format!("pathvel/{robot}/state"), serde_json::to_string(&msg).unwrap()).wait().unwrap();
+        while let Ok((at, c)) = rx.recv_timeout(Duration::from_millis(50)) {
+            if c.seq == k as u64 {
+                rtt.push((at - sent).as_secs_f64() * 1e6);
+                solve.push(c.solve_us);
+                break;
+            }
+        }
+    }
+    (rtt, solve)
+}
+
+fn wait_alive(z: &zenoh::Session, robot: &str) {
+    let t = Instant::now();
+    while t.elapsed() < Duration::from_secs(20) {
+        let replies = z.liveliness().get(format!("pathvel/alive/{robot}")).wait().unwrap();
+        if let Ok(Some(_)) = replies.recv_timeout(Duration::from_millis(200)) {
+            return;
+        }
+    }
+    panic!("no session for {robot}");
+}
+
+fn main() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let cycles = 3000;
+    // Raw echo.
+    let port = free_port().unwrap();
+    let server = open(&endpoints(port, true)).unwrap();
+    let zs = server.clone();
+    let _echo = server
+        .declare_subscriber("bench/ping")
+        .callback(move |s| {
+            let _ = zs.put("bench/pong", s.payload().clone()).wait();
+        })
+        .wait()
+        .unwrap();
+    let client = open(&endpoints(port, false)).unwrap();
+    let (tx, rx) = channel();
+    let _pong = client
+        .declare_subscriber("bench/pong")
+        .callback(move |_| {
+            let _ = tx.send(Instant::now());
+        })
+        .wait()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    let payload = serde_json::to_string(&StateMsg {
+        seq: 1,
+        t: 0.0,
+        sigma: 0.0,
+        sigma_dot: 0.0,
+        q: vec![0.56, -1.77],
+        q_dot: vec![0.0, 0.0],
+        force: vec![0.0, 0.0],
+    })
+    .unwrap();
+    let mut echo = Vec::new();
+    let start = Instant::now();
+    for k in 1..=cycles {
+        let due = start + Duration::from_millis(k as u64);
+        while Instant::now() < due {
+            std::hint::spin_loop();
+        }
+        let sent = Instant::now();
+        client.put("bench/ping", payload.clone()).wait().unwrap();
+        if let Ok(at) = rx.recv_timeout(Duration::from_millis(50)) {
+            echo.push((at - sent).as_secs_f64() * 1e6);
+        }
+    }
+    // The service, one robot.
+    let _service = Service::start(server.clone(), "pathvel", &root.join("models/tasks")).unwrap();
+    client.put("pathvel/r0/task", task_text(root)).wait().unwrap();
+    wait_alive(&client, "r0");
+    let (mut rtt, solve) = robot_loop(&client, "r0", cycles);
+    let mut overhead: Vec<f64> = rtt.iter().zip(&solve).map(|(r, s)| r - s).collect();
+    println!("loopback tcp, 1 kHz, {cycles} round trips each");
+    report("raw Zenoh echo", &mut echo);
+    report("pathvel service (PVC), round trip", &mut rtt);
+    report("  minus the controller's solve", &mut overhead);
+    let (mut e2, o2) = (echo.clone(), overhead.clone());
+    println!("service overhead beyond the raw echo, p50: {:.1} µs", pct(&mut o2.clone(), 0.5) - pct(&mut e2, 0.5));
+    // 8 robots at once, each on its own client session.
+    let n = 8;
+    for r in 1..=n {
+        client.put(format!("pathvel/r{r}/task"), task_text(root)).wait().unwrap();
+    }
+    for r in 1..=n {
+        wait_alive(&client, &format!("r{r}"));
+    }
+    let handles: Vec<_> = (1..=n)
+        .map(|r| {
+            let z = open(&endpoints(port, false)).unwrap();
+            std::thread::spawn(move || {
+                std::thread::sleep(Duration::from_millis(300));
+                let (rtt, _) = robot_loop(&z, &format!("r{r}"), 2000);
+                rtt
+            })
+        })
+        .collect();
+    let mut all = Vec::new();
+    let mut lost = 0;
+    for h in handles {
+        let v = h.join().unwrap();
+        lost += 2000 - v.len();
+        all.extend(v);
+    }
+    report(&format!("{n} robots at 1 kHz, round trip"), &mut all);
+    println!("{n} robots: {lost} of {} states without a command within 50 ms", n * 2000);
+}
