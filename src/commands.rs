@@ -572,13 +572,13 @@ pub fn demo_command(task: &Path, out: Option<PathBuf>, progress: bool) -> Result
     let port = free_port()?;
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let base = task.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
-    let z = open(&Endpoints { listen: vec![endpoint.clone()], connect: Vec::new(), config_file: None })?;
+    let z = open(&Endpoints::listen_on(&endpoint))?;
     let _service = Service::start(z, "pathvel", &base)?;
     let o = SimClientOptions {
         task: task.to_path_buf(),
         robot: "demo".into(),
         prefix: "pathvel".into(),
-        endpoints: Endpoints { listen: Vec::new(), connect: vec![endpoint], config_file: None },
+        endpoints: Endpoints::connect_to(&endpoint),
         out,
         progress,
     };

@@ -81,9 +81,9 @@ fn every_bad_state_gets_its_kind() {
 fn endpoints(port: u16, listen: bool) -> Endpoints {
     let e = format!("tcp/127.0.0.1:{port}");
     if listen {
-        Endpoints { listen: vec![e], connect: Vec::new(), config_file: None }
+        Endpoints::listen_on(&e)
     } else {
-        Endpoints { listen: Vec::new(), connect: vec![e], config_file: None }
+        Endpoints::connect_to(&e)
     }
 }
 

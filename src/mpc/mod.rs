@@ -658,6 +658,18 @@ impl Mpc {
         } else {
             (u_qp, CycleStatus::Inadmissible)
         };
+        let predicted = self.report.inadmissible_warm;
+        self.publish(
+            t,
+            u,
+            Command { sigma_dd: u, nominal, bounds: b0, status, predicted_inadmissible: predicted },
+            out,
+            start,
+        );
+    }
+
+    /// Makes `u_bar` (with `u` first) the plan of time `t` and writes the command.
+    fn publish(&mut self, t: f64, u: f64, cmd: Command, out: &mut Command, start: Instant) {
         self.plan.copy_from_slice(&self.u_bar);
         self.plan[0] = u;
         self.plan_bounds.copy_from_slice(&self.rollout.bounds);
@@ -665,8 +677,7 @@ impl Mpc {
         self.plan_valid = true;
         self.u_applied = u;
         self.report.solve_us = start.elapsed().as_secs_f64() * 1e6;
-        *out =
-            Command { sigma_dd: u, nominal, bounds: b0, status, predicted_inadmissible: self.report.inadmissible_warm };
+        *out = cmd;
     }
 
     /// The last millimetre: closer to σ_f than one stage at creep speed, the horizon's stages
@@ -703,20 +714,14 @@ impl Mpc {
             );
             CycleStatus::Inadmissible
         };
-        self.plan.fill(0.0);
-        self.plan[0] = u;
-        self.plan_bounds.copy_from_slice(&self.rollout.bounds);
-        self.plan_t = t;
-        self.plan_valid = true;
-        self.u_applied = u;
-        self.report.solve_us = start.elapsed().as_secs_f64() * 1e6;
-        *out = Command {
-            sigma_dd: u,
-            nominal,
-            bounds: b,
-            status,
-            predicted_inadmissible: self.rollout.inadmissible_steps(),
-        };
+        let predicted = self.rollout.inadmissible_steps();
+        self.publish(
+            t,
+            u,
+            Command { sigma_dd: u, nominal, bounds: b, status, predicted_inadmissible: predicted },
+            out,
+            start,
+        );
     }
 
     #[allow(clippy::too_many_arguments)]

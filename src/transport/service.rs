@@ -31,6 +31,18 @@ impl Default for Endpoints {
     }
 }
 
+impl Endpoints {
+    /// Listening on one endpoint (the service's side).
+    pub fn listen_on(endpoint: &str) -> Self {
+        Self { listen: vec![endpoint.into()], connect: Vec::new(), config_file: None }
+    }
+
+    /// Connecting to one endpoint (a client's side).
+    pub fn connect_to(endpoint: &str) -> Self {
+        Self { listen: Vec::new(), connect: vec![endpoint.into()], config_file: None }
+    }
+}
+
 /// The embedded default: peer mode, multicast scouting off, the given endpoints.
 ///
 /// # Errors
