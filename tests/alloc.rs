@@ -119,9 +119,7 @@ fn path_evaluation_in_the_loop_allocates_nothing() {
 
 #[test]
 fn closed_loop_cycle_allocates_nothing() {
-    use pathvel::control::Command;
     use pathvel::sim::scenario::{ControllerKind, Scenario};
-    use pathvel::sim::{Plant, Sensors};
     for (rel, kind) in [
         ("models/tasks/wall_2link.toml", ControllerKind::Pvc),
         ("models/tasks/inadmissible_2link.toml", ControllerKind::Pvc),
@@ -131,22 +129,11 @@ fn closed_loop_cycle_allocates_nothing() {
     ] {
         let task = pathvel::task::Task::from_file(common::root().join(rel)).unwrap();
         let mut sc = Scenario::new(task, kind, None).unwrap();
-        let n = sc.plant.n_dof();
-        let mut sensors = Sensors::zeros(n);
-        let mut cmd = Command::default();
-        let dt = sc.settings.period;
-        let mut cycle = |sc: &mut Scenario, k: usize| {
-            sc.plant.measure(&mut sensors);
-            let m = sc.robot.measured(&sensors);
-            sc.controller.step(k as f64 * dt, &m, &mut cmd);
-            sc.robot.torques(&sensors, cmd.sigma_dd);
-            sc.plant.advance(sc.robot.tau_app.as_slice(), dt);
-            sc.robot.integrate(cmd.sigma_dd, dt);
-        };
-        cycle(&mut sc, 0);
+        let mut stepper = common::Stepper::new(&sc);
+        stepper.cycle(&mut sc, 0);
         let count = allocations_in(|| {
             for k in 1..300 {
-                cycle(&mut sc, k);
+                stepper.cycle(&mut sc, k);
             }
         });
         assert_eq!(count, 0, "{rel}: {count} allocations in 299 control cycles");

@@ -7,9 +7,7 @@
 
 mod common;
 
-use pathvel::control::Command;
 use pathvel::sim::scenario::{ControllerKind, Scenario};
-use pathvel::sim::{Plant, Sensors};
 use std::ffi::c_void;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
@@ -95,23 +93,12 @@ fn mpc_cycle_calls_no_c_allocator() {
     for rel in ["models/tasks/wall_2link.toml", "models/tasks/inadmissible_2link.toml", "models/tasks/line_ur5.toml"] {
         let task = pathvel::task::Task::from_file(common::root().join(rel)).unwrap();
         let mut sc = Scenario::new(task, ControllerKind::Mpc, None).unwrap();
-        let n = sc.plant.n_dof();
-        let mut sensors = Sensors::zeros(n);
-        let mut cmd = Command::default();
-        let dt = sc.settings.period;
-        let mut cycle = |sc: &mut Scenario, k: usize| {
-            sc.plant.measure(&mut sensors);
-            let m = sc.robot.measured(&sensors);
-            sc.controller.step(k as f64 * dt, &m, &mut cmd);
-            sc.robot.torques(&sensors, cmd.sigma_dd);
-            sc.plant.advance(sc.robot.tau_app.as_slice(), dt);
-            sc.robot.integrate(cmd.sigma_dd, dt);
-        };
-        cycle(&mut sc, 0);
+        let mut stepper = common::Stepper::new(&sc);
+        stepper.cycle(&mut sc, 0);
         CALLS.store(0, Ordering::SeqCst);
         COUNTING.store(true, Ordering::SeqCst);
         for k in 1..200 {
-            cycle(&mut sc, k);
+            stepper.cycle(&mut sc, k);
         }
         COUNTING.store(false, Ordering::SeqCst);
         let calls = CALLS.load(Ordering::SeqCst);

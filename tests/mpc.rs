@@ -8,7 +8,7 @@ use pathvel::control::{Command, CycleStatus, PathController};
 use pathvel::impedance::Measured;
 use pathvel::mpc::predict::Rollout;
 use pathvel::mpc::{Fallback, Mpc};
-use pathvel::sim::closed_loop::RobotSide;
+use pathvel::sim::closed_loop::{RobotSide, SimSummary};
 use pathvel::sim::scenario::{environment, impedance_for, mpc_for, ControllerKind, Scenario};
 use pathvel::sim::{Environment, Plant, SensorSettings, Sensors, SimPlant};
 use pathvel::task::Task;
@@ -169,7 +169,19 @@ fn wall_run_keeps_commands_admissible() {
     assert!(s.fallback_cycles * 20 < s.cycles, "{s:?}");
 }
 
-fn summary(rel: &str, kind: ControllerKind, horizon: Option<usize>) -> pathvel::sim::closed_loop::SimSummary {
+/// PVC runs into inadmissible limits and violates torques on `rel`; the MPC with K = 20 finishes
+/// with none and every torque within its limits. Returns both summaries.
+fn mpc_where_pvc_fails(rel: &str) -> (SimSummary, SimSummary) {
+    let pvc = summary(rel, ControllerKind::Pvc, None);
+    assert!(pvc.inadmissible_cycles > 0 && pvc.max_torque_violation_nm > 0.1, "{pvc:?}");
+    let mpc = summary(rel, ControllerKind::Mpc, Some(20));
+    assert!(mpc.finished, "{mpc:?}");
+    assert_eq!(mpc.inadmissible_cycles, 0, "{mpc:?}");
+    assert!(mpc.max_torque_violation_nm <= 1e-3, "{mpc:?}");
+    (pvc, mpc)
+}
+
+fn summary(rel: &str, kind: ControllerKind, horizon: Option<usize>) -> SimSummary {
     let mut t = task(rel);
     t.raw.controller.horizon = horizon;
     let mut sc = Scenario::new(t, kind, None).unwrap();
@@ -184,12 +196,7 @@ fn summary(rel: &str, kind: ControllerKind, horizon: Option<usize>) -> pathvel::
 #[test]
 fn mpc_predicts_the_inadmissible_limits_pvc_runs_into() {
     let rel = "models/tasks/inadmissible_2link.toml";
-    let pvc = summary(rel, ControllerKind::Pvc, None);
-    assert!(pvc.inadmissible_cycles > 0 && pvc.max_torque_violation_nm > 0.1, "{pvc:?}");
-    let mpc = summary(rel, ControllerKind::Mpc, Some(20));
-    assert!(mpc.finished, "{mpc:?}");
-    assert_eq!(mpc.inadmissible_cycles, 0, "{mpc:?}");
-    assert!(mpc.max_torque_violation_nm <= 1e-3, "{mpc:?}");
+    let (pvc, mpc) = mpc_where_pvc_fails(rel);
     assert!(mpc.predicted_inadmissible_steps > 0, "it saw them coming: {mpc:?}");
     let nominal = summary(rel, ControllerKind::Nominal, None);
     eprintln!(
@@ -206,12 +213,6 @@ fn mpc_predicts_the_inadmissible_limits_pvc_runs_into() {
 /// the robot, with the orientation held. PVC runs into inadmissible limits; the MPC does not.
 #[test]
 fn six_joint_mpc_keeps_the_torques_within_limits() {
-    let rel = "models/tasks/line_ur5.toml";
-    let pvc = summary(rel, ControllerKind::Pvc, None);
-    assert!(pvc.inadmissible_cycles > 0 && pvc.max_torque_violation_nm > 0.1, "{pvc:?}");
-    let mpc = summary(rel, ControllerKind::Mpc, Some(20));
-    assert!(mpc.finished, "{mpc:?}");
-    assert_eq!(mpc.inadmissible_cycles, 0, "{mpc:?}");
-    assert!(mpc.max_torque_violation_nm <= 1e-3, "{mpc:?}");
+    let (_, mpc) = mpc_where_pvc_fails("models/tasks/line_ur5.toml");
     assert!(mpc.max_tangential_error_mm < 5.0 && mpc.max_normal_error_mm < 1.0, "{mpc:?}");
 }

@@ -55,3 +55,33 @@ impl Rng {
         (0..n).map(|_| self.uniform(lo, hi)).collect()
     }
 }
+
+/// One closed-loop control cycle at a time, outside `closed_loop::run` (for the allocation
+/// tests: the buffers are made in `new`, the cycles allocate only what the library does).
+pub struct Stepper {
+    sensors: pathvel::sim::Sensors,
+    cmd: pathvel::control::Command,
+    dt: f64,
+}
+
+impl Stepper {
+    pub fn new(sc: &pathvel::sim::scenario::Scenario) -> Self {
+        use pathvel::sim::Plant;
+        Self {
+            sensors: pathvel::sim::Sensors::zeros(sc.plant.n_dof()),
+            cmd: pathvel::control::Command::default(),
+            dt: sc.settings.period,
+        }
+    }
+
+    /// Cycle `k`: measure, decide, apply the torques, advance the plant and σ.
+    pub fn cycle(&mut self, sc: &mut pathvel::sim::scenario::Scenario, k: usize) {
+        use pathvel::sim::Plant;
+        sc.plant.measure(&mut self.sensors);
+        let m = sc.robot.measured(&self.sensors);
+        sc.controller.step(k as f64 * self.dt, &m, &mut self.cmd);
+        sc.robot.torques(&self.sensors, self.cmd.sigma_dd);
+        sc.plant.advance(sc.robot.tau_app.as_slice(), self.dt);
+        sc.robot.integrate(self.cmd.sigma_dd, self.dt);
+    }
+}
