@@ -506,6 +506,8 @@ pub struct SimClientOptions {
     pub out: Option<PathBuf>,
     /// Show progress on stderr.
     pub progress: bool,
+    /// `lockstep` or `realtime` ([`crate::transport::client::Mode::parse`]).
+    pub mode: String,
 }
 
 /// The outcome of a simulator-client run.
@@ -515,29 +517,32 @@ pub struct SimClientReport {
     pub summary: SimSummary,
     /// Files written.
     pub files: Vec<String>,
-    /// Errors the service sent.
-    pub errors: Vec<String>,
-    /// Cycles without an answer in time.
-    pub timeouts: u64,
+    /// What the link did: on-time, late, bridged and braked cycles, outages, service errors.
+    pub link: crate::transport::client::LinkStats,
 }
 
-/// Runs the embedded simulator against a pathvel service over Zenoh, lock-step: each state
-/// waits for the command answering it, so the run equals the in-process `simulate`.
+/// Runs the embedded simulator against a pathvel service over Zenoh. Lock-step: each state
+/// waits for the command answering it, so the run equals the in-process `simulate`. Real time:
+/// the loop runs on the wall clock, late commands are bridged by the last plan and a watchdog
+/// stops the robot when commands stop coming (see [`crate::transport::client`]).
 ///
 /// # Errors
 /// A message for an unreadable task, a Zenoh failure or a service that does not answer.
 pub fn sim_client_command(o: &SimClientOptions) -> Result<SimClientReport, String> {
     use crate::sim::closed_loop;
-    use crate::transport::client::RemoteController;
+    use crate::transport::client::{Guard, Mode, RemoteController};
     let text = std::fs::read_to_string(&o.task).map_err(|e| format!("{}: {e}", o.task.display()))?;
     let task = Task::from_file(&o.task).map_err(|e| e.to_string())?;
     let kind = crate::transport::session::controller_kind(&task)?;
     let mut sc = Scenario::new(task, ControllerKind::Pvc, None)?;
     let force_dims = if sc.robot.impedance.dims() == 2 { 2 } else { 3 };
     let brake = sc.plan.a.iter().fold(0.1f64, |m, a| m.max(a.abs()));
+    let period = sc.settings.period;
+    let mode = Mode::parse(&o.mode, period)?;
+    let guard = Guard::new(sc.robot.impedance.clone(), &sc.task.limits.torque, brake, period);
     let z = crate::transport::service::open(&o.endpoints)?;
     let wait = std::time::Duration::from_secs(10);
-    let mut remote = RemoteController::connect(z, &o.prefix, &o.robot, &text, force_dims, brake, wait)?;
+    let mut remote = RemoteController::connect(z, &o.prefix, &o.robot, &text, force_dims, mode, guard, wait)?;
     let max = sc.settings.max_time;
     let mut show = |t: f64| eprint!("\r{} over Zenoh ({}): t = {t:6.2} s (max {max:.1} s)", kind, o.robot);
     let log = if o.progress {
@@ -554,7 +559,7 @@ pub fn sim_client_command(o: &SimClientOptions) -> Result<SimClientReport, Strin
         Some(dir) => write_outputs(dir, &sc, &log, &kind.to_string())?,
         None => Vec::new(),
     };
-    Ok(SimClientReport { summary, files, errors: remote.errors.clone(), timeouts: remote.timeouts })
+    Ok(SimClientReport { summary, files, link: remote.stats.clone() })
 }
 
 /// A free TCP port on the loopback interface (for the demo's embedded service).
@@ -581,6 +586,7 @@ pub fn demo_command(task: &Path, out: Option<PathBuf>, progress: bool) -> Result
         endpoints: Endpoints::connect_to(&endpoint),
         out,
         progress,
+        mode: "lockstep".into(),
     };
     sim_client_command(&o)
 }

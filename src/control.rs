@@ -81,6 +81,9 @@ pub trait PathController: Send {
     fn plan(&self) -> (&[f64], f64) {
         (&[], 0.0)
     }
+    /// Called at the top of each cycle, before the sensors are read: a controller that runs
+    /// on the wall clock (the real-time simulator client) waits here for the cycle's start.
+    fn wait_cycle(&mut self, _t: f64) {}
 }
 
 impl PathController for Pvc {

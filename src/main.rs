@@ -66,7 +66,8 @@ struct SimClientArgs {
     /// Robot id.
     #[arg(long)]
     robot: String,
-    /// lockstep (each step waits for its command). `realtime` is not available yet.
+    /// lockstep (each step waits for its command) or realtime (steps on the clock; late commands
+    /// bridged by the last plan; a watchdog stops the robot when commands stop coming).
     #[arg(long, default_value = "lockstep")]
     mode: String,
     /// Zenoh endpoint of the service (repeatable).
@@ -100,14 +101,24 @@ fn print_client_report(r: &pathvel::commands::SimClientReport, json: bool) -> Re
     if json {
         let mut v = serde_json::to_value(&r.summary).map_err(|e| e.to_string())?;
         v["files"] = serde_json::json!(r.files);
-        v["service_errors"] = serde_json::json!(r.errors);
-        v["timeouts"] = serde_json::json!(r.timeouts);
+        v["link"] = serde_json::to_value(&r.link).map_err(|e| e.to_string())?;
         println!("{}", serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?);
     } else {
         print!("{}", pathvel::commands::summary_table(std::slice::from_ref(&r.summary)));
-        println!("(solve times are round trips over Zenoh)");
-        for e in &r.errors {
-            println!("service error: {e}");
+        let l = &r.link;
+        println!(
+            "(solve times are round trips over Zenoh) {}: {} states, {} on time, {} late, {} bridged, {} braked, {} overruns, task put {}x",
+            l.mode, l.states, l.on_time, l.late, l.bridged, l.braked, l.overruns, l.task_puts
+        );
+        for o in &l.outages {
+            let s = |x: Option<f64>| x.map_or("never".to_string(), |v| format!("{v:.3} s"));
+            println!("outage from {:.3} s: stopped {}, commands again {}", o.start_s, s(o.stopped_s), s(o.end_s));
+        }
+        for (kind, n) in &l.errors {
+            println!("service errors {kind}: {n}");
+        }
+        for e in l.first_errors.iter().take(5) {
+            println!("  e.g. {e}");
         }
         for f in &r.files {
             println!("wrote {f}");
@@ -144,9 +155,6 @@ fn serve(args: ServeArgs) -> Result<(), String> {
 
 fn sim_client(args: SimClientArgs) -> Result<(), String> {
     use std::io::IsTerminal;
-    if args.mode != "lockstep" {
-        return Err(format!("--mode {}: only lockstep is available (realtime is not implemented yet)", args.mode));
-    }
     let o = pathvel::commands::SimClientOptions {
         task: args.task,
         robot: args.robot,
@@ -158,6 +166,7 @@ fn sim_client(args: SimClientArgs) -> Result<(), String> {
         },
         out: args.out,
         progress: std::io::stderr().is_terminal(),
+        mode: args.mode,
     };
     let r = pathvel::commands::sim_client_command(&o)?;
     print_client_report(&r, args.json)

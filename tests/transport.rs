@@ -138,10 +138,12 @@ fn lockstep_over_zenoh_equals_in_process_and_robots_are_isolated() {
         endpoints: endpoints(port, false),
         out: None,
         progress: false,
+        mode: "lockstep".into(),
     };
     let remote = sim_client_command(&o).unwrap();
     flood.join().unwrap();
-    assert!(remote.errors.is_empty() && remote.timeouts == 0, "{:?} {}", remote.errors, remote.timeouts);
+    let l = &remote.link;
+    assert!(l.errors.is_empty() && l.braked == 0 && l.on_time == l.states, "{l:?}");
     assert_eq!(service.robots(), vec!["a".to_string()]);
 
     let mut sc = Scenario::new(task(rel), ControllerKind::Mpc, None).unwrap();
@@ -165,4 +167,42 @@ fn lockstep_over_zenoh_equals_in_process_and_robots_are_isolated() {
     let commands = st["commands"].as_u64().unwrap() as usize;
     assert!(commands + 1 >= local.cycles && commands <= local.cycles, "{commands} commands, {} cycles", local.cycles);
     assert_eq!(st["errors"], 0);
+}
+
+/// Real time, and the service restarts mid-run: the client bridges and then brakes within the
+/// torque limits its own model gives, stands still while the service is away, puts the task
+/// again when the new service answers `unknown_robot`, and finishes the path.
+#[test]
+fn realtime_client_stops_safely_and_resumes_after_a_service_restart() {
+    let rel = "models/tasks/wall_2link.toml";
+    let port = free_port().unwrap();
+    let base = common::root().join("models/tasks");
+    let service = Service::start(open(&endpoints(port, true)).unwrap(), "pathvel", &base).unwrap();
+    let o = SimClientOptions {
+        task: common::root().join(rel),
+        robot: "rt".into(),
+        prefix: "pathvel".into(),
+        endpoints: endpoints(port, false),
+        out: None,
+        progress: false,
+        mode: "realtime".into(),
+    };
+    let client = std::thread::spawn(move || sim_client_command(&o));
+    // The wall run takes ~2 s of wall clock; take the service away for 1.3 s from ~0.5 s on
+    // (the arm needs ~1 s to stop at its torque-limited deceleration).
+    std::thread::sleep(Duration::from_millis(700));
+    service.close();
+    std::thread::sleep(Duration::from_millis(1300));
+    let service = Service::start(open(&endpoints(port, true)).unwrap(), "pathvel", &base).unwrap();
+    let r = client.join().unwrap().unwrap();
+    let (s, l) = (&r.summary, &r.link);
+    assert!(s.finished, "{s:?} {l:?}");
+    assert!(s.max_torque_violation_nm <= 1e-6, "{} N m: {l:?}", s.max_torque_violation_nm);
+    let o = l.outages.iter().find(|o| o.end_s.is_some_and(|e| e - o.start_s > 0.5)).expect("an outage");
+    let (start, stopped, end) =
+        (o.start_s, o.stopped_s.unwrap_or_else(|| panic!("stood still: {l:?}")), o.end_s.unwrap());
+    assert!(start < stopped && stopped < end, "{o:?}");
+    assert!(l.task_puts >= 2 && l.errors.contains_key("unknown_robot"), "{l:?}");
+    assert!(l.on_time > l.states / 2 && l.braked > 100, "{l:?}");
+    assert_eq!(service.robots(), vec!["rt".to_string()]);
 }

@@ -246,6 +246,9 @@ pub fn run(
         if t > settings.max_time + 1e-9 {
             break;
         }
+        if !robot.finished {
+            controller.wait_cycle(t);
+        }
         plant.measure(&mut sensors);
         let m = robot.measured(&sensors);
         let start = Instant::now();

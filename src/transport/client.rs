@@ -1,15 +1,155 @@
 //! The simulator's side of the wire: a [`PathController`] that sends each measured state to
-//! the service and waits for the command answering it (lock-step), so the embedded
-//! simulator's closed loop ([`crate::sim::closed_loop::run`]) runs unchanged against a remote
-//! pathvel.
+//! the service and applies the command answering it, so the embedded simulator's closed loop
+//! ([`crate::sim::closed_loop::run`]) runs unchanged against a remote pathvel.
+//!
+//! Two modes:
+//! - [`Mode::Lockstep`]: each step waits for the command answering its state (deterministic:
+//!   the run equals the in-process `simulate`).
+//! - [`Mode::Realtime`]: steps on the wall clock. A command that misses the cycle's deadline is
+//!   bridged by the last received plan (the service's σ̈ for the coming stages); when the plan
+//!   runs out or is older than the watchdog, the robot decelerates to a stop along the path. Both
+//!   are projected onto the σ̈ bounds the robot side computes from its own impedance model, so
+//!   no bridged or braking cycle asks for more torque than the drives have. When the service
+//!   returns (a restart answers `unknown_robot`), the task is put again and the run resumes.
 
 use super::wire::{CommandMsg, ErrorMsg, StateMsg};
 use crate::control::{Command, CycleStatus, PathController};
-use crate::impedance::Measured;
-use crate::pvc::Bounds;
+use crate::impedance::{Impedance, Measured};
+use crate::pvc::{acceleration_bounds, Bounds};
+use serde::Serialize;
 use std::sync::mpsc::{channel, Receiver, RecvTimeoutError};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
+
+/// How the client paces its steps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Mode {
+    /// Each step waits (up to `timeout`) for the command answering its state.
+    Lockstep {
+        /// Longest wait for a command before the cycle brakes.
+        timeout: Duration,
+    },
+    /// Steps on the clock.
+    Realtime {
+        /// The part of the control period a command may take before the cycle is bridged.
+        deadline: Duration,
+        /// Without a command for this long the robot decelerates to a stop, plan or not.
+        watchdog: Duration,
+    },
+}
+
+impl Mode {
+    /// Parses `lockstep` / `realtime` with the defaults for a control period: lock-step waits
+    /// 2 s; real time gives a command 90 % of the period and stops after 50 ms without one.
+    ///
+    /// # Errors
+    /// An unknown mode, named.
+    pub fn parse(s: &str, period: f64) -> Result<Self, String> {
+        match s {
+            "lockstep" => Ok(Self::Lockstep { timeout: Duration::from_secs(2) }),
+            "realtime" => Ok(Self::Realtime {
+                deadline: Duration::from_secs_f64(0.9 * period),
+                watchdog: Duration::from_millis(50),
+            }),
+            other => Err(format!("unknown --mode \"{other}\" (lockstep, realtime)")),
+        }
+    }
+}
+
+/// The robot side's own safety net: σ̈ bounds from its impedance model and torque limits.
+#[derive(Debug, Clone)]
+pub struct Guard {
+    impedance: Impedance,
+    tau_lo: Vec<f64>,
+    tau_hi: Vec<f64>,
+    /// Deceleration used to stop when the bounds allow more \[m/s²\].
+    pub brake: f64,
+    period: f64,
+}
+
+impl Guard {
+    /// A guard for symmetric torque limits; `brake` is the deceleration magnitude used to stop
+    /// (the plan's largest acceleration is a good choice), `period` the control period.
+    pub fn new(impedance: Impedance, tau_max: &[f64], brake: f64, period: f64) -> Self {
+        Self {
+            impedance,
+            tau_lo: tau_max.iter().map(|t| -t).collect(),
+            tau_hi: tau_max.to_vec(),
+            brake: brake.abs().max(1e-3),
+            period,
+        }
+    }
+
+    /// The instantaneous σ̈ bounds at the measured state.
+    pub fn bounds(&mut self, m: &Measured) -> Bounds {
+        self.impedance.affine(m);
+        acceleration_bounds(
+            self.impedance.beta1.as_slice(),
+            self.impedance.beta2.as_slice(),
+            &self.tau_lo,
+            &self.tau_hi,
+        )
+    }
+
+    /// `a` projected onto the bounds (inadmissible bounds: the smaller one, Cahill's
+    /// decelerate), with the cycle's status.
+    pub fn project(&mut self, m: &Measured, a: f64) -> (f64, Bounds, CycleStatus) {
+        let b = self.bounds(m);
+        if !b.admissible {
+            let v = b.lo.min(b.hi);
+            return (if v.is_finite() { v } else { 0.0 }, b, CycleStatus::Inadmissible);
+        }
+        let v = a.clamp(b.lo, b.hi);
+        let status = if v == a { CycleStatus::Ok } else { CycleStatus::Limited };
+        (v, b, status)
+    }
+
+    /// A stop along the path: `−brake` (at most what stops within this period), projected onto
+    /// the bounds; zero at rest.
+    pub fn stop(&mut self, m: &Measured) -> (f64, Bounds) {
+        let want = if m.sigma_d > 0.0 { (-self.brake).max(-m.sigma_d / self.period) } else { 0.0 };
+        let (a, b, _) = self.project(m, want);
+        (a, b)
+    }
+}
+
+/// An interval without fresh commands in a real-time run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Outage {
+    /// First cycle that braked for want of commands \[s\].
+    pub start_s: f64,
+    /// The robot stood still (σ̇ = 0) from here on \[s\]; `None` if the commands came back first.
+    pub stopped_s: Option<f64>,
+    /// First cycle with a command again \[s\]; `None` if they never came back.
+    pub end_s: Option<f64>,
+}
+
+/// What the link did over a run.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct LinkStats {
+    /// `lockstep` or `realtime`.
+    pub mode: String,
+    /// States sent.
+    pub states: u64,
+    /// Cycles with their own command in time.
+    pub on_time: u64,
+    /// Commands that arrived after their cycle was bridged or braked.
+    pub late: u64,
+    /// Cycles bridged by the last plan.
+    pub bridged: u64,
+    /// Cycles that braked (watchdog in real time, no answer in lock-step).
+    pub braked: u64,
+    /// Real time: cycles that started later than one period behind the clock.
+    pub overruns: u64,
+    /// Times the task was put (the first, and after every service restart).
+    pub task_puts: u64,
+    /// Intervals without commands.
+    pub outages: Vec<Outage>,
+    /// Errors the service sent, by kind.
+    pub errors: std::collections::BTreeMap<String, u64>,
+    /// The first few errors in full (kind: detail).
+    pub first_errors: Vec<String>,
+}
 
 /// What arrives from the service.
 enum Incoming {
@@ -17,22 +157,51 @@ enum Incoming {
     Error(ErrorMsg),
 }
 
-/// A remote controller over Zenoh, lock-step.
+/// The last plan received: σ̈ per stage from the state time `t`.
+#[derive(Debug, Default)]
+struct HeldPlan {
+    seq: u64,
+    t: f64,
+    dt: f64,
+    values: Vec<f64>,
+}
+
+impl HeldPlan {
+    fn at(&self, t: f64) -> Option<f64> {
+        if self.values.is_empty() || self.dt <= 0.0 || t < self.t {
+            return None;
+        }
+        let i = ((t - self.t) / self.dt + 1e-9).floor() as usize;
+        self.values.get(i).copied()
+    }
+}
+
+/// Keeps at most this many errors in full.
+const FIRST_ERRORS: usize = 20;
+/// Puts the task again at most this often while the service answers `unknown_robot`.
+const REPUT_INTERVAL: Duration = Duration::from_millis(300);
+
+/// A remote controller over Zenoh.
 pub struct RemoteController {
     z: zenoh::Session,
     state_key: String,
+    task_key: String,
+    task_toml: String,
     rx: Receiver<Incoming>,
     _subs: Vec<zenoh::pubsub::Subscriber<()>>,
     seq: u64,
     force_dims: usize,
-    timeout: Duration,
-    brake: f64,
-    plan: Vec<f64>,
-    plan_dt: f64,
-    /// Errors the service sent (kind: detail), for the run's report.
-    pub errors: Vec<String>,
-    /// Cycles without an answer in time.
-    pub timeouts: u64,
+    mode: Mode,
+    guard: Guard,
+    plan: HeldPlan,
+    /// Wall clock of t = 0 (real time).
+    epoch: Option<Instant>,
+    last_command: Option<Instant>,
+    last_put: Instant,
+    /// Round trip of every cycle that had its command \[µs\] (NaN otherwise).
+    pub rtt_us: Vec<f64>,
+    /// The link's counters.
+    pub stats: LinkStats,
 }
 
 impl RemoteController {
@@ -41,13 +210,15 @@ impl RemoteController {
     ///
     /// # Errors
     /// Zenoh errors, or when no session comes up in time (with the service's error, if any).
+    #[allow(clippy::too_many_arguments)]
     pub fn connect(
         z: zenoh::Session,
         prefix: &str,
         robot: &str,
         task_toml: &str,
         force_dims: usize,
-        brake: f64,
+        mode: Mode,
+        guard: Guard,
         wait_ready: Duration,
     ) -> Result<Self, String> {
         let (tx, rx) = channel();
@@ -72,9 +243,10 @@ impl RemoteController {
             .wait()
             .map_err(|e| format!("zenoh subscriber: {e}"))?;
         let alive = format!("{prefix}/alive/{robot}");
+        let task_key = format!("{base}/task");
         // Put the task, then wait for the session's liveliness token (a rejected task is
         // answered on the error key).
-        z.put(format!("{base}/task"), task_toml.to_string()).wait().map_err(|e| format!("zenoh put: {e}"))?;
+        z.put(&task_key, task_toml.to_string()).wait().map_err(|e| format!("zenoh put: {e}"))?;
         let start = Instant::now();
         loop {
             let replies = z.liveliness().get(&alive).wait().map_err(|e| format!("zenoh liveliness: {e}"))?;
@@ -86,7 +258,6 @@ impl RemoteController {
                     break;
                 }
             }
-            // A task error arrives on the error key.
             while let Ok(m) = rx.try_recv() {
                 if let Incoming::Error(e) = m {
                     if e.kind == "invalid_task" {
@@ -105,20 +276,78 @@ impl RemoteController {
             }
             std::thread::sleep(Duration::from_millis(20));
         }
+        let mode_name = match mode {
+            Mode::Lockstep { .. } => "lockstep",
+            Mode::Realtime { .. } => "realtime",
+        };
         Ok(Self {
             z,
             state_key: format!("{base}/state"),
+            task_key,
+            task_toml: task_toml.to_string(),
             rx,
             _subs: vec![cmd, err],
             seq: 0,
             force_dims,
-            timeout: Duration::from_secs(2),
-            brake,
-            plan: Vec::new(),
-            plan_dt: 0.0,
-            errors: Vec::new(),
-            timeouts: 0,
+            mode,
+            guard,
+            plan: HeldPlan::default(),
+            epoch: None,
+            last_command: None,
+            last_put: Instant::now(),
+            rtt_us: Vec::with_capacity(1 << 14),
+            stats: LinkStats { mode: mode_name.into(), task_puts: 1, ..LinkStats::default() },
         })
+    }
+
+    fn note_error(&mut self, e: &ErrorMsg) {
+        *self.stats.errors.entry(e.kind.clone()).or_default() += 1;
+        if self.stats.first_errors.len() < FIRST_ERRORS {
+            self.stats.first_errors.push(format!("{}: {}", e.kind, e.detail));
+        }
+        // A restarted service does not know the robot: give it the task again.
+        if e.kind == "unknown_robot" && self.last_put.elapsed() >= REPUT_INTERVAL {
+            self.last_put = Instant::now();
+            if self.z.put(&self.task_key, self.task_toml.clone()).wait().is_ok() {
+                self.stats.task_puts += 1;
+            }
+        }
+    }
+
+    /// Keeps the newest plan of a command (its own cycle's or a late one).
+    fn hold(&mut self, c: &CommandMsg) {
+        if c.seq >= self.plan.seq {
+            self.plan.seq = c.seq;
+            self.plan.t = c.t;
+            self.plan.dt = c.plan_dt;
+            self.plan.values.clear();
+            self.plan.values.extend_from_slice(&c.plan);
+        }
+    }
+
+    /// Waits until `until` for the command answering the current state; handles errors and
+    /// late commands on the way.
+    fn wait_for(&mut self, until: Instant) -> Option<CommandMsg> {
+        loop {
+            let left = until.saturating_duration_since(Instant::now());
+            match self.rx.recv_timeout(left) {
+                Ok(Incoming::Command(c)) => {
+                    self.hold(&c);
+                    if c.seq == self.seq {
+                        return Some(c);
+                    }
+                    if c.seq < self.seq {
+                        self.stats.late += 1;
+                    }
+                }
+                Ok(Incoming::Error(e)) => self.note_error(&e),
+                Err(RecvTimeoutError::Timeout) | Err(RecvTimeoutError::Disconnected) => return None,
+            }
+        }
+    }
+
+    fn outage_open(&self) -> bool {
+        self.stats.outages.last().is_some_and(|o| o.end_s.is_none())
     }
 }
 
@@ -127,8 +356,23 @@ impl PathController for RemoteController {
         "remote"
     }
 
+    fn wait_cycle(&mut self, t: f64) {
+        if let Mode::Realtime { .. } = self.mode {
+            // Cycle t starts at epoch + t on the wall clock.
+            let epoch = *self.epoch.get_or_insert_with(|| Instant::now() - Duration::from_secs_f64(t.max(0.0)));
+            let start = epoch + Duration::from_secs_f64(t.max(0.0));
+            let now = Instant::now();
+            if start > now {
+                std::thread::sleep(start - now);
+            } else if now - start > Duration::from_secs_f64(self.guard.period) {
+                self.stats.overruns += 1;
+            }
+        }
+    }
+
     fn step(&mut self, t: f64, m: &Measured, out: &mut Command) {
         self.seq += 1;
+        self.stats.states += 1;
         let force = m.force.as_slice()[..self.force_dims].to_vec();
         let msg = StateMsg {
             seq: self.seq,
@@ -140,47 +384,61 @@ impl PathController for RemoteController {
             force,
         };
         let payload = serde_json::to_string(&msg).unwrap_or_default();
+        let sent = Instant::now();
         let _ = self.z.put(&self.state_key, payload).wait();
-        let deadline = Instant::now() + self.timeout;
-        loop {
-            let left = deadline.saturating_duration_since(Instant::now());
-            match self.rx.recv_timeout(left) {
-                Ok(Incoming::Command(c)) if c.seq == self.seq => {
-                    *out = Command {
-                        sigma_dd: c.sigma_ddot,
-                        nominal: c.sigma_ddot,
-                        bounds: Bounds {
-                            lo: c.bounds[0].unwrap_or(f64::NEG_INFINITY),
-                            hi: c.bounds[1].unwrap_or(f64::INFINITY),
-                            admissible: c.status != "inadmissible",
-                        },
-                        status: status_of(&c.status),
-                        predicted_inadmissible: c.predicted_inadmissible,
-                    };
-                    self.plan = c.plan;
-                    self.plan_dt = c.plan_dt;
-                    return;
-                }
-                Ok(Incoming::Error(e)) if e.seq == Some(self.seq) => {
-                    self.errors.push(format!("{}: {}", e.kind, e.detail));
-                    // A fallback command may follow for this seq; keep waiting for it briefly.
-                }
-                Ok(_) => {}
-                Err(RecvTimeoutError::Timeout) | Err(RecvTimeoutError::Disconnected) => {
-                    self.timeouts += 1;
-                    *out = Command {
-                        sigma_dd: if m.sigma_d > 0.0 { -self.brake } else { 0.0 },
-                        status: CycleStatus::Fallback,
-                        ..Command::default()
-                    };
-                    return;
+        let (deadline, watchdog) = match self.mode {
+            Mode::Lockstep { timeout } => (timeout, Duration::ZERO),
+            Mode::Realtime { deadline, watchdog } => (deadline, watchdog),
+        };
+        if let Some(c) = self.wait_for(sent + deadline) {
+            let now = Instant::now();
+            self.rtt_us.push((now - sent).as_secs_f64() * 1e6);
+            self.last_command = Some(now);
+            self.stats.on_time += 1;
+            if let Some(o) = self.stats.outages.last_mut() {
+                if o.end_s.is_none() {
+                    o.end_s = Some(t);
                 }
             }
+            *out = Command {
+                sigma_dd: c.sigma_ddot,
+                nominal: c.sigma_ddot,
+                bounds: Bounds {
+                    lo: c.bounds[0].unwrap_or(f64::NEG_INFINITY),
+                    hi: c.bounds[1].unwrap_or(f64::INFINITY),
+                    admissible: c.status != "inadmissible",
+                },
+                status: status_of(&c.status),
+                predicted_inadmissible: c.predicted_inadmissible,
+            };
+            return;
         }
+        self.rtt_us.push(f64::NAN);
+        // No command in time: bridge with the plan while it is fresh, else stop.
+        let fresh = matches!(self.mode, Mode::Realtime { .. })
+            && self.last_command.is_some_and(|l| l.elapsed() < watchdog)
+            && !self.outage_open();
+        if let Some(a) = self.plan.at(t).filter(|_| fresh) {
+            let (a, bounds, status) = self.guard.project(m, a);
+            self.stats.bridged += 1;
+            *out = Command { sigma_dd: a, nominal: a, bounds, status, predicted_inadmissible: 0 };
+            return;
+        }
+        let (a, bounds) = self.guard.stop(m);
+        self.stats.braked += 1;
+        if !self.outage_open() {
+            self.stats.outages.push(Outage { start_s: t, stopped_s: None, end_s: None });
+        }
+        if let Some(o) = self.stats.outages.last_mut() {
+            if o.stopped_s.is_none() && m.sigma_d <= 0.0 {
+                o.stopped_s = Some(t);
+            }
+        }
+        *out = Command { sigma_dd: a, nominal: a, bounds, status: CycleStatus::Fallback, predicted_inadmissible: 0 };
     }
 
     fn plan(&self) -> (&[f64], f64) {
-        (&self.plan, self.plan_dt)
+        (&self.plan.values, self.plan.dt)
     }
 }
 
@@ -191,5 +449,30 @@ fn status_of(s: &str) -> CycleStatus {
         "fallback" => CycleStatus::Fallback,
         "finished" => CycleStatus::Finished,
         _ => CycleStatus::Ok,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn held_plan_indexes_by_stage() {
+        let p = HeldPlan { seq: 3, t: 1.0, dt: 0.01, values: vec![1.0, 2.0, 3.0] };
+        assert_eq!(p.at(0.99), None);
+        assert_eq!(p.at(1.0), Some(1.0));
+        assert_eq!(p.at(1.0099), Some(1.0));
+        assert_eq!(p.at(1.01), Some(2.0));
+        assert_eq!(p.at(1.025), Some(3.0));
+        assert_eq!(p.at(1.03), None);
+        assert_eq!(HeldPlan::default().at(1.0), None);
+    }
+
+    #[test]
+    fn modes_parse_and_unknown_ones_are_named() {
+        assert_eq!(Mode::parse("lockstep", 1e-3).unwrap(), Mode::Lockstep { timeout: Duration::from_secs(2) });
+        let Mode::Realtime { deadline, watchdog } = Mode::parse("realtime", 1e-3).unwrap() else { panic!() };
+        assert_eq!((deadline, watchdog), (Duration::from_micros(900), Duration::from_millis(50)));
+        assert!(Mode::parse("fast", 1e-3).unwrap_err().contains("\"fast\""));
     }
 }

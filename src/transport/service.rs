@@ -58,6 +58,12 @@ pub fn zenoh_config(e: &Endpoints) -> Result<zenoh::Config, String> {
     if e.config_file.is_none() {
         set(&mut c, "mode", "\"peer\"".into())?;
         set(&mut c, "scouting/multicast/enabled", "false".into())?;
+        // A client whose service restarts reconnects within ~0.1 s, not Zenoh's 1–4 s.
+        set(
+            &mut c,
+            "connect/retry",
+            r#"{"period_init_ms": 50, "period_max_ms": 500, "period_increase_factor": 1.5}"#.into(),
+        )?;
     }
     if !e.listen.is_empty() {
         set(&mut c, "listen/endpoints", serde_json::json!(e.listen).to_string())?;
@@ -291,6 +297,15 @@ impl Service {
         let mut v: Vec<String> = self.robots.lock().expect("robots").keys().cloned().collect();
         v.sort();
         v
+    }
+}
+
+impl Service {
+    /// Stops every robot's session and closes the Zenoh session (its listeners and links).
+    pub fn close(self) {
+        let z = self.z.clone();
+        drop(self);
+        let _ = z.close().wait();
     }
 }
 
