@@ -3,10 +3,12 @@
 //! 8 robots at 1 kHz at once. Prints p50/p99/max and the share of replies later than 1 ms.
 
 use pathvel::commands::free_port;
+use pathvel::transport::client::put_when_matched;
 use pathvel::transport::service::{open, Endpoints, Service};
 use pathvel::transport::wire::{CommandMsg, StateMsg};
 use std::path::Path;
 use std::sync::mpsc::channel;
+use std::sync::{Arc, Barrier};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
 
@@ -42,19 +44,31 @@ fn task_text(root: &Path) -> String {
     t.replace("[rates]", "[controller]\nkind = \"pvc\"\n\n[rates]")
 }
 
-/// One robot's lock-step loop at 1 kHz: `cycles` states, the round trips and solve times.
-fn robot_loop(z: &zenoh::Session, robot: &str, cycles: usize) -> (Vec<f64>, Vec<f64>) {
+/// One robot's lock-step loop at 1 kHz: `cycles` states, the round trips and solve times. The
+/// robots declare their keys, meet at `barrier`, run, and meet again before undeclaring: a
+/// declaration reroutes the whole session (tens of ms, see below), not part of steady state.
+fn robot_loop(
+    z: &zenoh::Session,
+    robot: &str,
+    cycles: usize,
+    barrier: &Barrier,
+    mut echo: Option<&mut Echo>,
+) -> (Vec<f64>, Vec<f64>) {
     let (tx, rx) = channel();
     let _sub = z
         .declare_subscriber(format!("pathvel/{robot}/command"))
         .callback(move |s| {
+            let at = Instant::now();
             if let Ok(c) = serde_json::from_slice::<CommandMsg>(&s.payload().to_bytes()) {
-                let _ = tx.send((Instant::now(), c));
+                let _ = tx.send((at, c));
             }
         })
         .wait()
         .unwrap();
+    let states = z.declare_publisher(format!("pathvel/{robot}/state")).express(true).wait().unwrap();
     let (mut rtt, mut solve) = (Vec::new(), Vec::new());
+    barrier.wait();
+    std::thread::sleep(Duration::from_millis(300));
     let start = Instant::now();
     for k in 1..=cycles {
         // Sleep (not spin) to the next millisecond: eight spinning clients would take the two
@@ -71,7 +85,7 @@ fn robot_loop(z: &zenoh::Session, robot: &str, cycles: usize) -> (Vec<f64>, Vec<
             force: vec![0.0, 0.0],
         };
         let sent = Instant::now();
-        z.put(format!("pathvel/{robot}/state"), serde_json::to_string(&msg).unwrap()).wait().unwrap();
+        states.put(serde_json::to_string(&msg).unwrap()).wait().unwrap();
         while let Ok((at, c)) = rx.recv_timeout(Duration::from_millis(50)) {
             if c.seq == k as u64 {
                 rtt.push((at - sent).as_secs_f64() * 1e6);
@@ -79,11 +93,22 @@ fn robot_loop(z: &zenoh::Session, robot: &str, cycles: usize) -> (Vec<f64>, Vec<
                 break;
             }
         }
+        // Half a period later, the same payload through the raw echo.
+        if let Some(e) = echo.as_deref_mut() {
+            std::thread::sleep((due + Duration::from_micros(500)).saturating_duration_since(Instant::now()));
+            let sent = Instant::now();
+            e.ping.put(e.payload.clone()).wait().unwrap();
+            let v = e.rx.recv_timeout(Duration::from_millis(50)).map_or(f64::NAN, |at| (at - sent).as_secs_f64() * 1e6);
+            e.rtt.push(v);
+        }
     }
+    barrier.wait();
     (rtt, solve)
 }
 
-fn wait_alive(z: &zenoh::Session, robot: &str) {
+/// Puts the task once the service subscribes and waits until the robot's session is alive.
+fn put_task(z: &zenoh::Session, robot: &str, task: &str) {
+    put_when_matched(z, &format!("pathvel/{robot}/task"), task, Duration::from_secs(10)).unwrap();
     let t = Instant::now();
     while t.elapsed() < Duration::from_secs(20) {
         let replies = z.liveliness().get(format!("pathvel/alive/{robot}")).wait().unwrap();
@@ -94,17 +119,26 @@ fn wait_alive(z: &zenoh::Session, robot: &str) {
     panic!("no session for {robot}");
 }
 
+/// A raw Zenoh echo probed beside the service: same payload, same QoS, same pacing.
+struct Echo {
+    ping: zenoh::pubsub::Publisher<'static>,
+    rx: std::sync::mpsc::Receiver<Instant>,
+    payload: String,
+    rtt: Vec<f64>,
+}
+
 fn main() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let cycles = 3000;
     // Raw echo.
     let port = free_port().unwrap();
     let server = open(&endpoints(port, true)).unwrap();
-    let zs = server.clone();
+    // The echo uses the service's QoS (declared express publishers both ways).
+    let pong = server.declare_publisher("bench/pong").express(true).wait().unwrap();
     let _echo = server
         .declare_subscriber("bench/ping")
         .callback(move |s| {
-            let _ = zs.put("bench/pong", s.payload().clone()).wait();
+            let _ = pong.put(s.payload().clone()).wait();
         })
         .wait()
         .unwrap();
@@ -128,45 +162,34 @@ fn main() {
         force: vec![0.0, 0.0],
     })
     .unwrap();
-    let mut echo = Vec::new();
-    let start = Instant::now();
-    for k in 1..=cycles {
-        let due = start + Duration::from_millis(k as u64);
-        while Instant::now() < due {
-            std::hint::spin_loop();
-        }
-        let sent = Instant::now();
-        client.put("bench/ping", payload.clone()).wait().unwrap();
-        if let Ok(at) = rx.recv_timeout(Duration::from_millis(50)) {
-            echo.push((at - sent).as_secs_f64() * 1e6);
-        }
-    }
-    // The service, one robot.
+    let ping = client.declare_publisher("bench/ping").express(true).wait().unwrap();
+    let mut echo = Echo { ping, rx, payload, rtt: Vec::new() };
+    // The service, one robot; each cycle's round trip is followed by a raw echo.
     let _service = Service::start(server.clone(), "pathvel", &root.join("models/tasks")).unwrap();
-    client.put("pathvel/r0/task", task_text(root)).wait().unwrap();
-    wait_alive(&client, "r0");
-    let (mut rtt, solve) = robot_loop(&client, "r0", cycles);
+    put_task(&client, "r0", &task_text(root));
+    let (mut rtt, solve) = robot_loop(&client, "r0", cycles, &Barrier::new(1), Some(&mut echo));
+    let mut echo: Vec<f64> = echo.rtt.into_iter().filter(|x| x.is_finite()).collect();
     let mut overhead: Vec<f64> = rtt.iter().zip(&solve).map(|(r, s)| r - s).collect();
     println!("loopback tcp, 1 kHz, {cycles} round trips each");
     report("raw Zenoh echo", &mut echo);
     report("pathvel service (PVC), round trip", &mut rtt);
     report("  minus the controller's solve", &mut overhead);
-    let (mut e2, o2) = (echo.clone(), overhead.clone());
-    println!("service overhead beyond the raw echo, p50: {:.1} µs", pct(&mut o2.clone(), 0.5) - pct(&mut e2, 0.5));
+    println!(
+        "service overhead beyond the raw echo, p50: {:.1} µs",
+        pct(&mut overhead.clone(), 0.5) - pct(&mut echo.clone(), 0.5)
+    );
     // 8 robots at once, each on its own client session.
     let n = 8;
     for r in 1..=n {
-        client.put(format!("pathvel/r{r}/task"), task_text(root)).wait().unwrap();
+        put_task(&client, &format!("r{r}"), &task_text(root));
     }
-    for r in 1..=n {
-        wait_alive(&client, &format!("r{r}"));
-    }
+    let barrier = Arc::new(Barrier::new(n));
     let handles: Vec<_> = (1..=n)
         .map(|r| {
             let z = open(&endpoints(port, false)).unwrap();
+            let b = barrier.clone();
             std::thread::spawn(move || {
-                std::thread::sleep(Duration::from_millis(300));
-                let (rtt, _) = robot_loop(&z, &format!("r{r}"), 2000);
+                let (rtt, _) = robot_loop(&z, &format!("r{r}"), 2000, &b, None);
                 rtt
             })
         })

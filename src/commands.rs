@@ -572,7 +572,7 @@ pub fn free_port() -> Result<u16, String> {
 ///
 /// # Errors
 /// As [`sim_client_command`], and when the service cannot start.
-pub fn demo_command(task: &Path, out: Option<PathBuf>, progress: bool) -> Result<SimClientReport, String> {
+pub fn demo_command(task: &Path, out: Option<PathBuf>, progress: bool, mode: &str) -> Result<SimClientReport, String> {
     use crate::transport::service::{open, Endpoints, Service};
     let port = free_port()?;
     let endpoint = format!("tcp/127.0.0.1:{port}");
@@ -586,7 +586,7 @@ pub fn demo_command(task: &Path, out: Option<PathBuf>, progress: bool) -> Result
         endpoints: Endpoints::connect_to(&endpoint),
         out,
         progress,
-        mode: "lockstep".into(),
+        mode: mode.into(),
     };
     sim_client_command(&o)
 }

@@ -95,6 +95,9 @@ struct DemoArgs {
     /// Print the JSON summary.
     #[arg(long)]
     json: bool,
+    /// lockstep (deterministic: equals the in-process `simulate`) or realtime.
+    #[arg(long, default_value = "lockstep")]
+    mode: String,
 }
 
 fn print_client_report(r: &pathvel::commands::SimClientReport, json: bool) -> Result<(), String> {
@@ -174,7 +177,7 @@ fn sim_client(args: SimClientArgs) -> Result<(), String> {
 
 fn demo(args: DemoArgs) -> Result<(), String> {
     use std::io::IsTerminal;
-    let r = pathvel::commands::demo_command(&args.task, Some(args.out), std::io::stderr().is_terminal())?;
+    let r = pathvel::commands::demo_command(&args.task, Some(args.out), std::io::stderr().is_terminal(), &args.mode)?;
     print_client_report(&r, args.json)
 }
 

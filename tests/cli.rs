@@ -269,13 +269,15 @@ fn demo_runs_the_wall_over_zenoh() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
     assert_eq!(v["finished"], true);
     assert_eq!(v["controller"], "mpc");
-    assert_eq!(v["timeouts"], 0);
-    assert!(v["service_errors"].as_array().unwrap().is_empty());
+    assert_eq!(v["link"]["mode"], "lockstep");
+    assert_eq!(v["link"]["braked"], 0);
+    assert_eq!(v["link"]["states"], v["link"]["on_time"]);
+    assert!(v["link"]["errors"].as_object().unwrap().is_empty(), "{v}");
     assert!((v["contact_force_mean_n"].as_f64().unwrap() - 0.2).abs() < 0.005, "{v}");
     assert!(std::fs::metadata(dir.join("sim_speed.png")).unwrap().len() > 1000);
     assert_fails_with(
-        &["sim-client", "--task", "models/tasks/wall_2link.toml", "--robot", "r", "--mode", "realtime"],
-        "lockstep",
+        &["sim-client", "--task", "models/tasks/wall_2link.toml", "--robot", "r", "--mode", "fast"],
+        "unknown --mode \"fast\"",
     );
     let _ = std::fs::remove_dir_all(dir);
 }

@@ -176,15 +176,35 @@ impl HeldPlan {
     }
 }
 
+/// Puts `payload` on `key` once a subscriber for it is known (a put that leaves before the
+/// service's subscription has reached this session is dropped).
+///
+/// # Errors
+/// Zenoh errors, or no subscriber within `timeout`.
+pub fn put_when_matched(z: &zenoh::Session, key: &str, payload: &str, timeout: Duration) -> Result<(), String> {
+    let p = z.declare_publisher(key.to_string()).wait().map_err(|e| format!("zenoh publisher: {e}"))?;
+    let start = Instant::now();
+    while !p.matching_status().wait().map_err(|e| format!("zenoh matching: {e}"))?.matching() {
+        if start.elapsed() > timeout {
+            return Err(format!(
+                "nobody subscribes to {key} after {:.1} s (is `pathvel serve` running and reachable?)",
+                timeout.as_secs_f64()
+            ));
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    p.put(payload.to_string()).wait().map_err(|e| format!("zenoh put: {e}"))
+}
+
 /// Keeps at most this many errors in full.
 const FIRST_ERRORS: usize = 20;
 /// Puts the task again at most this often while the service answers `unknown_robot`.
-const REPUT_INTERVAL: Duration = Duration::from_millis(300);
+const REPUT_INTERVAL: Duration = Duration::from_secs(1);
 
 /// A remote controller over Zenoh.
 pub struct RemoteController {
     z: zenoh::Session,
-    state_key: String,
+    states: zenoh::pubsub::Publisher<'static>,
     task_key: String,
     task_toml: String,
     rx: Receiver<Incoming>,
@@ -246,7 +266,7 @@ impl RemoteController {
         let task_key = format!("{base}/task");
         // Put the task, then wait for the session's liveliness token (a rejected task is
         // answered on the error key).
-        z.put(&task_key, task_toml.to_string()).wait().map_err(|e| format!("zenoh put: {e}"))?;
+        put_when_matched(&z, &task_key, task_toml, wait_ready)?;
         let start = Instant::now();
         loop {
             let replies = z.liveliness().get(&alive).wait().map_err(|e| format!("zenoh liveliness: {e}"))?;
@@ -280,9 +300,14 @@ impl RemoteController {
             Mode::Lockstep { .. } => "lockstep",
             Mode::Realtime { .. } => "realtime",
         };
+        let states = z
+            .declare_publisher(format!("{base}/state"))
+            .express(true)
+            .wait()
+            .map_err(|e| format!("zenoh publisher: {e}"))?;
         Ok(Self {
             z,
-            state_key: format!("{base}/state"),
+            states,
             task_key,
             task_toml: task_toml.to_string(),
             rx,
@@ -385,7 +410,7 @@ impl PathController for RemoteController {
         };
         let payload = serde_json::to_string(&msg).unwrap_or_default();
         let sent = Instant::now();
-        let _ = self.z.put(&self.state_key, payload).wait();
+        let _ = self.states.put(payload).wait();
         let (deadline, watchdog) = match self.mode {
             Mode::Lockstep { timeout } => (timeout, Duration::ZERO),
             Mode::Realtime { deadline, watchdog } => (deadline, watchdog),

@@ -129,7 +129,11 @@ fn send_error(z: &zenoh::Session, prefix: &str, robot: &str, e: &WireError) {
 }
 
 fn worker(z: zenoh::Session, prefix: String, robot: String, session: Arc<Mutex<RobotSession>>, slot: Arc<Slot>) {
-    let (cmd_key, err_key) = (format!("{prefix}/{robot}/command"), format!("{prefix}/{robot}/error"));
+    // Declared publishers (the key is resolved once), express: a command is never held back
+    // to be batched with others.
+    let declare = |suffix: &str| z.declare_publisher(format!("{prefix}/{robot}/{suffix}")).express(true).wait();
+    let (Ok(commands), Ok(errors)) = (declare("command"), declare("error")) else { return };
+    let mut buf = Vec::with_capacity(1024);
     loop {
         let state = {
             let mut g = slot.state.lock().expect("slot");
@@ -143,13 +147,15 @@ fn worker(z: zenoh::Session, prefix: String, robot: String, session: Arc<Mutex<R
         };
         let (cmd, err) = session.lock().expect("session").handle(&state);
         if let Some(e) = err {
-            if let Ok(json) = serde_json::to_string(&e.to_msg()) {
-                let _ = z.put(&err_key, json).wait();
+            buf.clear();
+            if serde_json::to_writer(&mut buf, &e.to_msg()).is_ok() {
+                let _ = errors.put(buf.as_slice()).wait();
             }
         }
         if let Some(c) = cmd {
-            if let Ok(json) = serde_json::to_string(&c) {
-                let _ = z.put(&cmd_key, json).wait();
+            buf.clear();
+            if serde_json::to_writer(&mut buf, &c).is_ok() {
+                let _ = commands.put(buf.as_slice()).wait();
             }
         }
     }
