@@ -291,9 +291,22 @@ pub struct SimulateOptions {
 /// # Errors
 /// A message for a bad task, a non-Cartesian path, an infeasible plan or unwritable outputs.
 pub fn simulate_command(o: &SimulateOptions) -> Result<(SimSummary, Vec<String>), String> {
+    simulate_run(o).map(|(s, f, _)| (s, f))
+}
+
+/// As [`simulate_command`], with the robust controller's design when it ran.
+///
+/// # Errors
+/// As [`simulate_command`].
+pub fn simulate_run(
+    o: &SimulateOptions,
+) -> Result<(SimSummary, Vec<String>, Option<crate::robust::RobustDesign>), String> {
     let mut task = Task::from_file(&o.task).map_err(|e| e.to_string())?;
     if o.horizon.is_some() {
         task.raw.controller.horizon = o.horizon;
+    }
+    if o.progress && o.controller == ControllerKind::Robust {
+        eprintln!("robust: designing (runs, disturbance, gains, C_wc)…");
     }
     let mut sc = Scenario::new(task, o.controller, o.policy)?;
     let max = sc.settings.max_time;
@@ -309,14 +322,37 @@ pub fn simulate_command(o: &SimulateOptions) -> Result<(SimSummary, Vec<String>)
         Some(dir) => write_outputs(dir, &sc, &log, &o.controller.to_string())?,
         None => Vec::new(),
     };
-    Ok((summary, files))
+    Ok((summary, files, sc.robust.take()))
+}
+
+/// `pathvel simulate --compare a,b,…`: the same task under each controller, one summary per
+/// controller (outputs in `out/<controller>/`).
+///
+/// # Errors
+/// As [`simulate_command`], naming the controller that failed.
+pub fn compare_command(
+    o: &SimulateOptions,
+    kinds: &[ControllerKind],
+) -> Result<(Vec<SimSummary>, Vec<String>), String> {
+    let mut rows = Vec::new();
+    let mut files = Vec::new();
+    for (i, k) in kinds.iter().enumerate() {
+        if o.progress {
+            eprintln!("compare: {k} ({} of {})", i + 1, kinds.len());
+        }
+        let one = SimulateOptions { controller: *k, out: o.out.as_ref().map(|d| d.join(k.to_string())), ..o.clone() };
+        let (s, f) = simulate_command(&one).map_err(|e| format!("{k}: {e}"))?;
+        rows.push(s);
+        files.extend(f);
+    }
+    Ok((rows, files))
 }
 
 /// A text table of simulation summaries, one row per run.
 pub fn summary_table(rows: &[SimSummary]) -> String {
     let opt = |v: Option<f64>| v.map(|x| format!("{x:.4}")).unwrap_or_else(|| "-".into());
     let mut s = format!(
-        "{:<10} {:>8} {:>10} {:>9} {:>11} {:>9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>9} {:>9}\n",
+        "{:<10} {:>8} {:>10} {:>9} {:>11} {:>9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>9} {:>9} {:>9}\n",
         "controller",
         "finished",
         "duration_s",
@@ -329,12 +365,13 @@ pub fn summary_table(rows: &[SimSummary]) -> String {
         "e_n_mm",
         "F_mean_n",
         "F_std_n",
+        "e_q_mrad",
         "solve_p99"
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{:<10} {:>8} {:>10.4} {:>9} {:>11.4} {:>9} {:>9} {:>10} {:>10.4} {:>9.3} {:>9} {:>9} {:>9.1}",
+            "{:<10} {:>8} {:>10.4} {:>9} {:>11.4} {:>9} {:>9} {:>10} {:>10.4} {:>9.3} {:>9} {:>9} {:>9} {:>9.1}",
             r.controller,
             r.finished,
             r.duration_s,
@@ -347,6 +384,7 @@ pub fn summary_table(rows: &[SimSummary]) -> String {
             r.max_normal_error_mm,
             opt(r.contact_force_mean_n),
             opt(r.contact_force_std_n),
+            r.max_joint_error_rad.map_or_else(|| "-".into(), |e| format!("{:.3}", 1e3 * e)),
             r.solve_us_p99
         );
     }
@@ -589,4 +627,64 @@ pub fn demo_command(task: &Path, out: Option<PathBuf>, progress: bool, mode: &st
         mode: mode.into(),
     };
     sim_client_command(&o)
+}
+
+/// `pathvel identify`: the identification experiments on the task's true robot, the fit, and
+/// (with `out`) `identify.csv`, `identified.json` and `identify_torques.png` (seed 001 Fig. 1:
+/// measured vs predicted torques on the validation trajectory).
+///
+/// # Errors
+/// A message for an unreadable task, bad settings or unwritable files.
+pub fn identify_command(
+    task: &Path,
+    out: Option<&Path>,
+    progress: bool,
+) -> Result<crate::robust::ident::IdentReport, String> {
+    let task = Task::from_file(task).map_err(|e| e.to_string())?;
+    let mut show = |m: &str| eprintln!("identify {}: {m}", task.name);
+    let run = crate::robust::ident::identify_task(&task, if progress { Some(&mut show) } else { None })?;
+    let mut report = run.report.clone();
+    if let Some(dir) = out {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let n = run.measured.len();
+        let k = run.measured.first().map_or(0, Vec::len);
+        let mut csv = String::from("t");
+        for i in 1..=n {
+            let _ = write!(csv, ",tau_measured_{i},tau_predicted_{i}");
+        }
+        csv.push('\n');
+        for s in 0..k {
+            let _ = write!(csv, "{:.6}", s as f64 * run.dt);
+            for i in 0..n {
+                let _ = write!(csv, ",{:.6},{:.6}", run.measured[i][s], run.predicted[i][s]);
+            }
+            csv.push('\n');
+        }
+        report.files.push(write_file(&dir.join("identify.csv"), &csv)?);
+        let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
+        report.files.push(write_file(&dir.join("identified.json"), &json)?);
+        let panels: Vec<Panel> = (0..n)
+            .map(|i| {
+                let pts = |v: &[f64]| v.iter().enumerate().map(|(s, x)| (s as f64 * run.dt, *x)).collect::<Vec<_>>();
+                Panel {
+                    title: format!(
+                        "{} — joint {}: validation torque, RMS error {:.2} %",
+                        task.name,
+                        i + 1,
+                        100.0 * report.validation_rms_error[i]
+                    ),
+                    x_label: "time [s]".into(),
+                    y_label: "torque [N m]".into(),
+                    series: vec![
+                        Series::line("actual (filtered)", pts(&run.measured[i]), 0),
+                        Series::dashed("predicted", pts(&run.predicted[i]), 1),
+                    ],
+                }
+            })
+            .collect();
+        let png = dir.join("identify_torques.png");
+        write_png(&png, &panels, 1000)?;
+        report.files.push(png.display().to_string());
+    }
+    Ok(report)
 }

@@ -35,6 +35,7 @@ pub mod plan;
 pub mod plot;
 pub mod pvc;
 pub mod report;
+pub mod robust;
 pub mod sim;
 pub mod task;
 pub mod transport;

@@ -34,6 +34,41 @@ enum Command {
     SimClient(SimClientArgs),
     /// Service and simulator client in one process over loopback Zenoh.
     Demo(DemoArgs),
+    /// Identifies the dynamic model on the simulated robot (Cahill's experiments and fit).
+    Identify(IdentifyArgs),
+}
+
+#[derive(clap::Args)]
+struct IdentifyArgs {
+    /// Task file (TOML): the model, the true robot and `[identify]` settings.
+    #[arg(long)]
+    task: PathBuf,
+    /// Output folder for identify.csv, identified.json and identify_torques.png.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print the JSON summary.
+    #[arg(long)]
+    json: bool,
+}
+
+fn identify(args: IdentifyArgs) -> Result<(), String> {
+    use std::io::IsTerminal;
+    let r = pathvel::commands::identify_command(&args.task, args.out.as_deref(), std::io::stderr().is_terminal())?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?);
+        return Ok(());
+    }
+    println!("{:<22} {:>12} {:>12} {:>12}", "base parameter", "identified", "robot", "model");
+    for b in &r.base_parameters {
+        println!("{:<22} {:>12.5} {:>12.5} {:>12.5}", b.name, b.identified, b.plant, b.model);
+    }
+    println!("mass scale: identified {:.4}, robot {:.4}", r.mass_scale_identified, r.mass_scale_plant);
+    let e: Vec<String> = r.validation_rms_error.iter().map(|x| format!("{:.2} %", 100.0 * x)).collect();
+    println!("validation torque RMS error per joint: {}", e.join(", "));
+    for f in &r.files {
+        println!("wrote {f}");
+    }
+    Ok(())
 }
 
 #[derive(clap::Args)]
@@ -223,9 +258,12 @@ struct SimulateArgs {
     /// Task file (TOML) with a Cartesian path.
     #[arg(long)]
     task: PathBuf,
-    /// nominal | pvc | mpc.
+    /// nominal | pvc | mpc | robust.
     #[arg(long, default_value = "pvc")]
     controller: ControllerKind,
+    /// Runs several controllers on the task and prints one table (e.g. nominal,pvc,mpc,robust).
+    #[arg(long, value_delimiter = ',')]
+    compare: Option<Vec<ControllerKind>>,
     /// MPC horizon K in stages (overrides the task's `controller.horizon`).
     #[arg(long)]
     horizon: Option<usize>,
@@ -250,10 +288,25 @@ fn simulate(args: SimulateArgs) -> Result<(), String> {
         out: args.out,
         progress: std::io::stderr().is_terminal(),
     };
-    let (summary, files) = pathvel::commands::simulate_command(&opts)?;
+    if let Some(kinds) = &args.compare {
+        let (rows, files) = pathvel::commands::compare_command(&opts, kinds)?;
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&rows).map_err(|e| e.to_string())?);
+        } else {
+            print!("{}", pathvel::commands::summary_table(&rows));
+            for f in files {
+                println!("wrote {f}");
+            }
+        }
+        return Ok(());
+    }
+    let (summary, files, robust) = pathvel::commands::simulate_run(&opts)?;
     if args.json {
         let mut v = serde_json::to_value(&summary).map_err(|e| e.to_string())?;
         v["files"] = serde_json::json!(files);
+        if let Some(d) = robust {
+            v["robust"] = serde_json::to_value(&d).map_err(|e| e.to_string())?;
+        }
         println!("{}", serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?);
     } else {
         print!("{}", pathvel::commands::summary_table(&[summary]));
@@ -404,6 +457,7 @@ fn main() -> ExitCode {
         Command::Serve(args) => serve(args),
         Command::SimClient(args) => sim_client(args),
         Command::Demo(args) => demo(args),
+        Command::Identify(args) => identify(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -424,6 +424,12 @@ pub struct TaskFile {
     /// `[rates]`.
     #[serde(default)]
     pub rates: RatesSection,
+    /// `[identify]`: the identification experiments (parsed by [`crate::robust::ident`]).
+    #[serde(default)]
+    pub identify: toml::Table,
+    /// `[robust]`: Cahill's robust time-optimal tracking (parsed by [`crate::robust`]).
+    #[serde(default)]
+    pub robust: toml::Table,
 }
 
 /// A loaded, validated task.

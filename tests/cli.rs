@@ -281,3 +281,45 @@ fn demo_runs_the_wall_over_zenoh() {
     );
     let _ = std::fs::remove_dir_all(dir);
 }
+
+#[test]
+fn identify_and_compare_from_the_cli() {
+    let dir = tmp_dir("identify");
+    let out = pathvel(&[
+        "identify",
+        "--task",
+        "models/tasks/inadmissible_2link.toml",
+        "--json",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert!(v["validation_rms_error"].as_array().unwrap().iter().all(|e| e.as_f64().unwrap() < 0.02), "{v}");
+    assert!(std::fs::metadata(dir.join("identify_torques.png")).unwrap().len() > 1000);
+    assert!(dir.join("identified.json").exists() && dir.join("identify.csv").exists());
+
+    let out = pathvel(&[
+        "simulate",
+        "--task",
+        "models/tasks/inadmissible_2link.toml",
+        "--compare",
+        "nominal,pvc,mpc,robust",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rows: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).expect("JSON");
+    let names: Vec<&str> = rows.iter().map(|r| r["controller"].as_str().unwrap()).collect();
+    assert_eq!(names, ["nominal", "pvc", "mpc", "robust"]);
+    for r in &rows {
+        for k in
+            ["duration_s", "max_torque_violation_nm", "inadmissible_cycles", "max_tangential_error_mm", "solve_us_p99"]
+        {
+            assert!(r[k].is_number(), "{k} in {r}");
+        }
+    }
+    assert!(rows[3]["max_torque_violation_nm"].as_f64().unwrap() <= 1e-6, "{}", rows[3]);
+    assert_fails_with(&["simulate", "--task", "models/tasks/wall_2link.toml", "--controller", "robust"], "walls");
+    assert_fails_with(&["simulate", "--task", "models/tasks/wall_2link.toml", "--compare", "pvc,fast"], "fast");
+    let _ = std::fs::remove_dir_all(dir);
+}

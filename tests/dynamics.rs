@@ -211,3 +211,38 @@ fn mass_scale_scales_inertial_terms_only() {
     assert!(rel_err(b.as_slice(), (a / 0.95).as_slice()) < 1e-12);
     assert!((heavy.total_mass() - m.total_mass() / 0.95).abs() < 1e-12);
 }
+
+/// The regressor is linear in the inertial parameters: `W(q, q̇, q̈) Φ = rnea(q, q̇, q̈)` for the
+/// model's own `Φ` and for models with random masses, centres of mass and inertias (the RNEA
+/// being the one checked against Pinocchio above).
+#[test]
+fn regressor_times_parameters_is_rnea_for_any_parameters() {
+    let mut rng = Rng(21);
+    for (name, _) in MODELS {
+        let base = model(name);
+        let n = base.n_dof();
+        for trial in 0..4 {
+            let mut m = base.clone();
+            if trial > 0 {
+                for j in &mut m.joints {
+                    let b = &mut j.body;
+                    b.mass = rng.uniform(0.2, 3.2);
+                    b.com = Vector3::from_vec(rng.vec(3, -0.2, 0.2));
+                    let a = DMatrix::from_vec(3, 3, rng.vec(9, -0.5, 0.5));
+                    let spd = &a * a.transpose() + DMatrix::identity(3, 3) * 0.01;
+                    b.inertia_com = nalgebra::Matrix3::from_fn(|r, c| spd[(r, c)]);
+                }
+            }
+            let phi = nalgebra::DVector::from_vec(dynamics::inertial_parameters(&m));
+            let mut ws = Workspace::new(&m);
+            let mut w = DMatrix::zeros(n, 10 * n);
+            for k in 0..10 {
+                let (q, qd, qdd) = random_state(&mut rng, n);
+                dynamics::regressor(&m, &mut ws, &q, &qd, &qdd, &mut w);
+                let tau = dynamics::rnea(&m, &mut ws, &q, &qd, &qdd, None).as_slice().to_vec();
+                let got: Vec<f64> = (&w * &phi).iter().copied().collect();
+                assert!(rel_err(&got, &tau) < 1e-10, "{name} trial {trial} state {k}: {got:?} vs {tau:?}");
+            }
+        }
+    }
+}

@@ -265,6 +265,88 @@ fn rnea_after_fk(
     }
 }
 
+/// Inertial parameters per body in the regressor's order: `m, m cx, m cy, m cz, Ixx, Ixy,
+/// Ixz, Iyy, Iyz, Izz` (first moment and rotational inertia about the joint frame's origin,
+/// joint frame axes).
+pub const BODY_PARAMETERS: [&str; 10] = ["m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz"];
+
+/// The model's inertial parameters `Φ` (10 per body, [`BODY_PARAMETERS`] order), so that
+/// [`regressor`]` · Φ` equals [`rnea`] without the external wrench.
+pub fn inertial_parameters(model: &RobotModel) -> Vec<f64> {
+    let mut phi = Vec::with_capacity(10 * model.n_dof());
+    for j in &model.joints {
+        let b = &j.body;
+        let h = b.first_moment();
+        let i = b.inertia_origin();
+        phi.extend_from_slice(&[
+            b.mass,
+            h.x,
+            h.y,
+            h.z,
+            i[(0, 0)],
+            i[(0, 1)],
+            i[(0, 2)],
+            i[(1, 1)],
+            i[(1, 2)],
+            i[(2, 2)],
+        ]);
+    }
+    phi
+}
+
+/// The joint-torque regressor `W(q, q̇, q̈)` (n × 10 n) of the rigid-body dynamics, linear in
+/// the inertial parameters: `rnea(q, q̇, q̈) = W Φ` for every `Φ` ([`inertial_parameters`]).
+///
+/// Newton–Euler per parameter: a body's wrench about its frame origin is
+/// `f = m a + ω̇ × h + ω × (ω × h)`, `n = I ω̇ + ω × (I ω) + h × a` with `h = m c` and `I`
+/// about the origin, so each parameter's unit wrench is propagated down the chain and
+/// projected on every joint axis it passes.
+///
+/// # Panics
+/// If a vector or `out` has the wrong size.
+pub fn regressor(model: &RobotModel, ws: &mut Workspace, q: &[f64], qd: &[f64], qdd: &[f64], out: &mut DMatrix<f64>) {
+    check(ws, model, "qd", qd);
+    check(ws, model, "qdd", qdd);
+    let n = ws.n;
+    assert!(out.nrows() == n && out.ncols() == 10 * n, "regressor: out must be {n} × {}", 10 * n);
+    forward_kinematics(model, ws, q);
+    forward_pass(model, ws, qd, qdd, -model.gravity);
+    out.fill(0.0);
+    let unit = |k: usize| {
+        let mut e = Matrix3::zeros();
+        let (a, b) = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)][k];
+        e[(a, b)] = 1.0;
+        e[(b, a)] = 1.0;
+        e
+    };
+    for i in 0..n {
+        let (w, dw, a) = (ws.omega[i], ws.domega[i], ws.acc[i]);
+        for p in 0..10 {
+            let (mut f, mut m) = match p {
+                0 => (a, Vector3::zeros()),
+                1..=3 => {
+                    let h = Vector3::ith(p - 1, 1.0);
+                    (dw.cross(&h) + w.cross(&w.cross(&h)), h.cross(&a))
+                }
+                _ => {
+                    let e = unit(p - 4);
+                    (Vector3::zeros(), e * dw + w.cross(&(e * w)))
+                }
+            };
+            for j in (0..=i).rev() {
+                let jt = &model.joints[j];
+                out[(j, 10 * i + p)] = match jt.kind {
+                    JointKind::Revolute => jt.axis.dot(&m),
+                    JointKind::Prismatic => jt.axis.dot(&f),
+                };
+                let (r, pos) = (&ws.rot[j], &ws.pos[j]);
+                f = r * f;
+                m = r * m + pos.cross(&f);
+            }
+        }
+    }
+}
+
 /// Inverse dynamics `tau = M qdd + C qd + G − Jᵀ f_ext` (no friction) \[N m\]; the result is
 /// also left in `ws.tau`.
 pub fn rnea<'w>(

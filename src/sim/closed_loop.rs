@@ -37,6 +37,9 @@ pub struct RobotSide {
     pub tau_app: DVector<f64>,
     /// The path end is reached.
     pub finished: bool,
+    /// A joint-space law in place of the impedance (the robust controller's robot side:
+    /// computed torque along `f(σ)`); the impedance then only gives the Cartesian reference.
+    pub joint_law: Option<crate::robust::law::JointTracking>,
 }
 
 impl RobotSide {
@@ -52,6 +55,7 @@ impl RobotSide {
             tau_req: DVector::zeros(n),
             tau_app: DVector::zeros(n),
             finished: false,
+            joint_law: None,
         }
     }
 
@@ -68,9 +72,14 @@ impl RobotSide {
 
     /// Requested and applied torques for σ̈ at the measured state.
     pub fn torques(&mut self, sensors: &Sensors, sigma_dd: f64) {
-        let m = self.measured(sensors);
-        self.impedance.affine(&m);
-        self.impedance.torque_from_affine(sigma_dd, self.tau_req.as_mut_slice());
+        if let Some(law) = &mut self.joint_law {
+            law.affine(self.sigma, self.sigma_d, sensors.q.as_slice(), sensors.qd.as_slice());
+            law.torque(sigma_dd, self.tau_req.as_mut_slice());
+        } else {
+            let m = self.measured(sensors);
+            self.impedance.affine(&m);
+            self.impedance.torque_from_affine(sigma_dd, self.tau_req.as_mut_slice());
+        }
         for i in 0..self.tau_req.len() {
             let lim = self.tau_max[i];
             let t = self.tau_req[i];
@@ -362,6 +371,9 @@ pub struct SimSummary {
     pub solve_us_p99: f64,
     /// Maximum \[µs\].
     pub solve_us_max: f64,
+    /// Max over time and joints of |f(σ) − q|, the joint path at the reference position vs
+    /// the measured joints \[rad\] (robust's tolerance ε is on this; null when not computed).
+    pub max_joint_error_rad: Option<f64>,
 }
 
 /// Requested torque beyond its limit at cycle `k` (0 when within).
@@ -453,5 +465,6 @@ pub fn summarize(task: &str, controller: &str, plan_duration: f64, log: &SimLog,
         solve_us_p50: percentile(&log.solve_us, 0.5),
         solve_us_p99: percentile(&log.solve_us, 0.99),
         solve_us_max: log.solve_us.iter().copied().fold(0.0, f64::max),
+        max_joint_error_rad: None,
     }
 }

@@ -28,6 +28,8 @@ pub enum ControllerKind {
     Pvc,
     /// Predictive PVC: sequential QP over a horizon (FORMULATION §7).
     Mpc,
+    /// Cahill's robust time-optimal tracking: computed torque, `C_wc` (FORMULATION §9).
+    Robust,
 }
 
 impl FromStr for ControllerKind {
@@ -37,7 +39,8 @@ impl FromStr for ControllerKind {
             "nominal" => Ok(Self::Nominal),
             "pvc" => Ok(Self::Pvc),
             "mpc" => Ok(Self::Mpc),
-            other => Err(format!("unknown controller \"{other}\" (nominal, pvc, mpc)")),
+            "robust" => Ok(Self::Robust),
+            other => Err(format!("unknown controller \"{other}\" (nominal, pvc, mpc, robust)")),
         }
     }
 }
@@ -48,6 +51,7 @@ impl fmt::Display for ControllerKind {
             Self::Nominal => "nominal",
             Self::Pvc => "pvc",
             Self::Mpc => "mpc",
+            Self::Robust => "robust",
         })
     }
 }
@@ -68,6 +72,8 @@ pub struct Scenario {
     pub settings: LoopSettings,
     /// The controller's kind.
     pub kind: ControllerKind,
+    /// The robust controller's design (gains, envelope, the iteration), for `robust`.
+    pub robust: Option<crate::robust::RobustDesign>,
 }
 
 /// The impedance settings of a task.
@@ -214,9 +220,12 @@ impl Scenario {
         let r = &task.raw.rates;
         let period = 1.0 / r.control_hz;
         let (env, sensors) = environment(&task);
-        let plant = SimPlant::new(task.plant_model(), env, sensors, &q0, period / r.sim_substeps as f64);
+        let substep = period / r.sim_substeps as f64;
+        let plant_model = task.plant_model();
+        let new_plant = || SimPlant::new(plant_model.clone(), env.clone(), sensors, &q0, substep);
+        let plant = new_plant();
         let (s0, sf) = task.path.range();
-        let robot = RobotSide::new(impedance.clone(), s0, sf, &task.limits.torque);
+        let mut robot = RobotSide::new(impedance.clone(), s0, sf, &task.limits.torque);
         let mut pvc =
             Pvc::new(impedance, NominalProfile::new(&plan), &task.limits.torque, kind == ControllerKind::Pvc, period);
         pvc.policy = match (policy, &task.raw.controller.inadmissible) {
@@ -225,12 +234,27 @@ impl Scenario {
             (None, None) => InadmissiblePolicy::default(),
         };
         let settings = LoopSettings { period, max_time: r.max_time_s, settle_time: r.settle_s };
-        let controller: Box<dyn PathController> = if kind == ControllerKind::Mpc {
-            Box::new(mpc_for(&task, &plan, pvc.impedance.clone(), pvc.policy)?)
-        } else {
-            Box::new(pvc)
+        let mut robust = None;
+        let controller: Box<dyn PathController> = match kind {
+            ControllerKind::Mpc => Box::new(mpc_for(&task, &plan, pvc.impedance.clone(), pvc.policy)?),
+            ControllerKind::Robust => {
+                if !task.raw.environment.walls.is_empty() {
+                    return Err(format!(
+                        "{}: controller robust tracks the joint path under computed torque (free motion); \
+                         the task has walls — use pvc or mpc for contact tasks",
+                        task.file.display()
+                    ));
+                }
+                let bench = crate::robust::Bench { task: &task, plant: &new_plant, robot: robot.clone(), settings };
+                let d = crate::robust::design(&bench, None)?;
+                let (r, ctl) = bench.build(&d.kp, d.cwc.clone());
+                robot = r;
+                robust = Some(d);
+                Box::new(ctl)
+            }
+            _ => Box::new(pvc),
         };
-        Ok(Self { task, plan, plant, robot, controller, settings, kind })
+        Ok(Self { task, plan, plant, robot, controller, settings, kind, robust })
     }
 
     /// Runs the closed loop.
@@ -240,13 +264,16 @@ impl Scenario {
 
     /// The summary of a run of this scenario.
     pub fn summarize(&self, log: &SimLog) -> SimSummary {
-        closed_loop::summarize(
+        let mut s = closed_loop::summarize(
             &self.task.name,
             &self.kind.to_string(),
             self.plan.duration,
             log,
             &self.task.limits.torque,
-        )
+        );
+        let e = crate::robust::joint_errors(self.task.path.as_ref(), log);
+        s.max_joint_error_rad = Some(e.iter().fold(0.0, |m, x| m.max(*x)));
+        s
     }
 }
 

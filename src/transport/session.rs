@@ -48,6 +48,12 @@ pub struct RobotSession {
 pub fn controller_kind(task: &Task) -> Result<ControllerKind, String> {
     match task.raw.controller.kind.as_deref() {
         None => Ok(ControllerKind::Mpc),
+        Some("robust") => {
+            Err("controller.kind = \"robust\" is not served over Zenoh: its robot side runs computed torque \
+             with the gains of its offline design, which the wire contract does not carry \
+             (use `pathvel simulate --controller robust`)"
+                .into())
+        }
         Some(k) => k.parse(),
     }
 }

@@ -1,0 +1,246 @@
+//! Seed 001 §4–6.1 offline: the acceleration disturbance of a previous run (eqs. 14–16), the
+//! gains that bring its tracking error to the tolerance (eqs. 17–22), the compensation
+//! torques and their envelope as functions of s (§4.3), and the worst-case controllable region
+//! `C_wc` by backward integration at the sample period, tabulated over s (§6.1).
+
+use crate::dynamics::{self, Workspace};
+use crate::model::RobotModel;
+use crate::plan::{reach, PathSamples};
+use nalgebra::DVector;
+use serde::Serialize;
+
+/// The acceleration disturbance `q̈_d = M⁻¹ (τ − M q̈ − n)` (eq. 16) of a recorded run: q̇ and
+/// q̈ by Euler differences of the measured q (eq. 15, unfiltered as the seed insists), τ the
+/// applied torques, M and n (with friction) the model's. `q[k]`, `tau[k]` per sample.
+pub fn acceleration_disturbance(
+    model: &RobotModel,
+    q: &[DVector<f64>],
+    tau: &[DVector<f64>],
+    dt: f64,
+) -> Vec<DVector<f64>> {
+    let n = model.n_dof();
+    let mut ws = Workspace::new(model);
+    let mut fric = vec![0.0; n];
+    let mut out = Vec::with_capacity(q.len());
+    let mut qd_prev = DVector::zeros(n);
+    for k in 0..q.len() {
+        let qd = if k == 0 { DVector::zeros(n) } else { (&q[k] - &q[k - 1]) / dt };
+        let qdd = if k == 0 { DVector::zeros(n) } else { (&qd - &qd_prev) / dt };
+        dynamics::forward_kinematics(model, &mut ws, q[k].as_slice());
+        let m = dynamics::crba_after_fk(model, &mut ws).clone();
+        let nb = dynamics::bias_after_fk(model, &mut ws, qd.as_slice()).clone();
+        dynamics::friction(model, qd.as_slice(), &mut fric);
+        // The second backward difference is centred one sample back: pair it with τ_{k−1}.
+        let t = &tau[k.saturating_sub(1)];
+        let rhs = t - &m * &qdd - nb - DVector::from_column_slice(&fric);
+        let d = m.cholesky().map_or_else(|| DVector::zeros(n), |c| c.solve(&rhs));
+        out.push(d);
+        qd_prev = qd;
+    }
+    out
+}
+
+/// Errors of `ë + kv ė + kp e = q̈_d` with `kv = 2 √kp`, Euler at `dt` from rest (eqs. 19–22).
+pub fn error_response(qdd_d: &[f64], kp: f64, dt: f64) -> (Vec<f64>, Vec<f64>) {
+    let kv = 2.0 * kp.sqrt();
+    let (mut e, mut ed) = (0.0, 0.0);
+    let mut es = Vec::with_capacity(qdd_d.len());
+    let mut eds = Vec::with_capacity(qdd_d.len());
+    for &d in qdd_d {
+        es.push(e);
+        eds.push(ed);
+        let e1 = e + dt * ed;
+        let ed1 = ed - dt * (kp * e + kv * ed) + dt * d;
+        e = e1;
+        ed = ed1;
+    }
+    (es, eds)
+}
+
+/// The gain of one joint: bisection on `kp` (geometric, between 1 and the explicit Euler
+/// stability bound `1/dt²`) until `max |e| ∈ [ε − 10 %, ε + 10 %]` (§4.2). Returns the gain
+/// and the predicted largest error; a disturbance too small for the tolerance at `kp = 1`
+/// gives `kp = 1`, one too large at the bound gives the bound.
+pub fn select_gain(qdd_d: &[f64], eps: f64, dt: f64) -> (f64, f64) {
+    let peak = |kp: f64| error_response(qdd_d, kp, dt).0.iter().fold(0.0f64, |m, e| m.max(e.abs()));
+    let (mut lo, mut hi) = (1.0f64, 1.0 / (dt * dt));
+    if peak(lo) <= eps * 1.1 {
+        return (lo, peak(lo));
+    }
+    if peak(hi) > eps * 1.1 {
+        return (hi, peak(hi));
+    }
+    for _ in 0..100 {
+        let mid = (lo * hi).sqrt();
+        let p = peak(mid);
+        if p > eps * 1.1 {
+            lo = mid;
+        } else if p < eps * 0.9 {
+            hi = mid;
+        } else {
+            return (mid, p);
+        }
+    }
+    (hi, peak(hi))
+}
+
+/// Compensation torques `τ_pd = M(q) (2 √kp ė + kp e)` per sample (§4.3) from the predicted
+/// errors `e[i][k]`, `ė[i][k]`.
+pub fn compensation_torques(
+    model: &RobotModel,
+    q: &[DVector<f64>],
+    kp: &[f64],
+    e: &[Vec<f64>],
+    ed: &[Vec<f64>],
+) -> Vec<DVector<f64>> {
+    let n = model.n_dof();
+    let mut ws = Workspace::new(model);
+    q.iter()
+        .enumerate()
+        .map(|(k, qk)| {
+            let m = dynamics::crba(model, &mut ws, qk.as_slice());
+            let v = DVector::from_fn(n, |i, _| 2.0 * kp[i].sqrt() * ed[i][k] + kp[i] * e[i][k]);
+            m * v
+        })
+        .collect()
+}
+
+/// The envelope of the compensation torques as a function of s: at sample k, the largest
+/// `|τ_pd|` over samples `k − half … k + half` (§4.3, seed: 50), per joint.
+#[derive(Debug, Clone, Serialize)]
+pub struct Envelope {
+    /// Path position of each sample (non-decreasing).
+    pub s: Vec<f64>,
+    /// `env[k][i]` \[N m\].
+    pub env: Vec<Vec<f64>>,
+}
+
+impl Envelope {
+    /// From the samples' path positions and compensation torques.
+    pub fn new(s: &[f64], tau_pd: &[DVector<f64>], half: usize) -> Self {
+        let k = s.len().min(tau_pd.len());
+        let n = tau_pd.first().map_or(0, |v| v.len());
+        let env = (0..k)
+            .map(|j| {
+                let (a, b) = (j.saturating_sub(half), (j + half).min(k - 1));
+                (0..n).map(|i| (a..=b).fold(0.0f64, |m, l| m.max(tau_pd[l][i].abs()))).collect()
+            })
+            .collect();
+        Self { s: s[..k].to_vec(), env }
+    }
+
+    /// No compensation (the first run).
+    pub fn zero(n: usize) -> Self {
+        Self { s: vec![0.0], env: vec![vec![0.0; n]] }
+    }
+
+    /// Joint `i`'s envelope at `s`: the sample whose position is nearest (beyond the run's
+    /// reach: the largest envelope of the run).
+    pub fn at(&self, s: f64, i: usize) -> f64 {
+        let last = *self.s.last().unwrap_or(&0.0);
+        if s > last + 1e-9 && self.s.len() > 1 {
+            return self.env.iter().fold(0.0, |m, e| m.max(e[i]));
+        }
+        let k = self.s.partition_point(|x| *x < s).min(self.s.len() - 1);
+        let k = if k > 0 && (s - self.s[k - 1]).abs() < (self.s[k] - s).abs() { k - 1 } else { k };
+        self.env[k][i]
+    }
+}
+
+/// The worst-case controllable region's boundary `ṡ_wc(s)`, tabulated at `Δs`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Cwc {
+    /// Path start.
+    pub s0: f64,
+    /// Table step \[m\] (seed: 0.001).
+    pub ds: f64,
+    /// `ṡ_wc` at `s0 + k Δs` \[m/s\].
+    pub sd: Vec<f64>,
+}
+
+/// `[s̈_min, s̈_max]` at `(s, ṡ)` of interval `k` of the samples (their torque bounds).
+fn accel_range(samples: &PathSamples, k: usize, sd: f64) -> (f64, f64) {
+    let n = samples.n_dof;
+    let b = sd * sd;
+    let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+    for i in 0..n {
+        let j = k * n + i;
+        let (m, rest) = (samples.m[j], samples.c[j] * b + samples.g[j]);
+        if m.abs() < 1e-12 {
+            continue;
+        }
+        let (x, y) = ((samples.tau_lo[j] - rest) / m, (samples.tau_hi[j] - rest) / m);
+        let (x, y) = if m > 0.0 { (x, y) } else { (y, x) };
+        lo = lo.max(x);
+        hi = hi.min(y);
+    }
+    (lo, hi)
+}
+
+impl Cwc {
+    /// Backward Euler integration of `s̈ = s̈_min(s, ṡ)` at the sample period `dt` from
+    /// `(s_f, 0)` (§6.1), held under the maximum-velocity curve, tabulated at `ds` by the
+    /// nearest integration point (the seed's mapping).
+    ///
+    /// # Errors
+    /// When the path cannot be stopped at its end (the minimum acceleration at rest is
+    /// positive) or the integration does not reach the start.
+    pub fn new(samples: &PathSamples, dt: f64, ds: f64) -> Result<Self, String> {
+        let (s0, sf) = (samples.s[0], *samples.s.last().unwrap_or(&0.0));
+        let mvc: Vec<f64> = reach::max_velocity_curve(samples).iter().map(|b| b.map_or(0.0, |b| b.sqrt())).collect();
+        let n_int = samples.intervals();
+        let interval = |s: f64| (((s - s0) / (sf - s0) * n_int as f64).floor().max(0.0) as usize).min(n_int - 1);
+        let cells = ((sf - s0) / ds).ceil() as usize + 1;
+        let mut table = vec![f64::NAN; cells];
+        let (mut s, mut v) = (sf, 0.0f64);
+        table[cells - 1] = 0.0;
+        let max_steps = 200_000_000usize.min((1e3 / dt) as usize);
+        for _ in 0..max_steps {
+            let k = interval(s);
+            v = v.min(mvc[k]);
+            let (lo, _) = accel_range(samples, k, v);
+            if !lo.is_finite() {
+                return Err(format!("C_wc: no torque bounds the deceleration at s = {s:.4}"));
+            }
+            if lo >= 0.0 && v <= 1e-9 {
+                return Err(format!("C_wc: the robot cannot stop at s = {s:.4} (s̈_min = {lo:.4} ≥ 0)"));
+            }
+            let s_prev = s - dt * v;
+            let v_prev = (v - dt * lo).min(mvc[interval(s_prev.max(s0))]);
+            let (c_hi, c_lo) = (((s - s0) / ds).floor() as isize, ((s_prev - s0) / ds).ceil() as isize);
+            for c in c_lo.max(0)..=c_hi.min(cells as isize - 1) {
+                let c = c as usize;
+                let sc = s0 + c as f64 * ds;
+                // Nearest of the two integration points, never above the maximum-velocity
+                // curve at the cell (a fast backward step can jump over a drop of it).
+                let val = if (sc - s_prev).abs() < (s - sc).abs() { v_prev } else { v };
+                let val = val.min(mvc[interval(sc)]);
+                table[c] = if table[c].is_nan() { val } else { table[c].min(val) };
+            }
+            s = s_prev;
+            v = v_prev;
+            if s < s0 {
+                break;
+            }
+        }
+        if table.iter().any(|x| x.is_nan()) {
+            return Err("C_wc: the backward integration did not reach the path start".into());
+        }
+        Ok(Self { s0, ds, sd: table })
+    }
+
+    /// `ṡ_wc(s)`, linear between the table entries (so the approach to the end, where the
+    /// boundary falls to 0, converges instead of stalling a cell early); 0 past the end.
+    pub fn at(&self, s: f64) -> f64 {
+        let x = (s - self.s0) / self.ds;
+        if x <= 0.0 {
+            return self.sd[0];
+        }
+        let k = x.floor() as usize;
+        if k + 1 >= self.sd.len() {
+            return if k < self.sd.len() && x - k as f64 <= 1e-9 { self.sd[k] } else { 0.0 };
+        }
+        let f = x - k as f64;
+        self.sd[k] * (1.0 - f) + self.sd[k + 1] * f
+    }
+}

@@ -1,0 +1,139 @@
+//! Cahill's robust tracking (seed 001): identification on the simulator against the true
+//! robot's parameters, the gain bisection and `C_wc` against analytic solutions, and the
+//! closed loop against the tolerance and the torque limits.
+
+mod common;
+
+use pathvel::plan::PathSamples;
+use pathvel::robust::design::{error_response, select_gain, Cwc};
+use pathvel::robust::ident::{identify_task, Lowpass};
+use pathvel::sim::scenario::{ControllerKind, Scenario};
+use pathvel::task::Task;
+
+fn task(rel: &str) -> Task {
+    Task::from_file(common::root().join(rel)).unwrap()
+}
+
+/// Identification on the vertical two-link arm (robot 5 % heavier than the model) and on
+/// the planar one (with joint damping the model does not know): validation torques within
+/// 2 % RMS, the identified inertial parameters scaled by the robot's mass scale, the true
+/// robot's base parameters recovered.
+#[test]
+fn identification_recovers_the_true_robot() {
+    for (rel, friction) in [("models/tasks/inadmissible_2link.toml", 0.0), ("models/tasks/wall_2link.toml", 0.3)] {
+        let run = identify_task(&task(rel), None).unwrap();
+        let r = &run.report;
+        for (i, e) in r.validation_rms_error.iter().enumerate() {
+            assert!(*e < 0.02, "{rel} joint {}: validation RMS error {e}", i + 1);
+        }
+        assert!((r.mass_scale_identified / r.mass_scale_plant - 1.0).abs() < 0.01, "{rel}: {r:?}");
+        for b in &r.base_parameters {
+            if b.name.starts_with("fv_") {
+                assert!(
+                    (b.identified - friction).abs() < 0.1,
+                    "{rel}: {} = {} (robot {friction})",
+                    b.name,
+                    b.identified
+                );
+            } else if b.plant.abs() > 0.1 {
+                assert!((b.identified / b.plant - 1.0).abs() < 0.03, "{rel}: {b:?}");
+            }
+        }
+    }
+}
+
+/// The bilinear first-order low-pass passes DC exactly and attenuates its cut-off by 1/√2.
+#[test]
+fn lowpass_has_unit_dc_gain_and_half_power_at_the_cutoff() {
+    let (wc, dt) = (60.0, 1e-3);
+    let lp = Lowpass::new(wc, dt);
+    let y = lp.apply(&vec![1.0; 2000]);
+    assert!((y[1999] - 1.0).abs() < 1e-12);
+    let x: Vec<f64> = (0..20000).map(|k| (wc * k as f64 * dt).sin()).collect();
+    let y = lp.apply(&x);
+    let amp = y[10000..].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    // The bilinear transform warps the cut-off slightly: tan(wc dt / 2) · 2 / dt ≈ wc.
+    assert!((amp - std::f64::consts::FRAC_1_SQRT_2).abs() < 5e-3, "{amp}");
+}
+
+/// A constant disturbance d under critical damping settles at e = d / kp without overshoot,
+/// so the bisection must find kp ≈ d / ε.
+#[test]
+fn gain_bisection_matches_the_static_error_of_a_constant_disturbance() {
+    let (d, eps, dt) = (3.0, 2e-3, 1e-3);
+    let dist = vec![d; 5000];
+    let (kp, peak) = select_gain(&dist, eps, dt);
+    assert!(peak >= 0.9 * eps && peak <= 1.1 * eps, "{peak}");
+    assert!((kp * eps / d - 1.0).abs() < 0.11, "kp = {kp}, d/ε = {}", d / eps);
+    let (e, _) = error_response(&dist, kp, dt);
+    assert!((e[4999] - d / kp).abs() < 1e-6 * d / kp + 1e-9, "settles at d / kp");
+}
+
+/// One joint, unit inertia, no bias, |τ| ≤ a: the boundary of C_wc is the braking parabola
+/// ṡ = √(2 a (s_f − s)) (up to the Euler steps).
+#[test]
+fn worst_case_region_is_the_braking_parabola_for_constant_dynamics() {
+    let (a, grid) = (2.0, 400);
+    let s: Vec<f64> = (0..=grid).map(|k| k as f64 / grid as f64).collect();
+    let samples = PathSamples {
+        s,
+        n_dof: 1,
+        m: vec![1.0; grid],
+        c: vec![0.0; grid],
+        g: vec![0.0; grid],
+        dq_mid: vec![1.0; grid],
+        ddq_mid: vec![0.0; grid],
+        b_max: vec![f64::INFINITY; grid + 1],
+        tau_max: vec![a],
+        tau_lo: vec![-a; grid],
+        tau_hi: vec![a; grid],
+        qdd_max: vec![f64::INFINITY],
+    };
+    let cwc = Cwc::new(&samples, 1e-3, 1e-3).unwrap();
+    for s in [0.0, 0.25, 0.5, 0.9, 0.99] {
+        let want = (2.0 * a * (1.0 - s)).sqrt();
+        assert!((cwc.at(s) - want).abs() < 0.01 * want + 3e-3, "s = {s}: {} vs {want}", cwc.at(s));
+    }
+    assert_eq!(cwc.at(1.0), 0.0);
+}
+
+/// Acceptance (issue): with the robot 5 % heavier than the model, `robust` keeps the joint
+/// errors at ε ± 10 % and the torques within the limits on the task where PVC violates them,
+/// and finishes the path.
+#[test]
+fn robust_keeps_the_tolerance_and_the_limits_where_pvc_violates() {
+    let rel = "models/tasks/inadmissible_2link.toml";
+    let mut pvc = Scenario::new(task(rel), ControllerKind::Pvc, None).unwrap();
+    let log = pvc.run(None);
+    assert!(pvc.summarize(&log).max_torque_violation_nm > 1.0, "PVC violates here");
+
+    let mut sc = Scenario::new(task(rel), ControllerKind::Robust, None).unwrap();
+    let eps = sc.robust.as_ref().unwrap().settings.tolerance_rad;
+    let log = sc.run(None);
+    let s = sc.summarize(&log);
+    assert!(s.finished, "{s:?}");
+    assert!(s.max_torque_violation_nm <= 1e-6, "{s:?}");
+    let e = s.max_joint_error_rad.unwrap();
+    assert!(e <= 1.1 * eps && e >= 0.5 * eps, "max joint error {e} vs ε = {eps}");
+    // Not slower than needed: within 10 % of the model's time-optimal plan.
+    assert!(s.duration_s < 1.1 * s.plan_duration_s, "{s:?}");
+}
+
+/// Contact tasks and bad settings are refused with a message naming the cause.
+#[test]
+fn robust_refuses_walls_and_names_bad_settings() {
+    let err = Scenario::new(task("models/tasks/wall_2link.toml"), ControllerKind::Robust, None).err().unwrap();
+    assert!(err.contains("walls"), "{err}");
+    let mut t = task("models/tasks/inadmissible_2link.toml");
+    t.raw.robust.insert("tolerance_rad".into(), toml::Value::Float(-1.0));
+    let err = Scenario::new(t, ControllerKind::Robust, None).err().unwrap();
+    assert!(err.contains("tolerance_rad"), "{err}");
+    let mut t = task("models/tasks/inadmissible_2link.toml");
+    t.raw.robust.insert("tolerence".into(), toml::Value::Float(1.0));
+    let err = Scenario::new(t, ControllerKind::Robust, None).err().unwrap();
+    assert!(err.contains("tolerence"), "{err}");
+    let mut t = task("models/tasks/inadmissible_2link.toml");
+    t.raw.identify.insert("cutoff_rad_s".into(), toml::Value::Float(0.0));
+    let err = identify_task(&t, None).err().unwrap();
+    assert!(err.contains("cutoff_rad_s"), "{err}");
+}
