@@ -1,7 +1,7 @@
 //! Robust time-optimal path tracking after Cahill (seed 001, FORMULATION §9): model
 //! identification on the simulator ([`ident`]), the joint-space tracking laws ([`law`]), the
 //! acceleration disturbance, gain selection, compensation torques and the worst-case
-//! controllable region ([`design`]), and the online trajectory generation ([`online`]).
+//! controllable region ([`mod@design`]), and the online trajectory generation ([`online`]).
 
 pub mod design;
 pub mod ident;
