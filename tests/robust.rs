@@ -5,7 +5,7 @@
 mod common;
 
 use pathvel::plan::PathSamples;
-use pathvel::robust::design::{error_response, select_gain, Cwc};
+use pathvel::robust::design::{error_response, select_gain, Cwc, GAIN_BAND};
 use pathvel::robust::ident::{identify_task, Lowpass};
 use pathvel::sim::scenario::{ControllerKind, Scenario};
 use pathvel::task::Task;
@@ -62,9 +62,11 @@ fn lowpass_has_unit_dc_gain_and_half_power_at_the_cutoff() {
 fn gain_bisection_matches_the_static_error_of_a_constant_disturbance() {
     let (d, eps, dt) = (3.0, 2e-3, 1e-3);
     let dist = vec![d; 5000];
-    let (kp, peak) = select_gain(&dist, eps, dt);
+    let (kp, peak) = select_gain(&dist, eps, dt, 0.1);
     assert!(peak >= 0.9 * eps && peak <= 1.1 * eps, "{peak}");
     assert!((kp * eps / d - 1.0).abs() < 0.11, "kp = {kp}, d/ε = {}", d / eps);
+    let (kp2, peak2) = select_gain(&dist, eps, dt, GAIN_BAND);
+    assert!((peak2 / eps - 1.0).abs() <= GAIN_BAND && (kp2 * eps / d - 1.0).abs() < 0.03, "{kp2} {peak2}");
     let (e, _) = error_response(&dist, kp, dt);
     assert!((e[4999] - d / kp).abs() < 1e-6 * d / kp + 1e-9, "settles at d / kp");
 }
@@ -107,16 +109,23 @@ fn robust_keeps_the_tolerance_and_the_limits_where_pvc_violates() {
     let log = pvc.run(None);
     assert!(pvc.summarize(&log).max_torque_violation_nm > 1.0, "PVC violates here");
 
-    let mut sc = Scenario::new(task(rel), ControllerKind::Robust, None).unwrap();
-    let eps = sc.robust.as_ref().unwrap().settings.tolerance_rad;
-    let log = sc.run(None);
-    let s = sc.summarize(&log);
-    assert!(s.finished, "{s:?}");
-    assert!(s.max_torque_violation_nm <= 1e-6, "{s:?}");
-    let e = s.max_joint_error_rad.unwrap();
-    assert!(e <= 1.1 * eps && e >= 0.5 * eps, "max joint error {e} vs ε = {eps}");
-    // Not slower than needed: within 10 % of the model's time-optimal plan.
-    assert!(s.duration_s < 1.1 * s.plan_duration_s, "{s:?}");
+    // The default ε = 2 mrad and two others: the gains follow the tolerance.
+    for eps in [None, Some(1e-3), Some(4e-3)] {
+        let mut t = task(rel);
+        if let Some(e) = eps {
+            t.raw.robust.insert("tolerance_rad".into(), toml::Value::Float(e));
+        }
+        let mut sc = Scenario::new(t, ControllerKind::Robust, None).unwrap();
+        let eps = sc.robust.as_ref().unwrap().settings.tolerance_rad;
+        let log = sc.run(None);
+        let s = sc.summarize(&log);
+        assert!(s.finished, "{s:?}");
+        assert!(s.max_torque_violation_nm <= 1e-6 && s.inadmissible_cycles == 0, "ε = {eps}: {s:?}");
+        let e = s.max_joint_error_rad.unwrap();
+        assert!(e <= 1.1 * eps && e >= 0.9 * eps, "max joint error {e} vs ε = {eps}");
+        // Not slower than needed: within 10 % of the model's time-optimal plan.
+        assert!(s.duration_s < 1.1 * s.plan_duration_s, "{s:?}");
+    }
 }
 
 /// Contact tasks and bad settings are refused with a message naming the cause.

@@ -40,6 +40,9 @@ pub fn acceleration_disturbance(
     out
 }
 
+/// The bisection's band around ε (relative).
+pub const GAIN_BAND: f64 = 0.02;
+
 /// Errors of `ë + kv ė + kp e = q̈_d` with `kv = 2 √kp`, Euler at `dt` from rest (eqs. 19–22).
 pub fn error_response(qdd_d: &[f64], kp: f64, dt: f64) -> (Vec<f64>, Vec<f64>) {
     let kv = 2.0 * kp.sqrt();
@@ -58,24 +61,27 @@ pub fn error_response(qdd_d: &[f64], kp: f64, dt: f64) -> (Vec<f64>, Vec<f64>) {
 }
 
 /// The gain of one joint: bisection on `kp` (geometric, between 1 and the explicit Euler
-/// stability bound `1/dt²`) until `max |e| ∈ [ε − 10 %, ε + 10 %]` (§4.2). Returns the gain
-/// and the predicted largest error; a disturbance too small for the tolerance at `kp = 1`
-/// gives `kp = 1`, one too large at the bound gives the bound.
-pub fn select_gain(qdd_d: &[f64], eps: f64, dt: f64) -> (f64, f64) {
+/// stability bound `1/dt²`) until `max |e| ∈ [ε (1 − band), ε (1 + band)]` (§4.2; the seed's
+/// band is 10 %, [`GAIN_BAND`] is tighter so the closed loop, which the Euler model only
+/// approximates, still lands within 10 %). Returns the gain and the predicted largest error;
+/// a disturbance too small for the tolerance at `kp = 1` gives `kp = 1`, one too large at
+/// the bound gives the bound.
+pub fn select_gain(qdd_d: &[f64], eps: f64, dt: f64, band: f64) -> (f64, f64) {
     let peak = |kp: f64| error_response(qdd_d, kp, dt).0.iter().fold(0.0f64, |m, e| m.max(e.abs()));
     let (mut lo, mut hi) = (1.0f64, 1.0 / (dt * dt));
-    if peak(lo) <= eps * 1.1 {
+    let (top, bottom) = (eps * (1.0 + band), eps * (1.0 - band));
+    if peak(lo) <= top {
         return (lo, peak(lo));
     }
-    if peak(hi) > eps * 1.1 {
+    if peak(hi) > top {
         return (hi, peak(hi));
     }
     for _ in 0..100 {
         let mid = (lo * hi).sqrt();
         let p = peak(mid);
-        if p > eps * 1.1 {
+        if p > top {
             lo = mid;
-        } else if p < eps * 0.9 {
+        } else if p < bottom {
             hi = mid;
         } else {
             return (mid, p);
@@ -180,7 +186,8 @@ fn accel_range(samples: &PathSamples, k: usize, sd: f64) -> (f64, f64) {
 impl Cwc {
     /// Backward Euler integration of `s̈ = s̈_min(s, ṡ)` at the sample period `dt` from
     /// `(s_f, 0)` (§6.1), held under the maximum-velocity curve, tabulated at `ds` by the
-    /// nearest integration point (the seed's mapping).
+    /// nearest integration point (the seed's mapping). Where `ṡ dt` exceeds half a cell the
+    /// step is shortened (the seed: Δs fine enough that the table has no anomalies).
     ///
     /// # Errors
     /// When the path cannot be stopped at its end (the minimum acceleration at rest is
@@ -205,8 +212,12 @@ impl Cwc {
             if lo >= 0.0 && v <= 1e-9 {
                 return Err(format!("C_wc: the robot cannot stop at s = {s:.4} (s̈_min = {lo:.4} ≥ 0)"));
             }
-            let s_prev = s - dt * v;
-            let v_prev = (v - dt * lo).min(mvc[interval(s_prev.max(s0))]);
+            // The sample period, shortened where a step would cross more than half a table
+            // cell: a 5 mm step at speed jumps over a dip of the maximum-velocity curve and
+            // restarts above the curve that leaves its minimum.
+            let h = dt.min(0.5 * ds / v.max(1e-12));
+            let s_prev = s - h * v;
+            let v_prev = (v - h * lo).min(mvc[interval(s_prev.max(s0))]);
             let (c_hi, c_lo) = (((s - s0) / ds).floor() as isize, ((s_prev - s0) / ds).ceil() as isize);
             for c in c_lo.max(0)..=c_hi.min(cells as isize - 1) {
                 let c = c as usize;

@@ -44,7 +44,7 @@ impl Default for RobustSettings {
             initial_kp: 400.0,
             envelope_samples: 50,
             cwc_ds: 1e-3,
-            torque_margin: 0.05,
+            torque_margin: 0.02,
         }
     }
 }
@@ -118,10 +118,13 @@ pub struct Iteration {
     /// Largest torque violation \[N m\].
     pub max_torque_violation_nm: f64,
     /// Gains chosen from this run's disturbance for the next one, and the largest error they
-    /// predict per joint \[rad\].
+    /// predict per joint \[rad\] (the Euler model's, scaled by the measured/predicted ratio of
+    /// the runs so far).
     pub next_kp: Vec<f64>,
     /// See [`Iteration::next_kp`].
     pub predicted_error_rad: Vec<f64>,
+    /// The Euler model's own prediction for the next gains \[rad\].
+    pub euler_error_rad: Vec<f64>,
 }
 
 /// The outcome of the design: the gains and `C_wc` of the reported run.
@@ -220,7 +223,8 @@ pub fn design(bench: &Bench, mut progress: Option<&mut dyn FnMut(&str)>) -> Resu
         .map_err(|e| format!("{}: robust path samples: {e}", task.file.display()))?;
     let mut env = Envelope::zero(n);
     let mut kp = vec![s.initial_kp; n];
-    let mut iterations = Vec::new();
+    let mut correction = vec![1.0; n];
+    let mut iterations: Vec<Iteration> = Vec::new();
     let ctx = |e: String| format!("{}: robust: {e}", task.file.display());
     for it in 0..=s.iterations {
         let red = reduced(&samples, tau_max, &env, s.torque_margin).map_err(ctx)?;
@@ -247,16 +251,28 @@ pub fn design(bench: &Bench, mut progress: Option<&mut dyn FnMut(&str)>) -> Resu
         let q = rows(&log.q, n);
         let tau = rows(&log.tau_app, n);
         let qdd_d = design::acceleration_disturbance(&task.model, &q, &tau, dt);
+        let measured = joint_errors(task.path.as_ref(), &log);
+        // The Euler model of the error dynamics misses the sampled loop's own lag: scale the
+        // target by how far the last prediction was from what this run measured (not in the
+        // seed; 1 on the first run, so that run is the seed's plain bisection).
+        if let Some(prev) = iterations.last() {
+            let prev: &Iteration = prev;
+            for i in 0..n {
+                correction[i] = (measured[i] / prev.euler_error_rad[i].max(1e-12)).clamp(0.5, 2.0);
+            }
+        }
         let mut next = vec![0.0; n];
         let mut predicted = vec![0.0; n];
+        let mut euler = vec![0.0; n];
         let mut e = Vec::with_capacity(n);
         let mut ed = Vec::with_capacity(n);
         for i in 0..n {
             let d: Vec<f64> = qdd_d.iter().map(|v| v[i]).collect();
-            let (k, peak) = design::select_gain(&d, s.tolerance_rad, dt);
+            let (k, peak) = design::select_gain(&d, s.tolerance_rad / correction[i], dt, design::GAIN_BAND);
             let (ei, edi) = design::error_response(&d, k, dt);
             next[i] = k;
-            predicted[i] = peak;
+            predicted[i] = peak * correction[i];
+            euler[i] = peak;
             e.push(ei);
             ed.push(edi);
         }
@@ -267,10 +283,11 @@ pub fn design(bench: &Bench, mut progress: Option<&mut dyn FnMut(&str)>) -> Resu
             envelope_max_nm: env_max,
             finished: sum.finished,
             duration_s: sum.duration_s,
-            max_joint_error_rad: joint_errors(task.path.as_ref(), &log),
+            max_joint_error_rad: measured,
             max_torque_violation_nm: sum.max_torque_violation_nm,
             next_kp: next.clone(),
             predicted_error_rad: predicted,
+            euler_error_rad: euler,
         });
         kp = next;
     }
