@@ -126,6 +126,9 @@ fn closed_loop_cycle_allocates_nothing() {
         ("models/tasks/wall_2link.toml", ControllerKind::Mpc),
         ("models/tasks/inadmissible_2link.toml", ControllerKind::Mpc),
         ("models/tasks/polyline_panda.toml", ControllerKind::Nominal),
+        // Robust: the controller and the robot side's computed-torque law, IK path included.
+        ("models/tasks/inadmissible_2link.toml", ControllerKind::Robust),
+        ("models/tasks/line_ur5.toml", ControllerKind::Robust),
     ] {
         let task = pathvel::task::Task::from_file(common::root().join(rel)).unwrap();
         let mut sc = Scenario::new(task, kind, None).unwrap();

@@ -286,3 +286,34 @@ fn unreachable_and_ill_posed_paths_name_the_problem() {
     assert!(Piecewise::polyline(&pts, 0.5).is_err());
     assert!(Piecewise::polyline(&pts, 0.0).is_err());
 }
+
+/// The tabulated joint path (quintic Hermite on q, q', q'' with the breakpoints as nodes)
+/// against the exact inverse kinematics of the task's path, curvature jumps included.
+#[test]
+fn tabulated_joint_path_matches_the_inverse_kinematics() {
+    use pathvel::path::{JointPath, JointPoint, TabulatedPath};
+    for rel in
+        ["models/tasks/inadmissible_2link.toml", "models/tasks/line_ur5.toml", "models/tasks/polyline_panda.toml"]
+    {
+        let task = pathvel::task::Task::from_file(common::root().join(rel)).unwrap();
+        let exact = task.path.as_ref();
+        let tab = TabulatedPath::new(exact, 4000);
+        let n = exact.n_dof();
+        let (s0, sf) = exact.range();
+        assert_eq!(tab.range(), (s0, sf));
+        let (mut a, mut b) = (JointPoint::zeros(n), JointPoint::zeros(n));
+        let (mut eq, mut ed, mut edd) = (0.0f64, 0.0f64, 0.0f64);
+        let scale = |v: &nalgebra::DVector<f64>| v.amax().max(1e-3);
+        for k in 0..=997 {
+            let s = s0 + (sf - s0) * k as f64 / 997.0;
+            exact.eval(s, &mut a);
+            tab.eval(s, &mut b);
+            eq = eq.max((&a.q - &b.q).amax());
+            ed = ed.max((&a.dq - &b.dq).amax() / scale(&a.dq));
+            edd = edd.max((&a.ddq - &b.ddq).amax() / scale(&a.ddq));
+        }
+        assert!(eq < 1e-9, "{rel}: q {eq}");
+        assert!(ed < 1e-7, "{rel}: q' {ed}");
+        assert!(edd < 1e-4, "{rel}: q'' {edd}");
+    }
+}

@@ -17,11 +17,13 @@ mod curve;
 mod frame;
 mod ik;
 mod spline;
+mod table;
 
 pub use curve::{Curve, CurvePoint, Piecewise, Sampled, Segment};
 pub use frame::{FrameNormal, PathFrame};
 pub use ik::{rotation_log, CartesianJointPath, IkSolver, TaskSpace, IK_TOLERANCE};
 pub use spline::{CubicSpline, EndCondition, JointLinear, JointSpline};
+pub use table::TabulatedPath;
 
 use nalgebra::DVector;
 

@@ -173,14 +173,19 @@ pub struct Bench<'a> {
     pub robot: RobotSide,
     /// Loop timing.
     pub settings: LoopSettings,
+    /// The task's joint path tabulated for the loop ([`crate::path::TabulatedPath`]).
+    pub path: std::sync::Arc<dyn crate::path::JointPath>,
 }
+
+/// Segments of the tabulated joint path the control loop follows.
+pub const PATH_SEGMENTS: usize = 4000;
 
 impl Bench<'_> {
     /// The computed-torque law along the task's joint path with `kp`, `kv = 2 √kp`.
     pub fn law(&self, kp: &[f64]) -> JointTracking {
         JointTracking::new(
             self.task.model.clone(),
-            self.task.path.clone(),
+            self.path.clone(),
             LawKind::ComputedTorque,
             kp.to_vec(),
             JointTracking::critically_damped(kp),

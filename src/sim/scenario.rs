@@ -245,7 +245,11 @@ impl Scenario {
                         task.file.display()
                     ));
                 }
-                let bench = crate::robust::Bench { task: &task, plant: &new_plant, robot: robot.clone(), settings };
+                let path: std::sync::Arc<dyn crate::path::JointPath> = std::sync::Arc::new(
+                    crate::path::TabulatedPath::new(task.path.as_ref(), crate::robust::PATH_SEGMENTS),
+                );
+                let bench =
+                    crate::robust::Bench { task: &task, plant: &new_plant, robot: robot.clone(), settings, path };
                 let d = crate::robust::design(&bench, None)?;
                 let (r, ctl) = bench.build(&d.kp, d.cwc.clone());
                 robot = r;
