@@ -319,6 +319,8 @@ fn identify_and_compare_from_the_cli() {
         }
     }
     assert!(rows[3]["max_torque_violation_nm"].as_f64().unwrap() <= 1e-6, "{}", rows[3]);
+    assert!(std::fs::metadata(cmp.join("robust/sim_phase.png")).unwrap().len() > 1000);
+    assert!(cmp.join("pvc/sim.csv").exists() && !cmp.join("pvc/sim_phase.png").exists());
     assert_fails_with(&["simulate", "--task", "models/tasks/wall_2link.toml", "--controller", "robust"], "walls");
     assert_fails_with(&["simulate", "--task", "models/tasks/wall_2link.toml", "--compare", "pvc,fast"], "fast");
     let _ = std::fs::remove_dir_all(dir);

@@ -287,7 +287,8 @@ fn write_file(path: &Path, text: &str) -> Result<String, String> {
 }
 
 /// Writes `sim.csv` and the figures (`sim_speed.png`, `sim_torque.png`, `sim_contact.png`,
-/// `sim_path.png`) into `dir`; returns the file names.
+/// `sim_path.png`, and for `robust` the phase plane `sim_phase.png`) into `dir`; returns the
+/// file names.
 ///
 /// # Errors
 /// When a file cannot be written.
@@ -453,6 +454,34 @@ pub fn write_outputs(dir: &Path, sc: &Scenario, log: &SimLog, label: &str) -> Re
     let path = dir.join("sim_path.png");
     write_png(&path, &[tool_panel], 700)?;
     files.push(path.display().to_string());
+    if let Some(d) = &sc.robust {
+        // Cahill's phase plane: the run, the worst-case controllable region's boundary, the
+        // model plan and its maximum-velocity curve.
+        let c = &d.cwc;
+        let cwc: Vec<(f64, f64)> = c.sd.iter().enumerate().map(|(k, v)| (c.s0 + k as f64 * c.ds, *v)).collect();
+        let mid = |k: usize| 0.5 * (sc.plan.s[k] + sc.plan.s[k + 1]);
+        let top = cwc.iter().fold(0.0f64, |m, p| m.max(p.1)) * 1.5;
+        let mvc: Vec<(f64, f64)> = (0..sc.plan.mvc.len())
+            .filter(|k| sc.plan.mvc[*k].is_finite() && sc.plan.mvc[*k].sqrt() < top)
+            .map(|k| (mid(k), sc.plan.mvc[k].sqrt()))
+            .collect();
+        let plan: Vec<(f64, f64)> = sc.plan.s.iter().zip(&sc.plan.b).map(|(s, b)| (*s, b.max(0.0).sqrt())).collect();
+        let run: Vec<(f64, f64)> = log.sigma.iter().zip(&log.sigma_d).map(|(a, b)| (*a, *b)).collect();
+        let panel = Panel {
+            title: format!("{name} — {label}: phase plane (ε = {} mrad)", 1e3 * d.settings.tolerance_rad),
+            x_label: "σ [m]".into(),
+            y_label: "dσ/dt [m/s]".into(),
+            series: vec![
+                Series::line("run σ̇(σ)", run, 0),
+                Series::dashed("C_wc boundary (reduced limits)", cwc, 3),
+                Series::dashed("model plan", plan, 7),
+                Series::dashed("maximum-velocity curve (model)", mvc, 2),
+            ],
+        };
+        let path = dir.join("sim_phase.png");
+        write_png(&path, &[panel], 1000)?;
+        files.push(path.display().to_string());
+    }
     Ok(files)
 }
 
