@@ -299,6 +299,7 @@ fn identify_and_compare_from_the_cli() {
     assert!(std::fs::metadata(dir.join("identify_torques.png")).unwrap().len() > 1000);
     assert!(dir.join("identified.json").exists() && dir.join("identify.csv").exists());
 
+    let cmp = dir.join("compare");
     let out = pathvel(&[
         "simulate",
         "--task",
@@ -306,6 +307,8 @@ fn identify_and_compare_from_the_cli() {
         "--compare",
         "nominal,pvc,mpc,robust",
         "--json",
+        "--out",
+        cmp.to_str().unwrap(),
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let rows: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).expect("JSON");
