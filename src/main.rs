@@ -64,7 +64,11 @@ fn identify(args: IdentifyArgs) -> Result<(), String> {
     }
     println!("mass scale: identified {:.4}, robot {:.4}", r.mass_scale_identified, r.mass_scale_plant);
     let e: Vec<String> = r.validation_rms_error.iter().map(|x| format!("{:.2} %", 100.0 * x)).collect();
-    println!("validation torque RMS error per joint: {}", e.join(", "));
+    println!(
+        "validation torque RMS error per joint: {} (all joints: {:.2} %)",
+        e.join(", "),
+        100.0 * r.validation_rms_error_total
+    );
     for f in &r.files {
         println!("wrote {f}");
     }

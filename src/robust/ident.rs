@@ -583,6 +583,10 @@ pub struct IdentReport {
     pub mass_scale_identified: f64,
     /// Validation: RMS of predicted − measured torque relative to the measured RMS, per joint.
     pub validation_rms_error: Vec<f64>,
+    /// The same over all joints' torques together.
+    pub validation_rms_error_total: f64,
+    /// Validation: RMS of the measured torque per joint \[N m\] (what the relative errors are of).
+    pub validation_rms_torque_nm: Vec<f64>,
     /// Files written.
     pub files: Vec<String>,
 }
@@ -659,6 +663,11 @@ pub fn identify_task(task: &crate::task::Task, progress: Option<&mut dyn FnMut(&
         mass_scale_plant: task.raw.model.mass_scale,
         mass_scale_identified: mass_scale_estimate(base, &identified.values, &model_b, n),
         validation_rms_error: measured.iter().zip(&predicted).map(|(m, p)| relative_rms(m, p)).collect(),
+        validation_rms_error_total: relative_rms(&measured.concat(), &predicted.concat()),
+        validation_rms_torque_nm: measured
+            .iter()
+            .map(|m| (m.iter().map(|x| x * x).sum::<f64>() / m.len().max(1) as f64).sqrt())
+            .collect(),
         files: Vec::new(),
     };
     Ok(IdentRun { report, identified, measured, predicted, dt: s.period })
