@@ -87,6 +87,15 @@ fn endpoints(port: u16, listen: bool) -> Endpoints {
     }
 }
 
+/// A task whose controller the wire cannot serve is refused with the reason.
+#[test]
+fn a_robust_task_is_refused_by_the_service_with_its_reason() {
+    let mut t = task("models/tasks/inadmissible_2link.toml");
+    t.raw.controller.kind = Some("robust".into());
+    let err = RobotSession::new("r", t).err().expect("refused");
+    assert!(err.contains("not served over Zenoh"), "{err}");
+}
+
 /// Lock-step over Zenoh equals the in-process run, while another robot floods the service with
 /// malformed, unknown-robot and invalid-task messages (each answered with its error kind).
 #[test]

@@ -138,7 +138,8 @@ pub struct RobustDesign {
     pub kp: Vec<f64>,
     /// Largest compensation envelope per joint \[N m\].
     pub envelope_max_nm: Vec<f64>,
-    /// Duration of the robust offline plan (limits reduced by the envelope) \[s\].
+    /// Duration of the robust offline plan (Bobrow shooting on the planning grid, limits
+    /// reduced by the envelope) \[s\]; null if the shooting fails.
     pub robust_plan_duration_s: Option<f64>,
     /// The final region.
     #[serde(skip)]
@@ -236,7 +237,9 @@ pub fn design(bench: &Bench, mut progress: Option<&mut dyn FnMut(&str)>) -> Resu
         let cwc = Cwc::new(&red, dt, s.cwc_ds).map_err(ctx)?;
         let env_max: Vec<f64> = (0..n).map(|i| env.env.iter().fold(0.0f64, |m, e| m.max(e[i]))).collect();
         if it == s.iterations {
-            let robust_plan_duration_s = plan::solve(&red, &task.plan_settings()).ok().map(|p| p.duration);
+            // The seed plans with Bobrow's shooting (here on the planning grid).
+            let shoot = plan::PlanSettings { method: plan::Method::Shoot, ..task.plan_settings() };
+            let robust_plan_duration_s = plan::solve(&red, &shoot).ok().map(|p| p.duration);
             return Ok(RobustDesign {
                 settings: s,
                 iterations,
