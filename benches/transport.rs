@@ -127,7 +127,23 @@ struct Echo {
     rtt: Vec<f64>,
 }
 
+/// Environment variable that makes this bench the intruding client (`intrude`) and exit.
+const INTRUDER: &str = "PATHVEL_TRANSPORT_BENCH_INTRUDER";
+
+/// A client that comes and goes: opens a session, subscribes, sends garbage, closes.
+fn intrude(endpoint: &str, k: usize) {
+    let z = open(&Endpoints::connect_to(endpoint)).unwrap();
+    let _s = z.declare_subscriber("pathvel/intruder/error").callback(|_| {}).wait().unwrap();
+    z.put("pathvel/intruder/state", format!("{{\"seq\": {k}")).wait().unwrap();
+    std::thread::sleep(Duration::from_millis(100));
+    z.close().wait().unwrap();
+}
+
 fn main() {
+    if let Ok(endpoint) = std::env::var(INTRUDER) {
+        intrude(&endpoint, 0);
+        return;
+    }
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let cycles = 3000;
     // Raw echo.
@@ -203,4 +219,44 @@ fn main() {
     }
     report(&format!("{n} robots at 1 kHz, round trip"), &mut all);
     println!("{n} robots: {lost} of {} states without a command within 50 ms", n * 2000);
+
+    // Isolation: 2 robots at 1 kHz while another client opens a session, subscribes, sends a
+    // garbage state and closes, ten times over — in this process (sharing Zenoh's runtime
+    // with the robots' clients) and as separate processes (as on a real network).
+    for (round, external) in [(0, false), (1, true)] {
+        let m = 2;
+        for r in 1..=m {
+            put_task(&client, &format!("i{round}{r}"), &task_text(root));
+        }
+        let barrier = Arc::new(Barrier::new(m + 1));
+        let handles: Vec<_> = (1..=m)
+            .map(|r| {
+                let z = open(&endpoints(port, false)).unwrap();
+                let b = barrier.clone();
+                std::thread::spawn(move || robot_loop(&z, &format!("i{round}{r}"), 3000, &b, None).0)
+            })
+            .collect();
+        barrier.wait();
+        std::thread::sleep(Duration::from_millis(500));
+        for k in 0..10 {
+            if external {
+                let exe = std::env::current_exe().unwrap();
+                let status =
+                    std::process::Command::new(exe).env(INTRUDER, format!("tcp/127.0.0.1:{port}")).status().unwrap();
+                assert!(status.success());
+            } else {
+                intrude(&format!("tcp/127.0.0.1:{port}"), k);
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        barrier.wait();
+        let mut all = Vec::new();
+        for h in handles {
+            all.extend(h.join().unwrap());
+        }
+        let lost = m * 3000 - all.len();
+        let what = if external { "another process" } else { "this process" };
+        report(&format!("{m} robots, a client in {what} x10"), &mut all);
+        println!("{m} robots: {lost} of {} states without a command within 50 ms", m * 3000);
+    }
 }

@@ -58,6 +58,9 @@ pub fn zenoh_config(e: &Endpoints) -> Result<zenoh::Config, String> {
     if e.config_file.is_none() {
         set(&mut c, "mode", "\"peer\"".into())?;
         set(&mut c, "scouting/multicast/enabled", "false".into())?;
+        // A star (the service, its clients): no gossip, so a client that comes or goes does
+        // not make every other client connect to it and re-route (a 43 ms stall measured).
+        set(&mut c, "scouting/gossip/enabled", "false".into())?;
         // A client whose service restarts reconnects within ~0.1 s, not Zenoh's 1–4 s.
         set(
             &mut c,
