@@ -146,3 +146,44 @@ fn robust_refuses_walls_and_names_bad_settings() {
     let err = identify_task(&t, None).err().unwrap();
     assert!(err.contains("cutoff_rad_s"), "{err}");
 }
+
+/// The computed-torque law's affine form equals the inverse dynamics of the commanded joint
+/// acceleration `q̈_r + kv ė + kp e` (RNEA, checked against Pinocchio), and the PD law is
+/// `kp e + kv ė` with no σ̈ term.
+#[test]
+fn joint_laws_match_their_definitions() {
+    use pathvel::dynamics::{self, Workspace};
+    use pathvel::path::JointPoint;
+    use pathvel::robust::law::{JointTracking, LawKind};
+    let t = task("models/tasks/line_ur5.toml");
+    let n = t.model.n_dof();
+    let (kp, kv) = (vec![900.0; n], vec![60.0; n]);
+    let mut ctc = JointTracking::new(t.model.clone(), t.path.clone(), LawKind::ComputedTorque, kp.clone(), kv.clone());
+    let mut pd = JointTracking::new(t.model.clone(), t.path.clone(), LawKind::Pd, kp.clone(), kv.clone());
+    let mut jp = JointPoint::zeros(n);
+    let mut ws = Workspace::new(&t.model);
+    let (sigma, sigma_d, sigma_dd) = (0.21, 0.4, -1.3);
+    t.path.eval(sigma, &mut jp);
+    let q: Vec<f64> = jp.q.iter().enumerate().map(|(i, x)| x + 0.01 * (i as f64 - 2.0)).collect();
+    let qd: Vec<f64> = jp.dq.iter().enumerate().map(|(i, x)| x * sigma_d + 0.05 * i as f64).collect();
+    ctc.affine(sigma, sigma_d, &q, &qd);
+    pd.affine(sigma, sigma_d, &q, &qd);
+    let mut tau = vec![0.0; n];
+    ctc.torque(sigma_dd, &mut tau);
+    let qdd: Vec<f64> = (0..n)
+        .map(|i| {
+            let (e, ed) = (jp.q[i] - q[i], jp.dq[i] * sigma_d - qd[i]);
+            jp.dq[i] * sigma_dd + jp.ddq[i] * sigma_d * sigma_d + kv[i] * ed + kp[i] * e
+        })
+        .collect();
+    let mut want = dynamics::rnea(&t.model, &mut ws, &q, &qd, &qdd, None).as_slice().to_vec();
+    let mut fr = vec![0.0; n];
+    dynamics::friction(&t.model, &qd, &mut fr);
+    want.iter_mut().zip(&fr).for_each(|(w, f)| *w += f);
+    assert!(common::rel_err(&tau, &want) < 1e-10, "{tau:?} vs {want:?}");
+    for i in 0..n {
+        assert_eq!(pd.beta1[i], 0.0);
+        let (e, ed) = (jp.q[i] - q[i], jp.dq[i] * sigma_d - qd[i]);
+        assert!((pd.beta2[i] - (kp[i] * e + kv[i] * ed)).abs() < 1e-12);
+    }
+}
