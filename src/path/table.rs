@@ -27,26 +27,34 @@ impl TabulatedPath {
     /// the segment to its left ends with the left-hand limit).
     ///
     /// # Panics
-    /// If `segments` is zero.
+    /// If `segments` is zero or the path has no length.
     pub fn new(path: &dyn JointPath, segments: usize) -> Self {
         assert!(segments > 0, "at least one segment");
         let (s0, sf) = path.range();
+        assert!(sf > s0, "the path has no length: [{s0}, {sf}]");
+        // The left-hand limit at a breakpoint is taken `tiny` before it; no two nodes are closer
+        // than twice that (a sliver would end before it starts).
+        let tiny = 1e-9 * (sf - s0);
         let breaks = path.breakpoints();
-        let mut nodes: Vec<f64> = (0..=segments).map(|k| s0 + (sf - s0) * k as f64 / segments as f64).collect();
-        nodes.extend(breaks.iter().copied().filter(|b| *b > s0 && *b < sf));
+        let inner: Vec<f64> = breaks.iter().copied().filter(|b| *b > s0 + 2.0 * tiny && *b < sf - 2.0 * tiny).collect();
+        // Uniform nodes, except those a breakpoint replaces, then the breakpoints themselves.
+        let mut nodes: Vec<f64> = (0..=segments)
+            .map(|k| s0 + (sf - s0) * k as f64 / segments as f64)
+            .filter(|x| !inner.iter().any(|b| (b - x).abs() <= 2.0 * tiny))
+            .collect();
+        nodes.extend(&inner);
         nodes.sort_by(f64::total_cmp);
-        nodes.dedup_by(|a, b| (*a - *b).abs() < 1e-12 * (sf - s0).max(1.0));
+        nodes.dedup_by(|a, b| (*a - *b).abs() <= 2.0 * tiny);
         let n = path.n_dof();
         let eval = |s: f64| {
             let mut p = JointPoint::zeros(n);
             path.eval(s, &mut p);
             p
         };
-        let tiny = 1e-9 * (sf - s0);
         let segments = nodes
             .windows(2)
             .map(|w| {
-                let is_break = breaks.iter().any(|b| (b - w[1]).abs() < 1e-12 * (sf - s0).max(1.0));
+                let is_break = breaks.iter().any(|b| (b - w[1]).abs() <= 2.0 * tiny);
                 Ends { a: eval(w[0]), b: eval(if is_break { w[1] - tiny } else { w[1] }) }
             })
             .collect();

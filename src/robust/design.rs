@@ -6,6 +6,7 @@
 use crate::dynamics::{self, Workspace};
 use crate::model::RobotModel;
 use crate::plan::{reach, PathSamples};
+use crate::pvc::acceleration_bounds;
 use nalgebra::DVector;
 use serde::Serialize;
 
@@ -70,11 +71,12 @@ pub fn select_gain(qdd_d: &[f64], eps: f64, dt: f64, band: f64) -> (f64, f64) {
     let peak = |kp: f64| error_response(qdd_d, kp, dt).0.iter().fold(0.0f64, |m, e| m.max(e.abs()));
     let (mut lo, mut hi) = (1.0f64, 1.0 / (dt * dt));
     let (top, bottom) = (eps * (1.0 + band), eps * (1.0 - band));
-    if peak(lo) <= top {
-        return (lo, peak(lo));
+    let (p_lo, p_hi) = (peak(lo), peak(hi));
+    if p_lo <= top {
+        return (lo, p_lo);
     }
-    if peak(hi) > top {
-        return (hi, peak(hi));
+    if p_hi > top {
+        return (hi, p_hi);
     }
     for _ in 0..100 {
         let mid = (lo * hi).sqrt();
@@ -164,23 +166,15 @@ pub struct Cwc {
     pub sd: Vec<f64>,
 }
 
-/// `[s̈_min, s̈_max]` at `(s, ṡ)` of interval `k` of the samples (their torque bounds).
-fn accel_range(samples: &PathSamples, k: usize, sd: f64) -> (f64, f64) {
+/// `s̈_min` at `(s, ṡ)` of interval `k` of the samples (their torque bounds): the
+/// instantaneous bounds of [`acceleration_bounds`] with `β1 = m`, `β2 = c ṡ² + g`.
+fn min_accel(samples: &PathSamples, k: usize, sd: f64, beta2: &mut [f64]) -> f64 {
     let n = samples.n_dof;
-    let b = sd * sd;
-    let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
-    for i in 0..n {
-        let j = k * n + i;
-        let (m, rest) = (samples.m[j], samples.c[j] * b + samples.g[j]);
-        if m.abs() < 1e-12 {
-            continue;
-        }
-        let (x, y) = ((samples.tau_lo[j] - rest) / m, (samples.tau_hi[j] - rest) / m);
-        let (x, y) = if m > 0.0 { (x, y) } else { (y, x) };
-        lo = lo.max(x);
-        hi = hi.min(y);
+    let r = k * n..(k + 1) * n;
+    for (i, b) in beta2.iter_mut().enumerate() {
+        *b = samples.c[k * n + i] * sd * sd + samples.g[k * n + i];
     }
-    (lo, hi)
+    acceleration_bounds(&samples.m[r.clone()], beta2, &samples.tau_lo[r.clone()], &samples.tau_hi[r]).lo
 }
 
 impl Cwc {
@@ -200,12 +194,16 @@ impl Cwc {
         let cells = ((sf - s0) / ds).ceil() as usize + 1;
         let mut table = vec![f64::NAN; cells];
         let (mut s, mut v) = (sf, 0.0f64);
+        let mut beta2 = vec![0.0; samples.n_dof];
         table[cells - 1] = 0.0;
         let max_steps = 200_000_000usize.min((1e3 / dt) as usize);
         for _ in 0..max_steps {
             let k = interval(s);
+            if mvc[k] <= 0.0 {
+                return Err(format!("C_wc: no speed is admissible at s = {s:.4} (the envelope leaves no torque)"));
+            }
             v = v.min(mvc[k]);
-            let (lo, _) = accel_range(samples, k, v);
+            let lo = min_accel(samples, k, v, &mut beta2);
             if !lo.is_finite() {
                 return Err(format!("C_wc: no torque bounds the deceleration at s = {s:.4}"));
             }

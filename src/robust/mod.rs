@@ -93,8 +93,13 @@ pub fn settings_for(task: &Task) -> Result<RobustSettings, String> {
     if !(s.initial_kp.is_finite() && s.initial_kp > 0.0) {
         return bad("initial_kp", s.initial_kp);
     }
-    if !(s.cwc_ds.is_finite() && s.cwc_ds > 0.0) {
-        return bad("cwc_ds", s.cwc_ds);
+    let (s0, sf) = task.path.range();
+    if !(s.cwc_ds.is_finite() && s.cwc_ds >= 1e-7 * (sf - s0).max(1.0) && s.cwc_ds <= sf - s0) {
+        return Err(format!(
+            "{}: [robust] cwc_ds must lie in [1e-7 × path length, path length], got {}",
+            task.file.display(),
+            s.cwc_ds
+        ));
     }
     if s.iterations > 20 {
         return Err(format!("{}: [robust] iterations = {} (at most 20)", task.file.display(), s.iterations));
@@ -232,7 +237,8 @@ pub fn design(bench: &Bench, mut progress: Option<&mut dyn FnMut(&str)>) -> Resu
     let mut correction = vec![1.0; n];
     let mut iterations: Vec<Iteration> = Vec::new();
     let ctx = |e: String| format!("{}: robust: {e}", task.file.display());
-    for it in 0..=s.iterations {
+    loop {
+        let it = iterations.len();
         let red = reduced(&samples, tau_max, &env, s.torque_margin).map_err(ctx)?;
         let cwc = Cwc::new(&red, dt, s.cwc_ds).map_err(ctx)?;
         let env_max: Vec<f64> = (0..n).map(|i| env.env.iter().fold(0.0f64, |m, e| m.max(e[i]))).collect();
@@ -264,7 +270,6 @@ pub fn design(bench: &Bench, mut progress: Option<&mut dyn FnMut(&str)>) -> Resu
         // target by how far the last prediction was from what this run measured (not in the
         // seed; 1 on the first run, so that run is the seed's plain bisection).
         if let Some(prev) = iterations.last() {
-            let prev: &Iteration = prev;
             for i in 0..n {
                 correction[i] = (measured[i] / prev.euler_error_rad[i].max(1e-12)).clamp(0.5, 2.0);
             }
@@ -299,5 +304,4 @@ pub fn design(bench: &Bench, mut progress: Option<&mut dyn FnMut(&str)>) -> Resu
         });
         kp = next;
     }
-    Err(ctx("the design loop ended without a result".into()))
 }

@@ -8,7 +8,7 @@ use super::design::Cwc;
 use super::law::JointTracking;
 use crate::control::{Command, CycleStatus, PathController};
 use crate::impedance::Measured;
-use crate::pvc::acceleration_bounds;
+use crate::pvc::{acceleration_bounds, inadmissible_command, InadmissiblePolicy};
 
 /// Cahill's robust controller.
 #[derive(Debug, Clone)]
@@ -54,7 +54,9 @@ impl PathController for Robust {
             let (a, clamped) = self.largest_inside(m.sigma, m.sigma_d, b.lo, b.hi);
             (a, if clamped { CycleStatus::Limited } else { CycleStatus::Ok })
         } else {
-            (b.lo.min(b.hi), CycleStatus::Inadmissible)
+            let (b1, b2) = (self.law.beta1.as_slice(), self.law.beta2.as_slice());
+            let a = inadmissible_command(InadmissiblePolicy::Decelerate, b1, b2, &self.tau_lo, &self.tau_hi, &b);
+            (a, CycleStatus::Inadmissible)
         };
         if !a.is_finite() {
             a = 0.0;

@@ -6,8 +6,9 @@
 //! - [`Mode::Lockstep`]: each step waits for the command answering its state (deterministic:
 //!   the run equals the in-process `simulate`).
 //! - [`Mode::Realtime`]: steps on the wall clock. A command that misses the cycle's deadline is
-//!   bridged by the last received plan (the service's σ̈ for the coming stages); when the plan
-//!   runs out or is older than the watchdog, the robot decelerates to a stop along the path. Both
+//!   bridged by the last received plan (the service's σ̈ for the coming stages, from its own
+//!   or a late command); when the plan runs out or arrived longer ago than the watchdog, or an
+//!   outage has not ended yet, the robot decelerates to a stop along the path. Both
 //!   are projected onto the σ̈ bounds the robot side computes from its own impedance model, so
 //!   no bridged or braking cycle asks for more torque than the drives have. When the service
 //!   returns (a restart answers `unknown_robot`), the task is put again and the run resumes.
@@ -15,7 +16,7 @@
 use super::wire::{CommandMsg, ErrorMsg, StateMsg};
 use crate::control::{Command, CycleStatus, PathController};
 use crate::impedance::{Impedance, Measured};
-use crate::pvc::{acceleration_bounds, Bounds};
+use crate::pvc::{acceleration_bounds, inadmissible_command, Bounds, InadmissiblePolicy};
 use serde::Serialize;
 use std::sync::mpsc::{channel, Receiver, RecvTimeoutError};
 use std::time::{Duration, Instant};
@@ -96,8 +97,9 @@ impl Guard {
     pub fn project(&mut self, m: &Measured, a: f64) -> (f64, Bounds, CycleStatus) {
         let b = self.bounds(m);
         if !b.admissible {
-            let v = b.lo.min(b.hi);
-            return (if v.is_finite() { v } else { 0.0 }, b, CycleStatus::Inadmissible);
+            let (b1, b2) = (self.impedance.beta1.as_slice(), self.impedance.beta2.as_slice());
+            let v = inadmissible_command(InadmissiblePolicy::Decelerate, b1, b2, &self.tau_lo, &self.tau_hi, &b);
+            return (v, b, CycleStatus::Inadmissible);
         }
         let v = a.clamp(b.lo, b.hi);
         let status = if v == a { CycleStatus::Ok } else { CycleStatus::Limited };
@@ -137,7 +139,8 @@ pub struct LinkStats {
     pub late: u64,
     /// Cycles bridged by the last plan.
     pub bridged: u64,
-    /// Cycles that braked (watchdog in real time, no answer in lock-step).
+    /// Cycles that braked: in real time when no fresh plan covered the cycle (the watchdog,
+    /// a plan run out, an outage not yet over); in lock-step when no answer came.
     pub braked: u64,
     /// Real time: cycles that started later than one period behind the clock.
     pub overruns: u64,
@@ -164,6 +167,8 @@ struct HeldPlan {
     t: f64,
     dt: f64,
     values: Vec<f64>,
+    /// When it arrived (a late command's plan is as fresh as its arrival).
+    received: Option<Instant>,
 }
 
 impl HeldPlan {
@@ -216,10 +221,7 @@ pub struct RemoteController {
     plan: HeldPlan,
     /// Wall clock of t = 0 (real time).
     epoch: Option<Instant>,
-    last_command: Option<Instant>,
     last_put: Instant,
-    /// Round trip of every cycle that had its command \[µs\] (NaN otherwise).
-    pub rtt_us: Vec<f64>,
     /// The link's counters.
     pub stats: LinkStats,
 }
@@ -318,9 +320,7 @@ impl RemoteController {
             guard,
             plan: HeldPlan::default(),
             epoch: None,
-            last_command: None,
             last_put: Instant::now(),
-            rtt_us: Vec::with_capacity(1 << 14),
             stats: LinkStats { mode: mode_name.into(), task_puts: 1, ..LinkStats::default() },
         })
     }
@@ -345,6 +345,7 @@ impl RemoteController {
             self.plan.seq = c.seq;
             self.plan.t = c.t;
             self.plan.dt = c.plan_dt;
+            self.plan.received = Some(Instant::now());
             self.plan.values.clear();
             self.plan.values.extend_from_slice(&c.plan);
         }
@@ -416,9 +417,6 @@ impl PathController for RemoteController {
             Mode::Realtime { deadline, watchdog } => (deadline, watchdog),
         };
         if let Some(c) = self.wait_for(sent + deadline) {
-            let now = Instant::now();
-            self.rtt_us.push((now - sent).as_secs_f64() * 1e6);
-            self.last_command = Some(now);
             self.stats.on_time += 1;
             if let Some(o) = self.stats.outages.last_mut() {
                 if o.end_s.is_none() {
@@ -438,10 +436,9 @@ impl PathController for RemoteController {
             };
             return;
         }
-        self.rtt_us.push(f64::NAN);
         // No command in time: bridge with the plan while it is fresh, else stop.
         let fresh = matches!(self.mode, Mode::Realtime { .. })
-            && self.last_command.is_some_and(|l| l.elapsed() < watchdog)
+            && self.plan.received.is_some_and(|r| r.elapsed() < watchdog)
             && !self.outage_open();
         if let Some(a) = self.plan.at(t).filter(|_| fresh) {
             let (a, bounds, status) = self.guard.project(m, a);
@@ -483,7 +480,7 @@ mod tests {
 
     #[test]
     fn held_plan_indexes_by_stage() {
-        let p = HeldPlan { seq: 3, t: 1.0, dt: 0.01, values: vec![1.0, 2.0, 3.0] };
+        let p = HeldPlan { seq: 3, t: 1.0, dt: 0.01, values: vec![1.0, 2.0, 3.0], received: None };
         assert_eq!(p.at(0.99), None);
         assert_eq!(p.at(1.0), Some(1.0));
         assert_eq!(p.at(1.0099), Some(1.0));

@@ -135,7 +135,10 @@ fn worker(z: zenoh::Session, prefix: String, robot: String, session: Arc<Mutex<R
     // Declared publishers (the key is resolved once), express: a command is never held back
     // to be batched with others.
     let declare = |suffix: &str| z.declare_publisher(format!("{prefix}/{robot}/{suffix}")).express(true).wait();
-    let (Ok(commands), Ok(errors)) = (declare("command"), declare("error")) else { return };
+    let (Ok(commands), Ok(errors)) = (declare("command"), declare("error")) else {
+        eprintln!("pathvel serve: robot {robot}: cannot declare its publishers; its session will not answer");
+        return;
+    };
     let mut buf = Vec::with_capacity(1024);
     loop {
         let state = {
