@@ -5,7 +5,7 @@
 mod common;
 
 use pathvel::plan::PathSamples;
-use pathvel::robust::design::{error_response, select_gain, Cwc, GAIN_BAND};
+use pathvel::robust::design::{error_response, select_gain, shoot_duration, Cwc, GAIN_BAND};
 use pathvel::robust::ident::{identify_task, Lowpass};
 use pathvel::sim::scenario::{ControllerKind, Scenario};
 use pathvel::task::Task;
@@ -97,6 +97,9 @@ fn worst_case_region_is_the_braking_parabola_for_constant_dynamics() {
         assert!((cwc.at(s) - want).abs() < 0.01 * want + 3e-3, "s = {s}: {} vs {want}", cwc.at(s));
     }
     assert_eq!(cwc.at(1.0), 0.0);
+    // Bang-bang rest to rest: 2 √(L / a).
+    let t = shoot_duration(&samples, &cwc, 1e-3).unwrap();
+    assert!((t / (2.0 * (1.0 / a).sqrt()) - 1.0).abs() < 0.01, "{t}");
 }
 
 /// Acceptance (issue): with the robot 5 % heavier than the model, `robust` keeps the joint

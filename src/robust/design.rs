@@ -169,12 +169,43 @@ pub struct Cwc {
 /// `s̈_min` at `(s, ṡ)` of interval `k` of the samples (their torque bounds): the
 /// instantaneous bounds of [`acceleration_bounds`] with `β1 = m`, `β2 = c ṡ² + g`.
 fn min_accel(samples: &PathSamples, k: usize, sd: f64, beta2: &mut [f64]) -> f64 {
+    accel_bounds(samples, k, sd, beta2).lo
+}
+
+/// The instantaneous bounds at `(s, ṡ)` of interval `k`, `β1 = m`, `β2 = c ṡ² + g`.
+fn accel_bounds(samples: &PathSamples, k: usize, sd: f64, beta2: &mut [f64]) -> crate::pvc::Bounds {
     let n = samples.n_dof;
     let r = k * n..(k + 1) * n;
     for (i, b) in beta2.iter_mut().enumerate() {
         *b = samples.c[k * n + i] * sd * sd + samples.g[k * n + i];
     }
-    acceleration_bounds(&samples.m[r.clone()], beta2, &samples.tau_lo[r.clone()], &samples.tau_hi[r]).lo
+    acceleration_bounds(&samples.m[r.clone()], beta2, &samples.tau_lo[r.clone()], &samples.tau_hi[r])
+}
+
+/// The robust offline trajectory (seed §5): Bobrow's forward shooting, Euler at the sample
+/// period `dt`, from rest at the start with the largest admissible `s̈` of the samples (their
+/// reduced limits), held under the backward curve `cwc`; returns the time to within
+/// [`crate::sim::closed_loop::END_TOLERANCE`] of the end \[s\], or `None` when it stalls.
+pub fn shoot_duration(samples: &PathSamples, cwc: &Cwc, dt: f64) -> Option<f64> {
+    let (s0, sf) = (samples.s[0], *samples.s.last()?);
+    let n_int = samples.intervals();
+    let mut beta2 = vec![0.0; samples.n_dof];
+    let (mut s, mut v, mut t) = (s0, 0.0f64, 0.0);
+    let max_steps = (1e3 / dt) as usize;
+    for _ in 0..max_steps {
+        if sf - s <= crate::sim::closed_loop::END_TOLERANCE {
+            return Some(t);
+        }
+        let k = (((s - s0) / (sf - s0) * n_int as f64).floor().max(0.0) as usize).min(n_int - 1);
+        let b = accel_bounds(samples, k, v, &mut beta2);
+        let cap = (cwc.at(s + dt * v) - v) / dt;
+        let hi = if b.hi.is_finite() { b.hi } else { cap };
+        let a = hi.min(cap).max(-v / dt);
+        s += dt * v;
+        v += dt * a;
+        t += dt;
+    }
+    None
 }
 
 impl Cwc {

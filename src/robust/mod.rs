@@ -8,7 +8,7 @@ pub mod ident;
 pub mod law;
 pub mod online;
 
-use crate::plan::{self, PathSamples};
+use crate::plan::PathSamples;
 use crate::sim::closed_loop::{self, LoopSettings, RobotSide, SimLog};
 use crate::task::Task;
 use design::{Cwc, Envelope};
@@ -143,8 +143,8 @@ pub struct RobustDesign {
     pub kp: Vec<f64>,
     /// Largest compensation envelope per joint \[N m\].
     pub envelope_max_nm: Vec<f64>,
-    /// Duration of the robust offline plan (Bobrow shooting on the planning grid, limits
-    /// reduced by the envelope) \[s\]; null if the shooting fails.
+    /// Duration of the robust offline trajectory (Bobrow's shooting, Euler at the sample
+    /// period, limits reduced by the envelope, under `C_wc`) \[s\]; null if it stalls.
     pub robust_plan_duration_s: Option<f64>,
     /// The final region.
     #[serde(skip)]
@@ -243,9 +243,7 @@ pub fn design(bench: &Bench, mut progress: Option<&mut dyn FnMut(&str)>) -> Resu
         let cwc = Cwc::new(&red, dt, s.cwc_ds).map_err(ctx)?;
         let env_max: Vec<f64> = (0..n).map(|i| env.env.iter().fold(0.0f64, |m, e| m.max(e[i]))).collect();
         if it == s.iterations {
-            // The seed plans with Bobrow's shooting (here on the planning grid).
-            let shoot = plan::PlanSettings { method: plan::Method::Shoot, ..task.plan_settings() };
-            let robust_plan_duration_s = plan::solve(&red, &shoot).ok().map(|p| p.duration);
+            let robust_plan_duration_s = design::shoot_duration(&red, &cwc, dt);
             return Ok(RobustDesign {
                 settings: s,
                 iterations,
