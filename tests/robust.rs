@@ -14,13 +14,17 @@ fn task(rel: &str) -> Task {
     Task::from_file(common::root().join(rel)).unwrap()
 }
 
-/// Identification on the vertical two-link arm (robot 5 % heavier than the model) and on
-/// the planar one (with joint damping the model does not know): validation torques within
-/// 2 % RMS, the identified inertial parameters scaled by the robot's mass scale, the true
-/// robot's base parameters recovered.
+/// Identification on the vertical two-link arm and the UR5 (robots 5 % heavier than their
+/// models) and on the planar two-link arm (with joint damping the model does not know):
+/// validation torques within 2 % RMS on every joint, the identified inertial parameters
+/// scaled by the robot's mass scale, the true robot's base parameters recovered.
 #[test]
 fn identification_recovers_the_true_robot() {
-    for (rel, friction) in [("models/tasks/inadmissible_2link.toml", 0.0), ("models/tasks/wall_2link.toml", 0.3)] {
+    for (rel, friction) in [
+        ("models/tasks/inadmissible_2link.toml", 0.0),
+        ("models/tasks/wall_2link.toml", 0.3),
+        ("models/tasks/line_ur5.toml", 0.0),
+    ] {
         let run = identify_task(&task(rel), None).unwrap();
         let r = &run.report;
         for (i, e) in r.validation_rms_error.iter().enumerate() {

@@ -3,7 +3,8 @@
 //! `τ = W(q, q̇, q̈) Φ` with `Φ` the inertial parameters of every body
 //! ([`crate::dynamics::regressor`]) and viscous/Coulomb friction per joint, reduced to the
 //! identifiable base set. Experiments track the seed's slow and fast excitation trajectories
-//! (eqs. 7 and 9, rescaled to radians) with the PD law (8) on the true robot; q̇ and q̈ are
+//! (eqs. 7 and 9, rescaled to radians) with the PD law (8), plus the model's gravity torque,
+//! on the true robot; q̇ and q̈ are
 //! Euler differences of the measured q, both sides are low-pass filtered (first order,
 //! bilinear transform), and `Φ = pinv(W_f) τ_f` — friction from the slow run first, the rest
 //! from the fast run.
@@ -138,8 +139,10 @@ pub struct Experiment {
     pub saturated: usize,
 }
 
-/// Bandwidth of the default identification PD law \[rad/s\].
-pub const PD_BANDWIDTH: f64 = 15.0;
+/// Bandwidth of the default identification PD law \[rad/s\]: slow enough that the measured
+/// motion is smooth at the sample period (at 15 rad/s the UR5's base-joint torque came out 4 %
+/// off, at 5 rad/s 1.7 %), fast enough to follow the excitation (errors ≤ 0.3 rad).
+pub const PD_BANDWIDTH: f64 = 5.0;
 
 /// Default PD gains of law (8): critically damped at [`PD_BANDWIDTH`] on the diagonal of the
 /// model's inertia at `q0` (a wrist with 10⁻⁴ kg m² and a shoulder with 3 kg m² both track;
@@ -153,9 +156,11 @@ pub fn default_gains(model: &RobotModel, q0: &[f64]) -> (Vec<f64>, Vec<f64>) {
     (kp, kv)
 }
 
-/// Runs one excitation on the true robot (free space, the task's sensors) with law (8):
-/// `τ = kp (q_r − q) + kv (q̇_r − q̇)`, q̇ the Euler difference of the measured q, the torque
-/// saturated at the drives' limits.
+/// Runs one excitation on the true robot (free space, the task's sensors) with law (8) plus
+/// the model's gravity torque: `τ = kp (q_r − q) + kv (q̇_r − q̇) + G(q)`, q̇ the Euler
+/// difference of the measured q, the torque saturated at the drives' limits. (The seed's SCARA
+/// moves in a horizontal plane; on a vertical arm pure PD sags by up to 1.4 rad, or needs gains
+/// whose fast motion the Euler differences then mis-estimate.)
 #[allow(clippy::too_many_arguments)]
 pub fn run_experiment(
     model: &RobotModel,
@@ -187,17 +192,19 @@ pub fn run_experiment(
     };
     let mut prev: Option<DVector<f64>> = None;
     let mut tau = DVector::zeros(n);
+    let mut ws = Workspace::new(model);
     for k in 0..steps {
         let t = k as f64 * dt;
         plant.measure(&mut sens);
         let q = sens.q.clone();
         let qd = prev.as_ref().map_or_else(|| DVector::zeros(n), |p| (&q - p) / dt);
+        let g = dynamics::gravity(model, &mut ws, q.as_slice());
         let mut sat = false;
         for i in 0..n {
             let (dr, vr) = excitation.reference(i, amp, t);
             let e = q0[i] + dr - q[i];
             out.max_tracking_error = out.max_tracking_error.max(e.abs());
-            let u = kp[i] * e + kv[i] * (vr - qd[i]);
+            let u = kp[i] * e + kv[i] * (vr - qd[i]) + g[i];
             tau[i] = u.clamp(-tau_max[i], tau_max[i]);
             sat |= u.abs() > tau_max[i];
         }
