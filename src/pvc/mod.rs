@@ -62,6 +62,13 @@ pub fn worst_violation(beta1: &[f64], beta2: &[f64], tau_lo: &[f64], tau_hi: &[f
     })
 }
 
+/// The σ̈ bounds of an impedance law at a measured state: its affine form, then
+/// [`acceleration_bounds`]. Allocation-free.
+pub fn impedance_bounds(impedance: &mut Impedance, m: &Measured, tau_lo: &[f64], tau_hi: &[f64]) -> Bounds {
+    impedance.affine(m);
+    acceleration_bounds(impedance.beta1.as_slice(), impedance.beta2.as_slice(), tau_lo, tau_hi)
+}
+
 /// What to command when the bounds are inadmissible.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -287,13 +294,7 @@ impl Pvc {
 
     /// Bounds at a measured state (computes the impedance's affine form).
     pub fn bounds(&mut self, m: &Measured) -> Bounds {
-        self.impedance.affine(m);
-        acceleration_bounds(
-            self.impedance.beta1.as_slice(),
-            self.impedance.beta2.as_slice(),
-            &self.tau_lo,
-            &self.tau_hi,
-        )
+        impedance_bounds(&mut self.impedance, m, &self.tau_lo, &self.tau_hi)
     }
 
     /// One cycle: nominal σ̈, bounds, clamp or policy. Allocation-free.

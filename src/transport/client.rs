@@ -16,7 +16,7 @@
 use super::wire::{CommandMsg, ErrorMsg, StateMsg};
 use crate::control::{Command, CycleStatus, PathController};
 use crate::impedance::{Impedance, Measured};
-use crate::pvc::{acceleration_bounds, inadmissible_command, Bounds, InadmissiblePolicy};
+use crate::pvc::{impedance_bounds, inadmissible_command, Bounds, InadmissiblePolicy};
 use serde::Serialize;
 use std::sync::mpsc::{channel, Receiver, RecvTimeoutError};
 use std::time::{Duration, Instant};
@@ -83,13 +83,7 @@ impl Guard {
 
     /// The instantaneous σ̈ bounds at the measured state.
     pub fn bounds(&mut self, m: &Measured) -> Bounds {
-        self.impedance.affine(m);
-        acceleration_bounds(
-            self.impedance.beta1.as_slice(),
-            self.impedance.beta2.as_slice(),
-            &self.tau_lo,
-            &self.tau_hi,
-        )
+        impedance_bounds(&mut self.impedance, m, &self.tau_lo, &self.tau_hi)
     }
 
     /// `a` projected onto the bounds (inadmissible bounds: the smaller one, Cahill's
