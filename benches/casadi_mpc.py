@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Peer comparison: pathvel's MPC problem solved with CasADi + IPOPT.
 
-The nonlinear OCP of one MPC cycle on the `wall_2link` task (FORMULATION §7), written out
+The nonlinear OCP of one MPC cycle on the `wall_2link` task (docs/mathematics.md §7), written out
 independently here: the two-link arm's dynamics in closed form (uniform bars, Spong et al.
 §7.4.2 — the `two_link_planar` URDF), the Cartesian impedance law along the line in the path
 frame, the wall's spring–damper contact and the force sensor's low-pass, discretised exactly as

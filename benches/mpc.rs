@@ -4,8 +4,9 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use pathvel::control::{Command, PathController};
-use pathvel::sim::scenario::{mpc_for, ControllerKind, Scenario};
+use pathvel::setup::{impedance_for, mpc_for, Scenario};
 use pathvel::sim::{Plant, Sensors};
+use pathvel::task::ControllerKind;
 use pathvel::task::Task;
 use std::path::Path;
 
@@ -17,7 +18,7 @@ fn bench_mpc(c: &mut Criterion) {
             let mut task = Task::from_file(root.join(rel)).unwrap();
             task.raw.controller.horizon = Some(k);
             let mut sc = Scenario::new(task.clone(), ControllerKind::Mpc, None).unwrap();
-            let mut mpc = mpc_for(&task, &sc.plan, sc.robot.impedance.clone(), Default::default()).unwrap();
+            let mut mpc = mpc_for(&task, &sc.plan, impedance_for(&task).unwrap().0, Default::default()).unwrap();
             let n = sc.plant.n_dof();
             let mut sensors = Sensors::zeros(n);
             let mut cmd = Command::default();

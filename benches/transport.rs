@@ -2,7 +2,7 @@
 //! beside the pathvel service (PVC on `wall_2link`, so the solve is ~1 µs), in the same run; then
 //! 8 robots at 1 kHz at once. Prints p50/p99/max and the share of replies later than 1 ms.
 
-use pathvel::commands::free_port;
+use pathvel::commands::client::free_port;
 use pathvel::transport::client::put_when_matched;
 use pathvel::transport::service::{open, Endpoints, Service};
 use pathvel::transport::wire::{CommandMsg, StateMsg};

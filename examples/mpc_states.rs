@@ -4,8 +4,9 @@
 //! its solve time. Usage: `cargo run --release --example mpc_states -- TASK [EVERY] > FILE`.
 
 use pathvel::control::{Command, PathController};
-use pathvel::sim::scenario::{mpc_for, ControllerKind, Scenario};
+use pathvel::setup::{impedance_for, mpc_for, Scenario};
 use pathvel::sim::{Plant, Sensors};
+use pathvel::task::ControllerKind;
 use pathvel::task::Task;
 use serde_json::json;
 use std::time::Instant;
@@ -16,7 +17,7 @@ fn main() {
     let every: usize = args.get(2).map_or(100, |s| s.parse().expect("EVERY: a number"));
     let task = Task::from_file(file).expect("task");
     let mut sc = Scenario::new(task.clone(), ControllerKind::Pvc, None).expect("scenario");
-    let mut mpc = mpc_for(&task, &sc.plan, sc.robot.impedance.clone(), Default::default()).expect("mpc");
+    let mut mpc = mpc_for(&task, &sc.plan, impedance_for(&task).unwrap().0, Default::default()).expect("mpc");
     let dt = sc.settings.period;
     let n = sc.plant.n_dof();
     let mut sensors = Sensors::zeros(n);
@@ -48,10 +49,10 @@ fn main() {
             }));
         }
         u_prev = cmd.sigma_dd;
-        sc.robot.torques(&sensors, cmd.sigma_dd);
-        if sc.robot.finished {
+        if cmd.finished {
             break;
         }
+        sc.robot.torques(&sensors, cmd.sigma_dd);
         sc.plant.advance(sc.robot.tau_app.as_slice(), dt);
         sc.robot.integrate(cmd.sigma_dd, dt);
     }

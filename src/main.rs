@@ -1,13 +1,14 @@
 //! The `pathvel` command: parses arguments and calls into the library.
 
-use clap::{Parser, Subcommand};
-use nalgebra::Vector3;
-use pathvel::commands::{PlanOptions, SimulateOptions, TuneOptions};
-use pathvel::dynamics::Wrench;
-use pathvel::model::RobotModel;
+use clap::{Args, Parser, Subcommand};
+use pathvel::commands::{client, dynamics, identify, plan, serve, simulate, tune};
+use pathvel::control::InadmissiblePolicy;
+use pathvel::output::tables::{ClientReportText, Files, IdentTable, PlanLine, SummaryTable, SweepTable, TuneTable};
 use pathvel::plan::Method;
-use pathvel::pvc::InadmissiblePolicy;
-use pathvel::sim::scenario::ControllerKind;
+use pathvel::task::ControllerKind;
+use pathvel::transport::service::Endpoints;
+use serde::Serialize;
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -38,44 +39,45 @@ enum Command {
     Identify(IdentifyArgs),
 }
 
-#[derive(clap::Args)]
-struct IdentifyArgs {
-    /// Task file (TOML): the model, the true robot and `[identify]` settings.
+/// `--task FILE`.
+#[derive(Args)]
+struct TaskArg {
+    /// Task file (TOML).
     #[arg(long)]
     task: PathBuf,
-    /// Output folder for identify.csv, identified.json and identify_torques.png.
-    #[arg(long)]
-    out: Option<PathBuf>,
+}
+
+/// `--json` and `--out DIR`.
+#[derive(Args)]
+struct OutputArgs {
     /// Print the JSON summary.
     #[arg(long)]
     json: bool,
+    /// Output folder for the CSV and PNG files.
+    #[arg(long)]
+    out: Option<PathBuf>,
 }
 
-fn identify(args: IdentifyArgs) -> Result<(), String> {
-    use std::io::IsTerminal;
-    let r = pathvel::commands::identify_command(&args.task, args.out.as_deref(), std::io::stderr().is_terminal())?;
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?);
-        return Ok(());
-    }
-    println!("{:<22} {:>12} {:>12} {:>12}", "base parameter", "identified", "robot", "model");
-    for b in &r.base_parameters {
-        println!("{:<22} {:>12.5} {:>12.5} {:>12.5}", b.name, b.identified, b.plant, b.model);
-    }
-    println!("mass scale: identified {:.4}, robot {:.4}", r.mass_scale_identified, r.mass_scale_plant);
-    let e: Vec<String> = r.validation_rms_error.iter().map(|x| format!("{:.2} %", 100.0 * x)).collect();
-    println!(
-        "validation torque RMS error per joint: {} (all joints: {:.2} %)",
-        e.join(", "),
-        100.0 * r.validation_rms_error_total
-    );
-    for f in &r.files {
-        println!("wrote {f}");
-    }
-    Ok(())
+/// `--connect EP`, `--prefix P`: where a client finds the service.
+#[derive(Args)]
+struct ClientArgs {
+    /// Zenoh endpoint of the service (repeatable).
+    #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+    connect: Vec<String>,
+    /// Key prefix.
+    #[arg(long, default_value = "pathvel")]
+    prefix: String,
 }
 
-#[derive(clap::Args)]
+#[derive(Args)]
+struct IdentifyArgs {
+    #[command(flatten)]
+    task: TaskArg,
+    #[command(flatten)]
+    output: OutputArgs,
+}
+
+#[derive(Args)]
 struct ServeArgs {
     /// A task to serve from the start: FILE or FILE=ROBOT (robot id default: the task's name). Repeatable.
     #[arg(long)]
@@ -97,11 +99,10 @@ struct ServeArgs {
     task_base: PathBuf,
 }
 
-#[derive(clap::Args)]
+#[derive(Args)]
 struct SimClientArgs {
-    /// Task file (TOML), sent to the service.
-    #[arg(long)]
-    task: PathBuf,
+    #[command(flatten)]
+    task: TaskArg,
     /// Robot id.
     #[arg(long)]
     robot: String,
@@ -109,21 +110,13 @@ struct SimClientArgs {
     /// bridged by the last plan; a watchdog stops the robot when commands stop coming).
     #[arg(long, default_value = "lockstep")]
     mode: String,
-    /// Zenoh endpoint of the service (repeatable).
-    #[arg(long, default_value = "tcp/127.0.0.1:7447")]
-    connect: Vec<String>,
-    /// Key prefix.
-    #[arg(long, default_value = "pathvel")]
-    prefix: String,
-    /// Print the JSON summary.
-    #[arg(long)]
-    json: bool,
-    /// Output folder for sim.csv and the figures.
-    #[arg(long)]
-    out: Option<PathBuf>,
+    #[command(flatten)]
+    client: ClientArgs,
+    #[command(flatten)]
+    output: OutputArgs,
 }
 
-#[derive(clap::Args)]
+#[derive(Args)]
 struct DemoArgs {
     /// Task file (TOML).
     #[arg(long, default_value = "models/tasks/wall_2link.toml")]
@@ -139,129 +132,21 @@ struct DemoArgs {
     mode: String,
 }
 
-fn print_client_report(r: &pathvel::commands::SimClientReport, json: bool) -> Result<(), String> {
-    if json {
-        let mut v = serde_json::to_value(&r.summary).map_err(|e| e.to_string())?;
-        v["files"] = serde_json::json!(r.files);
-        v["link"] = serde_json::to_value(&r.link).map_err(|e| e.to_string())?;
-        println!("{}", serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?);
-    } else {
-        print!("{}", pathvel::commands::summary_table(std::slice::from_ref(&r.summary)));
-        let l = &r.link;
-        println!(
-            "(solve times are round trips over Zenoh) {}: {} states, {} on time, {} late, {} bridged, {} braked, {} overruns, task put {}x",
-            l.mode, l.states, l.on_time, l.late, l.bridged, l.braked, l.overruns, l.task_puts
-        );
-        for o in &l.outages {
-            let s = |x: Option<f64>| x.map_or("never".to_string(), |v| format!("{v:.3} s"));
-            println!("outage from {:.3} s: stopped {}, commands again {}", o.start_s, s(o.stopped_s), s(o.end_s));
-        }
-        for (kind, n) in &l.errors {
-            println!("service errors {kind}: {n}");
-        }
-        for e in l.first_errors.iter().take(5) {
-            println!("  e.g. {e}");
-        }
-        for f in &r.files {
-            println!("wrote {f}");
-        }
-    }
-    Ok(())
-}
-
-fn serve(args: ServeArgs) -> Result<(), String> {
-    use pathvel::transport::service::{open, Endpoints, Service};
-    let e = Endpoints { listen: args.listen.clone(), connect: args.connect, config_file: args.zenoh_config };
-    let z = open(&e)?;
-    let service = Service::start(z, &args.prefix, &args.task_base)?;
-    for spec in &args.task {
-        let (file, robot) = match spec.split_once('=') {
-            Some((f, r)) => (f.to_string(), Some(r.to_string())),
-            None => (spec.clone(), None),
-        };
-        let task = pathvel::task::Task::from_file(&file).map_err(|e| e.to_string())?;
-        let robot = robot.unwrap_or_else(|| task.name.clone());
-        service.add(&robot, task)?;
-    }
-    eprintln!(
-        "pathvel serve: prefix {}, listening on {}, robots [{}] (put a task on {}/<robot>/task for more; Ctrl-C ends)",
-        args.prefix,
-        args.listen.join(", "),
-        service.robots().join(", "),
-        args.prefix
-    );
-    loop {
-        std::thread::park();
-    }
-}
-
-fn sim_client(args: SimClientArgs) -> Result<(), String> {
-    use std::io::IsTerminal;
-    let o = pathvel::commands::SimClientOptions {
-        task: args.task,
-        robot: args.robot,
-        prefix: args.prefix,
-        endpoints: pathvel::transport::service::Endpoints {
-            listen: Vec::new(),
-            connect: args.connect,
-            config_file: None,
-        },
-        out: args.out,
-        progress: std::io::stderr().is_terminal(),
-        mode: args.mode,
-    };
-    let r = pathvel::commands::sim_client_command(&o)?;
-    print_client_report(&r, args.json)
-}
-
-fn demo(args: DemoArgs) -> Result<(), String> {
-    use std::io::IsTerminal;
-    let r = pathvel::commands::demo_command(&args.task, Some(args.out), std::io::stderr().is_terminal(), &args.mode)?;
-    print_client_report(&r, args.json)
-}
-
-#[derive(clap::Args)]
+#[derive(Args)]
 struct TuneArgs {
-    /// Task file (TOML) with a Cartesian path.
-    #[arg(long)]
-    task: PathBuf,
+    #[command(flatten)]
+    task: TaskArg,
     /// Comma-separated horizons K.
     #[arg(long, value_delimiter = ',', default_value = "1,2,5,10,20,40")]
     horizons: Vec<usize>,
-    /// Print the rows as JSON.
-    #[arg(long)]
-    json: bool,
-    /// Output folder for tune_horizon.csv and tune_horizon.png.
-    #[arg(long)]
-    out: Option<PathBuf>,
+    #[command(flatten)]
+    output: OutputArgs,
 }
 
-fn tune_horizon(args: TuneArgs) -> Result<(), String> {
-    use std::io::IsTerminal;
-    let opts = TuneOptions {
-        task: args.task,
-        horizons: args.horizons,
-        out: args.out,
-        progress: std::io::stderr().is_terminal(),
-    };
-    let (rows, files) = pathvel::commands::tune_horizon_command(&opts)?;
-    if args.json {
-        let v = serde_json::json!({ "runs": rows, "files": files });
-        println!("{}", serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?);
-    } else {
-        print!("{}", pathvel::commands::tune_table(&rows));
-        for f in files {
-            println!("wrote {f}");
-        }
-    }
-    Ok(())
-}
-
-#[derive(clap::Args)]
+#[derive(Args)]
 struct SimulateArgs {
-    /// Task file (TOML) with a Cartesian path.
-    #[arg(long)]
-    task: PathBuf,
+    #[command(flatten)]
+    task: TaskArg,
     /// nominal | pvc | mpc | robust.
     #[arg(long, default_value = "pvc")]
     controller: ControllerKind,
@@ -274,58 +159,14 @@ struct SimulateArgs {
     /// PVC's policy for inadmissible limits: least_violation | decelerate (overrides the task).
     #[arg(long)]
     inadmissible: Option<InadmissiblePolicy>,
-    /// Print the JSON summary.
-    #[arg(long)]
-    json: bool,
-    /// Output folder for sim.csv and the figures.
-    #[arg(long)]
-    out: Option<PathBuf>,
+    #[command(flatten)]
+    output: OutputArgs,
 }
 
-fn simulate(args: SimulateArgs) -> Result<(), String> {
-    use std::io::IsTerminal;
-    let opts = SimulateOptions {
-        task: args.task,
-        controller: args.controller,
-        policy: args.inadmissible,
-        horizon: args.horizon,
-        out: args.out,
-        progress: std::io::stderr().is_terminal(),
-    };
-    if let Some(kinds) = &args.compare {
-        let (rows, files) = pathvel::commands::compare_command(&opts, kinds)?;
-        if args.json {
-            println!("{}", serde_json::to_string_pretty(&rows).map_err(|e| e.to_string())?);
-        } else {
-            print!("{}", pathvel::commands::summary_table(&rows));
-            for f in files {
-                println!("wrote {f}");
-            }
-        }
-        return Ok(());
-    }
-    let (summary, files, robust) = pathvel::commands::simulate_run(&opts)?;
-    if args.json {
-        let mut v = serde_json::to_value(&summary).map_err(|e| e.to_string())?;
-        v["files"] = serde_json::json!(files);
-        if let Some(d) = robust {
-            v["robust"] = serde_json::to_value(&d).map_err(|e| e.to_string())?;
-        }
-        println!("{}", serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?);
-    } else {
-        print!("{}", pathvel::commands::summary_table(&[summary]));
-        for f in files {
-            println!("wrote {f}");
-        }
-    }
-    Ok(())
-}
-
-#[derive(clap::Args)]
+#[derive(Args)]
 struct PlanArgs {
-    /// Task file (TOML).
-    #[arg(long)]
-    task: PathBuf,
+    #[command(flatten)]
+    task: TaskArg,
     /// Grid intervals N (overrides planner.grid).
     #[arg(long)]
     grid: Option<usize>,
@@ -344,69 +185,11 @@ struct PlanArgs {
     /// Write the time/energy trade-off curve (CSV + PNG) instead of one plan.
     #[arg(long)]
     sweep_energy: bool,
-    /// Print a JSON summary.
-    #[arg(long)]
-    json: bool,
-    /// Output folder for CSV and PNG files.
-    #[arg(long)]
-    out: Option<PathBuf>,
+    #[command(flatten)]
+    output: OutputArgs,
 }
 
-fn plan(args: PlanArgs) -> Result<(), String> {
-    let opts = PlanOptions {
-        task: args.task,
-        grid: args.grid,
-        method: args.method,
-        gamma_energy: args.gamma_energy,
-        gamma_rate: args.gamma_rate,
-        out: args.out,
-        sample_period: args.sample_period,
-    };
-    if args.sweep_energy {
-        let (points, files) = pathvel::commands::sweep_energy_command(&opts)?;
-        if args.json {
-            let v = serde_json::json!({ "sweep": points, "files": files });
-            println!("{}", serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?);
-        } else {
-            println!(
-                "{:>12} {:>12} {:>12} {:>10} {:>10}  status",
-                "gamma_energy", "duration_s", "energy", "T/T0", "E/E0"
-            );
-            for p in &points {
-                println!(
-                    "{:>12} {:>12.6} {:>12.6} {:>10.4} {:>10.4}  {}",
-                    p.gamma_energy, p.duration_s, p.energy, p.duration_ratio, p.energy_ratio, p.status
-                );
-            }
-            for f in files {
-                println!("wrote {f}");
-            }
-        }
-        return Ok(());
-    }
-    let (summary, _) = pathvel::commands::plan_command(&opts)?;
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?);
-    } else {
-        println!(
-            "{}: {} on {} intervals: duration {:.6} s, status {}, solve {:.2} ms (sampling {:.2} ms), energy {:.6}",
-            summary.task,
-            summary.method,
-            summary.grid,
-            summary.duration_s,
-            summary.status,
-            summary.solve_ms,
-            summary.sample_ms,
-            summary.energy
-        );
-        for f in &summary.files {
-            println!("wrote {f}");
-        }
-    }
-    Ok(())
-}
-
-#[derive(clap::Args)]
+#[derive(Args)]
 struct DynamicsArgs {
     /// URDF model file.
     #[arg(long)]
@@ -431,37 +214,180 @@ struct DynamicsArgs {
     json: bool,
 }
 
-fn dynamics(args: DynamicsArgs) -> Result<(), String> {
-    let model = RobotModel::from_urdf_file_with_tool(&args.model, args.tool.as_deref()).map_err(|e| e.to_string())?;
-    let wrench = match args.force.as_deref() {
-        None => None,
-        Some([fx, fy, fz]) => Some(Wrench::force(Vector3::new(*fx, *fy, *fz))),
-        Some([fx, fy, fz, mx, my, mz]) => {
-            Some(Wrench { force: Vector3::new(*fx, *fy, *fz), torque: Vector3::new(*mx, *my, *mz) })
-        }
-        Some(other) => return Err(format!("--force takes 3 or 6 numbers, got {}", other.len())),
-    };
-    let report =
-        pathvel::report::dynamics_report(&model, &args.q, args.qd.as_deref(), args.qdd.as_deref(), wrench.as_ref())?;
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?);
-    } else {
-        print!("{report}");
+fn progress() -> bool {
+    std::io::stderr().is_terminal()
+}
+
+/// Prints `value` as pretty JSON.
+fn print_json(value: &impl Serialize) -> Result<(), String> {
+    println!("{}", serde_json::to_string_pretty(value).map_err(|e| e.to_string())?);
+    Ok(())
+}
+
+/// A summary with `extra` keys added at the top level.
+fn with_keys(value: &impl Serialize, extra: &[(&str, serde_json::Value)]) -> Result<serde_json::Value, String> {
+    let mut v = serde_json::to_value(value).map_err(|e| e.to_string())?;
+    for (k, x) in extra {
+        v[*k] = x.clone();
     }
+    Ok(v)
+}
+
+fn to_value(value: &impl Serialize) -> Result<serde_json::Value, String> {
+    serde_json::to_value(value).map_err(|e| e.to_string())
+}
+
+fn identify_verb(a: IdentifyArgs) -> Result<(), String> {
+    let r = identify::identify_command(&a.task.task, a.output.out.as_deref(), progress())?;
+    if a.output.json {
+        return print_json(&r);
+    }
+    print!("{}", IdentTable(&r));
+    Ok(())
+}
+
+fn serve_verb(a: ServeArgs) -> Result<(), String> {
+    let o = serve::ServeOptions {
+        tasks: a.task,
+        endpoints: Endpoints { listen: a.listen.clone(), connect: a.connect, config_file: a.zenoh_config },
+        prefix: a.prefix.clone(),
+        task_base: a.task_base,
+    };
+    let service = serve::serve_command(&o)?;
+    eprintln!(
+        "pathvel serve: prefix {}, listening on {}, robots [{}] (put a task on {}/<robot>/task for more; Ctrl-C ends)",
+        a.prefix,
+        a.listen.join(", "),
+        service.robots().join(", "),
+        a.prefix
+    );
+    loop {
+        std::thread::park();
+    }
+}
+
+fn print_client_report(r: &pathvel::transport::client::SimClientReport, json: bool) -> Result<(), String> {
+    if json {
+        return print_json(&with_keys(
+            &r.summary,
+            &[("files", serde_json::json!(r.files)), ("link", to_value(&r.link)?)],
+        )?);
+    }
+    print!("{}", ClientReportText(r));
+    Ok(())
+}
+
+fn sim_client_verb(a: SimClientArgs) -> Result<(), String> {
+    let o = client::SimClientOptions {
+        task: a.task.task,
+        robot: a.robot,
+        prefix: a.client.prefix,
+        endpoints: Endpoints { listen: Vec::new(), connect: a.client.connect, config_file: None },
+        out: a.output.out,
+        progress: progress(),
+        mode: a.mode,
+    };
+    let r = client::sim_client_command(&o)?;
+    print_client_report(&r, a.output.json)
+}
+
+fn demo_verb(a: DemoArgs) -> Result<(), String> {
+    let r = client::demo_command(&a.task, Some(a.out), progress(), &a.mode)?;
+    print_client_report(&r, a.json)
+}
+
+fn tune_verb(a: TuneArgs) -> Result<(), String> {
+    let opts = tune::TuneOptions { task: a.task.task, horizons: a.horizons, out: a.output.out, progress: progress() };
+    let (rows, files) = tune::tune_horizon_command(&opts)?;
+    if a.output.json {
+        return print_json(&serde_json::json!({ "runs": rows, "files": files }));
+    }
+    print!("{}{}", TuneTable(&rows), Files(&files));
+    Ok(())
+}
+
+fn simulate_verb(a: SimulateArgs) -> Result<(), String> {
+    let opts = simulate::SimulateOptions {
+        task: a.task.task,
+        controller: a.controller,
+        policy: a.inadmissible,
+        horizon: a.horizon,
+        out: a.output.out,
+        progress: progress(),
+    };
+    if let Some(kinds) = &a.compare {
+        let (rows, files) = simulate::compare_command(&opts, kinds)?;
+        if a.output.json {
+            return print_json(&rows);
+        }
+        print!("{}{}", SummaryTable(&rows), Files(&files));
+        return Ok(());
+    }
+    let (summary, files, robust) = simulate::simulate_run(&opts)?;
+    if a.output.json {
+        let mut extra = vec![("files", serde_json::json!(files))];
+        if let Some(d) = robust {
+            extra.push(("robust", to_value(&d)?));
+        }
+        return print_json(&with_keys(&summary, &extra)?);
+    }
+    print!("{}{}", SummaryTable(&[summary]), Files(&files));
+    Ok(())
+}
+
+fn plan_verb(a: PlanArgs) -> Result<(), String> {
+    let opts = plan::PlanOptions {
+        task: a.task.task,
+        grid: a.grid,
+        method: a.method,
+        gamma_energy: a.gamma_energy,
+        gamma_rate: a.gamma_rate,
+        out: a.output.out,
+        sample_period: a.sample_period,
+    };
+    if a.sweep_energy {
+        let (points, files) = plan::sweep_energy_command(&opts)?;
+        if a.output.json {
+            return print_json(&serde_json::json!({ "sweep": points, "files": files }));
+        }
+        print!("{}{}", SweepTable(&points), Files(&files));
+        return Ok(());
+    }
+    let (summary, _) = plan::plan_command(&opts)?;
+    if a.output.json {
+        return print_json(&summary);
+    }
+    print!("{}", PlanLine(&summary));
+    Ok(())
+}
+
+fn dynamics_verb(a: DynamicsArgs) -> Result<(), String> {
+    let report = dynamics::dynamics_command(
+        &a.model,
+        a.tool.as_deref(),
+        &a.q,
+        a.qd.as_deref(),
+        a.qdd.as_deref(),
+        a.force.as_deref(),
+    )?;
+    if a.json {
+        return print_json(&report);
+    }
+    print!("{report}");
     Ok(())
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Dynamics(args) => dynamics(args),
-        Command::Plan(args) => plan(args),
-        Command::Simulate(args) => simulate(args),
-        Command::TuneHorizon(args) => tune_horizon(args),
-        Command::Serve(args) => serve(args),
-        Command::SimClient(args) => sim_client(args),
-        Command::Demo(args) => demo(args),
-        Command::Identify(args) => identify(args),
+        Command::Dynamics(a) => dynamics_verb(a),
+        Command::Plan(a) => plan_verb(a),
+        Command::Simulate(a) => simulate_verb(a),
+        Command::TuneHorizon(a) => tune_verb(a),
+        Command::Serve(a) => serve_verb(a),
+        Command::SimClient(a) => sim_client_verb(a),
+        Command::Demo(a) => demo_verb(a),
+        Command::Identify(a) => identify_verb(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

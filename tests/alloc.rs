@@ -119,7 +119,8 @@ fn path_evaluation_in_the_loop_allocates_nothing() {
 
 #[test]
 fn closed_loop_cycle_allocates_nothing() {
-    use pathvel::sim::scenario::{ControllerKind, Scenario};
+    use pathvel::setup::Scenario;
+    use pathvel::task::ControllerKind;
     for (rel, kind) in [
         ("models/tasks/wall_2link.toml", ControllerKind::Pvc),
         ("models/tasks/inadmissible_2link.toml", ControllerKind::Pvc),
@@ -133,10 +134,10 @@ fn closed_loop_cycle_allocates_nothing() {
         let task = pathvel::task::Task::from_file(common::root().join(rel)).unwrap();
         let mut sc = Scenario::new(task, kind, None).unwrap();
         let mut stepper = common::Stepper::new(&sc);
-        stepper.cycle(&mut sc, 0);
+        stepper.cycle(&mut sc);
         let count = allocations_in(|| {
-            for k in 1..300 {
-                stepper.cycle(&mut sc, k);
+            for _ in 1..300 {
+                stepper.cycle(&mut sc);
             }
         });
         assert_eq!(count, 0, "{rel}: {count} allocations in 299 control cycles");

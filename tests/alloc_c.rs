@@ -7,7 +7,8 @@
 
 mod common;
 
-use pathvel::sim::scenario::{ControllerKind, Scenario};
+use pathvel::setup::Scenario;
+use pathvel::task::ControllerKind;
 use std::ffi::c_void;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
@@ -94,11 +95,11 @@ fn mpc_cycle_calls_no_c_allocator() {
         let task = pathvel::task::Task::from_file(common::root().join(rel)).unwrap();
         let mut sc = Scenario::new(task, ControllerKind::Mpc, None).unwrap();
         let mut stepper = common::Stepper::new(&sc);
-        stepper.cycle(&mut sc, 0);
+        stepper.cycle(&mut sc);
         CALLS.store(0, Ordering::SeqCst);
         COUNTING.store(true, Ordering::SeqCst);
-        for k in 1..200 {
-            stepper.cycle(&mut sc, k);
+        for _ in 1..200 {
+            stepper.cycle(&mut sc);
         }
         COUNTING.store(false, Ordering::SeqCst);
         let calls = CALLS.load(Ordering::SeqCst);

@@ -7,11 +7,11 @@ mod common;
 
 use common::{root, Rng};
 use nalgebra::Vector3;
-use pathvel::control::{Command, PathController};
-use pathvel::impedance::Measured;
-use pathvel::sim::closed_loop::{self, LoopSettings, RobotSide};
-use pathvel::sim::scenario::impedance_for;
-use pathvel::sim::{Environment, SensorSettings, SimPlant};
+use pathvel::control::{Command, Measured, PathController};
+use pathvel::environment::Environment;
+use pathvel::setup::impedance_for;
+use pathvel::sim::closed_loop::{self, LoopSettings, RobotSide, SimulatedClock};
+use pathvel::sim::{SensorSettings, SimPlant};
 use pathvel::task::Task;
 
 fn task(rel: &str) -> Task {
@@ -32,10 +32,10 @@ fn affine_form_matches_direct_inverse_dynamics() {
             let qd = rng.vec(n, -1.0, 1.0);
             let force = Vector3::new(rng.uniform(-2.0, 2.0), rng.uniform(-2.0, 2.0), rng.uniform(-2.0, 2.0));
             let m = Measured { sigma: rng.uniform(0.0, len), sigma_d: rng.uniform(0.0, 1.0), q: &q, qd: &qd, force };
-            imp.affine(&m);
+            imp.affine(m.sigma, m.sigma_d, m.q, m.qd, &m.force);
             for sdd in [-3.0, 0.0, 0.7, 5.0] {
                 imp.torque_from_affine(sdd, &mut tau);
-                imp.torque(&m, sdd, &mut direct);
+                imp.torque(m.sigma, m.sigma_d, m.q, m.qd, &m.force, sdd, &mut direct);
                 for i in 0..n {
                     let scale = direct[i].abs().max(1.0);
                     assert!(
@@ -72,20 +72,21 @@ fn perfect_model_deviation_follows_the_target_impedance() {
     let q_start = [q0[0] + 0.01, q0[1] - 0.015];
     let mut plant =
         SimPlant::new((*t.model).clone(), Environment::default(), SensorSettings::default(), &q_start, 1e-4);
-    let mut robot = RobotSide::new(imp, 0.0, t.path.range().1, &[1e9, 1e9]);
+    let mut robot = RobotSide::impedance(imp.clone(), 0.0, t.path.range().1, &[1e9, 1e9]);
     robot.sigma_d = 0.2;
     let settings = LoopSettings { period: 1e-3, max_time: 1.0, settle_time: 0.0 };
-    let log = closed_loop::run(&mut Coast, &mut plant, &mut robot, &settings, None);
+    let log = closed_loop::run(&mut Coast, &mut plant, &mut robot, &settings, &mut SimulatedClock, None);
     assert!(log.cycles() > 900);
-    let s = robot.impedance.settings().clone();
+    let mut imp = imp;
+    let s = imp.settings().clone();
     let dt = 1e-3;
     // Initial deviation and rate from the first two samples' analytic neighbourhood: use the
     // logged deviation at k = 0 and its rate from the impedance law's own measurement.
     let e0 = [log.error[0], log.error[1]];
     // ė_D(0): the plant starts at rest, the reference moves at 0.2 m/s along the tangent.
     let m0 = Measured { sigma: 0.0, sigma_d: 0.2, q: &q_start, qd: &[0.0, 0.0], force: Vector3::zeros() };
-    robot.impedance.affine(&m0);
-    let ed0 = [robot.impedance.deviation.ed[0], robot.impedance.deviation.ed[1]];
+    imp.affine(m0.sigma, m0.sigma_d, m0.q, m0.qd, &m0.force);
+    let ed0 = [imp.deviation.ed[0], imp.deviation.ed[1]];
     for axis in 0..2 {
         let w = (s.stiffness[axis] / s.mass[axis]).sqrt();
         let mut worst: f64 = 0.0;

@@ -4,14 +4,15 @@
 mod common;
 
 use nalgebra::Vector3;
-use pathvel::control::{Command, CycleStatus, PathController};
-use pathvel::impedance::Measured;
+use pathvel::control::{Command, CycleStatus, Fallback, Measured, PathController};
+use pathvel::environment::Environment;
 use pathvel::mpc::predict::Rollout;
-use pathvel::mpc::{Fallback, Mpc};
-use pathvel::sim::closed_loop::{RobotSide, SimSummary};
-use pathvel::sim::scenario::{environment, impedance_for, mpc_for, ControllerKind, Scenario};
-use pathvel::sim::{Environment, Plant, SensorSettings, Sensors, SimPlant};
-use pathvel::task::Task;
+use pathvel::mpc::Mpc;
+use pathvel::setup::{environment, impedance_for, mpc_for, Scenario};
+use pathvel::sim::closed_loop::RobotSide;
+use pathvel::sim::summary::SimSummary;
+use pathvel::sim::{Plant, SensorSettings, Sensors, SimPlant};
+use pathvel::task::{ControllerKind, Task};
 
 fn task(rel: &str) -> Task {
     Task::from_file(common::root().join(rel)).unwrap()
@@ -19,7 +20,8 @@ fn task(rel: &str) -> Task {
 
 fn mpc_of(t: &Task) -> (Scenario, Mpc) {
     let sc = Scenario::new(t.clone(), ControllerKind::Pvc, None).unwrap();
-    let mpc = mpc_for(t, &sc.plan, sc.robot.impedance.clone(), Default::default()).unwrap();
+    let (imp, _) = impedance_for(t).unwrap();
+    let mpc = mpc_for(t, &sc.plan, imp, Default::default()).unwrap();
     (sc, mpc)
 }
 
@@ -41,7 +43,7 @@ fn prediction_matches_the_simulator_on_the_model() {
         let sensors = SensorSettings { force_filter_s: 0.0, force_noise_n: 0.0, encoder_resolution: 0.0, seed: 1 };
         let mut plant = SimPlant::new(model, Environment::default(), sensors, &q0, 2.5e-4);
         let (s0, sf) = t.path.range();
-        let mut robot = RobotSide::new(imp, s0, sf, &[1e9; 2]);
+        let mut robot = RobotSide::impedance(imp, s0, sf, &[1e9; 2]);
         let mut sens = Sensors::zeros(2);
         let dt = 1e-3;
         for k in 0..(stages * 2) {
@@ -106,7 +108,7 @@ fn fallbacks_are_finite_and_not_sticky() {
 #[test]
 fn over_budget_falls_back_within_bounds() {
     let mut t = task("models/tasks/wall_2link.toml");
-    t.raw.controller.extra.insert("time_budget_us".into(), toml::Value::Float(1e-3));
+    t.raw.controller.time_budget_us = Some(1e-3);
     let (sc, mut mpc) = mpc_of(&t);
     let mut plant = sc.plant.clone();
     let mut robot = sc.robot.clone();
@@ -129,9 +131,9 @@ fn over_budget_falls_back_within_bounds() {
 /// Unknown or invalid `[controller]` keys are rejected with the key's name.
 #[test]
 fn bad_settings_are_named() {
-    let mut t = task("models/tasks/wall_2link.toml");
-    t.raw.controller.extra.insert("step".into(), toml::Value::Float(0.01));
-    let err = Scenario::new(t, ControllerKind::Mpc, None).err().unwrap();
+    let text = std::fs::read_to_string(common::root().join("models/tasks/wall_2link.toml")).unwrap();
+    let text = format!("{text}\n[controller]\nstep = 0.01\n");
+    let err = Task::from_toml(&text, "wall_2link.toml", &common::root().join("models/tasks")).unwrap_err().to_string();
     assert!(err.contains("step"), "{err}");
     let mut t = task("models/tasks/wall_2link.toml");
     t.raw.controller.horizon = Some(0);

@@ -6,11 +6,12 @@ mod common;
 
 use common::{root, Rng};
 use nalgebra::Vector3;
-use pathvel::control::CycleStatus;
-use pathvel::impedance::Measured;
-use pathvel::pvc::{acceleration_bounds, inadmissible_command, worst_violation, InadmissiblePolicy};
-use pathvel::sim::closed_loop::{torque_violation, SimSummary};
-use pathvel::sim::scenario::{impedance_for, ControllerKind, Scenario};
+use pathvel::control::{
+    acceleration_bounds, inadmissible_command, worst_violation, CycleStatus, InadmissiblePolicy, Measured,
+};
+use pathvel::setup::{impedance_for, Scenario};
+use pathvel::sim::summary::{torque_violation, SimSummary};
+use pathvel::task::ControllerKind;
 use pathvel::task::Task;
 
 fn task(rel: &str) -> Task {
@@ -41,14 +42,14 @@ fn bounds_keep_every_joint_within_limits_and_are_tight() {
                 qd: &qd,
                 force,
             };
-            imp.affine(&m);
+            imp.affine(m.sigma, m.sigma_d, m.q, m.qd, &m.force);
             let b = acceleration_bounds(imp.beta1.as_slice(), imp.beta2.as_slice(), &lo, &lim);
             if !b.admissible {
                 inadmissible += 1;
                 // Whatever σ̈: some joint is beyond its limit (direct torque).
                 for sdd in [b.lo, b.hi, 0.5 * (b.lo + b.hi)] {
                     let sdd = if sdd.is_finite() { sdd } else { 0.0 };
-                    imp.torque(&m, sdd, &mut tau);
+                    imp.torque(m.sigma, m.sigma_d, m.q, m.qd, &m.force, sdd, &mut tau);
                     assert!(
                         tau.iter().zip(&lim).any(|(t, l)| t.abs() > l - 1e-9),
                         "{rel}: inadmissible but σ̈ = {sdd} fits"
@@ -73,7 +74,7 @@ fn bounds_keep_every_joint_within_limits_and_are_tight() {
             }
             admissible += 1;
             for sdd in [b.lo, b.hi] {
-                imp.torque(&m, sdd, &mut tau);
+                imp.torque(m.sigma, m.sigma_d, m.q, m.qd, &m.force, sdd, &mut tau);
                 for i in 0..n {
                     assert!(tau[i].abs() <= lim[i] * (1.0 + 1e-9), "{rel}: joint {i} τ = {} at σ̈ = {sdd}", tau[i]);
                 }
@@ -82,7 +83,7 @@ fn bounds_keep_every_joint_within_limits_and_are_tight() {
             for (sdd, d) in [(b.lo, -1e-6), (b.hi, 1e-6)] {
                 if sdd.is_finite() {
                     let s = sdd + d * sdd.abs().max(1.0);
-                    imp.torque(&m, s, &mut tau);
+                    imp.torque(m.sigma, m.sigma_d, m.q, m.qd, &m.force, s, &mut tau);
                     assert!(tau.iter().zip(&lim).any(|(t, l)| t.abs() > *l), "{rel}: bound {sdd} not tight");
                 }
             }
@@ -170,7 +171,7 @@ fn decelerate_policy_is_named_and_selectable() {
             qd: &qd,
             force: Vector3::zeros(),
         };
-        imp.affine(&m);
+        imp.affine(m.sigma, m.sigma_d, m.q, m.qd, &m.force);
         let (b1, b2) = (imp.beta1.as_slice(), imp.beta2.as_slice());
         let b = acceleration_bounds(b1, b2, &lo, &lim);
         if b.admissible || b.lo <= b.hi {

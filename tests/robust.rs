@@ -4,11 +4,11 @@
 
 mod common;
 
+use pathvel::identify::Lowpass;
 use pathvel::plan::PathSamples;
 use pathvel::robust::design::{error_response, select_gain, shoot_duration, Cwc, GAIN_BAND};
-use pathvel::robust::ident::{identify_task, Lowpass};
-use pathvel::sim::scenario::{ControllerKind, Scenario};
-use pathvel::task::Task;
+use pathvel::setup::{identify_task, Scenario};
+use pathvel::task::{ControllerKind, Task};
 
 fn task(rel: &str) -> Task {
     Task::from_file(common::root().join(rel)).unwrap()
@@ -120,7 +120,7 @@ fn robust_keeps_the_tolerance_and_the_limits_where_pvc_violates() {
     for eps in [None, Some(1e-3), Some(4e-3)] {
         let mut t = task(rel);
         if let Some(e) = eps {
-            t.raw.robust.insert("tolerance_rad".into(), toml::Value::Float(e));
+            t.raw.robust.tolerance_rad = Some(e);
         }
         let mut sc = Scenario::new(t, ControllerKind::Robust, None).unwrap();
         let eps = sc.robust.as_ref().unwrap().settings.tolerance_rad;
@@ -141,15 +141,16 @@ fn robust_refuses_walls_and_names_bad_settings() {
     let err = Scenario::new(task("models/tasks/wall_2link.toml"), ControllerKind::Robust, None).err().unwrap();
     assert!(err.contains("walls"), "{err}");
     let mut t = task("models/tasks/inadmissible_2link.toml");
-    t.raw.robust.insert("tolerance_rad".into(), toml::Value::Float(-1.0));
+    t.raw.robust.tolerance_rad = Some(-1.0);
     let err = Scenario::new(t, ControllerKind::Robust, None).err().unwrap();
     assert!(err.contains("tolerance_rad"), "{err}");
-    let mut t = task("models/tasks/inadmissible_2link.toml");
-    t.raw.robust.insert("tolerence".into(), toml::Value::Float(1.0));
-    let err = Scenario::new(t, ControllerKind::Robust, None).err().unwrap();
+    let text = std::fs::read_to_string(common::root().join("models/tasks/inadmissible_2link.toml")).unwrap();
+    let text = format!("{text}\n[robust]\ntolerence = 1.0\n");
+    let dir = common::root().join("models/tasks");
+    let err = Task::from_toml(&text, "inadmissible_2link.toml", &dir).unwrap_err().to_string();
     assert!(err.contains("tolerence"), "{err}");
     let mut t = task("models/tasks/inadmissible_2link.toml");
-    t.raw.identify.insert("cutoff_rad_s".into(), toml::Value::Float(0.0));
+    t.raw.identify.cutoff_rad_s = Some(0.0);
     let err = identify_task(&t, None).err().unwrap();
     assert!(err.contains("cutoff_rad_s"), "{err}");
 }

@@ -6,8 +6,9 @@ mod common;
 use common::{model, Rng};
 use nalgebra::{DVector, Vector3};
 use pathvel::dynamics::{self, Workspace};
+use pathvel::environment::{Environment, Wall};
 use pathvel::model::Friction;
-use pathvel::sim::{Environment, Plant, SensorSettings, Sensors, SimPlant, Wall};
+use pathvel::sim::{Plant, SensorSettings, Sensors, SimPlant};
 
 #[test]
 fn unforced_frictionless_simulation_conserves_energy() {

@@ -4,9 +4,9 @@
 
 mod common;
 
-use pathvel::commands::{free_port, sim_client_command, SimClientOptions};
-use pathvel::sim::scenario::{ControllerKind, Scenario};
-use pathvel::task::Task;
+use pathvel::commands::client::{free_port, sim_client_command, SimClientOptions};
+use pathvel::setup::Scenario;
+use pathvel::task::{ControllerKind, Task};
 use pathvel::transport::service::{open, Endpoints, Service};
 use pathvel::transport::session::RobotSession;
 use pathvel::transport::wire::{parse_state, ErrorKind, ErrorMsg, StateMsg, MAX_PAYLOAD};
@@ -91,7 +91,7 @@ fn endpoints(port: u16, listen: bool) -> Endpoints {
 #[test]
 fn a_robust_task_is_refused_by_the_service_with_its_reason() {
     let mut t = task("models/tasks/inadmissible_2link.toml");
-    t.raw.controller.kind = Some("robust".into());
+    t.raw.controller.kind = Some(ControllerKind::Robust);
     let err = RobotSession::new("r", t).err().expect("refused");
     assert!(err.contains("not served over Zenoh"), "{err}");
 }

@@ -1,4 +1,4 @@
-//! Rigid-body dynamics and kinematics of a serial chain (FORMULATION.md §1).
+//! Rigid-body dynamics and kinematics of a serial chain (docs/mathematics.md §1).
 //!
 //! ```text
 //! tau = M(q) qdd + C(q, qd) qd + Fv qd + Fs sgn(qd) + G(q) - J(q)^T f_ext
@@ -24,6 +24,8 @@
 //! # Panics
 //! Every function panics when a slice argument does not have `model.n_dof()` entries:
 //! dimensions are checked where data enters the library (CLI, task files, messages).
+
+pub mod report;
 
 use crate::model::{JointCache, JointKind, RobotModel};
 use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3, Vector6};
@@ -391,7 +393,7 @@ pub fn gravity<'w>(model: &RobotModel, ws: &'w mut Workspace, q: &[f64]) -> &'w 
 }
 
 /// `M(q) a + C(q, v) v` without gravity or friction \[N m\]: with `v = q'(s)`, `a = q''(s)`
-/// this is the path coefficient `c(s)` of FORMULATION §2; with `v = 0`, `a = q'(s)` it is `m(s)`.
+/// this is the path coefficient `c(s)` of docs/mathematics.md §2; with `v = 0`, `a = q'(s)` it is `m(s)`.
 pub fn velocity_product<'w>(
     model: &RobotModel,
     ws: &'w mut Workspace,

@@ -1,5 +1,5 @@
-//! Cartesian impedance control along a path, in the rotating path frame (FORMULATION §5,
-//! seed 000 eqs. 12, 17–22).
+//! Cartesian impedance control along a path, in the rotating path frame
+//! (docs/mathematics.md §5).
 //!
 //! Reference `x_r(σ) = c(σ) + δ n(σ)` (the curve `c`, optionally offset by `δ` along the
 //! path-frame normal, e.g. into a wall). With the path frame `R(σ)` (first `d` columns:
@@ -21,7 +21,8 @@
 //! τ = M̂ q̈* + Ĉ q̇ + Ĝ + F̂(q̇) − Jᵀ F  =  β1(q, σ) σ̈ + β2(σ, σ̇, q, q̇, F)      (6)
 //! ```
 //!
-//! [`Impedance::affine`] computes `β1, β2` (CRBA + RNEA bias);
+//! [`PathReference`] is the reference geometry alone (the closed loop logs the deviation from
+//! it whatever law runs). [`Impedance::affine`] computes `β1, β2` (CRBA + RNEA bias);
 //! [`Impedance::torque`] evaluates `τ(σ̈)` directly (inverse dynamics by RNEA) and serves
 //! as the independent check of the affine form. Both allocate nothing after
 //! [`Impedance::new`].
@@ -44,7 +45,7 @@ pub enum ImpedanceError {
 /// Target impedance and the gains of the remaining task directions.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ImpedanceSettings {
-    /// `diag(K_v)` along (tangent, normal[, binormal]) \[N/m\] (seed: 750, 30).
+    /// `diag(K_v)` along (tangent, normal[, binormal]) \[N/m\] (Jia et al.: 750, 30).
     pub stiffness: Vec<f64>,
     /// `diag(D_v)` \[N s/m\].
     pub damping: Vec<f64>,
@@ -105,19 +106,60 @@ impl ImpedanceSettings {
     }
 }
 
-/// The controller's view of the robot and path at one instant.
-#[derive(Debug, Clone, Copy)]
-pub struct Measured<'a> {
-    /// Path position of the reference σ \[m\].
-    pub sigma: f64,
-    /// Path speed σ̇ \[m/s\].
-    pub sigma_d: f64,
-    /// Joint positions \[rad\].
-    pub q: &'a [f64],
-    /// Joint velocities \[rad/s\].
-    pub qd: &'a [f64],
-    /// Force the environment applies to the tool, world axes \[N\].
-    pub force: Vector3<f64>,
+/// The reference `x_r(σ) = c(σ) + δ n(σ)` along a curve and its path frame, clamped to the
+/// path: the geometry of the impedance law, and what the closed loop measures the tool
+/// against (whatever law the robot runs).
+#[derive(Debug, Clone)]
+pub struct PathReference {
+    curve: Curve,
+    normal: FrameNormal,
+    offset: f64,
+    range: (f64, f64),
+    dims: usize,
+}
+
+impl PathReference {
+    /// The curve with its frame normal, offset `δ` \[m\] along the frame normal, and the task
+    /// dimension `dims` (2: planar, the binormal is not regulated; 3: spatial).
+    pub fn new(curve: Curve, normal: FrameNormal, offset: f64, dims: usize) -> Self {
+        let range = (0.0, curve.length());
+        Self { curve, normal, offset, range, dims }
+    }
+
+    /// Reference point, its σ-derivatives and the frame at `σ` (clamped to the path).
+    pub fn at(&self, sigma: f64) -> (CurvePoint, PathFrame) {
+        let cp = self.curve.eval(sigma.clamp(self.range.0, self.range.1));
+        let f = PathFrame::at(&cp, self.normal);
+        let off = self.offset;
+        let point = CurvePoint {
+            p: cp.p + f.r.column(1) * off,
+            d1: cp.d1 + f.dr.column(1) * off,
+            d2: cp.d2 + f.ddr.column(1) * off,
+            d3: cp.d3,
+        };
+        (point, f)
+    }
+
+    /// Task dimension (2 planar, 3 spatial).
+    pub fn dims(&self) -> usize {
+        self.dims
+    }
+
+    /// The path frame's normal rule.
+    pub fn frame_normal(&self) -> FrameNormal {
+        self.normal
+    }
+
+    /// `e_D = Rᵀ (x − x_r(σ))` for a tool position `x` (the binormal entry zero for a planar
+    /// task) and the reference point `x_r(σ)`.
+    pub fn deviation(&self, sigma: f64, x: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+        let (xr, frame) = self.at(sigma);
+        let mut e = frame.r.transpose() * (x - xr.p);
+        if self.dims == 2 {
+            e.z = 0.0;
+        }
+        (e, xr.p)
+    }
 }
 
 /// Deviation from the reference in the path frame (entries beyond `d` are zero).
@@ -139,15 +181,13 @@ pub struct Deviation {
 #[derive(Debug, Clone)]
 pub struct Impedance {
     model: Arc<RobotModel>,
-    curve: Curve,
-    normal: FrameNormal,
+    reference: PathReference,
     settings: ImpedanceSettings,
     d: usize,
     /// Fixed world basis of the translational task space (columns; `d` used).
     basis: Matrix3<f64>,
     /// Orientation reference, when the orientation is controlled.
     orientation: Option<Matrix3<f64>>,
-    range: (f64, f64),
     ws: Workspace,
     /// Task Jacobian, `m × n`.
     jt: DMatrix<f64>,
@@ -166,6 +206,13 @@ pub struct Impedance {
     pub beta2: DVector<f64>,
     /// Deviation of the last call.
     pub deviation: Deviation,
+}
+
+/// The reference state and the measured force of one evaluation.
+struct LawInput {
+    sigma: f64,
+    sigma_d: f64,
+    force: Vector3<f64>,
 }
 
 /// Kinematic quantities of one evaluation.
@@ -216,15 +263,13 @@ impl Impedance {
             None
         };
         let m = d + if orientation.is_some() { 3 } else { 0 };
-        let range = (0.0, curve.length());
+        let reference = PathReference::new(curve, normal, settings.normal_offset, d);
         Ok(Self {
-            curve,
-            normal,
+            reference,
             settings,
             d,
             basis,
             orientation,
-            range,
             ws,
             jt: DMatrix::zeros(m, n),
             gram: DMatrix::zeros(m, m),
@@ -263,16 +308,12 @@ impl Impedance {
 
     /// Reference point, its σ-derivatives and the frame at `σ` (clamped to the path).
     pub fn reference(&self, sigma: f64) -> (CurvePoint, PathFrame) {
-        let cp = self.curve.eval(sigma.clamp(self.range.0, self.range.1));
-        let f = PathFrame::at(&cp, self.normal);
-        let off = self.settings.normal_offset;
-        let point = CurvePoint {
-            p: cp.p + f.r.column(1) * off,
-            d1: cp.d1 + f.dr.column(1) * off,
-            d2: cp.d2 + f.ddr.column(1) * off,
-            d3: cp.d3,
-        };
-        (point, f)
+        self.reference.at(sigma)
+    }
+
+    /// The reference geometry.
+    pub fn path_reference(&self) -> &PathReference {
+        &self.reference
     }
 
     fn mask(&self, mut v: Vector3<f64>) -> Vector3<f64> {
@@ -331,15 +372,15 @@ impl Impedance {
 
     /// Desired tool accelerations split in the σ̈-free part and the σ̈ coefficient, plus
     /// the deviation. Uses the frame at σ.
-    fn task_acceleration(&mut self, m: &Measured, k: &Kin) -> (Vector3<f64>, Vector3<f64>) {
-        let (xr, f) = self.reference(m.sigma);
-        let sd = m.sigma_d;
+    fn task_acceleration(&mut self, x: &LawInput, k: &Kin) -> (Vector3<f64>, Vector3<f64>) {
+        let (xr, f) = self.reference(x.sigma);
+        let sd = x.sigma_d;
         let e = k.x - xr.p;
         let ed = k.xd - xr.d1 * sd;
         let rd = f.dr * sd;
         let e_d = self.mask(f.r.transpose() * e);
         let ed_d = self.mask(rd.transpose() * e + f.r.transpose() * ed);
-        let f_d = self.mask(f.r.transpose() * m.force);
+        let f_d = self.mask(f.r.transpose() * x.force);
         let edd_d = self.target(&e_d, &ed_d, &f_d);
         // ë = R (ë_D − R̈ᵀ e − 2 Ṙᵀ ė), R̈ = R' σ̈ + R'' σ̇².
         let free = f.r * self.mask(edd_d - (f.ddr * (sd * sd)).transpose() * e - 2.0 * rd.transpose() * ed);
@@ -430,34 +471,37 @@ impl Impedance {
         }
     }
 
-    fn check(&self, m: &Measured) -> bool {
+    fn check(&self, q: &[f64], qd: &[f64]) -> bool {
         let n = self.model.n_dof();
-        m.q.len() == n && m.qd.len() == n
+        q.len() == n && qd.len() == n
     }
 
-    /// Computes `β1`, `β2` of (6) into [`Self::beta1`], [`Self::beta2`] (and the deviation).
+    /// Computes `β1`, `β2` of (6) into [`Self::beta1`], [`Self::beta2`] (and the deviation) at
+    /// the reference state `(σ, σ̇)` \[m, m/s\], the joints `(q, q̇)` and the measured force `F`
+    /// on the tool (world axes) \[N\].
     ///
     /// # Panics
     /// If `q` or `qd` do not have one entry per joint (callers validate inputs).
-    pub fn affine(&mut self, m: &Measured) {
-        assert!(self.check(m), "impedance: q/qd length differs from the model's joints");
-        let k = self.kinematics(m.q, m.qd);
+    pub fn affine(&mut self, sigma: f64, sigma_d: f64, q: &[f64], qd: &[f64], force: &Vector3<f64>) {
+        assert!(self.check(q, qd), "impedance: q/qd length differs from the model's joints");
+        let k = self.kinematics(q, qd);
         self.factor();
-        let (free, coef) = self.task_acceleration(m, &k);
+        let x = LawInput { sigma, sigma_d, force: *force };
+        let (free, coef) = self.task_acceleration(&x, &k);
         self.task_rhs(&free, &k, true);
         self.min_norm(0);
-        self.null_space(m.qd);
+        self.null_space(qd);
         self.task_rhs(&coef, &k, false);
         self.min_norm(1);
         // β1 = M̂ x1, β2 = M̂ x0 + Ĉ q̇ + Ĝ + F̂ − Jᵀ F.
-        dynamics::friction(&self.model, m.qd, self.fric.as_mut_slice());
-        let bias = dynamics::bias_after_fk(&self.model, &mut self.ws, m.qd);
+        dynamics::friction(&self.model, qd, self.fric.as_mut_slice());
+        let bias = dynamics::bias_after_fk(&self.model, &mut self.ws, qd);
         self.tmp.copy_from(bias);
         self.tmp += &self.fric;
         // ws.jac still holds the Jacobian: bias and crba write only tau and mass.
         for i in 0..self.tmp.len() {
             let col = Vector3::new(self.ws.jac[(0, i)], self.ws.jac[(1, i)], self.ws.jac[(2, i)]);
-            self.tmp[i] -= col.dot(&m.force);
+            self.tmp[i] -= col.dot(force);
         }
         let mass = dynamics::crba_after_fk(&self.model, &mut self.ws);
         mass.mul_to(&self.x1, &mut self.beta1);
@@ -471,29 +515,39 @@ impl Impedance {
     ///
     /// # Panics
     /// If `q`, `qd` or `out` do not have one entry per joint.
-    pub fn torque(&mut self, m: &Measured, sigma_dd: f64, out: &mut [f64]) {
-        assert!(self.check(m) && out.len() == m.q.len(), "impedance: wrong vector length");
-        let k = self.kinematics(m.q, m.qd);
+    #[allow(clippy::too_many_arguments)]
+    pub fn torque(
+        &mut self,
+        sigma: f64,
+        sigma_d: f64,
+        q: &[f64],
+        qd: &[f64],
+        force: &Vector3<f64>,
+        sigma_dd: f64,
+        out: &mut [f64],
+    ) {
+        assert!(self.check(q, qd) && out.len() == q.len(), "impedance: wrong vector length");
+        let k = self.kinematics(q, qd);
         self.factor();
-        let (xr, f) = self.reference(m.sigma);
-        let sd = m.sigma_d;
+        let (xr, f) = self.reference(sigma);
+        let sd = sigma_d;
         let e = k.x - xr.p;
         let ed = k.xd - xr.d1 * sd;
         let rd = f.dr * sd;
         let rdd = f.dr * sigma_dd + f.ddr * (sd * sd);
         let e_d = self.mask(f.r.transpose() * e);
         let ed_d = self.mask(rd.transpose() * e + f.r.transpose() * ed);
-        let f_d = self.mask(f.r.transpose() * m.force);
+        let f_d = self.mask(f.r.transpose() * force);
         let edd_d = self.target(&e_d, &ed_d, &f_d);
         let edd = f.r * self.mask(edd_d - rdd.transpose() * e - 2.0 * rd.transpose() * ed);
         let xdd = xr.d1 * sigma_dd + xr.d2 * (sd * sd) + edd;
         self.task_rhs(&xdd, &k, true);
         self.min_norm(0);
-        self.null_space(m.qd);
-        let wrench = Wrench::force(m.force);
-        let tau = dynamics::rnea(&self.model, &mut self.ws, m.q, m.qd, self.x0.as_slice(), Some(&wrench));
+        self.null_space(qd);
+        let wrench = Wrench::force(*force);
+        let tau = dynamics::rnea(&self.model, &mut self.ws, q, qd, self.x0.as_slice(), Some(&wrench));
         out.copy_from_slice(tau.as_slice());
-        dynamics::friction(&self.model, m.qd, self.fric.as_mut_slice());
+        dynamics::friction(&self.model, qd, self.fric.as_mut_slice());
         for (o, f) in out.iter_mut().zip(self.fric.iter()) {
             *o += f;
         }

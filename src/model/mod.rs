@@ -1,7 +1,7 @@
 //! Robot models: a serial kinematic chain read from URDF into an immutable
 //! [`RobotModel`].
 //!
-//! The model holds what the dynamics of FORMULATION.md §1 need:
+//! The model holds what the dynamics of docs/mathematics.md §1 need:
 //!
 //! ```text
 //! tau = M(q) qdd + C(q, qd) qd + Fv qd + Fs sgn(qd) + G(q) - J(q)^T f_ext
@@ -206,6 +206,28 @@ pub enum ModelError {
     },
 }
 
+/// Most bytes of a URDF file read \[B\].
+pub const MAX_URDF_BYTES: u64 = 16 << 20;
+
+/// Reads at most `limit` bytes of a regular file as UTF-8 text.
+///
+/// # Errors
+/// The I/O error, also for a file that is not a regular file or is larger than `limit`.
+pub fn read_capped(path: &Path, limit: u64) -> std::io::Result<String> {
+    use std::io::{Error, ErrorKind, Read};
+    // Checked before opening: opening a FIFO would block.
+    if !std::fs::metadata(path)?.is_file() {
+        return Err(Error::new(ErrorKind::InvalidInput, "not a regular file"));
+    }
+    let f = std::fs::File::open(path)?;
+    let mut text = String::new();
+    f.take(limit + 1).read_to_string(&mut text)?;
+    if text.len() as u64 > limit {
+        return Err(Error::new(ErrorKind::InvalidData, format!("larger than {limit} bytes")));
+    }
+    Ok(text)
+}
+
 impl RobotModel {
     /// Reads a URDF file; the tool is the leaf link of the chain.
     ///
@@ -224,7 +246,7 @@ impl RobotModel {
     pub fn from_urdf_file_with_tool(path: impl AsRef<Path>, tool_link: Option<&str>) -> Result<Self, ModelError> {
         let path = path.as_ref();
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io { file: file.clone(), source })?;
+        let text = read_capped(path, MAX_URDF_BYTES).map_err(|source| ModelError::Io { file: file.clone(), source })?;
         let mut model = parse_urdf(&text, &file, tool_link)?;
         model.source = Some(path.to_path_buf());
         Ok(model)
@@ -257,7 +279,7 @@ impl RobotModel {
 
     /// A copy whose masses and inertias are multiplied by `factor` (centres of mass
     /// unchanged): the "true robot" of a simulation when the nominal model's masses are
-    /// `1/factor` of the robot's (seed 000: `factor = 1/0.95`).
+    /// `1/factor` of the robot's (Jia et al.: `factor = 1/0.95`).
     ///
     /// # Panics
     /// If `factor` is not finite and positive.

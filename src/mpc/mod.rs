@@ -1,5 +1,5 @@
-//! Predictive path velocity control (FORMULATION §7, seed 000 "Predictive velocity control
-//! and impedance control", Fig. 8): a receding-horizon sequential QP on OSQP that keeps the
+//! Predictive path velocity control (docs/mathematics.md §7; Jia et al. 2023, "predictive
+//! velocity control and impedance control", Fig. 8): a receding-horizon sequential QP on OSQP that keeps the
 //! joint torques within limits along the whole horizon, so the path speed drops *before*
 //! the instantaneous limits of §6 become inadmissible.
 //!
@@ -23,18 +23,20 @@
 //! afresh: failures are not sticky.
 //!
 //! # Memory allocation
-//! Everything is allocated in [`Mpc::new`]; [`Mpc::step`] allocates nothing (the OSQP
+//! Everything is allocated in [`Mpc::new`]; its [`PathController::step`] allocates nothing (the OSQP
 //! workspace is set up once; each cycle only its vectors change).
 
 pub mod predict;
 pub mod qp;
 
-use crate::control::{Command, CycleStatus, PathController};
-use crate::impedance::{Impedance, Measured};
+use crate::control::{
+    acceleration_bounds, inadmissible_command, Bounds, Command, CycleStatus, Fallback, InadmissiblePolicy, Measured,
+    PathController, PathEnd, END_TOLERANCE,
+};
+use crate::environment::Environment;
+use crate::impedance::Impedance;
+use crate::plan::NominalProfile;
 use crate::plan::PathSamples;
-use crate::pvc::{acceleration_bounds, inadmissible_command, Bounds, InadmissiblePolicy, NominalProfile};
-use crate::sim::closed_loop::END_TOLERANCE;
-use crate::sim::Environment;
 use predict::{PathTable, Rollout};
 use qp::{Qp, QpData, QpFailure, QpSettings, Weights};
 use std::time::{Duration, Instant};
@@ -50,6 +52,9 @@ pub enum MpcError {
     #[error("mpc: {0}")]
     Solver(String),
 }
+
+/// Longest horizon K \[stages\].
+pub const MAX_HORIZON: usize = 400;
 
 /// MPC settings (`[controller]` in the task file; defaults in [`MpcSettings::default`]).
 #[derive(Debug, Clone, PartialEq)]
@@ -137,8 +142,8 @@ impl MpcSettings {
         let bad = |s: &str| Err(MpcError::Invalid(s.into()));
         let pos = |x: f64| x.is_finite() && x > 0.0;
         let nonneg = |x: f64| x.is_finite() && x >= 0.0;
-        if !(1..=400).contains(&self.horizon) {
-            return bad("horizon must be 1 … 400 stages");
+        if !(1..=MAX_HORIZON).contains(&self.horizon) {
+            return Err(MpcError::Invalid(format!("horizon must be 1 … {MAX_HORIZON} stages")));
         }
         if !pos(self.step) || self.step > 1.0 {
             return bad("step_s must be in (0, 1] s");
@@ -175,28 +180,6 @@ impl MpcSettings {
             return bad("mvc_grid must be ≥ 2");
         }
         Ok(())
-    }
-}
-
-/// Which fallback a cycle used.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Fallback {
-    /// The previous plan, shifted by the elapsed time.
-    ShiftedPlan,
-    /// PVC: the nominal clamped to the instantaneous bounds.
-    PvcClamp,
-    /// The largest admissible deceleration (least violation when none is admissible).
-    Decelerate,
-}
-
-impl Fallback {
-    /// Snake-case name.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::ShiftedPlan => "shifted_plan",
-            Self::PvcClamp => "pvc_clamp",
-            Self::Decelerate => "decelerate",
-        }
     }
 }
 
@@ -254,6 +237,7 @@ pub struct Mpc {
     lambda: f64,
     brake: f64,
     v_creep: f64,
+    path_end: PathEnd,
     report: MpcReport,
 }
 
@@ -318,6 +302,7 @@ impl Mpc {
         let brake = nominal_brake(&nominal);
         let v_creep = 0.02 * top_speed(&nominal);
         Ok(Self {
+            path_end: PathEnd::new(nominal.end()),
             end: nominal.end(),
             final_deceleration: nominal.final_deceleration(),
             lambda: 1.0,
@@ -333,7 +318,7 @@ impl Mpc {
             tau_hi: tau_max.to_vec(),
             policy: InadmissiblePolicy::default(),
             u_bar: vec![0.0; k],
-            plan_bounds: vec![Bounds { lo: f64::NEG_INFINITY, hi: f64::INFINITY, admissible: true }; k],
+            plan_bounds: vec![Bounds::FREE; k],
             plan: vec![0.0; k],
             plan_t: 0.0,
             plan_valid: false,
@@ -371,11 +356,6 @@ impl Mpc {
         &self.plan_bounds
     }
 
-    /// The speed reference of the last cycle, one value per stage end \[m/s\].
-    pub fn reference_speeds(&self) -> &[f64] {
-        &self.v_ref
-    }
-
     /// The warm start (linearisation point of the first SQP iteration) of the last cycle
     /// \[m/s²\].
     pub fn warm_start_inputs(&self) -> &[f64] {
@@ -390,11 +370,6 @@ impl Mpc {
     /// The QP of the last cycle (diagnostics).
     pub fn qp(&self) -> &Qp {
         &self.qp
-    }
-
-    /// The prediction model.
-    pub fn rollout(&self) -> &Rollout {
-        &self.rollout
     }
 
     /// The previous plan's input at time `t` (`None` when there is none or it has run out).
@@ -564,22 +539,13 @@ impl Mpc {
     }
 
     /// One cycle at time `t` \[s\]; see the module docs. Allocation-free.
-    pub fn step(&mut self, t: f64, m: &Measured, out: &mut Command) {
-        let start = Instant::now();
+    fn cycle(&mut self, t: f64, m: &Measured, out: &mut Command, start: Instant) {
         let budget = self.settings.time_budget_us.map(|us| Duration::from_secs_f64(us * 1e-6));
         self.report = MpcReport::default();
         let nominal = self.nominal.accel(m.sigma, m.sigma_d, self.settings.step);
         if !self.input_ok(m) {
             let (u, fb) = self.fallback(t, m, None);
-            self.finish_fallback(
-                t,
-                u,
-                fb,
-                nominal,
-                Bounds { lo: f64::NEG_INFINITY, hi: f64::INFINITY, admissible: false },
-                out,
-                start,
-            );
+            self.finish_fallback(t, u, fb, nominal, Bounds::UNKNOWN, out, start);
             return;
         }
         if self.end - m.sigma < self.v_creep * self.settings.step && m.sigma_d < self.v_creep {
@@ -634,7 +600,7 @@ impl Mpc {
                 break;
             }
         }
-        let b0 = bounds0.unwrap_or(Bounds { lo: f64::NEG_INFINITY, hi: f64::INFINITY, admissible: false });
+        let b0 = bounds0.unwrap_or(Bounds::UNKNOWN);
         if let Some(f) = failure {
             self.report.failure = Some(f);
             let (u, fb) = self.fallback(t, m, bounds0);
@@ -659,13 +625,8 @@ impl Mpc {
             (u_qp, CycleStatus::Inadmissible)
         };
         let predicted = self.report.inadmissible_warm;
-        self.publish(
-            t,
-            u,
-            Command { sigma_dd: u, nominal, bounds: b0, status, predicted_inadmissible: predicted },
-            out,
-            start,
-        );
+        let cmd = Command { sigma_dd: u, nominal, bounds: b0, status, predicted_inadmissible: predicted, ..*out };
+        self.publish(t, u, cmd, out, start);
     }
 
     /// Makes `u_bar` (with `u` first) the plan of time `t` and writes the command.
@@ -677,7 +638,13 @@ impl Mpc {
         self.plan_valid = true;
         self.u_applied = u;
         self.report.solve_us = start.elapsed().as_secs_f64() * 1e6;
-        *out = cmd;
+        *out = Command {
+            solve_us: self.report.solve_us,
+            iterations: self.report.qp_iterations,
+            fallback: None,
+            finished: false,
+            ..cmd
+        };
     }
 
     /// The last millimetre: closer to σ_f than one stage at creep speed, the horizon's stages
@@ -690,11 +657,7 @@ impl Mpc {
         let target = self.end + 0.5 * END_TOLERANCE;
         self.u_bar.fill(0.0);
         let ok = self.rollout.run(m, &self.u_bar);
-        let b = if ok {
-            self.rollout.bounds[0]
-        } else {
-            Bounds { lo: f64::NEG_INFINITY, hi: f64::INFINITY, admissible: false }
-        };
+        let b = if ok { self.rollout.bounds[0] } else { Bounds::UNKNOWN };
         let us = self.data.u_scale;
         let mut u = (omega * omega * (target - m.sigma) - 2.0 * omega * m.sigma_d).clamp(-2.0 * us, 2.0 * us);
         let status = if b.admissible {
@@ -715,13 +678,8 @@ impl Mpc {
             CycleStatus::Inadmissible
         };
         let predicted = self.rollout.inadmissible_steps();
-        self.publish(
-            t,
-            u,
-            Command { sigma_dd: u, nominal, bounds: b, status, predicted_inadmissible: predicted },
-            out,
-            start,
-        );
+        let cmd = Command { sigma_dd: u, nominal, bounds: b, status, predicted_inadmissible: predicted, ..*out };
+        self.publish(t, u, cmd, out, start);
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -750,6 +708,10 @@ impl Mpc {
             bounds,
             status: CycleStatus::Fallback,
             predicted_inadmissible: self.report.inadmissible_warm,
+            solve_us: self.report.solve_us,
+            iterations: self.report.qp_iterations,
+            fallback: Some(fb),
+            finished: false,
         };
     }
 }
@@ -789,8 +751,17 @@ impl PathController for Mpc {
         "mpc"
     }
 
-    fn step(&mut self, t: f64, input: &Measured, out: &mut Command) {
-        Mpc::step(self, t, input, out);
+    /// One cycle at time `t` \[s\]: see the module docs. Allocation-free.
+    fn step(&mut self, t: f64, m: &Measured, out: &mut Command) {
+        let start = Instant::now();
+        if self.input_ok(m) && self.path_end.reached(m) {
+            self.report = MpcReport::default();
+            out.finish();
+            out.solve_us = start.elapsed().as_secs_f64() * 1e6;
+        } else {
+            self.cycle(t, m, out, start);
+        }
+        self.path_end.record(out.sigma_dd);
     }
 
     fn plan(&self) -> (&[f64], f64) {

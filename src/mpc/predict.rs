@@ -1,5 +1,5 @@
 //! The prediction model of the MPC: the closed loop of the impedance law on the
-//! controller's robot model with the environment model (FORMULATION §7), rolled out over
+//! controller's robot model with the environment model (docs/mathematics.md §7), rolled out over
 //! the horizon, and the sensitivities of the torque map.
 //!
 //! The state is `ξ = (σ, σ̇, q, q̇, F)`. Per stage of `h` seconds the input `u = σ̈` is held;
@@ -8,16 +8,16 @@
 //! force sensor's low-pass exactly for the stage's environment force.
 //!
 //! Every stage records the affine torque form `τ = β1 u + β2` at its predicted state and
-//! the instantaneous σ̈ bounds it implies (seed 000 eq. 15); the controller bounds the
+//! the instantaneous σ̈ bounds it implies (Jia et al. eq. 15); the controller bounds the
 //! stage's input by them. The speed dependence of the future torques enters through the SQP
 //! (each iteration rolls out the new plan) and through the speed caps — the plan's curve and
 //! the path's maximum-velocity curve ([`PathTable`]) at the predicted positions.
 
-use crate::impedance::{Impedance, Measured};
+use crate::control::{acceleration_bounds, Bounds, Measured};
+use crate::environment::Environment;
+use crate::impedance::Impedance;
 use crate::plan::reach::max_velocity_curve;
 use crate::plan::PathSamples;
-use crate::pvc::{acceleration_bounds, Bounds};
-use crate::sim::Environment;
 use nalgebra::{DVector, Vector3};
 
 /// The path's maximum-velocity curve (the model's, from the planner's samples) per interval.
@@ -99,7 +99,7 @@ impl Rollout {
             sigma_d: vec![0.0; k + 1],
             beta1: vec![0.0; k * n],
             beta2: vec![0.0; k * n],
-            bounds: vec![Bounds { lo: f64::NEG_INFINITY, hi: f64::INFINITY, admissible: true }; k],
+            bounds: vec![Bounds::FREE; k],
         }
     }
 
@@ -124,14 +124,7 @@ impl Rollout {
         self.sigma_d[0] = m0.sigma_d;
         let decay = if self.force_filter > 0.0 { (-h / self.force_filter).exp() } else { 0.0 };
         for k in 0..self.k {
-            let m = Measured {
-                sigma: self.sigma[k],
-                sigma_d: self.sigma_d[k],
-                q: self.q.as_slice(),
-                qd: self.qd.as_slice(),
-                force,
-            };
-            self.imp.affine(&m);
+            self.imp.affine(self.sigma[k], self.sigma_d[k], self.q.as_slice(), self.qd.as_slice(), &force);
             let (b1, b2) = (&self.imp.beta1, &self.imp.beta2);
             self.beta1[k * n..(k + 1) * n].copy_from_slice(b1.as_slice());
             self.beta2[k * n..(k + 1) * n].copy_from_slice(b2.as_slice());

@@ -6,8 +6,8 @@
 //! `σ − σ_0 = h² U p̂`, `σ̇ = h U v̂`. The double integrator reads `p̂⁺ = p̂ + v̂ + û/2`,
 //! `v̂⁺ = v̂ + û`: every coefficient is O(1), which is what OSQP's ADMM needs.
 //!
-//! Each predicted stage bounds its input by the torque limits at the predicted state — seed
-//! 000 eq. (15), `σ̈_min(β1,k, β2,k) ≤ σ̈_k ≤ σ̈_max(β1,k, β2,k)` — softened by the slack:
+//! Each predicted stage bounds its input by the torque limits at the predicted state — Jia et al.
+//! eq. (15), `σ̈_min(β1,k, β2,k) ≤ σ̈_k ≤ σ̈_max(β1,k, β2,k)` — softened by the slack:
 //!
 //! ```text
 //! min  Σ_k w_v (v̂_{k+1} − v̂ref_{k+1})² + w_u û_k² + w_Δ (û_k − û_{k−1})² + ρ c_k ŝ_k + ρ₂ ŝ_k²

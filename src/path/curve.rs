@@ -3,7 +3,7 @@
 //!
 //! Every curve returns the point and its first three arc-length derivatives
 //! (`x'` is the unit tangent, `x''` the curvature vector, `x'''` its rate), which the
-//! path frame `R(σ)`, `R'(σ)`, `R''(σ)` of FORMULATION §5 needs.
+//! path frame `R(σ)`, `R'(σ)`, `R''(σ)` of docs/mathematics.md §5 needs.
 
 use super::spline::{CubicSpline, EndCondition};
 use super::PathError;

@@ -1,5 +1,5 @@
 //! The path frame `R(σ) = [t n b]` and its arc-length derivatives `R'(σ)`, `R''(σ)`
-//! (FORMULATION §5): tangent `t = x_r'`, and a normal chosen by the task:
+//! (docs/mathematics.md §5): tangent `t = x_r'`, and a normal chosen by the task:
 //!
 //! * [`FrameNormal::InPlane`] — a curve in a plane with unit normal `p` (a planar arm's
 //!   working plane): `n = p × t` (in the plane, left of the direction of travel), `b = p`.

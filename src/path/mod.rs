@@ -1,4 +1,4 @@
-//! Geometric paths (FORMULATION §2, §5).
+//! Geometric paths (docs/mathematics.md §2, §5).
 //!
 //! * Joint paths `q(s)` through waypoints: [`JointSpline`] (cubic, identical to scipy's
 //!   `CubicSpline` with natural, not-a-knot or clamped ends) and [`JointLinear`].

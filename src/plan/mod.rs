@@ -1,4 +1,4 @@
-//! Offline time-optimal path parameterisation (FORMULATION §2–4).
+//! Offline time-optimal path parameterisation (docs/mathematics.md §2–4).
 //!
 //! Given a joint path `q(s)` and limits, find the fastest `ṡ(s)` with
 //! `tau = m(s) s̈ + c(s) ṡ² + g(s)` within the torque limits (plus joint speed,
@@ -15,11 +15,13 @@
 //! `t_{k+1} = t_k + 2Δs_k/(√b_k + √b_{k+1})`, the maximum-velocity curve, and a
 //! time-indexed reference `(σ, σ̇, σ̈)` at any sample period ([`Plan::sample`]).
 
+pub mod nominal;
 pub mod reach;
 pub mod samples;
 pub mod shoot;
 pub mod socp;
 
+pub use nominal::NominalProfile;
 pub use samples::PathSamples;
 
 use crate::model::RobotModel;

@@ -1,4 +1,4 @@
-//! Reachability analysis (TOPP-RA, Pham & Pham 2018; FORMULATION §4): controllable sets
+//! Reachability analysis (TOPP-RA, Pham & Pham 2018; docs/mathematics.md §4): controllable sets
 //! backward, greedy forward.
 //!
 //! Stage `k` has state `x = b_k` and input `u = a_k` with `x_{k+1} = x + 2 Δs_k u` and the

@@ -1,4 +1,4 @@
-//! The path dynamics sampled on the planning grid (FORMULATION §2–3).
+//! The path dynamics sampled on the planning grid (docs/mathematics.md §2–3).
 //!
 //! On a uniform grid `s_0 < … < s_N` every interval `k` carries the projected dynamics
 //! at its midpoint `s_{k+½}`: `tau = m a_k + c b_mid + g` with `b_mid = (b_k + b_{k+1})/2

@@ -1,4 +1,4 @@
-//! Bobrow shooting (Bobrow, Dubowsky, Gibson 1985; seed 001 §5; FORMULATION §4): forward
+//! Bobrow shooting (Bobrow, Dubowsky, Gibson 1985; Cahill 1995 §5; docs/mathematics.md §4): forward
 //! integration with the largest admissible acceleration `β(s, ṡ)`, backward integration
 //! from the end with the smallest `α(s, ṡ)`, and switching points on the maximum-velocity
 //! curve where the forward curve would cross it.

@@ -1,5 +1,5 @@
 //! Time-optimal path tracking as a second-order cone program (Verscheure et al. 2009;
-//! FORMULATION §3), solved with Clarabel.
+//! docs/mathematics.md §3), solved with Clarabel.
 //!
 //! Direct transcription with `b_k` on the nodes, `a_k` per interval and the torque at the
 //! interval midpoint, `τ_k = m a_k + c (b_k + b_{k+1})/2 + g`. Both `τ_k` and

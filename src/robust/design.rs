@@ -1,17 +1,17 @@
-//! Seed 001 §4–6.1 offline: the acceleration disturbance of a previous run (eqs. 14–16), the
+//! Cahill 1995 §4–6.1 offline (docs/mathematics.md §9): the acceleration disturbance of a previous run (eqs. 14–16), the
 //! gains that bring its tracking error to the tolerance (eqs. 17–22), the compensation
 //! torques and their envelope as functions of s (§4.3), and the worst-case controllable region
 //! `C_wc` by backward integration at the sample period, tabulated over s (§6.1).
 
+use crate::control::{acceleration_bounds, Bounds, END_TOLERANCE};
 use crate::dynamics::{self, Workspace};
 use crate::model::RobotModel;
 use crate::plan::{reach, PathSamples};
-use crate::pvc::acceleration_bounds;
 use nalgebra::DVector;
 use serde::Serialize;
 
 /// The acceleration disturbance `q̈_d = M⁻¹ (τ − M q̈ − n)` (eq. 16) of a recorded run: q̇ and
-/// q̈ by Euler differences of the measured q (eq. 15, unfiltered as the seed insists), τ the
+/// q̈ by Euler differences of the measured q (eq. 15, unfiltered as Cahill insists), τ the
 /// applied torques, M and n (with friction) the model's. `q[k]`, `tau[k]` per sample.
 pub fn acceleration_disturbance(
     model: &RobotModel,
@@ -62,7 +62,7 @@ pub fn error_response(qdd_d: &[f64], kp: f64, dt: f64) -> (Vec<f64>, Vec<f64>) {
 }
 
 /// The gain of one joint: bisection on `kp` (geometric, between 1 and the explicit Euler
-/// stability bound `1/dt²`) until `max |e| ∈ [ε (1 − band), ε (1 + band)]` (§4.2; the seed's
+/// stability bound `1/dt²`) until `max |e| ∈ [ε (1 − band), ε (1 + band)]` (§4.2; Cahill's
 /// band is 10 %, [`GAIN_BAND`] is tighter so the closed loop, which the Euler model only
 /// approximates, still lands within 10 %). Returns the gain and the predicted largest error;
 /// a disturbance too small for the tolerance at `kp = 1` gives `kp = 1`, one too large at
@@ -113,8 +113,23 @@ pub fn compensation_torques(
         .collect()
 }
 
+/// The path samples with torque limits reduced by an envelope and a margin (a fraction of
+/// each limit).
+///
+/// # Errors
+/// When the reduced bounds cannot be set on the samples.
+pub fn reduced(samples: &PathSamples, tau_max: &[f64], env: &Envelope, margin: f64) -> Result<PathSamples, String> {
+    let mut s = samples.clone();
+    s.set_torque_bounds(|sm, i| {
+        let m = (tau_max[i] * (1.0 - margin) - env.at(sm, i)).max(0.0);
+        (-m, m)
+    })
+    .map_err(|e| e.to_string())?;
+    Ok(s)
+}
+
 /// The envelope of the compensation torques as a function of s: at sample k, the largest
-/// `|τ_pd|` over samples `k − half … k + half` (§4.3, seed: 50), per joint.
+/// `|τ_pd|` over samples `k − half … k + half` (§4.3, Cahill: 50), per joint.
 #[derive(Debug, Clone, Serialize)]
 pub struct Envelope {
     /// Path position of each sample (non-decreasing).
@@ -160,7 +175,7 @@ impl Envelope {
 pub struct Cwc {
     /// Path start.
     pub s0: f64,
-    /// Table step \[m\] (seed: 0.001).
+    /// Table step \[m\] (Cahill: 0.001).
     pub ds: f64,
     /// `ṡ_wc` at `s0 + k Δs` \[m/s\].
     pub sd: Vec<f64>,
@@ -173,7 +188,7 @@ fn min_accel(samples: &PathSamples, k: usize, sd: f64, beta2: &mut [f64]) -> f64
 }
 
 /// The instantaneous bounds at `(s, ṡ)` of interval `k`, `β1 = m`, `β2 = c ṡ² + g`.
-fn accel_bounds(samples: &PathSamples, k: usize, sd: f64, beta2: &mut [f64]) -> crate::pvc::Bounds {
+fn accel_bounds(samples: &PathSamples, k: usize, sd: f64, beta2: &mut [f64]) -> Bounds {
     let n = samples.n_dof;
     let r = k * n..(k + 1) * n;
     for (i, b) in beta2.iter_mut().enumerate() {
@@ -182,10 +197,10 @@ fn accel_bounds(samples: &PathSamples, k: usize, sd: f64, beta2: &mut [f64]) -> 
     acceleration_bounds(&samples.m[r.clone()], beta2, &samples.tau_lo[r.clone()], &samples.tau_hi[r])
 }
 
-/// The robust offline trajectory (seed §5): Bobrow's forward shooting, Euler at the sample
+/// The robust offline trajectory (Cahill §5): Bobrow's forward shooting, Euler at the sample
 /// period `dt`, from rest at the start with the largest admissible `s̈` of the samples (their
 /// reduced limits), held under the backward curve `cwc`; returns the time to within
-/// [`crate::sim::closed_loop::END_TOLERANCE`] of the end \[s\], or `None` when it stalls.
+/// [`END_TOLERANCE`] of the end \[s\], or `None` when it stalls.
 pub fn shoot_duration(samples: &PathSamples, cwc: &Cwc, dt: f64) -> Option<f64> {
     let (s0, sf) = (samples.s[0], *samples.s.last()?);
     let n_int = samples.intervals();
@@ -193,7 +208,7 @@ pub fn shoot_duration(samples: &PathSamples, cwc: &Cwc, dt: f64) -> Option<f64> 
     let (mut s, mut v, mut t) = (s0, 0.0f64, 0.0);
     let max_steps = (1e3 / dt) as usize;
     for _ in 0..max_steps {
-        if sf - s <= crate::sim::closed_loop::END_TOLERANCE {
+        if sf - s <= END_TOLERANCE {
             return Some(t);
         }
         let k = (((s - s0) / (sf - s0) * n_int as f64).floor().max(0.0) as usize).min(n_int - 1);
@@ -211,8 +226,8 @@ pub fn shoot_duration(samples: &PathSamples, cwc: &Cwc, dt: f64) -> Option<f64> 
 impl Cwc {
     /// Backward Euler integration of `s̈ = s̈_min(s, ṡ)` at the sample period `dt` from
     /// `(s_f, 0)` (§6.1), held under the maximum-velocity curve, tabulated at `ds` by the
-    /// nearest integration point (the seed's mapping). Where `ṡ dt` exceeds half a cell the
-    /// step is shortened (the seed: Δs fine enough that the table has no anomalies).
+    /// nearest integration point (Cahill's mapping). Where `ṡ dt` exceeds half a cell the
+    /// step is shortened (Cahill: Δs fine enough that the table has no anomalies).
     ///
     /// # Errors
     /// When the path cannot be stopped at its end (the minimum acceleration at rest is

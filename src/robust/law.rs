@@ -1,8 +1,9 @@
-//! Joint-space tracking of the path `q_r = f(σ)` (seed 001 §3): the PD law (11) and the
-//! computed-torque law (12). Both are affine in the path acceleration, `τ = β1 σ̈ + β2`, like
+//! Joint-space tracking of the path `q_r = f(σ)` (docs/mathematics.md §9; Cahill 1995 §3): the
+//! PD law (11) and the computed-torque law (12). Both are affine in the path acceleration, `τ = β1 σ̈ + β2`, like
 //! the impedance law, so the robot side and the robust controller share this one code (the
 //! controller evaluates it on its model for its bounds, the robot side applies it).
 
+use crate::control::{AffineLaw, Measured};
 use crate::dynamics::{self, Workspace};
 use crate::model::RobotModel;
 use crate::path::{JointPath, JointPoint};
@@ -138,5 +139,23 @@ impl JointTracking {
         for (i, o) in out.iter_mut().enumerate() {
             *o = self.beta1[i] * sigma_dd + self.beta2[i];
         }
+    }
+}
+
+impl AffineLaw for JointTracking {
+    fn n_dof(&self) -> usize {
+        self.kp.len()
+    }
+    fn evaluate(&mut self, m: &Measured) {
+        self.affine(m.sigma, m.sigma_d, m.q, m.qd);
+    }
+    fn beta1(&self) -> &[f64] {
+        self.beta1.as_slice()
+    }
+    fn beta2(&self) -> &[f64] {
+        self.beta2.as_slice()
+    }
+    fn clone_box(&self) -> Box<dyn AffineLaw> {
+        Box::new(self.clone())
     }
 }

@@ -1,28 +1,28 @@
 //! The closed loop: each control period the robot side reads its sensors, the path-velocity
-//! controller decides σ̈ from `(σ, σ̇, q, q̇, F)`, the robot-side impedance controller computes
-//! `τ = β1 σ̈ + β2` (the same [`Impedance`] code), saturates it at the actuator limits (a drive
-//! cannot exceed them; the requested torque is logged too), the plant advances one period with
-//! the applied torque held, and the robot integrates σ exactly for the constant σ̈.
+//! controller decides σ̈ from `(σ, σ̇, q, q̇, F)`, the robot side's torque law (any
+//! [`AffineLaw`]: the impedance controller, computed torque, …) gives `τ = β1 σ̈ + β2`, which is
+//! saturated at the actuator limits (a drive cannot exceed them; the requested torque is logged
+//! too), the plant advances one period with the applied torque held, and the robot integrates σ
+//! exactly for the constant σ̈.
 //!
-//! Every cycle is logged ([`SimLog`]); [`summarize`] computes the `simulate` JSON summary.
+//! [`ClosedLoop::cycle`] is one period — the whole loop body, which [`run`] repeats and the
+//! allocation tests call directly; a [`Clock`] paces it (simulated time, or the wall clock of a
+//! real-time client). Every cycle is logged ([`SimLog`]).
 
 use super::{Plant, Sensors};
-use crate::control::{Command, CycleStatus, PathController};
-use crate::impedance::{Impedance, Measured};
+use crate::control::{AffineLaw, Command, CycleStatus, Measured, PathController};
+use crate::impedance::{Impedance, PathReference};
 use nalgebra::{DVector, Vector3};
 use serde::Serialize;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
-/// A stop with σ̇ = 0 closer than this to the path end counts as finished \[m\].
-pub const END_TOLERANCE: f64 = 1e-4;
-/// Contact counts as steady after this long without interruption \[s\].
-pub const STEADY_CONTACT_S: f64 = 0.5;
-
-/// The robot side: impedance controller, torque saturation, σ integration.
+/// The robot side: the torque law, torque saturation, σ integration.
 #[derive(Debug, Clone)]
 pub struct RobotSide {
-    /// The robot controller's impedance law (on the controller's model).
-    pub impedance: Impedance,
+    /// The robot controller's torque law (on the controller's model).
+    pub law: Box<dyn AffineLaw>,
+    /// The Cartesian reference the tool is measured against (the log's path errors).
+    pub reference: PathReference,
     /// Reference path position σ \[m\].
     pub sigma: f64,
     /// Reference path speed σ̇ \[m/s\].
@@ -35,28 +35,28 @@ pub struct RobotSide {
     pub tau_req: DVector<f64>,
     /// Applied (saturated) torques of the last cycle.
     pub tau_app: DVector<f64>,
-    /// The path end is reached.
-    pub finished: bool,
-    /// A joint-space law in place of the impedance (the robust controller's robot side:
-    /// computed torque along `f(σ)`); the impedance then only gives the Cartesian reference.
-    pub joint_law: Option<crate::robust::law::JointTracking>,
 }
 
 impl RobotSide {
-    /// At rest at `start`.
-    pub fn new(impedance: Impedance, start: f64, end: f64, tau_max: &[f64]) -> Self {
+    /// At rest at `start`, running `law`, measured against `reference`.
+    pub fn new(law: Box<dyn AffineLaw>, reference: PathReference, start: f64, end: f64, tau_max: &[f64]) -> Self {
         let n = tau_max.len();
         Self {
-            impedance,
+            law,
+            reference,
             sigma: start,
             sigma_d: 0.0,
             end,
             tau_max: tau_max.to_vec(),
             tau_req: DVector::zeros(n),
             tau_app: DVector::zeros(n),
-            finished: false,
-            joint_law: None,
         }
+    }
+
+    /// At rest at `start`, running the impedance law along its own reference.
+    pub fn impedance(impedance: Impedance, start: f64, end: f64, tau_max: &[f64]) -> Self {
+        let reference = impedance.path_reference().clone();
+        Self::new(Box::new(impedance), reference, start, end, tau_max)
     }
 
     /// The controller input: the reference state with the sensor readings.
@@ -72,13 +72,17 @@ impl RobotSide {
 
     /// Requested and applied torques for σ̈ at the measured state.
     pub fn torques(&mut self, sensors: &Sensors, sigma_dd: f64) {
-        if let Some(law) = &mut self.joint_law {
-            law.affine(self.sigma, self.sigma_d, sensors.q.as_slice(), sensors.qd.as_slice());
-            law.torque(sigma_dd, self.tau_req.as_mut_slice());
-        } else {
-            let m = self.measured(sensors);
-            self.impedance.affine(&m);
-            self.impedance.torque_from_affine(sigma_dd, self.tau_req.as_mut_slice());
+        let m = Measured {
+            sigma: self.sigma,
+            sigma_d: self.sigma_d,
+            q: sensors.q.as_slice(),
+            qd: sensors.qd.as_slice(),
+            force: sensors.force,
+        };
+        self.law.evaluate(&m);
+        let (b1, b2) = (self.law.beta1(), self.law.beta2());
+        for i in 0..self.tau_req.len() {
+            self.tau_req[i] = b1[i] * sigma_dd + b2[i];
         }
         for i in 0..self.tau_req.len() {
             let lim = self.tau_max[i];
@@ -89,9 +93,6 @@ impl RobotSide {
 
     /// Integrates σ exactly over `dt` with constant σ̈ (σ̇ stops at zero, σ at the end).
     pub fn integrate(&mut self, sigma_dd: f64, dt: f64) {
-        if self.finished {
-            return;
-        }
         let a = if sigma_dd.is_finite() { sigma_dd } else { 0.0 };
         let v = self.sigma_d;
         let v1 = v + a * dt;
@@ -106,10 +107,58 @@ impl RobotSide {
         if self.sigma >= self.end - 1e-12 {
             self.sigma = self.end;
             self.sigma_d = 0.0;
-            self.finished = true;
-        } else if self.sigma_d <= 1e-6 && self.end - self.sigma < END_TOLERANCE && a <= 1e-3 {
-            self.finished = true;
         }
+    }
+}
+
+/// What paces the loop: `wait(t)` returns when cycle `t` may start.
+pub trait Clock {
+    /// Waits for the start of the cycle at loop time `t` \[s\].
+    fn wait(&mut self, t: f64);
+    /// Cycles that started later than one period behind this clock.
+    fn overruns(&self) -> u64 {
+        0
+    }
+}
+
+/// Simulated time: no waiting, the loop runs as fast as it computes.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SimulatedClock;
+
+impl Clock for SimulatedClock {
+    fn wait(&mut self, _t: f64) {}
+}
+
+/// The wall clock: cycle `t` starts at `epoch + t`, the epoch taken at the first cycle.
+#[derive(Debug, Clone)]
+pub struct WallClock {
+    period: f64,
+    epoch: Option<Instant>,
+    overruns: u64,
+}
+
+impl WallClock {
+    /// For a control period \[s\].
+    pub fn new(period: f64) -> Self {
+        Self { period, epoch: None, overruns: 0 }
+    }
+}
+
+impl Clock for WallClock {
+    fn wait(&mut self, t: f64) {
+        let t = t.max(0.0);
+        let epoch = *self.epoch.get_or_insert_with(|| Instant::now() - Duration::from_secs_f64(t));
+        let start = epoch + Duration::from_secs_f64(t);
+        let now = Instant::now();
+        if start > now {
+            std::thread::sleep(start - now);
+        } else if now - start > Duration::from_secs_f64(self.period) {
+            self.overruns += 1;
+        }
+    }
+
+    fn overruns(&self) -> u64 {
+        self.overruns
     }
 }
 
@@ -123,6 +172,13 @@ pub struct LoopSettings {
     /// Time before t = 0 with the reference held at σ_0 \[s\] (the robot settles against
     /// walls and gravity).
     pub settle_time: f64,
+}
+
+impl LoopSettings {
+    /// Cycles a run can take at most (the log is reserved for them).
+    pub fn max_cycles(&self) -> usize {
+        (self.max_time / self.period).ceil() as usize + 2
+    }
 }
 
 /// Every cycle of a run, column-wise (`n` values per joint quantity per cycle).
@@ -177,7 +233,8 @@ pub struct SimLog {
 }
 
 impl SimLog {
-    fn with_capacity(n: usize, cycles: usize) -> Self {
+    /// An empty log with room for `cycles` cycles of `n` joints.
+    pub fn with_capacity(n: usize, cycles: usize) -> Self {
         let c = |k: usize| Vec::with_capacity(cycles * k);
         Self {
             n,
@@ -221,69 +278,88 @@ fn push3(v: &mut Vec<f64>, x: &Vector3<f64>) {
     v.extend_from_slice(x.as_slice());
 }
 
-/// Runs the closed loop until the path end (or `max_time`); `progress` is called with the
-/// simulated time every 0.1 s. Allocation-free per cycle after set-up (the log is reserved).
-pub fn run(
-    controller: &mut dyn PathController,
-    plant: &mut dyn Plant,
-    robot: &mut RobotSide,
-    settings: &LoopSettings,
-    mut progress: Option<&mut dyn FnMut(f64)>,
-) -> SimLog {
-    let n = plant.n_dof();
-    let dt = settings.period;
-    let cycles = (settings.max_time / dt).ceil() as usize + 2;
-    let mut log = SimLog::with_capacity(n, cycles);
-    let mut sensors = Sensors::zeros(n);
-    // Settle with the reference held.
-    let settle = (settings.settle_time / dt).round() as usize;
-    let mut contact_since = None;
-    for k in 0..settle {
-        plant.measure(&mut sensors);
-        robot.torques(&sensors, 0.0);
-        plant.advance(robot.tau_app.as_slice(), dt);
-        let t = (k as f64 + 1.0 - settle as f64) * dt;
-        if let Some(tr) = plant.truth() {
-            contact_since = if tr.contact_force.norm() > 0.0 { contact_since.or(Some(t)) } else { None };
+/// The loop's own state between cycles: sensor buffer, the last command, the log.
+#[derive(Debug, Clone)]
+pub struct ClosedLoop {
+    settings: LoopSettings,
+    sensors: Sensors,
+    cmd: Command,
+    k: usize,
+    /// The cycles so far.
+    pub log: SimLog,
+}
+
+impl ClosedLoop {
+    /// A loop for `n` joints; the log is reserved for [`LoopSettings::max_cycles`].
+    pub fn new(n: usize, settings: LoopSettings) -> Self {
+        Self {
+            settings,
+            sensors: Sensors::zeros(n),
+            cmd: Command::default(),
+            k: 0,
+            log: SimLog::with_capacity(n, settings.max_cycles()),
         }
     }
-    log.contact_since_start = contact_since;
-    let mut cmd = Command::default();
-    let mut next_progress = 0.0;
-    for k in 0..cycles {
-        let t = k as f64 * dt;
-        if t > settings.max_time + 1e-9 {
-            break;
-        }
-        if !robot.finished {
-            controller.wait_cycle(t);
-        }
-        plant.measure(&mut sensors);
-        let m = robot.measured(&sensors);
-        let start = Instant::now();
-        if robot.finished {
-            cmd = Command {
-                sigma_dd: 0.0,
-                nominal: 0.0,
-                status: CycleStatus::Finished,
-                predicted_inadmissible: 0,
-                ..cmd
-            };
-        } else {
-            controller.step(t, &m, &mut cmd);
-            if !cmd.sigma_dd.is_finite() {
-                cmd.sigma_dd = 0.0;
-                cmd.status = CycleStatus::Fallback;
+
+    /// The settle phase: `settle_time` with the reference held at σ_0 (σ̈ = 0); records
+    /// whether the contact was uninterrupted through it.
+    pub fn settle(&mut self, plant: &mut dyn Plant, robot: &mut RobotSide) {
+        let dt = self.settings.period;
+        let settle = (self.settings.settle_time / dt).round() as usize;
+        let mut contact_since = None;
+        for k in 0..settle {
+            plant.measure(&mut self.sensors);
+            robot.torques(&self.sensors, 0.0);
+            plant.advance(robot.tau_app.as_slice(), dt);
+            let t = (k as f64 + 1.0 - settle as f64) * dt;
+            if let Some(tr) = plant.truth() {
+                contact_since = if tr.contact_force.norm() > 0.0 { contact_since.or(Some(t)) } else { None };
             }
         }
-        let solve_us = start.elapsed().as_secs_f64() * 1e6;
-        robot.torques(&sensors, cmd.sigma_dd);
-        let truth = plant.truth().unwrap_or_default();
-        let (xr, frame) = robot.impedance.reference(robot.sigma);
-        let mut e = frame.r.transpose() * (truth.tool - xr.p);
-        if robot.impedance.dims() == 2 {
-            e.z = 0.0;
+        self.log.contact_since_start = contact_since;
+    }
+
+    /// Time of the next cycle \[s\].
+    pub fn time(&self) -> f64 {
+        self.k as f64 * self.settings.period
+    }
+
+    /// The last command.
+    pub fn command(&self) -> &Command {
+        &self.cmd
+    }
+
+    /// One control period, the loop body: wait for the cycle, measure, decide, apply the
+    /// torques, log, advance the plant and σ. Returns `false` when the run is over (the
+    /// controller reported the path end, or `max_time` is reached); later calls do nothing. Allocation-free while the
+    /// log has room ([`ClosedLoop::new`] reserves it).
+    pub fn cycle(
+        &mut self,
+        controller: &mut dyn PathController,
+        plant: &mut dyn Plant,
+        robot: &mut RobotSide,
+        clock: &mut dyn Clock,
+    ) -> bool {
+        let dt = self.settings.period;
+        let t = self.time();
+        if self.log.finished || t > self.settings.max_time + 1e-9 || self.k >= self.settings.max_cycles() {
+            return false;
         }
+        self.k += 1;
+        clock.wait(t);
+        plant.measure(&mut self.sensors);
+        let m = robot.measured(&self.sensors);
+        controller.step(t, &m, &mut self.cmd);
+        if !self.cmd.sigma_dd.is_finite() {
+            // The robot side's own guard: a non-finite command is never applied.
+            self.cmd.sigma_dd = 0.0;
+            self.cmd.status = CycleStatus::Fallback;
+        }
+        let cmd = self.cmd;
+        robot.torques(&self.sensors, cmd.sigma_dd);
+        let truth = plant.truth().unwrap_or_default();
+        let (e, xr) = robot.reference.deviation(robot.sigma, &truth.tool);
+        let log = &mut self.log;
         log.t.push(t);
         log.sigma.push(robot.sigma);
         log.sigma_d.push(robot.sigma_d);
@@ -292,25 +368,46 @@ pub fn run(
         log.lo.push(cmd.bounds.lo);
         log.hi.push(cmd.bounds.hi);
         log.status.push(cmd.status);
-        log.solve_us.push(solve_us);
+        log.solve_us.push(cmd.solve_us);
         log.predicted_inadmissible.push(cmd.predicted_inadmissible);
-        log.q.extend_from_slice(sensors.q.as_slice());
-        log.qd.extend_from_slice(sensors.qd.as_slice());
+        log.q.extend_from_slice(self.sensors.q.as_slice());
+        log.qd.extend_from_slice(self.sensors.qd.as_slice());
         log.tau_req.extend_from_slice(robot.tau_req.as_slice());
         log.tau_app.extend_from_slice(robot.tau_app.as_slice());
         push3(&mut log.force, &truth.contact_force);
-        push3(&mut log.force_meas, &sensors.force);
+        push3(&mut log.force_meas, &self.sensors.force);
         push3(&mut log.error, &e);
         push3(&mut log.tool, &truth.tool);
-        push3(&mut log.reference, &xr.p);
-        if robot.finished {
-            break;
+        push3(&mut log.reference, &xr);
+        if cmd.finished {
+            log.finished = true;
+            log.finish_time = Some(t);
+            return false;
         }
         plant.advance(robot.tau_app.as_slice(), dt);
         robot.integrate(cmd.sigma_dd, dt);
-        if robot.finished {
-            log.finished = true;
-            log.finish_time = Some(t + dt);
+        true
+    }
+}
+
+/// Runs the closed loop until the controller reports the path end (or `max_time`), paced by
+/// `clock`; `progress` is called with the simulated time every 0.1 s. Allocation-free per cycle
+/// after set-up (the log is reserved).
+pub fn run(
+    controller: &mut dyn PathController,
+    plant: &mut dyn Plant,
+    robot: &mut RobotSide,
+    settings: &LoopSettings,
+    clock: &mut dyn Clock,
+    mut progress: Option<&mut dyn FnMut(f64)>,
+) -> SimLog {
+    let mut cl = ClosedLoop::new(plant.n_dof(), *settings);
+    cl.settle(plant, robot);
+    let mut next_progress = 0.0;
+    loop {
+        let t = cl.time();
+        if !cl.cycle(controller, plant, robot, clock) {
+            break;
         }
         if let Some(p) = progress.as_deref_mut() {
             if t >= next_progress {
@@ -319,152 +416,5 @@ pub fn run(
             }
         }
     }
-    log
-}
-
-/// The `simulate` JSON summary (keys are a contract: extend, never rename).
-#[derive(Debug, Clone, Serialize, PartialEq)]
-pub struct SimSummary {
-    /// Task name.
-    pub task: String,
-    /// Controller name.
-    pub controller: String,
-    /// The path end was reached.
-    pub finished: bool,
-    /// Time to the path end (or the simulated time when not finished) \[s\].
-    pub duration_s: f64,
-    /// Duration of the offline plan made with the model \[s\].
-    pub plan_duration_s: f64,
-    /// Control cycles logged.
-    pub cycles: usize,
-    /// Max over time and joints of requested |τ| beyond its limit \[N m\].
-    pub max_torque_violation_nm: f64,
-    /// The same, over cycles that were not inadmissible \[N m\].
-    pub max_torque_violation_admissible_nm: f64,
-    /// Cycles with a requested torque beyond a limit.
-    pub torque_violation_cycles: usize,
-    /// Cycles with inadmissible acceleration limits.
-    pub inadmissible_cycles: usize,
-    /// Cycles where the command was limited.
-    pub limited_cycles: usize,
-    /// First and last limited cycle time \[s\].
-    pub limited_first_s: Option<f64>,
-    /// Last limited cycle time \[s\].
-    pub limited_last_s: Option<f64>,
-    /// Max |tangential deviation| (true tool vs reference) \[mm\].
-    pub max_tangential_error_mm: f64,
-    /// Max |normal deviation| \[mm\].
-    pub max_normal_error_mm: f64,
-    /// Cycles in the steady contact phase.
-    pub steady_contact_cycles: usize,
-    /// Mean |contact force| over the steady contact phase \[N\] (null without contact).
-    pub contact_force_mean_n: Option<f64>,
-    /// Standard deviation of |contact force| over the steady contact phase \[N\].
-    pub contact_force_std_n: Option<f64>,
-    /// Predicted inadmissible steps summed over the run, on the warm starts (MPC; 0 otherwise).
-    pub predicted_inadmissible_steps: u64,
-    /// Cycles that used a fallback command.
-    pub fallback_cycles: usize,
-    /// Controller step time, median \[µs\].
-    pub solve_us_p50: f64,
-    /// 99th percentile \[µs\].
-    pub solve_us_p99: f64,
-    /// Maximum \[µs\].
-    pub solve_us_max: f64,
-    /// Max over time and joints of |f(σ) − q|, the joint path at the reference position vs
-    /// the measured joints \[rad\] (robust's tolerance ε is on this; null when not computed).
-    pub max_joint_error_rad: Option<f64>,
-}
-
-/// Requested torque beyond its limit at cycle `k` (0 when within).
-pub fn torque_violation(log: &SimLog, tau_max: &[f64], k: usize) -> f64 {
-    log.row(&log.tau_req, k).iter().zip(tau_max).fold(0.0, |m, (t, l)| m.max(t.abs() - l))
-}
-
-/// Percentile `p ∈ [0, 1]` of `v` (nearest rank); 0 for an empty slice.
-pub fn percentile(v: &[f64], p: f64) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    let k = ((p * s.len() as f64).ceil() as usize).clamp(1, s.len()) - 1;
-    s[k]
-}
-
-/// Summary of a run; a torque counts as violating beyond its limit + 1e-9 N m (rounding).
-pub fn summarize(task: &str, controller: &str, plan_duration: f64, log: &SimLog, tau_max: &[f64]) -> SimSummary {
-    let cycles = log.cycles();
-    let tol = 1e-9;
-    let (mut maxv, mut maxv_adm, mut viol) = (0.0f64, 0.0f64, 0);
-    let (mut inad, mut limited, mut fallback) = (0, 0, 0);
-    let (mut lf, mut ll) = (None, None);
-    let (mut et, mut en) = (0.0f64, 0.0f64);
-    let mut contact_since = log.contact_since_start;
-    let mut steady = Vec::new();
-    for k in 0..cycles {
-        let v = torque_violation(log, tau_max, k);
-        maxv = maxv.max(v);
-        if v > tol {
-            viol += 1;
-        }
-        match log.status[k] {
-            CycleStatus::Inadmissible => inad += 1,
-            CycleStatus::Fallback => fallback += 1,
-            CycleStatus::Limited => {
-                limited += 1;
-                lf = lf.or(Some(log.t[k]));
-                ll = Some(log.t[k]);
-            }
-            _ => {}
-        }
-        if log.status[k] != CycleStatus::Inadmissible {
-            maxv_adm = maxv_adm.max(v);
-        }
-        et = et.max(log.error[3 * k].abs());
-        en = en.max(log.error[3 * k + 1].abs());
-        let f = Vector3::new(log.force[3 * k], log.force[3 * k + 1], log.force[3 * k + 2]).norm();
-        if f > 0.0 {
-            let since = *contact_since.get_or_insert(log.t[k]);
-            if log.t[k] - since >= STEADY_CONTACT_S - 1e-12 {
-                steady.push(f);
-            }
-        } else {
-            contact_since = None;
-        }
-    }
-    let (mean, std) = if steady.is_empty() {
-        (None, None)
-    } else {
-        let m = steady.iter().sum::<f64>() / steady.len() as f64;
-        let var = steady.iter().map(|f| (f - m).powi(2)).sum::<f64>() / steady.len() as f64;
-        (Some(m), Some(var.sqrt()))
-    };
-    let duration = log.finish_time.unwrap_or_else(|| log.t.last().copied().unwrap_or(0.0));
-    SimSummary {
-        task: task.into(),
-        controller: controller.into(),
-        finished: log.finished,
-        duration_s: duration,
-        plan_duration_s: plan_duration,
-        cycles,
-        max_torque_violation_nm: maxv,
-        max_torque_violation_admissible_nm: maxv_adm,
-        torque_violation_cycles: viol,
-        inadmissible_cycles: inad,
-        limited_cycles: limited,
-        limited_first_s: lf,
-        limited_last_s: ll,
-        max_tangential_error_mm: et * 1e3,
-        max_normal_error_mm: en * 1e3,
-        steady_contact_cycles: steady.len(),
-        contact_force_mean_n: mean,
-        contact_force_std_n: std,
-        predicted_inadmissible_steps: log.predicted_inadmissible.iter().map(|&p| u64::from(p)).sum(),
-        fallback_cycles: fallback,
-        solve_us_p50: percentile(&log.solve_us, 0.5),
-        solve_us_p99: percentile(&log.solve_us, 0.99),
-        solve_us_max: log.solve_us.iter().copied().fold(0.0, f64::max),
-        max_joint_error_rad: None,
-    }
+    cl.log
 }

@@ -1,22 +1,24 @@
-//! The embedded simulator (FORMULATION §8): the **true** robot behind the [`Plant`] trait,
-//! so that the same closed loop runs in-process, over Zenoh, or against another simulator.
+//! The embedded simulator (docs/mathematics.md §8): the **true** robot behind the [`Plant`]
+//! trait, so that the same closed loop runs in-process, over Zenoh, or against another
+//! simulator.
 //!
 //! [`SimPlant`] is the model file with the task's deviations (masses and inertias scaled by
 //! `mass_scale`; friction as in the file), integrated with classical RK4 at a fixed step
 //! finer than the control period, torques held over each control period (zero-order hold).
-//! The [`Environment`] applies unilateral spring–damper forces of contact planes to the tool
-//! point: for penetration `p = (x_w − x)·n_w > 0`, `f = max(0, K_w p + D_w ṗ) n_w` (no pulling).
+//! The [`Environment`] applies its contact forces to the tool point.
 //! The force-torque sensor is a first-order low-pass `Ḟ = (f − F)/T_f` (exact discretisation
 //! per integration step) with optional seeded Gaussian noise; encoders optionally quantise
 //! `q` (then `q̇` is the difference of quantised positions over the control period, as a
 //! drive would compute it).
 //!
-//! [`closed_loop`] runs a path-velocity controller against a plant and logs every cycle.
+//! [`closed_loop`] runs any path-velocity controller against a plant, with any affine robot-side
+//! law, and logs every cycle; [`summary`] reduces a log to the `simulate` summary.
 
 pub mod closed_loop;
-pub mod scenario;
+pub mod summary;
 
 use crate::dynamics::{self, Workspace, Wrench};
+use crate::environment::Environment;
 use crate::model::RobotModel;
 use nalgebra::{DVector, Vector3};
 
@@ -63,49 +65,6 @@ pub trait Plant {
     fn advance(&mut self, tau: &[f64], dt: f64);
     /// Ground truth, when known.
     fn truth(&mut self) -> Option<Truth>;
-}
-
-/// A contact plane.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Wall {
-    /// A point on the surface \[m\].
-    pub point: Vector3<f64>,
-    /// Unit outward normal (into free space).
-    pub normal: Vector3<f64>,
-    /// K_w \[N/m\].
-    pub stiffness: f64,
-    /// D_w \[N s/m\].
-    pub damping: f64,
-}
-
-impl Wall {
-    /// Penetration `p` \[m\] (positive inside) and its rate `ṗ` \[m/s\].
-    pub fn penetration(&self, x: &Vector3<f64>, xd: &Vector3<f64>) -> (f64, f64) {
-        ((self.point - x).dot(&self.normal), -xd.dot(&self.normal))
-    }
-
-    /// Force on the tool \[N\]: `max(0, K p + D ṗ) n` inside, zero outside.
-    pub fn force(&self, x: &Vector3<f64>, xd: &Vector3<f64>) -> Vector3<f64> {
-        let (p, pd) = self.penetration(x, xd);
-        if p <= 0.0 {
-            return Vector3::zeros();
-        }
-        self.normal * (self.stiffness * p + self.damping * pd).max(0.0)
-    }
-}
-
-/// Contact surfaces around the robot.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Environment {
-    /// Contact planes.
-    pub walls: Vec<Wall>,
-}
-
-impl Environment {
-    /// Total force on the tool at position `x`, velocity `xd` \[N\].
-    pub fn force(&self, x: &Vector3<f64>, xd: &Vector3<f64>) -> Vector3<f64> {
-        self.walls.iter().map(|w| w.force(x, xd)).sum()
-    }
 }
 
 /// Sensor imperfections.

@@ -1,11 +1,12 @@
 //! The simulator's side of the wire: a [`PathController`] that sends each measured state to
 //! the service and applies the command answering it, so the embedded simulator's closed loop
-//! ([`crate::sim::closed_loop::run`]) runs unchanged against a remote pathvel.
+//! ([`crate::sim::closed_loop::run`]) runs unchanged against a remote pathvel. It is the one
+//! controller whose step does I/O (its transport allocates; its own buffers are reused).
 //!
 //! Two modes:
 //! - [`Mode::Lockstep`]: each step waits for the command answering its state (deterministic:
 //!   the run equals the in-process `simulate`).
-//! - [`Mode::Realtime`]: steps on the wall clock. A command that misses the cycle's deadline is
+//! - [`Mode::Realtime`]: the loop runs on a [`crate::sim::closed_loop::WallClock`]. A command that misses the cycle's deadline is
 //!   bridged by the last received plan (the service's σ̈ for the coming stages, from its own
 //!   or a late command); when the plan runs out or arrived longer ago than the watchdog, or an
 //!   outage has not ended yet, the robot decelerates to a stop along the path. Both
@@ -14,9 +15,10 @@
 //!   returns (a restart answers `unknown_robot`), the task is put again and the run resumes.
 
 use super::wire::{CommandMsg, ErrorMsg, StateMsg};
-use crate::control::{Command, CycleStatus, PathController};
-use crate::impedance::{Impedance, Measured};
-use crate::pvc::{impedance_bounds, inadmissible_command, Bounds, InadmissiblePolicy};
+use crate::control::{
+    bounds_at, inadmissible_command, AffineLaw, Bounds, Command, CycleStatus, Fallback, InadmissiblePolicy, Measured,
+    PathController, PathEnd,
+};
 use serde::Serialize;
 use std::sync::mpsc::{channel, Receiver, RecvTimeoutError};
 use std::time::{Duration, Instant};
@@ -57,10 +59,10 @@ impl Mode {
     }
 }
 
-/// The robot side's own safety net: σ̈ bounds from its impedance model and torque limits.
+/// The robot side's own safety net: σ̈ bounds from its own torque law and torque limits.
 #[derive(Debug, Clone)]
 pub struct Guard {
-    impedance: Impedance,
+    law: Box<dyn AffineLaw>,
     tau_lo: Vec<f64>,
     tau_hi: Vec<f64>,
     /// Deceleration used to stop when the bounds allow more \[m/s²\].
@@ -69,11 +71,12 @@ pub struct Guard {
 }
 
 impl Guard {
-    /// A guard for symmetric torque limits; `brake` is the deceleration magnitude used to stop
-    /// (the plan's largest acceleration is a good choice), `period` the control period.
-    pub fn new(impedance: Impedance, tau_max: &[f64], brake: f64, period: f64) -> Self {
+    /// A guard on the robot side's law for symmetric torque limits; `brake` is the
+    /// deceleration magnitude used to stop (the plan's largest acceleration is a good choice),
+    /// `period` the control period.
+    pub fn new(law: Box<dyn AffineLaw>, tau_max: &[f64], brake: f64, period: f64) -> Self {
         Self {
-            impedance,
+            law,
             tau_lo: tau_max.iter().map(|t| -t).collect(),
             tau_hi: tau_max.to_vec(),
             brake: brake.abs().max(1e-3),
@@ -83,7 +86,7 @@ impl Guard {
 
     /// The instantaneous σ̈ bounds at the measured state.
     pub fn bounds(&mut self, m: &Measured) -> Bounds {
-        impedance_bounds(&mut self.impedance, m, &self.tau_lo, &self.tau_hi)
+        bounds_at(self.law.as_mut(), m, &self.tau_lo, &self.tau_hi)
     }
 
     /// `a` projected onto the bounds (inadmissible bounds: the smaller one, Cahill's
@@ -91,7 +94,7 @@ impl Guard {
     pub fn project(&mut self, m: &Measured, a: f64) -> (f64, Bounds, CycleStatus) {
         let b = self.bounds(m);
         if !b.admissible {
-            let (b1, b2) = (self.impedance.beta1.as_slice(), self.impedance.beta2.as_slice());
+            let (b1, b2) = (self.law.beta1(), self.law.beta2());
             let v = inadmissible_command(InadmissiblePolicy::Decelerate, b1, b2, &self.tau_lo, &self.tau_hi, &b);
             return (v, b, CycleStatus::Inadmissible);
         }
@@ -136,7 +139,8 @@ pub struct LinkStats {
     /// Cycles that braked: in real time when no fresh plan covered the cycle (the watchdog,
     /// a plan run out, an outage not yet over); in lock-step when no answer came.
     pub braked: u64,
-    /// Real time: cycles that started later than one period behind the clock.
+    /// Real time: cycles that started later than one period behind the clock (the loop's
+    /// [`crate::sim::closed_loop::WallClock`] counts them).
     pub overruns: u64,
     /// Times the task was put (the first, and after every service restart).
     pub task_puts: u64,
@@ -146,6 +150,17 @@ pub struct LinkStats {
     pub errors: std::collections::BTreeMap<String, u64>,
     /// The first few errors in full (kind: detail).
     pub first_errors: Vec<String>,
+}
+
+/// The outcome of a simulator-client run.
+#[derive(Debug, Clone)]
+pub struct SimClientReport {
+    /// The `simulate` summary of the run (solve times are the round trips).
+    pub summary: crate::sim::summary::SimSummary,
+    /// Files written.
+    pub files: Vec<String>,
+    /// What the link did: on-time, late, bridged and braked cycles, outages, service errors.
+    pub link: LinkStats,
 }
 
 /// What arrives from the service.
@@ -200,6 +215,21 @@ const FIRST_ERRORS: usize = 20;
 /// Puts the task again at most this often while the service answers `unknown_robot`.
 const REPUT_INTERVAL: Duration = Duration::from_secs(1);
 
+/// Who the remote controller is for: the robot and how its states look.
+#[derive(Debug, Clone)]
+pub struct Link {
+    /// Key prefix.
+    pub prefix: String,
+    /// Robot id.
+    pub robot: String,
+    /// Entries of the force vector the service expects (2 planar, 3 otherwise).
+    pub force_dims: usize,
+    /// Pacing and bridging.
+    pub mode: Mode,
+    /// Path end σ_f \[m\] (the robot side knows when it is there).
+    pub end: f64,
+}
+
 /// A remote controller over Zenoh.
 pub struct RemoteController {
     z: zenoh::Session,
@@ -208,13 +238,13 @@ pub struct RemoteController {
     task_toml: String,
     rx: Receiver<Incoming>,
     _subs: Vec<zenoh::pubsub::Subscriber<()>>,
-    seq: u64,
     force_dims: usize,
     mode: Mode,
     guard: Guard,
     plan: HeldPlan,
-    /// Wall clock of t = 0 (real time).
-    epoch: Option<Instant>,
+    path_end: PathEnd,
+    msg: StateMsg,
+    buf: Vec<u8>,
     last_put: Instant,
     /// The link's counters.
     pub stats: LinkStats,
@@ -226,17 +256,14 @@ impl RemoteController {
     ///
     /// # Errors
     /// Zenoh errors, or when no session comes up in time (with the service's error, if any).
-    #[allow(clippy::too_many_arguments)]
     pub fn connect(
         z: zenoh::Session,
-        prefix: &str,
-        robot: &str,
+        link: &Link,
         task_toml: &str,
-        force_dims: usize,
-        mode: Mode,
         guard: Guard,
         wait_ready: Duration,
     ) -> Result<Self, String> {
+        let (prefix, robot, mode) = (link.prefix.as_str(), link.robot.as_str(), link.mode);
         let (tx, rx) = channel();
         let base = format!("{prefix}/{robot}");
         let tx2 = tx.clone();
@@ -308,12 +335,21 @@ impl RemoteController {
             task_toml: task_toml.to_string(),
             rx,
             _subs: vec![cmd, err],
-            seq: 0,
-            force_dims,
+            force_dims: link.force_dims,
             mode,
             guard,
             plan: HeldPlan::default(),
-            epoch: None,
+            path_end: PathEnd::new(link.end),
+            msg: StateMsg {
+                seq: 0,
+                t: 0.0,
+                sigma: 0.0,
+                sigma_dot: 0.0,
+                q: Vec::new(),
+                q_dot: Vec::new(),
+                force: Vec::with_capacity(3),
+            },
+            buf: Vec::with_capacity(1024),
             last_put: Instant::now(),
             stats: LinkStats { mode: mode_name.into(), task_puts: 1, ..LinkStats::default() },
         })
@@ -353,10 +389,10 @@ impl RemoteController {
             match self.rx.recv_timeout(left) {
                 Ok(Incoming::Command(c)) => {
                     self.hold(&c);
-                    if c.seq == self.seq {
+                    if c.seq == self.msg.seq {
                         return Some(c);
                     }
-                    if c.seq < self.seq {
+                    if c.seq < self.msg.seq {
                         self.stats.late += 1;
                     }
                 }
@@ -376,36 +412,42 @@ impl PathController for RemoteController {
         "remote"
     }
 
-    fn wait_cycle(&mut self, t: f64) {
-        if let Mode::Realtime { .. } = self.mode {
-            // Cycle t starts at epoch + t on the wall clock.
-            let epoch = *self.epoch.get_or_insert_with(|| Instant::now() - Duration::from_secs_f64(t.max(0.0)));
-            let start = epoch + Duration::from_secs_f64(t.max(0.0));
-            let now = Instant::now();
-            if start > now {
-                std::thread::sleep(start - now);
-            } else if now - start > Duration::from_secs_f64(self.guard.period) {
-                self.stats.overruns += 1;
-            }
+    fn step(&mut self, t: f64, m: &Measured, out: &mut Command) {
+        let sent = Instant::now();
+        if self.path_end.reached(m) {
+            out.finish();
+            out.solve_us = 0.0;
+            return;
         }
+        self.exchange(t, m, out, sent);
+        self.path_end.record(out.sigma_dd);
+        out.solve_us = sent.elapsed().as_secs_f64() * 1e6;
     }
 
-    fn step(&mut self, t: f64, m: &Measured, out: &mut Command) {
-        self.seq += 1;
+    fn plan(&self) -> (&[f64], f64) {
+        (&self.plan.values, self.plan.dt)
+    }
+}
+
+impl RemoteController {
+    /// Sends the state, waits for its command (bridging or braking when it is late).
+    fn exchange(&mut self, t: f64, m: &Measured, out: &mut Command, sent: Instant) {
         self.stats.states += 1;
-        let force = m.force.as_slice()[..self.force_dims].to_vec();
-        let msg = StateMsg {
-            seq: self.seq,
-            t,
-            sigma: m.sigma,
-            sigma_dot: m.sigma_d,
-            q: m.q.to_vec(),
-            q_dot: m.qd.to_vec(),
-            force,
-        };
-        let payload = serde_json::to_string(&msg).unwrap_or_default();
-        let sent = Instant::now();
-        let _ = self.states.put(payload).wait();
+        let msg = &mut self.msg;
+        msg.seq += 1;
+        msg.t = t;
+        msg.sigma = m.sigma;
+        msg.sigma_dot = m.sigma_d;
+        msg.q.clear();
+        msg.q.extend_from_slice(m.q);
+        msg.q_dot.clear();
+        msg.q_dot.extend_from_slice(m.qd);
+        msg.force.clear();
+        msg.force.extend_from_slice(&m.force.as_slice()[..self.force_dims]);
+        self.buf.clear();
+        if serde_json::to_writer(&mut self.buf, &self.msg).is_ok() {
+            let _ = self.states.put(self.buf.as_slice()).wait();
+        }
         let (deadline, watchdog) = match self.mode {
             Mode::Lockstep { timeout } => (timeout, Duration::ZERO),
             Mode::Realtime { deadline, watchdog } => (deadline, watchdog),
@@ -417,6 +459,7 @@ impl PathController for RemoteController {
                     o.end_s = Some(t);
                 }
             }
+            let status = status_of(&c.status);
             *out = Command {
                 sigma_dd: c.sigma_ddot,
                 nominal: c.sigma_ddot,
@@ -425,8 +468,10 @@ impl PathController for RemoteController {
                     hi: c.bounds[1].unwrap_or(f64::INFINITY),
                     admissible: c.status != "inadmissible",
                 },
-                status: status_of(&c.status),
+                status,
                 predicted_inadmissible: c.predicted_inadmissible,
+                finished: status == CycleStatus::Finished,
+                ..Command::default()
             };
             return;
         }
@@ -437,7 +482,7 @@ impl PathController for RemoteController {
         if let Some(a) = self.plan.at(t).filter(|_| fresh) {
             let (a, bounds, status) = self.guard.project(m, a);
             self.stats.bridged += 1;
-            *out = Command { sigma_dd: a, nominal: a, bounds, status, predicted_inadmissible: 0 };
+            *out = Command { sigma_dd: a, nominal: a, bounds, status, ..Command::default() };
             return;
         }
         let (a, bounds) = self.guard.stop(m);
@@ -450,11 +495,14 @@ impl PathController for RemoteController {
                 o.stopped_s = Some(t);
             }
         }
-        *out = Command { sigma_dd: a, nominal: a, bounds, status: CycleStatus::Fallback, predicted_inadmissible: 0 };
-    }
-
-    fn plan(&self) -> (&[f64], f64) {
-        (&self.plan.values, self.plan.dt)
+        *out = Command {
+            sigma_dd: a,
+            nominal: a,
+            bounds,
+            status: CycleStatus::Fallback,
+            fallback: Some(Fallback::Decelerate),
+            ..Command::default()
+        };
     }
 }
 

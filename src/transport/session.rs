@@ -3,13 +3,11 @@
 //! network-free (the Zenoh edge in [`crate::transport::service`] feeds it).
 
 use super::wire::{CommandMsg, ErrorKind, StateMsg, StatusMsg, WireError};
-use crate::control::{Command, CycleStatus, PathController};
-use crate::impedance::Measured;
-use crate::sim::scenario::{ControllerKind, Scenario};
-use crate::task::Task;
+use crate::control::{Command, CycleStatus, Measured, PathController};
+use crate::setup::{brake_for, build_controller, force_dims, plan_for};
+use crate::task::{ControllerKind, Task};
 use nalgebra::Vector3;
 use std::path::Path;
-use std::time::Instant;
 
 /// Solve times kept for the status percentiles.
 const HISTORY: usize = 4096;
@@ -46,15 +44,15 @@ pub struct RobotSession {
 /// # Errors
 /// A message for an unknown kind.
 pub fn controller_kind(task: &Task) -> Result<ControllerKind, String> {
-    match task.raw.controller.kind.as_deref() {
+    match task.raw.controller.kind {
         None => Ok(ControllerKind::Mpc),
-        Some("robust") => {
+        Some(ControllerKind::Robust) => {
             Err("controller.kind = \"robust\" is not served over Zenoh: its robot side runs computed torque \
              with the gains of its offline design, which the wire contract does not carry \
              (use `pathvel simulate --controller robust`)"
                 .into())
         }
-        Some(k) => k.parse(),
+        Some(k) => Ok(k),
     }
 }
 
@@ -75,17 +73,18 @@ impl RobotSession {
     /// A message when the task cannot be run in closed loop.
     pub fn new(robot: &str, task: Task) -> Result<Self, String> {
         let kind = controller_kind(&task)?;
-        let sc = Scenario::new(task, kind, None)?;
-        let brake = sc.plan.a.iter().fold(0.1f64, |m, a| m.max(a.abs()));
-        let force_dims = if sc.robot.impedance.dims() == 2 { 2 } else { 3 };
+        let plan = plan_for(&task)?;
+        let built = build_controller(&task, &plan, kind, None)?;
+        let brake = brake_for(&plan);
+        let force_dims = force_dims(&task);
         Ok(Self {
             robot: robot.into(),
-            task: sc.task.name.clone(),
-            n: sc.task.model.n_dof(),
+            task: task.name.clone(),
+            n: task.model.n_dof(),
             force_dims,
-            range: sc.task.path.range(),
+            range: task.path.range(),
             brake,
-            controller: sc.controller,
+            controller: built.controller,
             kind,
             last: None,
             cmd: Command::default(),
@@ -158,7 +157,8 @@ impl RobotSession {
         }
     }
 
-    fn command(&mut self, s: &StateMsg, solve_us: f64) -> CommandMsg {
+    fn command(&mut self, s: &StateMsg) -> CommandMsg {
+        let solve_us = self.cmd.solve_us;
         self.commands += 1;
         if self.cmd.status == CycleStatus::Fallback {
             self.fallbacks += 1;
@@ -191,7 +191,6 @@ impl RobotSession {
             if !(numeric && self.last.is_some() && s.q.len() == self.n && s.q_dot.len() == self.n) {
                 return (None, Some(e));
             }
-            let start = Instant::now();
             if self.kind == ControllerKind::Mpc && s.force.len() == self.force_dims {
                 // The MPC's own chain: the shifted plan, else braking.
                 let m = self.measured(s);
@@ -200,24 +199,22 @@ impl RobotSession {
             } else {
                 let v = if s.sigma_dot.is_finite() { s.sigma_dot } else { 1.0 };
                 self.cmd.sigma_dd = if v > 0.0 { -self.brake } else { 0.0 };
+                self.cmd.solve_us = 0.0;
             }
             if !self.cmd.sigma_dd.is_finite() {
                 self.cmd.sigma_dd = -self.brake;
             }
             self.cmd.status = CycleStatus::Fallback;
-            let us = start.elapsed().as_secs_f64() * 1e6;
-            return (Some(self.command(s, us)), Some(e));
+            return (Some(self.command(s)), Some(e));
         }
-        let start = Instant::now();
         let m = self.measured(s);
         self.controller.step(s.t, &m, &mut self.cmd);
         if !self.cmd.sigma_dd.is_finite() {
             self.cmd.sigma_dd = 0.0;
             self.cmd.status = CycleStatus::Fallback;
         }
-        let us = start.elapsed().as_secs_f64() * 1e6;
         self.last = Some((s.seq, s.t));
-        (Some(self.command(s, us)), None)
+        (Some(self.command(s)), None)
     }
 
     /// The status reply.

@@ -56,32 +56,22 @@ impl Rng {
     }
 }
 
-/// One closed-loop control cycle at a time, outside `closed_loop::run` (for the allocation
-/// tests: the buffers are made in `new`, the cycles allocate only what the library does).
+/// One closed-loop control cycle at a time, through the loop's own body
+/// ([`pathvel::sim::closed_loop::ClosedLoop::cycle`]), for the allocation tests.
 pub struct Stepper {
-    sensors: pathvel::sim::Sensors,
-    cmd: pathvel::control::Command,
-    dt: f64,
+    cl: pathvel::sim::closed_loop::ClosedLoop,
 }
 
 impl Stepper {
-    pub fn new(sc: &pathvel::sim::scenario::Scenario) -> Self {
+    pub fn new(sc: &pathvel::setup::Scenario) -> Self {
         use pathvel::sim::Plant;
-        Self {
-            sensors: pathvel::sim::Sensors::zeros(sc.plant.n_dof()),
-            cmd: pathvel::control::Command::default(),
-            dt: sc.settings.period,
-        }
+        Self { cl: pathvel::sim::closed_loop::ClosedLoop::new(sc.plant.n_dof(), sc.settings) }
     }
 
-    /// Cycle `k`: measure, decide, apply the torques, advance the plant and σ.
-    pub fn cycle(&mut self, sc: &mut pathvel::sim::scenario::Scenario, k: usize) {
-        use pathvel::sim::Plant;
-        sc.plant.measure(&mut self.sensors);
-        let m = sc.robot.measured(&self.sensors);
-        sc.controller.step(k as f64 * self.dt, &m, &mut self.cmd);
-        sc.robot.torques(&self.sensors, self.cmd.sigma_dd);
-        sc.plant.advance(sc.robot.tau_app.as_slice(), self.dt);
-        sc.robot.integrate(self.cmd.sigma_dd, self.dt);
+    /// The next cycle: measure, decide, apply the torques, log, advance the plant and σ
+    /// (nothing once the run is over: `false`).
+    pub fn cycle(&mut self, sc: &mut pathvel::setup::Scenario) -> bool {
+        let clock = &mut pathvel::sim::closed_loop::SimulatedClock;
+        self.cl.cycle(sc.controller.as_mut(), &mut sc.plant, &mut sc.robot, clock)
     }
 }

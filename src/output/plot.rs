@@ -1,4 +1,4 @@
-//! PNG figures in the style of the seeds' plots: line charts with limits, several panels
+//! PNG figures in the style of the source papers' plots: line charts with limits, several panels
 //! stacked. Text is rendered with the embedded DejaVu Sans font (Bitstream Vera licence),
 //! so figures look the same on every machine, with or without system fonts.
 

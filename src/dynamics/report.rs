@@ -1,12 +1,11 @@
-//! What `pathvel dynamics` reports for one state: every quantity of FORMULATION §1 at
+//! What `pathvel dynamics` reports: every quantity of docs/mathematics.md §1 at one state
 //! `(q, qd, qdd)`, with the JSON keys users' scripts rely on (`tau`, `friction`,
 //! `mass_matrix`, `bias`, `gravity`, `tool_position`, `jacobian`).
 
-use crate::dynamics::{self, Workspace, Wrench};
+use super::{self as dynamics, Workspace, Wrench};
 use crate::model::RobotModel;
 use nalgebra::Vector3;
 use serde::Serialize;
-use std::fmt;
 
 /// Dynamics of one state.
 #[derive(Debug, Clone, Serialize)]
@@ -99,42 +98,4 @@ pub fn dynamics_report(
         jacobian,
         jdot_qdot: std::array::from_fn(|k| a[k]),
     })
-}
-
-fn row(f: &mut fmt::Formatter<'_>, label: &str, v: &[f64]) -> fmt::Result {
-    write!(f, "{label:<15}")?;
-    for x in v {
-        write!(f, " {x:>12.6}")?;
-    }
-    writeln!(f)
-}
-
-impl fmt::Display for DynamicsReport {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        writeln!(f, "model {} ({} joints: {})", self.model, self.joints.len(), self.joints.join(", "))?;
-        row(f, "q", &self.q)?;
-        row(f, "qd", &self.qd)?;
-        row(f, "qdd", &self.qdd)?;
-        row(f, "tau [N m]", &self.tau)?;
-        if let Some(t) = &self.tau_external {
-            row(f, "tau - J^T f", t)?;
-        }
-        row(f, "friction", &self.friction)?;
-        row(f, "bias C qd + G", &self.bias)?;
-        row(f, "gravity G", &self.gravity)?;
-        writeln!(f, "mass matrix M [kg m^2]")?;
-        for r in &self.mass_matrix {
-            row(f, "", r)?;
-        }
-        row(f, "tool position", &self.tool_position)?;
-        writeln!(f, "tool rotation")?;
-        for r in &self.tool_rotation {
-            row(f, "", r)?;
-        }
-        writeln!(f, "jacobian (rows vx vy vz wx wy wz)")?;
-        for r in &self.jacobian {
-            row(f, "", r)?;
-        }
-        row(f, "Jdot qd", &self.jdot_qdot)
-    }
 }

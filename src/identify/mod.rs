@@ -1,8 +1,10 @@
-//! Identification of the dynamic model on the embedded simulator (seed 001 §2, FORMULATION §9).
+//! Identification of the dynamic model on the embedded simulator (docs/mathematics.md §9;
+//! Cahill 1995 §2). Not part of the robust controller: it is an experiment on a plant, whose
+//! result the robust design (or a user) may take.
 //!
 //! `τ = W(q, q̇, q̈) Φ` with `Φ` the inertial parameters of every body
 //! ([`crate::dynamics::regressor`]) and viscous/Coulomb friction per joint, reduced to the
-//! identifiable base set. Experiments track the seed's slow and fast excitation trajectories
+//! identifiable base set. Experiments track Cahill's slow and fast excitation trajectories
 //! (eqs. 7 and 9, rescaled to radians) with the PD law (8), plus the model's gravity torque,
 //! on the true robot; q̇ and q̈ are
 //! Euler differences of the measured q, both sides are low-pass filtered (first order,
@@ -10,21 +12,22 @@
 //! from the fast run.
 
 use crate::dynamics::{self, Workspace, BODY_PARAMETERS};
+use crate::environment::Environment;
 use crate::model::RobotModel;
-use crate::sim::{Environment, Plant, SensorSettings, Sensors, SimPlant};
+use crate::sim::{Plant, SensorSettings, Sensors, SimPlant};
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
 /// Settings of the identification experiments (task section `[identify]`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct IdentSettings {
-    /// Low-pass cut-off \[rad/s\] (seed: 60).
+    /// Low-pass cut-off \[rad/s\] (Cahill: 60).
     pub cutoff_rad_s: f64,
-    /// Length of each experiment \[s\] (seed: 12).
+    /// Length of each experiment \[s\] (Cahill: 12).
     pub duration_s: f64,
-    /// Scale of the slow trajectory (7) \[rad per unit\]; the seed's 60000 counts are π/3.
+    /// Scale of the slow trajectory (7) \[rad per unit\]; Cahill's 60000 counts are π/3.
     pub slow_amplitude_rad: f64,
-    /// Scale of the fast trajectory (9) \[rad per unit\]; the seed's 30000 counts are π/6.
+    /// Scale of the fast trajectory (9) \[rad per unit\]; Cahill's 30000 counts are π/6.
     pub fast_amplitude_rad: f64,
     /// PD gains of law (8); default from the model's inertia at the start,
     /// `kp = M_ii ω²`, `kv = 2 M_ii ω` with ω = [`PD_BANDWIDTH`].
@@ -36,7 +39,7 @@ pub struct IdentSettings {
 }
 
 impl IdentSettings {
-    /// Seed defaults at a control period.
+    /// Cahill's defaults at a control period.
     pub fn new(period: f64) -> Self {
         Self {
             cutoff_rad_s: 60.0,
@@ -84,9 +87,9 @@ impl IdentSettings {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Excitation {
-    /// Seed eq. (7): `[sin 0.1t + cos 0.25t, sin 0.25t + sin 0.4t]`.
+    /// Cahill eq. (7): `[sin 0.1t + cos 0.25t, sin 0.25t + sin 0.4t]`.
     Slow,
-    /// Seed eq. (9): `[3 (sin 1.5t − cos 2t), 3 (sin t − cos 2.5t) + 4 sin 0.3t]`.
+    /// Cahill eq. (9): `[3 (sin 1.5t − cos 2t), 3 (sin t − cos 2.5t) + 4 sin 0.3t]`.
     Fast,
     /// A trajectory neither fit saw: (9) at 0.8 of its pace, shifted by 1 s.
     Validation,
@@ -98,7 +101,7 @@ fn shape(terms: &[(f64, f64, f64)], t: f64) -> (f64, f64) {
 }
 
 impl Excitation {
-    /// Joint `i`'s shape terms `(c, ω, φ)`; joints beyond the seed's two reuse its shapes at
+    /// Joint `i`'s shape terms `(c, ω, φ)`; joints beyond Cahill's two reuse its shapes at
     /// 1 + 0.17 k of the pace (k = i / 2), so no two joints move alike.
     fn terms(self, i: usize) -> Vec<(f64, f64, f64)> {
         use std::f64::consts::FRAC_PI_2 as H;
@@ -158,7 +161,7 @@ pub fn default_gains(model: &RobotModel, q0: &[f64]) -> (Vec<f64>, Vec<f64>) {
 
 /// Runs one excitation on the true robot (free space, the task's sensors) with law (8) plus
 /// the model's gravity torque: `τ = kp (q_r − q) + kv (q̇_r − q̇) + G(q)`, q̇ the Euler
-/// difference of the measured q, the torque saturated at the drives' limits. (The seed's SCARA
+/// difference of the measured q, the torque saturated at the drives' limits. (Cahill's SCARA
 /// moves in a horizontal plane; on a vertical arm pure PD sags by up to 1.4 rad, or needs gains
 /// whose fast motion the Euler differences then mis-estimate.)
 #[allow(clippy::too_many_arguments)]
@@ -396,7 +399,7 @@ struct Regression {
     tau: DVector<f64>,
 }
 
-/// Euler differences (seed eq. 3), the base regressor at every sample, both sides filtered.
+/// Euler differences (Cahill eq. 3), the base regressor at every sample, both sides filtered.
 fn regression(model: &RobotModel, base: &BaseParameters, ex: &Experiment, lp: &Lowpass) -> Regression {
     let n = model.n_dof();
     let p = (10 + FRICTION) * n;
@@ -463,7 +466,7 @@ pub struct Identified {
 }
 
 impl Identified {
-    /// Two-stage fit (seed §2): every base parameter from the slow run, of which the
+    /// Two-stage fit (Cahill §2): every base parameter from the slow run, of which the
     /// friction ones are kept; the rest from the fast run with friction's torque removed.
     pub fn fit(model: &RobotModel, slow: &Experiment, fast: &Experiment, cutoff: f64) -> Self {
         let n = model.n_dof();
@@ -514,37 +517,6 @@ pub fn mass_scale_estimate(base: &BaseParameters, identified: &[f64], model: &[f
         }
     }
     num / den.max(1e-300)
-}
-
-/// `[identify]` keys; all optional.
-#[derive(Debug, Default, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct IdentifySection {
-    cutoff_rad_s: Option<f64>,
-    duration_s: Option<f64>,
-    slow_amplitude_rad: Option<f64>,
-    fast_amplitude_rad: Option<f64>,
-    kp: Option<Vec<f64>>,
-    kv: Option<Vec<f64>>,
-}
-
-/// The identification settings of a task: seed defaults, overridden by `[identify]`.
-///
-/// # Errors
-/// A message naming an unknown or invalid key.
-pub fn settings_for(task: &crate::task::Task) -> Result<IdentSettings, String> {
-    let sec: IdentifySection = toml::Value::Table(task.raw.identify.clone())
-        .try_into()
-        .map_err(|e| format!("{}: [identify]: {e}", task.file.display()))?;
-    let mut s = IdentSettings::new(1.0 / task.raw.rates.control_hz);
-    s.cutoff_rad_s = sec.cutoff_rad_s.unwrap_or(s.cutoff_rad_s);
-    s.duration_s = sec.duration_s.unwrap_or(s.duration_s);
-    s.slow_amplitude_rad = sec.slow_amplitude_rad.unwrap_or(s.slow_amplitude_rad);
-    s.fast_amplitude_rad = sec.fast_amplitude_rad.unwrap_or(s.fast_amplitude_rad);
-    s.kp = sec.kp;
-    s.kv = sec.kv;
-    s.validate(task.model.n_dof()).map_err(|e| format!("{}: {e}", task.file.display()))?;
-    Ok(s)
 }
 
 /// One base parameter: identified, the true robot's, the model's.
@@ -612,27 +584,43 @@ pub struct IdentRun {
     pub dt: f64,
 }
 
-/// Runs the slow, fast and validation experiments on the task's true robot and fits the
-/// base parameters on the task's model structure.
+/// What an identification runs on: the model structure, the true robot and how it is sensed,
+/// where the experiments start and the drives' limits.
+pub struct Bench<'a> {
+    /// Name of the task (for the report).
+    pub task: &'a str,
+    /// The controller's model (the structure fitted, and the gains' inertia).
+    pub model: &'a RobotModel,
+    /// The simulated true robot.
+    pub plant: &'a RobotModel,
+    /// Its sensors.
+    pub sensors: SensorSettings,
+    /// Start configuration \[rad\].
+    pub q0: &'a [f64],
+    /// Symmetric torque limits \[N m\].
+    pub tau_max: &'a [f64],
+    /// Integration steps per sample period.
+    pub substeps: usize,
+    /// The true robot's mass scale relative to the model (reported beside the estimate).
+    pub mass_scale: f64,
+}
+
+/// Runs the slow, fast and validation experiments on the bench's true robot and fits the
+/// base parameters on the model structure.
 ///
 /// # Errors
-/// A message for bad `[identify]` settings.
-pub fn identify_task(task: &crate::task::Task, progress: Option<&mut dyn FnMut(&str)>) -> Result<IdentRun, String> {
-    let s = settings_for(task)?;
-    let model = task.model.as_ref();
+/// A message for bad settings.
+pub fn identify(b: &Bench, s: &IdentSettings, progress: Option<&mut dyn FnMut(&str)>) -> Result<IdentRun, String> {
+    let model = b.model;
     let n = model.n_dof();
-    let plant = task.plant_model();
-    let (_, sensors) = crate::sim::scenario::environment(task);
-    let mut jp = crate::path::JointPoint::zeros(n);
-    task.path.eval(task.path.range().0, &mut jp);
-    let q0: Vec<f64> = jp.q.iter().copied().collect();
-    let substeps = task.raw.rates.sim_substeps;
+    s.validate(n)?;
+    let plant = b.plant;
     let mut note = progress;
     let mut run = |ex: Excitation| {
         if let Some(p) = note.as_mut() {
             p(&format!("{ex:?} experiment ({:.0} s)", s.duration_s).to_lowercase());
         }
-        run_experiment(model, &plant, sensors, &q0, &task.limits.torque, substeps, ex, &s)
+        run_experiment(model, plant, b.sensors, b.q0, b.tau_max, b.substeps, ex, s)
     };
     let slow = run(Excitation::Slow);
     let fast = run(Excitation::Fast);
@@ -640,7 +628,7 @@ pub fn identify_task(task: &crate::task::Task, progress: Option<&mut dyn FnMut(&
     let identified = Identified::fit(model, &slow, &fast, s.cutoff_rad_s);
     let (measured, predicted) = identified.predict(model, &val, s.cutoff_rad_s);
     let base = &identified.base;
-    let plant_b = base.of(&full_parameters(&plant));
+    let plant_b = base.of(&full_parameters(plant));
     let model_b = base.of(&full_parameters(model));
     let rows = base
         .names
@@ -663,11 +651,11 @@ pub fn identify_task(task: &crate::task::Task, progress: Option<&mut dyn FnMut(&
         })
         .collect();
     let report = IdentReport {
-        task: task.name.clone(),
+        task: b.task.to_string(),
         settings: s.clone(),
         experiments,
         base_parameters: rows,
-        mass_scale_plant: task.raw.model.mass_scale,
+        mass_scale_plant: b.mass_scale,
         mass_scale_identified: mass_scale_estimate(base, &identified.values, &model_b, n),
         validation_rms_error: measured.iter().zip(&predicted).map(|(m, p)| relative_rms(m, p)).collect(),
         validation_rms_error_total: relative_rms(&measured.concat(), &predicted.concat()),

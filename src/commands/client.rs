@@ -1,0 +1,109 @@
+//! `pathvel sim-client` and `pathvel demo`: the embedded simulator as a Zenoh client of a
+//! running service (lock-step or real time), and both in one process.
+
+use crate::model::read_capped;
+use crate::output::sim::write_outputs;
+use crate::setup;
+use crate::task::validate::MAX_TASK_BYTES;
+use crate::task::Task;
+use std::path::{Path, PathBuf};
+
+/// What `pathvel sim-client` (and the client half of `pathvel demo`) does.
+#[derive(Debug, Clone)]
+pub struct SimClientOptions {
+    /// Task file (sent to the service as TOML text).
+    pub task: PathBuf,
+    /// Robot id.
+    pub robot: String,
+    /// Key prefix.
+    pub prefix: String,
+    /// Zenoh endpoints of the client (connect to the service).
+    pub endpoints: crate::transport::service::Endpoints,
+    /// Output folder for sim.csv and the figures.
+    pub out: Option<PathBuf>,
+    /// Show progress on stderr.
+    pub progress: bool,
+    /// `lockstep` or `realtime` ([`crate::transport::client::Mode::parse`]).
+    pub mode: String,
+}
+
+/// Runs the embedded simulator against a pathvel service over Zenoh. Lock-step: each state
+/// waits for the command answering it, so the run equals the in-process `simulate`. Real time:
+/// the loop runs on the wall clock, late commands are bridged by the last plan and a watchdog
+/// stops the robot when commands stop coming (see [`crate::transport::client`]).
+///
+/// # Errors
+/// A message for an unreadable task, a Zenoh failure or a service that does not answer.
+pub fn sim_client_command(o: &SimClientOptions) -> Result<crate::transport::client::SimClientReport, String> {
+    use crate::sim::closed_loop::{self, Clock, SimulatedClock, WallClock};
+    use crate::transport::client::{Guard, Link, Mode, RemoteController, SimClientReport};
+    let file = o.task.display().to_string();
+    let text = read_capped(&o.task, MAX_TASK_BYTES).map_err(|e| format!("{file}: {e}"))?;
+    let task = Task::from_toml(&text, &file, o.task.parent().unwrap_or(Path::new("."))).map_err(|e| e.to_string())?;
+    let kind = crate::transport::session::controller_kind(&task)?;
+    let plan = setup::plan_for(&task)?;
+    let (impedance, q0) = setup::impedance_for(&task)?;
+    let force_dims = setup::force_dims(&task);
+    let brake = setup::brake_for(&plan);
+    let settings = setup::loop_settings(&task);
+    let period = settings.period;
+    let mode = Mode::parse(&o.mode, period)?;
+    let mut robot = setup::robot_side(&task, &impedance, Box::new(impedance.clone()));
+    let mut plant = setup::plant_for(&task, &q0);
+    let guard = Guard::new(Box::new(impedance), &task.limits.torque, brake, period);
+    let z = crate::transport::service::open(&o.endpoints)?;
+    let wait = std::time::Duration::from_secs(10);
+    let link = Link { prefix: o.prefix.clone(), robot: o.robot.clone(), force_dims, mode, end: task.path.range().1 };
+    let mut remote = RemoteController::connect(z, &link, &text, guard, wait)?;
+    let mut clock: Box<dyn Clock> =
+        if matches!(mode, Mode::Realtime { .. }) { Box::new(WallClock::new(period)) } else { Box::new(SimulatedClock) };
+    let max = settings.max_time;
+    let mut show = |t: f64| eprint!("\r{} over Zenoh ({}): t = {t:6.2} s (max {max:.1} s)", kind, o.robot);
+    let progress: Option<&mut dyn FnMut(f64)> = if o.progress { Some(&mut show) } else { None };
+    let log = closed_loop::run(&mut remote, &mut plant, &mut robot, &settings, clock.as_mut(), progress);
+    if o.progress {
+        eprintln!();
+    }
+    let summary = setup::summary(&task, kind, &plan, &log);
+    let files = match &o.out {
+        Some(dir) => write_outputs(dir, &task, &plan, None, &log, &kind.to_string())?,
+        None => Vec::new(),
+    };
+    let mut link = remote.stats.clone();
+    link.overruns = clock.overruns();
+    Ok(SimClientReport { summary, files, link })
+}
+
+/// A free TCP port on the loopback interface (for the demo's embedded service).
+pub fn free_port() -> Result<u16, String> {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").map_err(|e| format!("no free port: {e}"))?;
+    l.local_addr().map(|a| a.port()).map_err(|e| e.to_string())
+}
+
+/// `pathvel demo`: the service and the simulator client in one process over loopback Zenoh.
+///
+/// # Errors
+/// As [`sim_client_command`], and when the service cannot start.
+pub fn demo_command(
+    task: &Path,
+    out: Option<PathBuf>,
+    progress: bool,
+    mode: &str,
+) -> Result<crate::transport::client::SimClientReport, String> {
+    use crate::transport::service::{open, Endpoints, Service};
+    let port = free_port()?;
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let base = task.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
+    let z = open(&Endpoints::listen_on(&endpoint))?;
+    let _service = Service::start(z, "pathvel", &base)?;
+    let o = SimClientOptions {
+        task: task.to_path_buf(),
+        robot: "demo".into(),
+        prefix: "pathvel".into(),
+        endpoints: Endpoints::connect_to(&endpoint),
+        out,
+        progress,
+        mode: mode.into(),
+    };
+    sim_client_command(&o)
+}

@@ -1,0 +1,235 @@
+//! The files of a closed-loop run: `sim.csv` (every cycle) and the figures of Jia et al.'s
+//! Figs. 5–7 (path speed and acceleration with the bounds, torques with limits, contact force
+//! and deviation, the tool path), plus Cahill's phase plane for `robust`.
+
+use super::plot::{write_png, Panel, Series};
+use super::write_file;
+use crate::path::FrameNormal;
+use crate::plan::NominalProfile;
+use crate::plan::Plan;
+use crate::robust::RobustDesign;
+use crate::setup::environment;
+use crate::sim::closed_loop::SimLog;
+use crate::task::Task;
+use nalgebra::Vector3;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Writes `sim.csv` and the figures (`sim_speed.png`, `sim_torque.png`, `sim_contact.png`,
+/// `sim_path.png`, and for `robust` the phase plane `sim_phase.png`) into `dir`; returns the
+/// file names.
+///
+/// # Errors
+/// When a file cannot be written.
+pub fn write_outputs(
+    dir: &Path,
+    task: &Task,
+    plan: &Plan,
+    robust: Option<&RobustDesign>,
+    log: &SimLog,
+    label: &str,
+) -> Result<Vec<String>, String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let n = log.n;
+    let nominal = NominalProfile::new(plan);
+    let mut csv = String::from("t,sigma,sigma_dot,sigma_dot_nominal,sigma_ddot,sigma_ddot_nominal,sigma_ddot_min,sigma_ddot_max,status,solve_us");
+    for what in ["q", "qd", "tau_req", "tau_app"] {
+        for i in 0..n {
+            let _ = write!(csv, ",{what}_{}", i + 1);
+        }
+    }
+    csv.push_str(",fx,fy,fz,fx_meas,fy_meas,fz_meas,e_t,e_n,e_b,x,y,z,x_ref,y_ref,z_ref\n");
+    for k in 0..log.cycles() {
+        let _ = write!(
+            csv,
+            "{:.6},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{},{:.2}",
+            log.t[k],
+            log.sigma[k],
+            log.sigma_d[k],
+            nominal.speed_at(log.sigma[k]),
+            log.sigma_dd[k],
+            log.nominal[k],
+            log.lo[k],
+            log.hi[k],
+            log.status[k],
+            log.solve_us[k]
+        );
+        for v in [&log.q, &log.qd, &log.tau_req, &log.tau_app] {
+            for x in log.row(v, k) {
+                let _ = write!(csv, ",{x:.9}");
+            }
+        }
+        for v in [&log.force, &log.force_meas, &log.error, &log.tool, &log.reference] {
+            for x in &v[3 * k..3 * k + 3] {
+                let _ = write!(csv, ",{x:.9}");
+            }
+        }
+        csv.push('\n');
+    }
+    let mut files = vec![write_file(&dir.join("sim.csv"), &csv)?];
+    let name = &task.name;
+    let t = &log.t;
+    let series = |v: &[f64]| t.iter().zip(v).map(|(a, b)| (*a, *b)).collect::<Vec<_>>();
+    let plan_ref: Vec<(f64, f64)> = plan.sample(1e-3).iter().map(|p| (p.t, p.sigma_dot)).collect();
+    let nominal_at: Vec<f64> = log.sigma.iter().map(|s| nominal.speed_at(*s)).collect();
+    let finite = |v: &[f64]| {
+        t.iter().zip(v).filter(|(_, b)| b.is_finite() && b.abs() < 1e6).map(|(a, b)| (*a, *b)).collect::<Vec<_>>()
+    };
+    let speed = Panel {
+        title: format!("{name} — {label}: path speed"),
+        x_label: "time [s]".into(),
+        y_label: "dσ/dt [m/s]".into(),
+        series: vec![
+            Series::line("σ̇(t)", series(&log.sigma_d), 0),
+            Series::dashed("nominal σ̇_nom(σ(t))", series(&nominal_at), 1),
+            Series::dashed("offline plan σ̇(t)", plan_ref, 7),
+        ],
+    };
+    let accel = Panel {
+        title: "path acceleration and instantaneous bounds".into(),
+        x_label: "time [s]".into(),
+        y_label: "d²σ/dt² [m/s²]".into(),
+        series: vec![
+            Series::line("σ̈ command", series(&log.sigma_dd), 0),
+            Series::dashed("nominal", series(&log.nominal), 1),
+            Series::dashed("σ̈_min", finite(&log.lo), 2),
+            Series::dashed("σ̈_max", finite(&log.hi), 3),
+        ],
+    };
+    let path = dir.join("sim_speed.png");
+    write_png(&path, &[speed, accel], 900)?;
+    files.push(path.display().to_string());
+
+    let names = task.model.joint_names();
+    let t_end = t.last().copied().unwrap_or(0.0);
+    let panels: Vec<Panel> = (0..n)
+        .map(|i| {
+            let lim = task.limits.torque[i];
+            let col = |v: &[f64]| (0..log.cycles()).map(|k| (t[k], v[k * n + i])).collect::<Vec<_>>();
+            Panel {
+                title: format!("{name} — {label}: τ{} ({})", i + 1, names[i]),
+                x_label: "time [s]".into(),
+                y_label: "torque [N m]".into(),
+                series: vec![
+                    Series::line("requested", col(&log.tau_req), 0),
+                    Series::line("applied", col(&log.tau_app), 2),
+                    Series::dashed("limits", vec![(0.0, lim), (t_end, lim)], 7),
+                    Series::dashed("", vec![(0.0, -lim), (t_end, -lim)], 7),
+                ],
+            }
+        })
+        .collect();
+    let path = dir.join("sim_torque.png");
+    write_png(&path, &panels, 900)?;
+    files.push(path.display().to_string());
+
+    let comp =
+        |v: &[f64], j: usize, scale: f64| (0..log.cycles()).map(|k| (t[k], v[3 * k + j] * scale)).collect::<Vec<_>>();
+    let fnorm: Vec<(f64, f64)> = (0..log.cycles())
+        .map(|k| (t[k], Vector3::new(log.force[3 * k], log.force[3 * k + 1], log.force[3 * k + 2]).norm()))
+        .collect();
+    let fmeas: Vec<(f64, f64)> = (0..log.cycles())
+        .map(|k| {
+            (t[k], Vector3::new(log.force_meas[3 * k], log.force_meas[3 * k + 1], log.force_meas[3 * k + 2]).norm())
+        })
+        .collect();
+    let force = Panel {
+        title: format!("{name} — {label}: contact force"),
+        x_label: "time [s]".into(),
+        y_label: "|F| [N]".into(),
+        series: vec![Series::line("true", fnorm, 0), Series::dashed("measured", fmeas, 1)],
+    };
+    let err = Panel {
+        title: "deviation in the path frame".into(),
+        x_label: "time [s]".into(),
+        y_label: "[mm]".into(),
+        series: vec![
+            Series::line("tangential e_t", comp(&log.error, 0, 1e3), 0),
+            Series::line("normal e_n", comp(&log.error, 1, 1e3), 1),
+        ],
+    };
+    let path = dir.join("sim_contact.png");
+    write_png(&path, &[force, err], 900)?;
+    files.push(path.display().to_string());
+
+    // Tool path in the task plane, axes as close to the world's as possible.
+    let (u, v) = plot_axes(task.frame_normal);
+    let proj = |arr: &[f64]| {
+        (0..log.cycles())
+            .map(|k| {
+                let p = Vector3::new(arr[3 * k], arr[3 * k + 1], arr[3 * k + 2]);
+                (p.dot(&u), p.dot(&v))
+            })
+            .collect::<Vec<_>>()
+    };
+    let tool = proj(&log.tool);
+    let mut series = vec![Series::line("tool", tool.clone(), 0), Series::dashed("reference", proj(&log.reference), 1)];
+    if let (Some(FrameNormal::InPlane(p)), Some(first)) = (task.frame_normal, tool.first()) {
+        let env_walls = environment(task).0.walls;
+        let extent = tool.iter().fold(0.0f64, |m, (a, b)| m.max((a - first.0).hypot(b - first.1))).max(0.1);
+        for (w, wall) in env_walls.iter().enumerate() {
+            let dir = p.cross(&wall.normal);
+            if dir.norm() < 1e-9 {
+                continue;
+            }
+            let dir = dir.normalize();
+            let c = Vector3::new(first.0, first.1, 0.0);
+            let origin = wall.point + dir * (c - wall.point).dot(&dir);
+            let a = origin - dir * 1.2 * extent;
+            let b = origin + dir * 1.2 * extent;
+            let label = if w == 0 { "wall" } else { "" };
+            series.push(Series::dashed(label, vec![(a.dot(&u), a.dot(&v)), (b.dot(&u), b.dot(&v))], 7));
+        }
+    }
+    let tool_panel = Panel {
+        title: format!("{name} — {label}: tool path (task plane)"),
+        x_label: "[m]".into(),
+        y_label: "[m]".into(),
+        series,
+    };
+    let path = dir.join("sim_path.png");
+    write_png(&path, &[tool_panel], 700)?;
+    files.push(path.display().to_string());
+    if let Some(d) = robust {
+        // Cahill's phase plane: the run, the worst-case controllable region's boundary, the
+        // model plan and its maximum-velocity curve.
+        let c = &d.cwc;
+        let cwc: Vec<(f64, f64)> = c.sd.iter().enumerate().map(|(k, v)| (c.s0 + k as f64 * c.ds, *v)).collect();
+        let mid = |k: usize| 0.5 * (plan.s[k] + plan.s[k + 1]);
+        let top = cwc.iter().fold(0.0f64, |m, p| m.max(p.1)) * 1.5;
+        let mvc: Vec<(f64, f64)> = (0..plan.mvc.len())
+            .filter(|k| plan.mvc[*k].is_finite() && plan.mvc[*k].sqrt() < top)
+            .map(|k| (mid(k), plan.mvc[k].sqrt()))
+            .collect();
+        let plan_curve: Vec<(f64, f64)> = plan.s.iter().zip(&plan.b).map(|(s, b)| (*s, b.max(0.0).sqrt())).collect();
+        let run: Vec<(f64, f64)> = log.sigma.iter().zip(&log.sigma_d).map(|(a, b)| (*a, *b)).collect();
+        let panel = Panel {
+            title: format!("{name} — {label}: phase plane (ε = {} mrad)", 1e3 * d.settings.tolerance_rad),
+            x_label: "σ [m]".into(),
+            y_label: "dσ/dt [m/s]".into(),
+            series: vec![
+                Series::line("run σ̇(σ)", run, 0),
+                Series::dashed("C_wc boundary (reduced limits)", cwc, 3),
+                Series::dashed("model plan", plan_curve, 7),
+                Series::dashed("maximum-velocity curve (model)", mvc, 2),
+            ],
+        };
+        let path = dir.join("sim_phase.png");
+        write_png(&path, &[panel], 1000)?;
+        files.push(path.display().to_string());
+    }
+    Ok(files)
+}
+
+/// Plot axes of the task plane: world x (or y) projected into the plane, and normal × it.
+fn plot_axes(normal: Option<FrameNormal>) -> (Vector3<f64>, Vector3<f64>) {
+    match normal {
+        Some(FrameNormal::InPlane(p)) => {
+            let p = p.normalize();
+            let u = if p.x.abs() < 0.9 { Vector3::x() - p * p.x } else { Vector3::y() - p * p.y };
+            let u = u.normalize();
+            (u, p.cross(&u))
+        }
+        _ => (Vector3::x(), Vector3::y()),
+    }
+}

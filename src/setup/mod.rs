@@ -1,0 +1,196 @@
+//! From a task file to running objects: the offline plan, the robot-side law, the simulated
+//! plant and — through the one factory [`build_controller`] that the CLI, the simulator and the
+//! service all call — the path-velocity controller. The task's sections become the
+//! controllers' settings here ([`settings`]); Cahill's offline design loop, which runs the
+//! closed loop on the simulated robot, is [`robust`]; [`scenario`] puts a whole closed-loop run
+//! together.
+
+pub mod robust;
+pub mod scenario;
+pub mod settings;
+
+pub use scenario::{summary, Scenario};
+pub use settings::{identify_settings, identify_task, impedance_settings, mpc_settings, robust_settings};
+
+use crate::control::{AffineLaw, InadmissiblePolicy, PathController};
+use crate::environment::{Environment, Wall};
+use crate::impedance::Impedance;
+use crate::mpc::Mpc;
+use crate::path::JointPoint;
+use crate::plan::NominalProfile;
+use crate::plan::{self, PathSamples, Plan};
+use crate::pvc::Pvc;
+use crate::robust::RobustDesign;
+use crate::sim::closed_loop::{LoopSettings, RobotSide};
+use crate::sim::{SensorSettings, SimPlant};
+use crate::task::{ControllerKind, Task};
+use nalgebra::Vector3;
+
+/// The offline plan of a task, made with the controller's model (optimistic).
+///
+/// # Errors
+/// A message naming the file when no plan exists.
+pub fn plan_for(task: &Task) -> Result<Plan, String> {
+    plan::plan(&task.model, task.path.as_ref(), &task.plan_limits(), &task.plan_settings())
+        .map_err(|e| format!("{}: offline plan: {e}", task.file.display()))
+}
+
+/// The joints at the path start `q(s_0)`.
+pub fn start_joints(task: &Task) -> Vec<f64> {
+    let mut jp = JointPoint::zeros(task.model.n_dof());
+    task.path.eval(task.path.range().0, &mut jp);
+    jp.q.iter().copied().collect()
+}
+
+/// The impedance controller of a task on its model, and the joints at the path start.
+///
+/// # Errors
+/// A message when the path is not Cartesian or the impedance does not fit the arm.
+pub fn impedance_for(task: &Task) -> Result<(Impedance, Vec<f64>), String> {
+    let (curve, normal) = match (&task.curve, task.frame_normal) {
+        (Some(c), Some(n)) => (c.clone(), n),
+        _ => {
+            return Err(format!(
+                "{}: closed-loop simulation needs a Cartesian path (kind = line, arc, polyline or samples)",
+                task.file.display()
+            ))
+        }
+    };
+    let q0 = start_joints(task);
+    let imp = Impedance::new(task.model.clone(), curve, normal, impedance_settings(task), &q0)
+        .map_err(|e| format!("{}: {e}", task.file.display()))?;
+    Ok((imp, q0))
+}
+
+/// The contact environment and sensors of a task.
+pub fn environment(task: &Task) -> (Environment, SensorSettings) {
+    let e = &task.raw.environment;
+    let walls = e
+        .walls
+        .iter()
+        .map(|w| Wall {
+            point: Vector3::from(w.point),
+            normal: Vector3::from(w.normal).normalize(),
+            stiffness: w.stiffness,
+            damping: w.damping,
+        })
+        .collect();
+    let sensors = SensorSettings {
+        force_filter_s: e.force_filter_s,
+        force_noise_n: e.force_noise_n,
+        encoder_resolution: e.encoder_resolution,
+        seed: e.seed,
+    };
+    (Environment { walls }, sensors)
+}
+
+/// The loop timing of a task.
+pub fn loop_settings(task: &Task) -> LoopSettings {
+    let r = &task.raw.rates;
+    LoopSettings { period: task.period(), max_time: r.max_time_s, settle_time: r.settle_s }
+}
+
+/// The task's simulated true robot at rest at `q0`, with its environment and sensors.
+pub fn plant_for(task: &Task, q0: &[f64]) -> SimPlant {
+    let (env, sensors) = environment(task);
+    let substep = task.period() / task.raw.rates.sim_substeps as f64;
+    SimPlant::new(task.plant_model(), env, sensors, q0, substep)
+}
+
+/// The deceleration to brake with when nothing better is known: the plan's largest |σ̈|, at
+/// least 0.1 m/s² \[m/s²\].
+pub fn brake_for(plan: &Plan) -> f64 {
+    plan.a.iter().fold(0.1f64, |m, a| m.max(a.abs()))
+}
+
+/// Entries of the force vector on the wire: 2 for a planar task (the impedance has two
+/// stiffness entries), 3 otherwise.
+pub fn force_dims(task: &Task) -> usize {
+    if task.raw.impedance.stiffness.len() == 2 {
+        2
+    } else {
+        3
+    }
+}
+
+/// The inadmissible policy: the override, else the task's `controller.inadmissible`.
+pub fn policy_for(task: &Task, policy: Option<InadmissiblePolicy>) -> InadmissiblePolicy {
+    policy.or(task.raw.controller.inadmissible).unwrap_or_default()
+}
+
+/// The MPC of a task: prediction on the task's model, environment and force filter.
+///
+/// # Errors
+/// A message for invalid settings or when the path samples or OSQP cannot be set up.
+pub fn mpc_for(task: &Task, plan: &Plan, impedance: Impedance, policy: InadmissiblePolicy) -> Result<Mpc, String> {
+    let settings = mpc_settings(task)?;
+    let samples = PathSamples::new(&task.model, task.path.as_ref(), &task.plan_limits(), settings.mvc_grid)
+        .map_err(|e| format!("{}: mpc path samples: {e}", task.file.display()))?;
+    let (env, sensors) = environment(task);
+    let mut mpc = Mpc::new(
+        impedance,
+        env,
+        sensors.force_filter_s,
+        NominalProfile::new(plan),
+        &samples,
+        &task.limits.torque,
+        settings,
+    )
+    .map_err(|e| format!("{}: {e}", task.file.display()))?;
+    mpc.policy = policy;
+    Ok(mpc)
+}
+
+/// A controller built for a task, with the robot-side law it expects the robot to run.
+pub struct Built {
+    /// What it is.
+    pub kind: ControllerKind,
+    /// The controller.
+    pub controller: Box<dyn PathController>,
+    /// The robot side's law (the impedance; computed torque with the design's gains for
+    /// `robust`).
+    pub law: Box<dyn AffineLaw>,
+    /// The robust controller's design (gains, envelope, iterations), for `robust`.
+    pub robust: Option<RobustDesign>,
+}
+
+/// The one controller factory: `kind` for `task` with its offline `plan`; `policy` overrides
+/// the task's inadmissible policy. `robust` runs its offline design on the task's simulated
+/// robot first.
+///
+/// # Errors
+/// A message for a non-Cartesian path, bad settings, or a design that cannot be made.
+pub fn build_controller(
+    task: &Task,
+    plan: &Plan,
+    kind: ControllerKind,
+    policy: Option<InadmissiblePolicy>,
+) -> Result<Built, String> {
+    let (impedance, q0) = impedance_for(task)?;
+    let policy = policy_for(task, policy);
+    let law: Box<dyn AffineLaw> = Box::new(impedance.clone());
+    let built = |controller: Box<dyn PathController>, law, robust| Ok(Built { kind, controller, law, robust });
+    match kind {
+        ControllerKind::Nominal | ControllerKind::Pvc => {
+            let clamp = kind == ControllerKind::Pvc;
+            let mut pvc = Pvc::new(impedance, NominalProfile::new(plan), &task.limits.torque, clamp, task.period());
+            pvc.policy = policy;
+            built(Box::new(pvc), law, None)
+        }
+        ControllerKind::Mpc => built(Box::new(mpc_for(task, plan, impedance, policy)?), law, None),
+        ControllerKind::Robust => {
+            let template = robot_side(task, &impedance, law);
+            let bench = robust::Bench::new(task, &q0, template)?;
+            let design = robust::design(&bench, None)?;
+            let (robot, ctl) = bench.build(&design.kp, design.cwc.clone());
+            built(Box::new(ctl), robot.law, Some(design))
+        }
+    }
+}
+
+/// The robot side of a task running `law`, measured against `impedance`'s reference, at rest at
+/// the path start.
+pub fn robot_side(task: &Task, impedance: &Impedance, law: Box<dyn AffineLaw>) -> RobotSide {
+    let (s0, sf) = task.path.range();
+    RobotSide::new(law, impedance.path_reference().clone(), s0, sf, &task.limits.torque)
+}

@@ -1,0 +1,72 @@
+//! A closed-loop run built from a task file: the offline plan (made with the controller's
+//! model — optimistic), the true plant with its environment, the robot side and a
+//! path-velocity controller; [`Scenario::run`] simulates it, [`Scenario::summarize`] reduces
+//! the log (the CSV and figures are [`crate::output`]'s).
+
+use super::{build_controller, impedance_for, loop_settings, plan_for, plant_for, robot_side, Built};
+use crate::control::{InadmissiblePolicy, PathController};
+use crate::plan::Plan;
+use crate::robust::RobustDesign;
+use crate::sim::closed_loop::{self, Clock, LoopSettings, RobotSide, SimLog, SimulatedClock};
+use crate::sim::summary::{joint_errors, summarize, SimSummary};
+use crate::sim::SimPlant;
+use crate::task::{ControllerKind, Task};
+
+/// Everything a closed-loop run needs, built from a task.
+pub struct Scenario {
+    /// The task.
+    pub task: Task,
+    /// The offline plan (controller's model).
+    pub plan: Plan,
+    /// The true robot.
+    pub plant: SimPlant,
+    /// Robot-side controller and σ integrator.
+    pub robot: RobotSide,
+    /// The path-velocity controller.
+    pub controller: Box<dyn PathController>,
+    /// Loop timing.
+    pub settings: LoopSettings,
+    /// The controller's kind.
+    pub kind: ControllerKind,
+    /// The robust controller's design (gains, envelope, the iteration), for `robust`.
+    pub robust: Option<RobustDesign>,
+}
+
+impl Scenario {
+    /// Builds the scenario; `policy` overrides the task's inadmissible policy.
+    ///
+    /// # Errors
+    /// A message for a non-Cartesian path, an infeasible plan or bad settings.
+    pub fn new(task: Task, kind: ControllerKind, policy: Option<InadmissiblePolicy>) -> Result<Self, String> {
+        let (impedance, q0) = impedance_for(&task)?;
+        let plan = plan_for(&task)?;
+        let Built { controller, law, robust, .. } = build_controller(&task, &plan, kind, policy)?;
+        let robot = robot_side(&task, &impedance, law);
+        let plant = plant_for(&task, &q0);
+        let settings = loop_settings(&task);
+        Ok(Self { task, plan, plant, robot, controller, settings, kind, robust })
+    }
+
+    /// Runs the closed loop in simulated time.
+    pub fn run(&mut self, progress: Option<&mut dyn FnMut(f64)>) -> SimLog {
+        self.run_with_clock(&mut SimulatedClock, progress)
+    }
+
+    /// Runs the closed loop paced by `clock`.
+    pub fn run_with_clock(&mut self, clock: &mut dyn Clock, progress: Option<&mut dyn FnMut(f64)>) -> SimLog {
+        closed_loop::run(self.controller.as_mut(), &mut self.plant, &mut self.robot, &self.settings, clock, progress)
+    }
+
+    /// The summary of a run of this scenario.
+    pub fn summarize(&self, log: &SimLog) -> SimSummary {
+        summary(&self.task, self.kind, &self.plan, log)
+    }
+}
+
+/// The `simulate` summary of a run of `task` under `kind` (the joint error included).
+pub fn summary(task: &Task, kind: ControllerKind, plan: &Plan, log: &SimLog) -> SimSummary {
+    let mut s = summarize(&task.name, &kind.to_string(), plan.duration, log, &task.limits.torque);
+    let e = joint_errors(task.path.as_ref(), log);
+    s.max_joint_error_rad = Some(e.iter().fold(0.0, |m, x| m.max(*x)));
+    s
+}

@@ -1,0 +1,174 @@
+//! The `simulate` summary of a closed-loop run ([`summarize`]): duration, torque violations,
+//! cycle counts by status, path and joint errors, contact force over the steady phase, the
+//! controller's step times.
+
+use super::closed_loop::SimLog;
+use crate::control::CycleStatus;
+use crate::path::{JointPath, JointPoint};
+use nalgebra::Vector3;
+use serde::Serialize;
+
+/// Contact counts as steady after this long without interruption \[s\].
+pub const STEADY_CONTACT_S: f64 = 0.5;
+
+/// The `simulate` JSON summary (keys are a contract: extend, never rename).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct SimSummary {
+    /// Task name.
+    pub task: String,
+    /// Controller name.
+    pub controller: String,
+    /// The path end was reached.
+    pub finished: bool,
+    /// Time to the path end (or the simulated time when not finished) \[s\].
+    pub duration_s: f64,
+    /// Duration of the offline plan made with the model \[s\].
+    pub plan_duration_s: f64,
+    /// Control cycles logged.
+    pub cycles: usize,
+    /// Max over time and joints of requested |τ| beyond its limit \[N m\].
+    pub max_torque_violation_nm: f64,
+    /// The same, over cycles that were not inadmissible \[N m\].
+    pub max_torque_violation_admissible_nm: f64,
+    /// Cycles with a requested torque beyond a limit.
+    pub torque_violation_cycles: usize,
+    /// Cycles with inadmissible acceleration limits.
+    pub inadmissible_cycles: usize,
+    /// Cycles where the command was limited.
+    pub limited_cycles: usize,
+    /// First and last limited cycle time \[s\].
+    pub limited_first_s: Option<f64>,
+    /// Last limited cycle time \[s\].
+    pub limited_last_s: Option<f64>,
+    /// Max |tangential deviation| (true tool vs reference) \[mm\].
+    pub max_tangential_error_mm: f64,
+    /// Max |normal deviation| \[mm\].
+    pub max_normal_error_mm: f64,
+    /// Cycles in the steady contact phase.
+    pub steady_contact_cycles: usize,
+    /// Mean |contact force| over the steady contact phase \[N\] (null without contact).
+    pub contact_force_mean_n: Option<f64>,
+    /// Standard deviation of |contact force| over the steady contact phase \[N\].
+    pub contact_force_std_n: Option<f64>,
+    /// Predicted inadmissible steps summed over the run, on the warm starts (MPC; 0 otherwise).
+    pub predicted_inadmissible_steps: u64,
+    /// Cycles that used a fallback command.
+    pub fallback_cycles: usize,
+    /// Controller step time, median \[µs\].
+    pub solve_us_p50: f64,
+    /// 99th percentile \[µs\].
+    pub solve_us_p99: f64,
+    /// Maximum \[µs\].
+    pub solve_us_max: f64,
+    /// Max over time and joints of |f(σ) − q|, the joint path at the reference position vs
+    /// the measured joints \[rad\] (robust's tolerance ε is on this; null when not computed).
+    pub max_joint_error_rad: Option<f64>,
+}
+
+/// Requested torque beyond its limit at cycle `k` (0 when within).
+pub fn torque_violation(log: &SimLog, tau_max: &[f64], k: usize) -> f64 {
+    log.row(&log.tau_req, k).iter().zip(tau_max).fold(0.0, |m, (t, l)| m.max(t.abs() - l))
+}
+
+/// Percentile `p ∈ [0, 1]` of `v` (nearest rank); 0 for an empty slice.
+pub fn percentile(v: &[f64], p: f64) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let k = ((p * s.len() as f64).ceil() as usize).clamp(1, s.len()) - 1;
+    s[k]
+}
+
+/// Summary of a run; a torque counts as violating beyond its limit + 1e-9 N m (rounding).
+pub fn summarize(task: &str, controller: &str, plan_duration: f64, log: &SimLog, tau_max: &[f64]) -> SimSummary {
+    let cycles = log.cycles();
+    let tol = 1e-9;
+    let (mut maxv, mut maxv_adm, mut viol) = (0.0f64, 0.0f64, 0);
+    let (mut inad, mut limited, mut fallback) = (0, 0, 0);
+    let (mut lf, mut ll) = (None, None);
+    let (mut et, mut en) = (0.0f64, 0.0f64);
+    let mut contact_since = log.contact_since_start;
+    let mut steady = Vec::new();
+    for k in 0..cycles {
+        let v = torque_violation(log, tau_max, k);
+        maxv = maxv.max(v);
+        if v > tol {
+            viol += 1;
+        }
+        match log.status[k] {
+            CycleStatus::Inadmissible => inad += 1,
+            CycleStatus::Fallback => fallback += 1,
+            CycleStatus::Limited => {
+                limited += 1;
+                lf = lf.or(Some(log.t[k]));
+                ll = Some(log.t[k]);
+            }
+            _ => {}
+        }
+        if log.status[k] != CycleStatus::Inadmissible {
+            maxv_adm = maxv_adm.max(v);
+        }
+        et = et.max(log.error[3 * k].abs());
+        en = en.max(log.error[3 * k + 1].abs());
+        let f = Vector3::new(log.force[3 * k], log.force[3 * k + 1], log.force[3 * k + 2]).norm();
+        if f > 0.0 {
+            let since = *contact_since.get_or_insert(log.t[k]);
+            if log.t[k] - since >= STEADY_CONTACT_S - 1e-12 {
+                steady.push(f);
+            }
+        } else {
+            contact_since = None;
+        }
+    }
+    let (mean, std) = if steady.is_empty() {
+        (None, None)
+    } else {
+        let m = steady.iter().sum::<f64>() / steady.len() as f64;
+        let var = steady.iter().map(|f| (f - m).powi(2)).sum::<f64>() / steady.len() as f64;
+        (Some(m), Some(var.sqrt()))
+    };
+    let duration = log.finish_time.unwrap_or_else(|| log.t.last().copied().unwrap_or(0.0));
+    SimSummary {
+        task: task.into(),
+        controller: controller.into(),
+        finished: log.finished,
+        duration_s: duration,
+        plan_duration_s: plan_duration,
+        cycles,
+        max_torque_violation_nm: maxv,
+        max_torque_violation_admissible_nm: maxv_adm,
+        torque_violation_cycles: viol,
+        inadmissible_cycles: inad,
+        limited_cycles: limited,
+        limited_first_s: lf,
+        limited_last_s: ll,
+        max_tangential_error_mm: et * 1e3,
+        max_normal_error_mm: en * 1e3,
+        steady_contact_cycles: steady.len(),
+        contact_force_mean_n: mean,
+        contact_force_std_n: std,
+        predicted_inadmissible_steps: log.predicted_inadmissible.iter().map(|&p| u64::from(p)).sum(),
+        fallback_cycles: fallback,
+        solve_us_p50: percentile(&log.solve_us, 0.5),
+        solve_us_p99: percentile(&log.solve_us, 0.99),
+        solve_us_max: log.solve_us.iter().copied().fold(0.0, f64::max),
+        max_joint_error_rad: None,
+    }
+}
+
+/// Largest |f(σ_k) − q_k| per joint over a run: the joint path at the reference position
+/// against the measured joints \[rad\].
+pub fn joint_errors(path: &dyn JointPath, log: &SimLog) -> Vec<f64> {
+    let n = log.n;
+    let mut jp = JointPoint::zeros(n);
+    let mut e = vec![0.0f64; n];
+    for k in 0..log.cycles() {
+        path.eval(log.sigma[k], &mut jp);
+        for (i, q) in log.row(&log.q, k).iter().enumerate() {
+            e[i] = e[i].max((jp.q[i] - q).abs());
+        }
+    }
+    e
+}

@@ -1,0 +1,178 @@
+//! The task file: one TOML format read by every command (`plan`, `simulate`, `serve`, …).
+//!
+//! A task names the robot model (and how the simulated plant deviates from it), the path,
+//! the limits, the offline planner's settings and — for the closed-loop commands — the
+//! contact environment, impedance gains, controller settings and rates. Paths in the file
+//! are relative to the file. [`Task::from_file`] parses ([`schema`], [`controller`]), validates ([`validate`]:
+//! errors name the field, every size has an upper bound) and builds the model and the joint
+//! path ([`build`]); the README documents every field. Turning sections into the
+//! controllers' settings is [`crate::setup`]'s work.
+
+pub mod build;
+pub mod controller;
+pub mod schema;
+pub mod validate;
+
+pub use crate::plan::Limits;
+pub use schema::*;
+
+use crate::model::{read_capped, Friction, ModelError, RobotModel};
+use crate::path::{Curve, FrameNormal, JointPath, PathError};
+use crate::plan::PlanSettings;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use validate::{FieldError, MAX_TASK_BYTES};
+
+/// Why a task could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum TaskError {
+    /// The file could not be read.
+    #[error("{file}: cannot read: {source}")]
+    Io {
+        /// The file.
+        file: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// TOML syntax or an unknown/mistyped field.
+    #[error("{file}: {detail}")]
+    Syntax {
+        /// The file.
+        file: String,
+        /// The parser's message (it names the key and line).
+        detail: String,
+    },
+    /// A field has an invalid value.
+    #[error("{file}: field `{field}`: {detail}")]
+    Field {
+        /// The file.
+        file: String,
+        /// Dotted field name, e.g. `limits.torque`.
+        field: String,
+        /// What is wrong.
+        detail: String,
+    },
+    /// The model file is bad.
+    #[error("{0}")]
+    Model(#[from] ModelError),
+    /// The path cannot be built on this robot.
+    #[error("{file}: field `path`: {source}")]
+    Path {
+        /// The file.
+        file: String,
+        /// Why.
+        source: PathError,
+    },
+}
+
+/// A loaded, validated task.
+#[derive(Debug, Clone)]
+pub struct Task {
+    /// Task name (the file stem if not given).
+    pub name: String,
+    /// Where it was read from.
+    pub file: PathBuf,
+    /// The file's contents.
+    pub raw: TaskFile,
+    /// The controller's model.
+    pub model: Arc<RobotModel>,
+    /// The joint path `q(s)`.
+    pub path: Arc<dyn JointPath>,
+    /// The Cartesian curve when the path is Cartesian.
+    pub curve: Option<Curve>,
+    /// The frame normal of a Cartesian path.
+    pub frame_normal: Option<FrameNormal>,
+    /// Resolved limits.
+    pub limits: Limits,
+}
+
+impl Task {
+    /// Reads and validates a task file.
+    ///
+    /// # Errors
+    /// [`TaskError`] naming the file and the field.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Self, TaskError> {
+        let path = path.as_ref();
+        let file = path.display().to_string();
+        let text = read_capped(path, MAX_TASK_BYTES).map_err(|source| TaskError::Io { file: file.clone(), source })?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        Self::from_toml(&text, &file, base)
+    }
+
+    /// Parses task TOML text; `file` names it in errors and `base` resolves relative paths.
+    ///
+    /// # Errors
+    /// [`TaskError`] naming the file and the field.
+    pub fn from_toml(text: &str, file: &str, base: &Path) -> Result<Self, TaskError> {
+        let raw: TaskFile =
+            toml::from_str(text).map_err(|e| TaskError::Syntax { file: file.into(), detail: e.to_string() })?;
+        let field = |e: FieldError| TaskError::Field { file: file.into(), field: e.field, detail: e.detail };
+        let urdf = if raw.model.urdf.is_absolute() { raw.model.urdf.clone() } else { base.join(&raw.model.urdf) };
+        if !(raw.model.mass_scale.is_finite() && raw.model.mass_scale > 0.0) {
+            return Err(field(FieldError::new(
+                "model.mass_scale",
+                format!("must be positive, got {}", raw.model.mass_scale),
+            )));
+        }
+        let model = Arc::new(RobotModel::from_urdf_file_with_tool(&urdf, raw.model.tool_link.as_deref())?);
+        validate::model_section(&raw, model.n_dof()).map_err(field)?;
+        let limits = validate::resolve_limits(&raw.limits, &model).map_err(field)?;
+        validate::planner(&raw.planner).map_err(field)?;
+        validate::rest(&raw).map_err(field)?;
+        let built = build::joint_path(&model, &raw.path).map_err(|e| match e {
+            build::BuildError::Field(e) => field(e),
+            build::BuildError::Path(source) => TaskError::Path { file: file.into(), source },
+        })?;
+        let name = raw.name.clone().unwrap_or_else(|| {
+            Path::new(file).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "task".into())
+        });
+        Ok(Self {
+            name,
+            file: PathBuf::from(file),
+            raw,
+            model,
+            path: built.path,
+            curve: built.curve,
+            frame_normal: built.frame_normal,
+            limits,
+        })
+    }
+
+    /// The planner settings of the file.
+    pub fn plan_settings(&self) -> PlanSettings {
+        let p = &self.raw.planner;
+        PlanSettings {
+            method: p.method,
+            grid: p.grid,
+            gamma_energy: p.gamma_energy,
+            gamma_rate: p.gamma_rate,
+            start_speed: p.start_speed,
+            end_speed: p.end_speed,
+        }
+    }
+
+    /// The limits the offline plan uses: the task's, torques scaled by `planner.torque_fraction`.
+    pub fn plan_limits(&self) -> Limits {
+        let mut l = self.limits.clone();
+        l.torque.iter_mut().for_each(|t| *t *= self.raw.planner.torque_fraction);
+        l
+    }
+
+    /// The simulated plant: the model with the task's deviations (masses, friction).
+    pub fn plant_model(&self) -> RobotModel {
+        let m = self.model.with_mass_scale(self.raw.model.mass_scale);
+        let mut friction: Vec<Friction> = m.joints.iter().map(|j| j.friction).collect();
+        if let Some(v) = &self.raw.model.plant_viscous {
+            friction.iter_mut().zip(v).for_each(|(f, v)| f.viscous = *v);
+        }
+        if let Some(c) = &self.raw.model.plant_coulomb {
+            friction.iter_mut().zip(c).for_each(|(f, c)| f.coulomb = *c);
+        }
+        m.with_friction(&friction)
+    }
+
+    /// The control period `1 / rates.control_hz` \[s\].
+    pub fn period(&self) -> f64 {
+        1.0 / self.raw.rates.control_hz
+    }
+}
