@@ -359,16 +359,31 @@ impl PathEnd {
     }
 }
 
+/// A controller's online estimate of how the robot differs from its model.
+#[derive(Debug, Clone, Copy)]
+pub struct ModelEstimate<'a> {
+    /// Inertia scale κ: the robot's masses and inertias ≈ κ × the model's.
+    pub inertia_scale: f64,
+    /// Per-joint torque the model lacks \[N m\].
+    pub disturbance: &'a [f64],
+}
+
 /// A path-velocity controller: one decision per control cycle, deterministic, synchronous.
 pub trait PathController: Send {
     /// Short name (`nominal`, `pvc`, …).
     fn name(&self) -> &str;
     /// Decides σ̈ for the measured state at time `t` \[s\] and reports the cycle in `out`
-    /// (status, bounds, solve time, iterations, fallback, finished). Must not allocate.
+    /// (status, bounds, solve time, iterations, fallback, finished). In-process controllers
+    /// allocate nothing here; a remote one's transport does.
     fn step(&mut self, t: f64, input: &Measured, out: &mut Command);
     /// The planned σ̈ for the next steps and their length \[s\] (predictive controllers;
     /// instantaneous ones have none).
     fn plan(&self) -> (&[f64], f64) {
         (&[], 0.0)
+    }
+    /// The controller's estimate of the robot's deviation from the model after the last step,
+    /// if it makes one.
+    fn model_estimate(&self) -> Option<ModelEstimate<'_>> {
+        None
     }
 }

@@ -159,6 +159,12 @@ struct SimulateArgs {
     /// PVC's policy for inadmissible limits: least_violation | decelerate (overrides the task).
     #[arg(long)]
     inadmissible: Option<InadmissiblePolicy>,
+    /// Perturbs the true robot's initial joints by up to EPS rad each (uniform, seeded by --seed).
+    #[arg(long, value_name = "EPS")]
+    perturb: Option<f64>,
+    /// Seed of --perturb.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
     #[command(flatten)]
     output: OutputArgs,
 }
@@ -185,6 +191,10 @@ struct PlanArgs {
     /// Write the time/energy trade-off curve (CSV + PNG) instead of one plan.
     #[arg(long)]
     sweep_energy: bool,
+    /// Plan for the task's simulated robot (masses × model.mass_scale, plant friction) within the
+    /// full limits: the oracle of the closed-loop summaries.
+    #[arg(long)]
+    plant: bool,
     #[command(flatten)]
     output: OutputArgs,
 }
@@ -314,6 +324,7 @@ fn simulate_verb(a: SimulateArgs) -> Result<(), String> {
         horizon: a.horizon,
         out: a.output.out,
         progress: progress(),
+        perturb: a.perturb.map(|e| (e, a.seed)),
     };
     if let Some(kinds) = &a.compare {
         let (rows, files) = simulate::compare_command(&opts, kinds)?;
@@ -344,6 +355,7 @@ fn plan_verb(a: PlanArgs) -> Result<(), String> {
         gamma_rate: a.gamma_rate,
         out: a.output.out,
         sample_period: a.sample_period,
+        plant: a.plant,
     };
     if a.sweep_energy {
         let (points, files) = plan::sweep_energy_command(&opts)?;

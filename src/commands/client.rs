@@ -64,7 +64,8 @@ pub fn sim_client_command(o: &SimClientOptions) -> Result<crate::transport::clie
     if o.progress {
         eprintln!();
     }
-    let summary = setup::summary(&task, kind, &plan, &log);
+    let oracle = setup::oracle_for(&task).ok();
+    let summary = setup::summary(&task, kind, &plan, oracle.as_ref(), &log);
     let files = match &o.out {
         Some(dir) => write_outputs(dir, &task, &plan, None, &log, &kind.to_string())?,
         None => Vec::new(),

@@ -23,6 +23,9 @@ pub struct PlanOptions {
     /// Sample period of the time-indexed reference in `reference.csv` \[s\] (default: the
     /// task's control period).
     pub sample_period: Option<f64>,
+    /// Plan for the task's simulated robot (masses × `model.mass_scale`, the plant's friction)
+    /// within the full limits: the oracle's problem.
+    pub plant: bool,
 }
 
 fn settings_for(task: &Task, o: &PlanOptions) -> PlanSettings {
@@ -54,8 +57,12 @@ pub fn plan_command(o: &PlanOptions) -> Result<(PlanSummary, Plan), String> {
     let settings = settings_for(&task, o);
     settings.validate().map_err(|e| e.to_string())?;
     let t0 = std::time::Instant::now();
-    let samples = PathSamples::new(&task.model, task.path.as_ref(), &task.plan_limits(), settings.grid)
-        .map_err(|e| e.to_string())?;
+    let samples = if o.plant {
+        PathSamples::new(&task.plant_model(), task.path.as_ref(), &task.limits, settings.grid)
+    } else {
+        PathSamples::new(&task.model, task.path.as_ref(), &task.plan_limits(), settings.grid)
+    }
+    .map_err(|e| e.to_string())?;
     let sample_ms = t0.elapsed().as_secs_f64() * 1e3;
     let p = plan::solve(&samples, &settings).map_err(|e| e.to_string())?;
     let mut files = Vec::new();
@@ -77,6 +84,7 @@ pub fn plan_command(o: &PlanOptions) -> Result<(PlanSummary, Plan), String> {
             sample_ms,
             max_torque_violation_nm: p.max_torque_violation(),
             path_range: [s0, sf],
+            robot: if o.plant { "plant" } else { "model" }.into(),
             files,
         },
         p,

@@ -24,6 +24,8 @@ pub struct SimulateOptions {
     pub out: Option<PathBuf>,
     /// Show progress on stderr.
     pub progress: bool,
+    /// Perturb the true robot's initial joints by this much \[rad\], seeded: `(eps, seed)`.
+    pub perturb: Option<(f64, u64)>,
 }
 
 /// `pathvel simulate`: one closed-loop run; returns the summary and the files written.
@@ -47,6 +49,12 @@ pub fn simulate_run(o: &SimulateOptions) -> Result<(SimSummary, Vec<String>, Opt
         eprintln!("robust: designing (runs, disturbance, gains, C_wc)…");
     }
     let mut sc = Scenario::new(task, o.controller, o.policy)?;
+    if let Some((eps, seed)) = o.perturb {
+        if !(0.0..=0.1).contains(&eps) {
+            return Err(format!("--perturb must be in [0, 0.1] rad, got {eps}"));
+        }
+        sc.perturb(eps, seed);
+    }
     let max = sc.settings.max_time;
     let mut show = |t: f64| {
         eprint!("\r{}: t = {t:6.2} s (max {max:.1} s)", o.controller);

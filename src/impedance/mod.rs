@@ -200,6 +200,8 @@ pub struct Impedance {
     fric: DVector<f64>,
     /// Cholesky factor of the mass matrix (closed-loop prediction).
     chol: DMatrix<f64>,
+    /// `n̂ = Ĉ q̇ + Ĝ` of the last [`Impedance::affine`] call \[N m\].
+    bias: DVector<f64>,
     /// `β1` of the last [`Impedance::affine`] call \[N m s²/m\].
     pub beta1: DVector<f64>,
     /// `β2` of the last [`Impedance::affine`] call \[N m\].
@@ -279,6 +281,7 @@ impl Impedance {
             tmp: DVector::zeros(n),
             fric: DVector::zeros(n),
             chol: DMatrix::zeros(n, n),
+            bias: DVector::zeros(n),
             beta1: DVector::zeros(n),
             beta2: DVector::zeros(n),
             deviation: Deviation::default(),
@@ -496,6 +499,7 @@ impl Impedance {
         // β1 = M̂ x1, β2 = M̂ x0 + Ĉ q̇ + Ĝ + F̂ − Jᵀ F.
         dynamics::friction(&self.model, qd, self.fric.as_mut_slice());
         let bias = dynamics::bias_after_fk(&self.model, &mut self.ws, qd);
+        self.bias.copy_from(bias);
         self.tmp.copy_from(bias);
         self.tmp += &self.fric;
         // ws.jac still holds the Jacobian: bias and crba write only tau and mass.
@@ -586,6 +590,43 @@ impl Impedance {
         dynamics::cholesky_solve_in_place(&self.chol, self.tmp.as_mut_slice());
         for i in 0..n {
             out[i] += self.tmp[i];
+        }
+    }
+
+    /// The joint accelerations of a robot that is `κ` × the model (masses and inertias, so
+    /// `M = κ M̂`, `n = κ n̂`) with an extra joint torque `w` (friction and other torques the
+    /// model lacks), under `τ = β1 σ̈ + β2` of the last [`Self::affine`] call, when the
+    /// environment applies `f_env` (the law compensated the measured `force`):
+    /// `q̈ = (q̈*(σ̈) + M̂⁻¹((1 − κ) n̂ − w + Jᵀ(f_env − F))) / κ`, into `out`. With `κ = 1`,
+    /// `w = 0` this is [`Self::closed_loop_acceleration`].
+    ///
+    /// # Panics
+    /// If `out` or `w` do not have one entry per joint.
+    pub fn plant_acceleration(
+        &mut self,
+        sigma_dd: f64,
+        force: &Vector3<f64>,
+        f_env: &Vector3<f64>,
+        kappa: f64,
+        w: &[f64],
+        out: &mut [f64],
+    ) {
+        if kappa == 1.0 && w.iter().all(|x| *x == 0.0) {
+            self.closed_loop_acceleration(sigma_dd, force, f_env, out);
+            return;
+        }
+        let n = self.x0.len();
+        assert!(out.len() == n && w.len() == n, "impedance: wrong vector length");
+        let df = f_env - force;
+        self.chol.copy_from(&self.ws.mass);
+        dynamics::cholesky_in_place(&mut self.chol);
+        for i in 0..n {
+            let col = Vector3::new(self.ws.jac[(0, i)], self.ws.jac[(1, i)], self.ws.jac[(2, i)]);
+            self.tmp[i] = (1.0 - kappa) * self.bias[i] - w[i] + col.dot(&df);
+        }
+        dynamics::cholesky_solve_in_place(&self.chol, self.tmp.as_mut_slice());
+        for i in 0..n {
+            out[i] = (self.x1[i] * sigma_dd + self.x0[i] + self.tmp[i]) / kappa;
         }
     }
 

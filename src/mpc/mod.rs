@@ -1,44 +1,66 @@
 //! Predictive path velocity control (docs/mathematics.md §7; Jia et al. 2023, "predictive
-//! velocity control and impedance control", Fig. 8): a receding-horizon sequential QP on OSQP that keeps the
-//! joint torques within limits along the whole horizon, so the path speed drops *before*
-//! the instantaneous limits of §6 become inadmissible.
+//! velocity control and impedance control", Fig. 8): a receding-horizon sequential QP that
+//! keeps the joint torques within limits along the whole horizon, so the path speed drops
+//! *before* the instantaneous limits of §6 would become inadmissible — while going as fast as
+//! the robot allows.
 //!
 //! Each cycle, from the measured `ξ_0 = (σ, σ̇, q, q̇, F)`:
-//! 1. warm start: the previous plan shifted by the elapsed time (first cycle: the reference);
-//! 2. roll the closed loop out on the model ([`predict::Rollout`]): every stage's affine torque
-//!    form and σ̈ bounds at its predicted state; speed caps at the predicted positions (the
-//!    plan's curve, the maximum-velocity curve of [`predict::PathTable`]);
-//! 3. solve the QP ([`qp::Qp`]: tracking of the reference speed, input and input-rate
-//!    penalties, the stage bounds softened by an exact-penalty slack, the caps, `σ̇ ≥ 0`,
-//!    `σ ≤ σ_f`);
-//! 4. repeat 2–3 until the input step is below the tolerance, the iteration limit or the
-//!    optional time budget is reached;
-//! 5. apply `u_0`, projected onto the exact instantaneous bounds at `ξ_0` when those are
-//!    admissible (the QP's stage-0 row is the same constraint, up to OSQP's tolerance).
+//! 1. the model correction ([`estimate`]) takes the robot's response to the last torque;
+//! 2. warm start: the previous plan shifted by the elapsed time (first cycle: the speed cap
+//!    followed from the measured state);
+//! 3. the rollout ([`predict::Rollout`]) of the robot side's impedance law on the corrected
+//!    model: every stage's torque map `τ = β1 u + β2`, and (first-order linearisation) its
+//!    sensitivities `∂τ/∂σ`, `∂τ/∂σ̇` along the path, so the QP sees how an earlier input moves
+//!    every later stage's torques;
+//! 4. the QP ([`ocp`]: state `(σ, σ̇, u_prev)` scaled to O(1), inputs `(u, s_τ, s_c)`): reward
+//!    progress (`−Σ σ̇`), penalise input and input rate, keep each stage's linearised torques
+//!    of the tightest joints within their limits (softened by an exact-penalty slack `s_τ`
+//!    in fractions of the limits), `σ̇ ≥ 0`, `σ ≤ σ_f` and the speed at every stage end below
+//!    the cap of [`caps`] (soft, `s_c`) — solved by the Riccati interior point of [`ipm`]
+//!    (or OSQP, [`qp`]);
+//! 5. repeat 3–4 `max_sqp_iterations` times (the sensitivities of the first linearisation are
+//!    kept: Gauss–Newton with a frozen Jacobian), a fixed amount of work per cycle;
+//! 6. apply `u_0`, projected onto the exact instantaneous bounds at `ξ_0` when those are
+//!    admissible (the QP's stage-0 rows are the same constraint, to the solver's accuracy).
 //!
-//! Within one stage of creep travel of σ_f a critically damped approach replaces the horizon.
-//! Failures (QP infeasible / not converged / over budget, a non-finite prediction or input)
-//! fall back, in this order, to the shifted previous plan, the PVC clamp of the nominal, and
-//! maximal admissible deceleration; the status is then `fallback`. The next cycle starts
-//! afresh: failures are not sticky.
+//! The end approach is planned: the position constraint makes the QP brake at the limit to
+//! stop at `σ_f`; once the stop fits within one stage, the exact constant deceleration
+//! `σ̈ = −σ̇²/(2(σ_f − σ))` (within the bounds) lands the reference on `σ_f`. Failures (a
+//! non-finite prediction, input or solution; OSQP's infeasibility) fall back, in this order, to
+//! the shifted previous plan, the PVC clamp of the nominal, and maximal admissible
+//! deceleration; the status is then `fallback`. The next cycle starts afresh.
+//!
+//! `linearization = "zero_order"` keeps each stage's torque rows at their predicted state
+//! without the sensitivities (the SQP then only re-rolls and re-bounds) — the previous
+//! generation's approach, kept to show the difference.
 //!
 //! # Memory allocation
-//! Everything is allocated in [`Mpc::new`]; its [`PathController::step`] allocates nothing (the OSQP
-//! workspace is set up once; each cycle only its vectors change).
+//! Everything is allocated in [`Mpc::new`]; its [`PathController::step`] allocates nothing
+//! (the OSQP workspace is set up once; each cycle only its values change).
 
+pub mod caps;
+pub mod estimate;
+pub mod ipm;
+pub mod ocp;
 pub mod predict;
 pub mod qp;
 
 use crate::control::{
-    acceleration_bounds, inadmissible_command, Bounds, Command, CycleStatus, Fallback, InadmissiblePolicy, Measured,
-    PathController, PathEnd, END_TOLERANCE,
+    inadmissible_command, Bounds, Command, CycleStatus, Fallback, InadmissiblePolicy, Measured, ModelEstimate,
+    PathController, PathEnd,
 };
 use crate::environment::Environment;
 use crate::impedance::Impedance;
-use crate::plan::NominalProfile;
-use crate::plan::PathSamples;
-use predict::{PathTable, Rollout};
-use qp::{Qp, QpData, QpFailure, QpSettings, Weights};
+use crate::path::TabulatedPath;
+use crate::plan::{NominalProfile, PathSamples};
+use caps::SpeedCaps;
+use estimate::Estimator;
+use ipm::{Ipm, IpmSettings};
+use ocp::{Mxu, Mxx, Ocp, Vu, Vx};
+use predict::Rollout;
+use qp::{OsqpQp, QpFailure, QpSettings};
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 use thiserror::Error;
 
@@ -48,13 +70,36 @@ pub enum MpcError {
     /// A setting is out of range.
     #[error("mpc: {0}")]
     Invalid(String),
-    /// OSQP could not be set up.
+    /// The QP engine or the caps could not be set up.
     #[error("mpc: {0}")]
     Solver(String),
 }
 
 /// Longest horizon K \[stages\].
 pub const MAX_HORIZON: usize = 400;
+
+/// How the stage torques enter the QP (`controller.linearization`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Linearization {
+    /// Each stage's torques as linear functions of the stage's input and path state, hence of
+    /// every earlier input.
+    #[default]
+    FirstOrder,
+    /// Each stage's torques at its predicted state, in the stage's input only.
+    ZeroOrder,
+}
+
+/// The QP engine (`controller.qp_solver`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum QpSolver {
+    /// The structure-exploiting interior point ([`ipm`]).
+    #[default]
+    Ipm,
+    /// OSQP 0.6.3 ([`qp`]).
+    Osqp,
+}
 
 /// MPC settings (`[controller]` in the task file; defaults in [`MpcSettings::default`]).
 #[derive(Debug, Clone, PartialEq)]
@@ -63,30 +108,45 @@ pub struct MpcSettings {
     pub horizon: usize,
     /// Stage length h \[s\].
     pub step: f64,
-    /// Speed-tracking weight `w_v` (residuals normalised by `h U`).
+    /// Progress reward `w_p` on `Σ_k (σ_k − σ_0) / (v_top h)` (the time-optimal drive).
+    pub w_progress: f64,
+    /// Weight of tracking the speed cap, `w_v (σ̇ − cap)²` on scaled speeds (0: none).
     pub w_speed: f64,
     /// Input weight `w_u` (on `û = u / U`).
     pub w_input: f64,
     /// Input-rate weight `w_Δ` (on `û`).
     pub w_rate: f64,
-    /// Exact-penalty weight ρ per unit of torque slack (fractions of the limits).
+    /// Exact-penalty weight ρ per unit of torque slack (fractions of the limits) and of cap
+    /// slack (scaled speed).
     pub slack_penalty: f64,
-    /// Robustness to a heavier robot than the model: at the predicted stages `k ≥ 1` the
-    /// inertial torque `β1 u` counts `1 + μ` times (stage 0, measured, counts once). Unlike a
-    /// cut of the limits it costs nothing at rest (a gravity-loaded arm is not held back).
-    pub inertia_margin: f64,
     /// Quadratic slack weight ρ₂ (with the ℓ1 term it keeps the slack's curvature positive).
     pub slack_quadratic: f64,
-    /// Fraction of the maximum-velocity-curve speed kept free (the MVC is the model's; the
-    /// robot and its tracking error are not).
+    /// At the predicted stages `k ≥ 1` the inertial torque `β1 u` counts `1 + μ` times.
+    pub inertia_margin: f64,
+    /// Fraction of the cap's speed kept free.
     pub mvc_margin: f64,
-    /// SQP iterations per cycle at most.
+    /// The caps are read at the estimated inertia scale × (1 + this).
+    pub cap_margin: f64,
+    /// SQP iterations per cycle (a fixed count; an earlier stop only below `sqp_tolerance`).
     pub max_sqp_iterations: usize,
-    /// SQP stops when no input changes by more than this \[m/s²\].
+    /// SQP stops early when no input changes by more than this \[m/s²\] (0: never).
     pub sqp_tolerance: f64,
-    /// Optional time budget per cycle \[µs\] (`None`: bounded by iteration counts only, so a
-    /// closed-loop result is the same on every machine).
+    /// Optional wall-clock budget per cycle \[µs\] (`None`: the work is bounded by the
+    /// iteration counts alone, so a closed-loop result is the same on every machine); a cycle
+    /// over it follows the shifted plan.
     pub time_budget_us: Option<f64>,
+    /// How the stage torques enter the QP.
+    pub linearization: Linearization,
+    /// The QP engine.
+    pub qp_solver: QpSolver,
+    /// Interior-point iterations per QP at most.
+    pub ipm_iterations: usize,
+    /// Torque rows per stage and side (the tightest joints at the linearisation point).
+    pub torque_rows: usize,
+    /// Estimate the robot's deviation from the model online and predict with it.
+    pub estimate: bool,
+    /// Forgetting horizon of the estimate \[s\].
+    pub estimate_time_s: f64,
     /// OSQP absolute tolerance.
     pub eps_abs: f64,
     /// OSQP relative tolerance.
@@ -95,14 +155,13 @@ pub struct MpcSettings {
     pub max_qp_iterations: u32,
     /// OSQP iterations between rho adaptations (fixed for determinism).
     pub rho_interval: u32,
-    /// OSQP's Ruiz scaling iterations (0: off — the QP is normalised by construction).
+    /// OSQP's Ruiz scaling iterations (0: off).
     pub osqp_scaling: u32,
     /// OSQP's initial ADMM step rho.
     pub osqp_rho: f64,
-    /// An OSQP solve that runs out of iterations is still used when its primal residual
-    /// (normalised: fractions of the torque limits, stage speeds) is at most this (0: never).
+    /// Kept for task files of the previous generation; no effect (OSQP's own status decides).
     pub accept_residual: f64,
-    /// Grid of the maximum-velocity-curve table (intervals).
+    /// Grid of the caps' and maximum-velocity-curve tables (intervals).
     pub mvc_grid: usize,
 }
 
@@ -111,24 +170,32 @@ impl Default for MpcSettings {
         Self {
             horizon: 20,
             step: 0.01,
-            w_speed: 1.0,
+            w_progress: 1.0,
+            w_speed: 0.0,
             w_input: 1e-4,
             w_rate: 1e-3,
             slack_penalty: 1000.0,
             slack_quadratic: 100.0,
             inertia_margin: 0.0,
-            mvc_margin: 0.03,
-            max_sqp_iterations: 3,
-            sqp_tolerance: 1e-2,
+            mvc_margin: 0.0,
+            cap_margin: 0.01,
+            max_sqp_iterations: 2,
+            sqp_tolerance: 0.0,
             time_budget_us: None,
-            eps_abs: 1e-4,
-            eps_rel: 1e-4,
-            max_qp_iterations: 400,
+            linearization: Linearization::FirstOrder,
+            qp_solver: QpSolver::Ipm,
+            ipm_iterations: 25,
+            torque_rows: 2,
+            estimate: true,
+            estimate_time_s: 0.2,
+            eps_abs: 1e-5,
+            eps_rel: 1e-5,
+            max_qp_iterations: 4000,
             rho_interval: 25,
-            osqp_scaling: 0,
+            osqp_scaling: 10,
             osqp_rho: 0.1,
             accept_residual: 1e-2,
-            mvc_grid: 500,
+            mvc_grid: 2000,
         }
     }
 }
@@ -148,27 +215,34 @@ impl MpcSettings {
         if !pos(self.step) || self.step > 1.0 {
             return bad("step_s must be in (0, 1] s");
         }
-        if !pos(self.w_speed)
+        if !nonneg(self.w_progress)
+            || !nonneg(self.w_speed)
             || !nonneg(self.w_input)
             || !nonneg(self.w_rate)
             || !pos(self.slack_penalty)
             || !pos(self.slack_quadratic)
         {
-            return bad("w_speed, slack_penalty and slack_quadratic must be > 0, w_input and w_rate ≥ 0");
+            return bad("w_progress, w_speed, w_input and w_rate must be ≥ 0, slack_penalty and slack_quadratic > 0");
         }
         if !(nonneg(self.inertia_margin) && self.inertia_margin <= 1.0) {
             return bad("inertia_margin must be in [0, 1]");
         }
-        if !(nonneg(self.mvc_margin) && self.mvc_margin < 1.0) {
-            return bad("mvc_margin must be in [0, 1)");
+        if !(nonneg(self.mvc_margin) && self.mvc_margin < 1.0 && nonneg(self.cap_margin) && self.cap_margin <= 0.5) {
+            return bad("mvc_margin must be in [0, 1) and cap_margin in [0, 0.5]");
         }
-        if self.max_sqp_iterations == 0 || !pos(self.sqp_tolerance) {
-            return bad("max_sqp_iterations must be ≥ 1 and sqp_tolerance > 0");
+        if self.max_sqp_iterations == 0 || !nonneg(self.sqp_tolerance) {
+            return bad("max_sqp_iterations must be ≥ 1 and sqp_tolerance ≥ 0");
         }
         if let Some(b) = self.time_budget_us {
             if !pos(b) {
                 return bad("time_budget_us must be > 0");
             }
+        }
+        if self.ipm_iterations == 0 || self.ipm_iterations > 200 || self.torque_rows == 0 || self.torque_rows > 64 {
+            return bad("ipm_iterations must be 1 … 200 and torque_rows 1 … 64");
+        }
+        if !pos(self.estimate_time_s) || self.estimate_time_s > 100.0 {
+            return bad("estimate_time_s must be in (0, 100] s");
         }
         if !pos(self.eps_abs) || !nonneg(self.eps_rel) || self.max_qp_iterations == 0 || self.rho_interval == 0 {
             return bad("OSQP tolerances must be > 0, max_qp_iterations and rho_interval ≥ 1");
@@ -183,60 +257,79 @@ impl MpcSettings {
     }
 }
 
+/// Why a cycle's QP gave no usable solution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Failure {
+    /// A non-finite prediction, input or solution.
+    Invalid,
+    /// OSQP reported infeasibility.
+    Infeasible,
+    /// OSQP ran out of iterations.
+    NotConverged,
+    /// The optional time budget was spent.
+    OverBudget,
+}
+
 /// What the last cycle did, beyond the [`Command`].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct MpcReport {
     /// Predicted inadmissible stages under the warm start.
     pub inadmissible_warm: u32,
-    /// Predicted inadmissible stages on the last SQP linearisation (the warm start when one
-    /// iteration sufficed; the applied plan's own count is the next cycle's warm start).
+    /// Predicted inadmissible stages on the last rollout.
     pub inadmissible_final: u32,
     /// SQP iterations.
     pub sqp_iterations: u32,
-    /// OSQP iterations, summed over the SQP iterations.
+    /// QP iterations (interior point or OSQP), summed over the SQP iterations.
     pub qp_iterations: u32,
-    /// A QP ran out of iterations and its (primal feasible) iterate was used.
-    pub approximate: bool,
+    /// The last interior-point solve reached its tolerance.
+    pub converged: bool,
     /// Why the QP failed, when it did.
-    pub failure: Option<QpFailure>,
+    pub failure: Option<Failure>,
     /// The fallback used, if any.
     pub fallback: Option<Fallback>,
     /// Time of the cycle \[µs\].
     pub solve_us: f64,
-    /// Largest σ̈ slack in the plan \[m/s²\] (> 0: predicted torque violation).
+    /// Largest torque slack in the plan (fraction of the limit; > 0: predicted violation).
     pub max_slack: f64,
+    /// The cycle used the exact end-approach deceleration.
+    pub terminal: bool,
 }
+
+/// Rows per stage besides the torque rows: two slacks, `σ̇ ≥ 0`, the cap's tangent and its dip
+/// row, the path end, and on the last stage two more tangents.
+const OTHER_ROWS: usize = 9;
+/// Torque rows at a breakpoint inside a stage (the tightest joint per side).
+const EVENT_ROWS: usize = 2;
 
 /// The predictive path-velocity controller.
 pub struct Mpc {
     settings: MpcSettings,
     rollout: Rollout,
-    table: PathTable,
+    caps: SpeedCaps,
+    estimator: Estimator,
     nominal: NominalProfile,
-    qp: Qp,
-    data: QpData,
+    ocp: Ocp,
+    ipm: Ipm,
+    osqp: Option<OsqpQp>,
+    w0: Vec<Vu>,
+    tau_max: Vec<f64>,
     tau_lo: Vec<f64>,
-    tau_hi: Vec<f64>,
     /// Inadmissible policy of the last fallback stage.
     pub policy: InadmissiblePolicy,
-    /// Linearisation point / current plan (K inputs).
+    /// Linearisation point / current plan (K inputs) \[m/s²\].
     u_bar: Vec<f64>,
-    /// Instantaneous bounds at every predicted stage of the applied plan.
     plan_bounds: Vec<Bounds>,
-    /// The plan published: inputs and their start time.
     plan: Vec<f64>,
     plan_t: f64,
     plan_valid: bool,
     u_applied: f64,
-    beta1_scaled: Vec<f64>,
-    v_ref: Vec<f64>,
-    a_ref: Vec<f64>,
     u_warm: Vec<f64>,
+    cap: Vec<f64>,
+    tight: Vec<(f64, usize, f64)>,
+    tau_rec: Vec<f64>,
+    u_scale: f64,
     end: f64,
-    final_deceleration: f64,
-    lambda: f64,
     brake: f64,
-    v_creep: f64,
     path_end: PathEnd,
     report: MpcReport,
 }
@@ -249,15 +342,18 @@ impl std::fmt::Debug for Mpc {
 
 impl Mpc {
     /// Builds the controller: the prediction on `impedance`'s model with `env` and the force
-    /// filter `force_filter` \[s\], the nominal from the offline plan, the sensitivity table
-    /// from `samples` (the planner's path dynamics on the same model), symmetric limits.
+    /// filter `force_filter` \[s\], the joint path `path` the sensitivities move along, the
+    /// nominal from the offline plan (reported, and PVC's fallback), the caps from `samples`
+    /// (the path dynamics on the same model within the full limits), symmetric limits.
     ///
     /// # Errors
-    /// [`MpcError`] for bad settings, dimensions, or when OSQP cannot be set up.
+    /// [`MpcError`] for bad settings, dimensions, or when the caps or OSQP cannot be set up.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         impedance: Impedance,
         env: Environment,
         force_filter: f64,
+        path: Arc<TabulatedPath>,
         nominal: NominalProfile,
         samples: &PathSamples,
         tau_max: &[f64],
@@ -275,47 +371,53 @@ impl Mpc {
             return Err(MpcError::Invalid("force filter time constant must be ≥ 0".into()));
         }
         let (k, h) = (settings.horizon, settings.step);
-        let table = PathTable::new(samples);
-        let rollout = Rollout::new(impedance, env, force_filter, tau_max, k, h);
-        let mut data = QpData::new(k);
-        data.h = h;
-        data.sigma_f = nominal.end();
-        data.u_scale = nominal.max_accel().max(0.1);
-        let weights = Weights {
-            speed: settings.w_speed,
-            input: settings.w_input,
-            rate: settings.w_rate,
-            slack: settings.slack_penalty,
-            slack_quadratic: settings.slack_quadratic,
+        let caps = SpeedCaps::new(samples, tau_max, 0.0).map_err(|e| MpcError::Solver(format!("caps: {e}")))?;
+        let estimator = Estimator::new(impedance.model().clone(), tau_max, settings.estimate_time_s);
+        let rollout = Rollout::new(impedance, env, force_filter, tau_max, k, h).with_path(path);
+        let rows = 2 * settings.torque_rows.min(n) + 1 + OTHER_ROWS + EVENT_ROWS;
+        let mut ocp = Ocp::new(k, rows);
+        // x = (σ̂, v̂, p̂) with σ̂ = (σ − σ_0)/(h² U), v̂ = σ̇/(h U), p̂ the previous û;
+        // w = (û, ŝ_τ, ŝ_c): σ̂⁺ = σ̂ + v̂ + û/2, v̂⁺ = v̂ + û, p̂⁺ = û.
+        let a = Mxx::new(1.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0);
+        let b = Mxu::new(0.5, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0);
+        for s in &mut ocp.stages {
+            s.a = a;
+            s.b = b;
+        }
+        let ipm = Ipm::new(k, rows, IpmSettings { max_iterations: settings.ipm_iterations, tolerance: 1e-9 });
+        let osqp = match settings.qp_solver {
+            QpSolver::Osqp => {
+                let qs = QpSettings {
+                    eps_abs: settings.eps_abs,
+                    eps_rel: settings.eps_rel,
+                    max_iter: settings.max_qp_iterations,
+                    rho_interval: settings.rho_interval,
+                    scaling: settings.osqp_scaling,
+                    rho: settings.osqp_rho,
+                    polish: false,
+                };
+                Some(OsqpQp::new(&ocp, rows, &qs).map_err(MpcError::Solver)?)
+            }
+            QpSolver::Ipm => None,
         };
-        let qps = QpSettings {
-            eps_abs: settings.eps_abs,
-            eps_rel: settings.eps_rel,
-            max_iter: settings.max_qp_iterations,
-            rho_interval: settings.rho_interval,
-            check_termination: 5,
-            scaling: settings.osqp_scaling,
-            rho: settings.osqp_rho,
-            accept_residual: settings.accept_residual,
-        };
-        let qp = Qp::new(k, &data, weights, &qps).map_err(MpcError::Solver)?;
+        let u_scale = nominal.max_accel().max(0.1);
         let brake = nominal_brake(&nominal);
-        let v_creep = 0.02 * top_speed(&nominal);
         Ok(Self {
-            path_end: PathEnd::new(nominal.end()),
             end: nominal.end(),
-            final_deceleration: nominal.final_deceleration(),
-            lambda: 1.0,
+            path_end: PathEnd::new(nominal.end()),
             brake,
-            v_creep,
+            u_scale,
             settings,
             rollout,
-            table,
+            caps,
+            estimator,
             nominal,
-            qp,
-            data,
+            ocp,
+            ipm,
+            osqp,
+            w0: vec![Vu::zeros(); k],
             tau_lo: tau_max.iter().map(|t| -t).collect(),
-            tau_hi: tau_max.to_vec(),
+            tau_max: tau_max.to_vec(),
             policy: InadmissiblePolicy::default(),
             u_bar: vec![0.0; k],
             plan_bounds: vec![Bounds::FREE; k],
@@ -323,10 +425,10 @@ impl Mpc {
             plan_t: 0.0,
             plan_valid: false,
             u_applied: 0.0,
-            beta1_scaled: vec![0.0; n],
-            v_ref: vec![0.0; k],
-            a_ref: vec![0.0; k],
             u_warm: vec![0.0; k],
+            cap: vec![0.0; k + 1],
+            tight: Vec::with_capacity(2 * n),
+            tau_rec: vec![0.0; n],
             report: MpcReport::default(),
         })
     }
@@ -362,14 +464,29 @@ impl Mpc {
         &self.u_warm
     }
 
-    /// The QP data of the last linearisation (reference speeds, speed caps, limits).
-    pub fn qp_data(&self) -> &QpData {
-        &self.data
+    /// The speed caps at the stage nodes of the last QP \[m/s\] (`K + 1`; the first unused).
+    pub fn caps(&self) -> &[f64] {
+        &self.cap
     }
 
-    /// The QP of the last cycle (diagnostics).
-    pub fn qp(&self) -> &Qp {
-        &self.qp
+    /// The QP of the last SQP iteration (its data and dimensions).
+    pub fn ocp(&self) -> &Ocp {
+        &self.ocp
+    }
+
+    /// The input scale `U` of the QP's variables \[m/s²\].
+    pub fn u_scale(&self) -> f64 {
+        self.u_scale
+    }
+
+    /// The current model correction.
+    pub fn correction(&self) -> &predict::Correction {
+        &self.estimator.correction
+    }
+
+    /// The speed-cap family.
+    pub fn speed_caps(&self) -> &SpeedCaps {
+        &self.caps
     }
 
     /// The previous plan's input at time `t` (`None` when there is none or it has run out).
@@ -384,117 +501,197 @@ impl Mpc {
         Some(self.plan[j as usize])
     }
 
-    /// The speed reference of this cycle (the tracking objective), rolled out stage by stage
-    /// from the measured `(σ, σ̇)`: the acceleration that reaches the plan's speed
-    /// `σ̇_nom(σ) = √b(σ)` one stage ahead, `a = (b(σ + Δ) − σ̇²)/(2Δ)`, `Δ = max(σ̇, 1 mm/s) h`
-    /// (on the plan, the plan's own σ̈), limited to `±2U`, with a creep below `v_creep`
-    /// (2 % of the plan's top speed, at most the remaining distance per stage) so a robot that
-    /// stopped short of σ_f still arrives. The speed cap ([`speed_cap`]) keeps the MPC on or
-    /// below the plan's curve at every position.
-    fn reference(&mut self, m: &Measured) {
-        let (h, end, us) = (self.settings.step, self.end, self.data.u_scale);
-        let (mut s, mut v) = (m.sigma.min(end), m.sigma_d.max(0.0));
-        for k in 0..self.settings.horizon {
-            let ahead = v.max(1e-3) * h;
-            let mut a = (self.nominal.b_at((s + ahead).min(end)) - v * v) / (2.0 * ahead);
-            // Creep (never overshooting the end within the stage); within the finishing
-            // tolerance the tracker brakes to the stop.
-            let creep = self.v_creep.min((end - s) / h);
-            if v <= self.v_creep && end - s > END_TOLERANCE {
-                a = a.max((creep - v) / h);
-            }
-            // Never past the path end within the stage (a reference that jumps to the end and
-            // stops there would ask for σ̇ = 0 at the stage end and never arrive).
-            a = a.clamp(-2.0 * us, 2.0 * us).min((end - s - v * h) / (h * h));
-            if !a.is_finite() {
-                a = 0.0;
-            }
-            if v + h * a < 0.0 {
-                a = -v / h;
-            }
-            let v1 = (v + h * a).max(0.0);
-            let s1 = s + 0.5 * (v + v1) * h;
-            if s1 >= end {
-                s = end;
-                v = 0.0;
-            } else {
-                s = s1;
-                v = v1;
-            }
-            self.a_ref[k] = a;
-            self.v_ref[k] = v;
-        }
+    /// κ at which the caps are read.
+    fn cap_kappa(&self) -> f64 {
+        self.rollout.correction.kappa * (1.0 + self.settings.cap_margin)
     }
 
-    /// λ of the final-deceleration cap for the measured state.
-    fn cap_scale(&self, m: &Measured) -> f64 {
-        if m.sigma < self.final_deceleration {
-            return 1.0;
-        }
-        let b0 = self.nominal.b_at(m.sigma);
-        if b0 <= 1e-12 {
-            return 1.0;
-        }
-        let creep = self.v_creep.min(((self.end - m.sigma) / self.settings.step).max(0.0));
-        ((m.sigma_d * m.sigma_d).max(creep * creep) / b0).min(1.0)
-    }
-
-    /// Fills the warm start `u_bar` for time `t`.
-    fn warm_start(&mut self, t: f64, _m: &Measured) {
-        let k = self.settings.horizon;
+    /// Fills the warm start `u_bar` for time `t`: the previous plan shifted, else
+    /// instantaneous PVC along the horizon towards the cap (a torque-feasible first guess).
+    fn warm_start(&mut self, t: f64, m: &Measured) -> bool {
+        let (k, h, us) = (self.settings.horizon, self.settings.step, self.u_scale);
         if self.plan_valid {
-            let h = self.settings.step;
             let last = self.plan[k - 1];
             for j in 0..k {
-                let tj = t + j as f64 * h;
-                self.u_bar[j] = self.shifted(tj).unwrap_or(last);
+                self.u_bar[j] = self.shifted(t + j as f64 * h).unwrap_or(last);
             }
-        } else {
-            self.u_bar.copy_from_slice(&self.a_ref);
+            return true;
         }
+        let kappa = self.cap_kappa();
+        let (caps, end, margin) = (&self.caps, self.end, self.settings.mvc_margin);
+        self.rollout.run_greedy(m, &mut self.u_bar, |s, v| {
+            let ahead = (s + v.max(1e-3) * h).min(end);
+            let want = caps.speed(kappa, ahead) * (1.0 - margin);
+            ((want - v) / h).clamp(-2.0 * us, 2.0 * us).min(((end - s) / h - v) / h)
+        })
     }
 
-    /// Fills the QP data from the current rollout: every stage's σ̈ bounds at its predicted
-    /// state (the inertial torque counted `1 + μ` times beyond stage 0), the reference
-    /// speeds, and the speed caps at the predicted positions.
-    fn linearise(&mut self) {
-        let (k, n) = (self.settings.horizon, self.rollout.n_dof());
+    /// Fills the QP from the current rollout (see the module docs).
+    fn build(&mut self, m: &Measured) {
+        let s = &self.settings;
+        let (k, n, h, us) = (s.horizon, self.rollout.n_dof(), s.step, self.u_scale);
+        let (vs, ps) = (h * us, h * h * us);
+        let first_order = s.linearization == Linearization::FirstOrder;
+        let kappa = self.cap_kappa();
         let r = &self.rollout;
-        let d = &mut self.data;
-        d.sigma0 = r.sigma[0];
-        d.sigma_d0 = r.sigma_d[0];
-        d.u_prev = self.u_applied;
-        let mu = self.settings.inertia_margin;
-        let cap = |x: f64| speed_cap(&self.nominal, self.final_deceleration, self.lambda, x);
-        for s in 0..k {
-            let inertia = if s == 0 { 1.0 } else { 1.0 + mu };
-            let (b1, b2) = (&r.beta1[s * n..(s + 1) * n], &r.beta2[s * n..(s + 1) * n]);
-            let b = if inertia == 1.0 {
-                r.bounds[s]
-            } else {
-                for i in 0..n {
-                    self.beta1_scaled[i] = b1[i] * inertia;
+        let (s0, sf) = (self.nominal.start(), self.end);
+        self.ocp.clear();
+        self.ocp.x0 = Vx::new(0.0, m.sigma_d / vs, self.u_applied / us);
+        // Caps: every stage end inside the controllable set of the robot as estimated (its
+        // boundary σ̇ ≤ c(σ) = √b_cap(σ) — the braking curves of every slow-down ahead and the
+        // maximum-velocity curve — by its tangent at the predicted position; the set is convex
+        // where the boundary is concave, e.g. along every braking curve), and below the
+        // smallest boundary value over the stage's travel when a notch lies inside it (events
+        // between the nodes, e.g. zero-inertia points).
+        for j in 1..=k {
+            let (a, b) = (r.sigma[j - 1].clamp(s0, sf), r.sigma[j].clamp(s0, sf));
+            self.cap[j] = self.caps.min_speed(kappa, a, b) * (1.0 - s.mvc_margin);
+        }
+        let dk = (r.sigma_d[k].max(0.0) * h).max(1e-3 * (sf - s0));
+        // Progress: the reward Σ_j (σ_j − σ_0) in stages of top-speed travel — an earlier arrival
+        // scores more (a sum of speeds would not care when, within the horizon, σ_f is reached).
+        let progress = s.w_progress * ps / (self.caps.top_speed().max(1e-3) * h);
+        let sigma_f = (sf - m.sigma) / ps;
+        let pos_scale = 1.0 / (k as f64);
+        let e = |i: usize| {
+            let mut v = Vu::zeros();
+            v[i] = 1.0;
+            v
+        };
+        for j in 0..=k {
+            let stage = &mut self.ocp.stages[j];
+            if j >= 1 {
+                // State j: progress reward and the optional cap tracking.
+                stage.gx[0] -= progress;
+                stage.hxx[(1, 1)] += 2.0 * s.w_speed;
+                stage.gx[1] -= 2.0 * s.w_speed * self.cap[j] / vs;
+            }
+            if j == k {
+                break;
+            }
+            stage.hww[(0, 0)] = 2.0 * (s.w_input + s.w_rate);
+            stage.hww[(1, 1)] = 2.0 * s.slack_quadratic;
+            stage.hww[(2, 2)] = 2.0 * s.slack_quadratic;
+            stage.hwx[(0, 2)] = -2.0 * s.w_rate;
+            stage.hxx[(2, 2)] += 2.0 * s.w_rate;
+            stage.gw = Vu::new(0.0, s.slack_penalty, s.slack_penalty);
+            // Torque rows of the tightest joints, linearised at (ū_j, σ̄_j, σ̄̇_j).
+            let inertia = if j == 0 { 1.0 } else { 1.0 + s.inertia_margin };
+            let (sbar, vbar, ubar) = ((r.sigma[j] - m.sigma) / ps, r.sigma_d[j] / vs, self.u_bar[j] / us);
+            self.tight.clear();
+            for i in 0..n {
+                let idx = j * n + i;
+                let b1 = r.beta1[idx] * inertia;
+                let tbar = r.beta2[idx] + b1 * self.u_bar[j];
+                let tau = self.tau_max[i];
+                let cu = b1 * us / tau;
+                let scale = cu.abs().max(1e-9);
+                // Each side's distance to its limit in scaled σ̈ (rows σ̈ cannot move: by torque).
+                self.tight.push(((1.0 - tbar / tau) / scale, i, 1.0));
+                self.tight.push(((1.0 + tbar / tau) / scale, i, -1.0));
+            }
+            let rows_per_side = s.torque_rows.min(n);
+            // The tightest rows bounding û from above, then from below (an O(n) selection
+            // by repeated minimum: n ≤ a few dozen).
+            for side in [1.0, -1.0] {
+                for _ in 0..rows_per_side {
+                    let mut best: Option<usize> = None;
+                    for (t, &(d, i, sgn)) in self.tight.iter().enumerate() {
+                        let b1 = r.beta1[j * n + i];
+                        if d.is_nan() || sgn * b1.signum() != side {
+                            continue;
+                        }
+                        if best.is_none_or(|b| d < self.tight[b].0) {
+                            best = Some(t);
+                        }
+                    }
+                    let Some(t) = best else { break };
+                    let (_, i, sgn) = self.tight[t];
+                    self.tight[t].0 = f64::NAN;
+                    let idx = j * n + i;
+                    let tau = self.tau_max[i];
+                    let b1 = r.beta1[idx] * inertia;
+                    let tbar = r.beta2[idx] + b1 * self.u_bar[j];
+                    let (p, v) =
+                        if first_order && j > 0 { (r.dtau_dsigma[idx], r.dtau_dsigma_d[idx]) } else { (0.0, 0.0) };
+                    let (cu, cs, cv) = (b1 * us / tau, p * ps / tau, v * vs / tau);
+                    let lin = cu * ubar + cs * sbar + cv * vbar;
+                    // sgn·τ/τ_max − ŝ_τ ≤ 1.
+                    let cx = Vx::new(sgn * cs, sgn * cv, 0.0);
+                    let cw = Vu::new(sgn * cu, -1.0, 0.0);
+                    stage.push(cx, cw, 1.0 - sgn * (tbar / tau - lin));
                 }
-                acceleration_bounds(&self.beta1_scaled, b2, &self.tau_lo, &self.tau_hi)
-            };
-            d.lo[s] = b.lo;
-            d.hi[s] = b.hi;
-            d.slack_scale[s] = (0..n).fold(1e-9, |m, i| m.max(b1[i].abs() * inertia / self.tau_hi[i]));
-            d.v_ref[s] = self.v_ref[s];
-            // The speed cap of state s + 1 at its predicted position; the maximum-velocity
-            // curve anywhere the path passes during this stage and the next (events between
-            // stage nodes, e.g. zero-inertia points).
-            let at = r.sigma[s + 1].clamp(self.nominal.start(), self.end);
-            let far = if s + 2 <= k { r.sigma[s + 2] } else { 2.0 * r.sigma[s + 1] - r.sigma[s] };
-            let mvc = self.table.mvc_speed(r.sigma[s], far.clamp(self.nominal.start(), self.end));
-            d.cap[s] = cap(at).min(mvc * (1.0 - self.settings.mvc_margin));
+            }
+            // A breakpoint inside the stage: the torques just after it, at the speed there
+            // (v + f h u, linear in the stage's state and input; its position is the breakpoint's).
+            let f = r.event_fraction[j];
+            if f.is_finite() {
+                for side in [1.0, -1.0] {
+                    let mut best: Option<(f64, usize)> = None;
+                    for i in 0..n {
+                        let idx = j * n + i;
+                        let tbar = r.event_beta2[idx] + r.event_beta1[idx] * inertia * self.u_bar[j];
+                        let d = 1.0 - side * tbar / self.tau_max[i];
+                        if best.is_none_or(|(b, _)| d < b) {
+                            best = Some((d, i));
+                        }
+                    }
+                    let Some((_, i)) = best else { continue };
+                    let idx = j * n + i;
+                    let tau = self.tau_max[i];
+                    let b1 = r.event_beta1[idx] * inertia;
+                    let tbar = r.event_beta2[idx] + b1 * self.u_bar[j];
+                    let v = if first_order { r.dtau_dsigma_d[idx] } else { 0.0 };
+                    let (cu, cv) = (b1 * us / tau, v * vs / tau);
+                    // τ ≈ τ̄ + β1 U (û − ū̂) + V h U (v̂ + f û − v̄̂ − f ū̂).
+                    let lin = cu * ubar + cv * (vbar + f * ubar);
+                    stage.push(Vx::new(0.0, side * cv, 0.0), Vu::new(side * (cu + cv * f), -1.0, 0.0), 1.0 - side * (tbar / tau - lin));
+                }
+            }
+            stage.push(Vx::zeros(), -e(1), 0.0);
+            stage.push(Vx::zeros(), -e(2), 0.0);
+            // The next state x_{j+1} = (σ̂ + v̂ + û/2, v̂ + û): σ̇ ≥ 0, the caps (soft), σ ≤ σ_f.
+            stage.push(Vx::new(0.0, -1.0, 0.0), Vu::new(-1.0, 0.0, 0.0), 0.0);
+            let next = r.sigma[j + 1].clamp(s0, sf);
+            let offsets: &[f64] = if j + 1 == k { &[0.0, -1.0, 1.0] } else { &[0.0] };
+            for &o in offsets {
+                // Short of the end, where the boundary is still positive.
+                let at = (next + o * dk).clamp(s0, sf - 1e-4 * (sf - s0));
+                let (b, db) = self.caps.b_and_slope(kappa, at);
+                let margin = 1.0 - s.mvc_margin;
+                if b > 1e-12 {
+                    let cap = b.sqrt() * margin;
+                    let slope = db / (2.0 * b.sqrt()) * margin;
+                    // v − c'(σ − at) ≤ c, normalised.
+                    let (cv, cs) = (vs, -slope * ps);
+                    let norm = 1.0 / (cv.abs() + cs.abs());
+                    let rhs = (cap - slope * (at - m.sigma)) * norm;
+                    let (cv, cs) = (cv * norm, cs * norm);
+                    stage.push(Vx::new(cs, cv + cs, 0.0), Vu::new(cv + 0.5 * cs, 0.0, -norm * vs), rhs);
+                } else {
+                    // At the boundary's zero (the end): σ ≤ at.
+                    stage.push(Vx::new(pos_scale, pos_scale, 0.0), Vu::new(0.5 * pos_scale, 0.0, 0.0), ((at - m.sigma) / ps) * pos_scale);
+                }
+            }
+            // A notch of the boundary within the stage's travel, below the tangent's value: both
+            // the stage's start and end speed below it (the speed passing the notch lies between).
+            let at_next = self.caps.speed(kappa, next) * (1.0 - s.mvc_margin);
+            let dip = if self.cap[j + 1] < 0.95 * at_next { self.cap[j + 1] / vs } else { 1e9 };
+            stage.push(Vx::new(0.0, 1.0, 0.0), Vu::new(1.0, 0.0, -1.0), dip);
+            if j > 0 {
+                stage.push(Vx::new(0.0, 1.0, 0.0), Vu::new(0.0, 0.0, -1.0), dip.min(1e9));
+            }
+            stage.push(
+                Vx::new(pos_scale, pos_scale, 0.0),
+                Vu::new(0.5 * pos_scale, 0.0, 0.0),
+                (sigma_f * pos_scale).max(0.0),
+            );
+            self.w0[j] = Vu::new(ubar, 0.0, 0.0);
         }
     }
 
     /// The fallback chain for time `t`; `bounds` are the instantaneous bounds when known.
     fn fallback(&mut self, t: f64, m: &Measured, bounds: Option<Bounds>) -> (f64, Fallback) {
-        // The previous plan still carries the look-ahead (where to brake): follow it, projected
-        // onto the instantaneous bounds when they are known and admissible.
         if let Some(u) = self.shifted(t).filter(|u| u.is_finite()) {
             match bounds {
                 None => return (u, Fallback::ShiftedPlan),
@@ -516,13 +713,12 @@ impl Mpc {
                     0.0
                 }
             } else {
-                inadmissible_command(self.policy, b1, b2, &self.tau_lo, &self.tau_hi, &b)
+                inadmissible_command(self.policy, b1, b2, &self.tau_lo, &self.tau_max, &b)
             };
             if u.is_finite() {
                 return (u, Fallback::Decelerate);
             }
         }
-        // Nothing is known about the torques: brake with the plan's hardest deceleration.
         let u = if m.sigma_d.is_finite() && m.sigma_d > 0.0 { -self.brake } else { 0.0 };
         (u, Fallback::Decelerate)
     }
@@ -538,6 +734,24 @@ impl Mpc {
             && m.force.iter().all(|x| x.is_finite())
     }
 
+    /// Remembers the torque the drives apply from the measured state under `u` for the
+    /// estimator: the law's affine form at the measured state, from the rollout's stage 0
+    /// (`from_rollout`) or from the last [`Rollout::bounds_at`].
+    fn record(&mut self, u: f64, from_rollout: bool) {
+        let n = self.rollout.n_dof();
+        let (b1, b2) = if from_rollout {
+            (&self.rollout.beta1[..n], &self.rollout.beta2[..n])
+        } else {
+            self.rollout.affine_form()
+        };
+        for i in 0..n {
+            self.tau_rec[i] = (b1[i] * u + b2[i]).clamp(-self.tau_max[i], self.tau_max[i]);
+        }
+        if self.tau_rec.iter().all(|x| x.is_finite()) {
+            self.estimator.record_torque(&self.tau_rec);
+        }
+    }
+
     /// One cycle at time `t` \[s\]; see the module docs. Allocation-free.
     fn cycle(&mut self, t: f64, m: &Measured, out: &mut Command, start: Instant) {
         let budget = self.settings.time_budget_us.map(|us| Duration::from_secs_f64(us * 1e-6));
@@ -548,55 +762,77 @@ impl Mpc {
             self.finish_fallback(t, u, fb, nominal, Bounds::UNKNOWN, out, start);
             return;
         }
-        if self.end - m.sigma < self.v_creep * self.settings.step && m.sigma_d < self.v_creep {
+        if self.settings.estimate {
+            self.estimator.update(t, m);
+            self.rollout.correction.kappa = self.estimator.correction.kappa;
+            self.rollout.correction.w.copy_from_slice(&self.estimator.correction.w);
+        }
+        let h = self.settings.step;
+        let d = self.end - m.sigma;
+        if m.sigma_d > 0.0 && 2.0 * d <= m.sigma_d * h {
             self.terminal(t, m, nominal, out, start);
             return;
         }
-        self.reference(m);
-        self.lambda = self.cap_scale(m);
-        self.warm_start(t, m);
+        let mut failure = (!self.warm_start(t, m)).then_some(Failure::Invalid);
         self.u_warm.copy_from_slice(&self.u_bar);
-        let mut failure = None;
         let mut bounds0 = None;
         let k = self.settings.horizon;
-        for it in 0..self.settings.max_sqp_iterations {
-            if !self.rollout.run(m, &self.u_bar) {
-                failure = Some(QpFailure::Invalid);
+        let first_order = self.settings.linearization == Linearization::FirstOrder;
+        let iterations = if failure.is_some() { 0 } else { self.settings.max_sqp_iterations };
+        for it in 0..iterations {
+            if !self.rollout.run(m, &self.u_bar, first_order && it == 0) {
+                failure = Some(Failure::Invalid);
                 break;
             }
             if it == 0 {
                 bounds0 = Some(self.rollout.bounds[0]);
                 self.report.inadmissible_warm = self.rollout.inadmissible_steps();
             }
-            self.linearise();
-            if let Err(f) = self.qp.update(&self.data) {
+            self.build(m);
+            let solved = match self.osqp.as_mut() {
+                Some(o) => match o.solve(&self.ocp, &self.w0) {
+                    Ok(()) => {
+                        self.report.qp_iterations += o.iterations;
+                        Ok(())
+                    }
+                    Err(QpFailure::Infeasible) => Err(Failure::Infeasible),
+                    Err(QpFailure::NotConverged) => Err(Failure::NotConverged),
+                    Err(QpFailure::Invalid) => Err(Failure::Invalid),
+                },
+                None => {
+                    let r = self.ipm.solve(&self.ocp, &self.w0);
+                    self.report.qp_iterations += r.iterations;
+                    self.report.converged = r.converged;
+                    Ok(())
+                }
+            };
+            self.report.sqp_iterations = it as u32 + 1;
+            if let Err(f) = solved {
                 failure = Some(f);
                 break;
             }
-            self.qp.warm_start(&self.u_bar, false);
-            if let Some(b) = budget {
-                let left = b.saturating_sub(start.elapsed());
-                if left.is_zero() {
-                    failure = Some(QpFailure::OverBudget);
-                    break;
-                }
-                self.qp.set_time_limit(Some(left));
-            }
-            let res = self.qp.solve();
-            self.report.qp_iterations += self.qp.iterations;
-            self.report.approximate |= self.qp.approximate;
-            self.report.sqp_iterations = it as u32 + 1;
-            if let Err(f) = res {
-                failure = Some(f);
+            let w = match self.osqp.as_ref() {
+                Some(o) => &o.w,
+                None => &self.ipm.w,
+            };
+            if !w.iter().all(|x| x.iter().all(|v| v.is_finite())) {
+                failure = Some(Failure::Invalid);
                 break;
             }
             let mut step: f64 = 0.0;
-            for s in 0..k {
-                let u = self.qp.input(s);
-                step = step.max((u - self.u_bar[s]).abs());
-                self.u_bar[s] = u;
+            let mut slack: f64 = 0.0;
+            for j in 0..k {
+                let u = w[j][0] * self.u_scale;
+                step = step.max((u - self.u_bar[j]).abs());
+                slack = slack.max(w[j][1]);
+                self.u_bar[j] = u;
             }
-            if step < self.settings.sqp_tolerance || budget.is_some_and(|b| start.elapsed() >= b) {
+            self.report.max_slack = slack;
+            if budget.is_some_and(|b| start.elapsed() >= b) {
+                failure = Some(Failure::OverBudget);
+                break;
+            }
+            if step < self.settings.sqp_tolerance {
                 break;
             }
         }
@@ -604,26 +840,23 @@ impl Mpc {
         if let Some(f) = failure {
             self.report.failure = Some(f);
             let (u, fb) = self.fallback(t, m, bounds0);
+            if bounds0.is_some() {
+                self.record(u, true);
+            }
             self.finish_fallback(t, u, fb, nominal, b0, out, start);
             return;
         }
         self.report.inadmissible_final = self.rollout.inadmissible_steps();
-        let mut limited = false;
-        let mut max_slack: f64 = 0.0;
-        for s in 0..k {
-            max_slack = max_slack.max(self.qp.slack(s));
-            limited |= self.qp.bound_dual(s) > 1e-7;
-        }
-        self.report.max_slack = max_slack;
         let u_qp = self.u_bar[0];
         let (u, status) = if b0.admissible {
-            // The stage-0 row is the instantaneous constraint itself: project onto it exactly.
             let u = u_qp.clamp(b0.lo, b0.hi);
-            let st = if limited || u != u_qp { CycleStatus::Limited } else { CycleStatus::Ok };
-            (u, st)
+            // Limited: the projection moved it, or a stage-0 torque bound is active.
+            let active = (b0.hi - u).abs() <= 1e-6 * (1.0 + u.abs()) || (u - b0.lo).abs() <= 1e-6 * (1.0 + u.abs());
+            (u, if active || u != u_qp { CycleStatus::Limited } else { CycleStatus::Ok })
         } else {
             (u_qp, CycleStatus::Inadmissible)
         };
+        self.record(u, true);
         let predicted = self.report.inadmissible_warm;
         let cmd = Command { sigma_dd: u, nominal, bounds: b0, status, predicted_inadmissible: predicted, ..*out };
         self.publish(t, u, cmd, out, start);
@@ -647,38 +880,24 @@ impl Mpc {
         };
     }
 
-    /// The last millimetre: closer to σ_f than one stage at creep speed, the horizon's stages
-    /// are too coarse to resolve the approach. A critically damped approach (bandwidth
-    /// `1/(2h)`) to just beyond σ_f, within the instantaneous bounds, brings the reference to
-    /// the end at a few mm/s.
+    /// The end approach once the stop fits within one stage: the constant deceleration that
+    /// stops the reference exactly at σ_f, within the instantaneous bounds.
     fn terminal(&mut self, t: f64, m: &Measured, nominal: f64, out: &mut Command, start: Instant) {
-        let h = self.settings.step;
-        let omega = 0.5 / h;
-        let target = self.end + 0.5 * END_TOLERANCE;
-        self.u_bar.fill(0.0);
-        let ok = self.rollout.run(m, &self.u_bar);
-        let b = if ok { self.rollout.bounds[0] } else { Bounds::UNKNOWN };
-        let us = self.data.u_scale;
-        let mut u = (omega * omega * (target - m.sigma) - 2.0 * omega * m.sigma_d).clamp(-2.0 * us, 2.0 * us);
-        let status = if b.admissible {
-            let c = u.clamp(b.lo, b.hi);
-            let st = if c == u { CycleStatus::Ok } else { CycleStatus::Limited };
-            u = c;
-            st
+        self.report.terminal = true;
+        let b = self.rollout.bounds_at(m);
+        let d = (self.end - m.sigma).max(1e-12);
+        let want = -m.sigma_d * m.sigma_d / (2.0 * d);
+        let (u, status) = if b.admissible {
+            let u = want.clamp(b.lo, b.hi);
+            (u, if u == want { CycleStatus::Ok } else { CycleStatus::Limited })
         } else {
-            let n = self.rollout.n_dof();
-            u = inadmissible_command(
-                self.policy,
-                &self.rollout.beta1[..n],
-                &self.rollout.beta2[..n],
-                &self.tau_lo,
-                &self.tau_hi,
-                &b,
-            );
-            CycleStatus::Inadmissible
+            let (b1, b2) = self.rollout.affine_form();
+            (inadmissible_command(self.policy, b1, b2, &self.tau_lo, &self.tau_max, &b), CycleStatus::Inadmissible)
         };
-        let predicted = self.rollout.inadmissible_steps();
-        let cmd = Command { sigma_dd: u, nominal, bounds: b, status, predicted_inadmissible: predicted, ..*out };
+        self.record(u, false);
+        self.u_bar.fill(0.0);
+        self.u_bar[0] = u;
+        let cmd = Command { sigma_dd: u, nominal, bounds: b, status, predicted_inadmissible: 0, ..*out };
         self.publish(t, u, cmd, out, start);
     }
 
@@ -716,24 +935,6 @@ impl Mpc {
     }
 }
 
-/// The speed cap at position σ: the plan's speed `√b(σ)`, in the final deceleration
-/// scaled to the curve `√(λ b(σ))` through the measured state (`λ ≤ 1`, at least what the
-/// creep speed needs) — it ends at σ_f with σ̇ = 0 from wherever the robot is.
-fn speed_cap(nominal: &NominalProfile, final_deceleration: f64, lambda: f64, sigma: f64) -> f64 {
-    let b = nominal.b_at(sigma);
-    if sigma >= final_deceleration {
-        (lambda * b).sqrt()
-    } else {
-        b.sqrt()
-    }
-}
-
-/// The plan's top speed \[m/s\].
-fn top_speed(nominal: &NominalProfile) -> f64 {
-    let (s0, sf) = (nominal.start(), nominal.end());
-    (0..=400).map(|j| nominal.speed_at(s0 + (sf - s0) * j as f64 / 400.0)).fold(0.0, f64::max)
-}
-
 /// The hardest deceleration of the plan \[m/s²\] (≥ 0.1).
 fn nominal_brake(nominal: &NominalProfile) -> f64 {
     let (s0, sf) = (nominal.start(), nominal.end());
@@ -766,5 +967,12 @@ impl PathController for Mpc {
 
     fn plan(&self) -> (&[f64], f64) {
         (&self.plan, self.settings.step)
+    }
+
+    fn model_estimate(&self) -> Option<ModelEstimate<'_>> {
+        self.settings.estimate.then(|| ModelEstimate {
+            inertia_scale: self.estimator.correction.kappa,
+            disturbance: &self.estimator.correction.w,
+        })
     }
 }

@@ -1,24 +1,40 @@
-//! The prediction model of the MPC: the closed loop of the impedance law on the
-//! controller's robot model with the environment model (docs/mathematics.md §7), rolled out over
-//! the horizon, and the sensitivities of the torque map.
+//! The prediction model of the MPC (docs/mathematics.md §7): the closed loop of the robot
+//! side's impedance law with the robot as the controller currently believes it is — the model
+//! corrected by the online estimate ([`Correction`]: an inertia scale κ and a per-joint torque
+//! `w`) — and the environment model, rolled out over the horizon; and the sensitivities of the
+//! stage torques to the stage's path state.
 //!
 //! The state is `ξ = (σ, σ̇, q, q̇, F)`. Per stage of `h` seconds the input `u = σ̈` is held;
-//! σ integrates exactly, the joints with the same second-order (constant-acceleration) rule
-//! `q⁺ = q + h q̇ + h²/2 q̈`, `q̇⁺ = q̇ + h q̈` so that joints and path stay consistent, and the
-//! force sensor's low-pass exactly for the stage's environment force.
+//! σ integrates exactly, the joints with the constant-acceleration rule
+//! `q⁺ = q + h q̇ + h²/2 q̈`, `q̇⁺ = q̇ + h q̈` (`q̈` the corrected robot's response to the law's
+//! torque), and the force sensor's low-pass exactly for the stage's environment force. Every
+//! stage records the law's affine form `τ = β1 u + β2` at its predicted state.
 //!
-//! Every stage records the affine torque form `τ = β1 u + β2` at its predicted state and
-//! the instantaneous σ̈ bounds it implies (Jia et al. eq. 15); the controller bounds the
-//! stage's input by them. The speed dependence of the future torques enters through the SQP
-//! (each iteration rolls out the new plan) and through the speed caps — the plan's curve and
-//! the path's maximum-velocity curve ([`PathTable`]) at the predicted positions.
+//! **Linearisation.** The torques of stage `k` depend on earlier inputs through the stage's
+//! state. Under the impedance law the model's tracking error obeys the target impedance, which
+//! does not depend on σ̈: an input moves the whole robot along the path with the reference. So
+//! the state's response to the inputs is, to first order, `δq = q'(σ) δσ`,
+//! `δq̇ = q'(σ) δσ̇ + q''(σ) σ̇ δσ`, and the torque map linearises as
+//!
+//! ```text
+//! τ_k ≈ τ̄_k + β1_k δu_k + P_k δσ_k + V_k δσ̇_k,      δσ_k, δσ̇_k linear in δu_0 … δu_{k−1}
+//! ```
+//!
+//! with `P_k`, `V_k` the directional derivatives of `τ(ū_k)` along the path and along the
+//! speed — forward differences of the law (two extra evaluations per stage), one-sided away
+//! from the path's breakpoints (curvature jumps are steps of the torque, not slopes). What this
+//! leaves out is first order in the model mismatch (a heavier robot lags the reference by
+//! `≈ (1 − 1/κ) σ̈ / ω²`); the rollout itself, which the SQP repeats, is the full nonlinear
+//! model.
 
 use crate::control::{acceleration_bounds, Bounds, Measured};
 use crate::environment::Environment;
 use crate::impedance::Impedance;
+use crate::path::{JointPath, JointPoint, TabulatedPath};
 use crate::plan::reach::max_velocity_curve;
 use crate::plan::PathSamples;
 use nalgebra::{DVector, Vector3};
+use std::sync::Arc;
 
 /// The path's maximum-velocity curve (the model's, from the planner's samples) per interval.
 #[derive(Debug, Clone)]
@@ -41,8 +57,8 @@ impl PathTable {
     }
 
     /// The smallest maximum-velocity-curve speed over `[a, b]` \[m/s\]: the fastest the path
-    /// can be passed there on the model at all (e.g. at zero-inertia points, where a joint's
-    /// torque does not depend on σ̈ and only the speed keeps it within its limits).
+    /// can be passed there at all (e.g. at zero-inertia points, where a joint's torque does
+    /// not depend on σ̈ and only the speed keeps it within its limits).
     pub fn mvc_speed(&self, a: f64, b: f64) -> f64 {
         let (lo, hi) = (a.min(b), a.max(b));
         let cell = |x: f64| (((x - self.s0) / self.ds).floor().max(0.0) as usize).min(self.cells - 1);
@@ -50,7 +66,24 @@ impl PathTable {
     }
 }
 
-/// The closed-loop rollout over the horizon, with every stage's affine torque form.
+/// The controller's belief of how the robot differs from its model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Correction {
+    /// Inertia scale κ (masses and inertias ≈ κ × the model's).
+    pub kappa: f64,
+    /// Per-joint torque the model lacks \[N m\].
+    pub w: Vec<f64>,
+}
+
+impl Correction {
+    /// The model itself (κ = 1, w = 0) for `n` joints.
+    pub fn none(n: usize) -> Self {
+        Self { kappa: 1.0, w: vec![0.0; n] }
+    }
+}
+
+/// The closed-loop rollout over the horizon, with every stage's affine torque form and its
+/// sensitivities.
 #[derive(Debug, Clone)]
 pub struct Rollout {
     imp: Impedance,
@@ -64,9 +97,15 @@ pub struct Rollout {
     pub h: f64,
     tau_lo: Vec<f64>,
     tau_hi: Vec<f64>,
+    /// The robot as the prediction believes it is.
+    pub correction: Correction,
+    path: Option<(Arc<TabulatedPath>, Vec<f64>)>,
+    jp: JointPoint,
     q: DVector<f64>,
     qd: DVector<f64>,
     qdd: DVector<f64>,
+    qa: DVector<f64>,
+    qda: DVector<f64>,
     /// σ at the stage starts, `k + 1` values.
     pub sigma: Vec<f64>,
     /// σ̇ at the stage starts, `k + 1` values.
@@ -75,14 +114,29 @@ pub struct Rollout {
     pub beta1: Vec<f64>,
     /// `β2` per stage and joint.
     pub beta2: Vec<f64>,
+    /// `∂τ/∂σ` along the path at the stage's input, per stage and joint \[N m/m\].
+    pub dtau_dsigma: Vec<f64>,
+    /// `∂τ/∂σ̇` along the speed, per stage and joint \[N m s/m\].
+    pub dtau_dsigma_d: Vec<f64>,
     /// Instantaneous bounds per stage (the actuator limits).
     pub bounds: Vec<Bounds>,
+    /// Per stage: the fraction of the stage at which the path passes a breakpoint (a curvature
+    /// jump, where the torques jump), NaN when it passes none.
+    pub event_fraction: Vec<f64>,
+    /// `β1` just after the stage's breakpoint, at the predicted state there, per stage and joint.
+    pub event_beta1: Vec<f64>,
+    /// `β2` just after the stage's breakpoint.
+    pub event_beta2: Vec<f64>,
+    qe: DVector<f64>,
+    qde: DVector<f64>,
 }
 
 impl Rollout {
-    /// For `k` stages of `h` seconds; `tau_max` symmetric limits.
+    /// For `k` stages of `h` seconds; `tau_max` symmetric limits. No sensitivities until a
+    /// path is given ([`Rollout::with_path`]).
     pub fn new(imp: Impedance, env: Environment, force_filter: f64, tau_max: &[f64], k: usize, h: f64) -> Self {
         let n = tau_max.len();
+        let z = || DVector::zeros(n);
         Self {
             imp,
             env,
@@ -92,15 +146,34 @@ impl Rollout {
             h,
             tau_lo: tau_max.iter().map(|t| -t).collect(),
             tau_hi: tau_max.to_vec(),
-            q: DVector::zeros(n),
-            qd: DVector::zeros(n),
-            qdd: DVector::zeros(n),
+            correction: Correction::none(n),
+            path: None,
+            jp: JointPoint::zeros(n),
+            q: z(),
+            qd: z(),
+            qdd: z(),
+            qa: z(),
+            qda: z(),
             sigma: vec![0.0; k + 1],
             sigma_d: vec![0.0; k + 1],
             beta1: vec![0.0; k * n],
             beta2: vec![0.0; k * n],
+            dtau_dsigma: vec![0.0; k * n],
+            dtau_dsigma_d: vec![0.0; k * n],
             bounds: vec![Bounds::FREE; k],
+            event_fraction: vec![f64::NAN; k],
+            event_beta1: vec![0.0; k * n],
+            event_beta2: vec![0.0; k * n],
+            qe: z(),
+            qde: z(),
         }
+    }
+
+    /// The joint path `q(σ)` the sensitivities move the robot along.
+    pub fn with_path(mut self, path: Arc<TabulatedPath>) -> Self {
+        let breaks = path.breakpoints();
+        self.path = Some((path, breaks));
+        self
     }
 
     /// The impedance law the prediction uses.
@@ -113,9 +186,21 @@ impl Rollout {
         self.n
     }
 
-    /// Rolls the closed loop out from `m0` under the inputs `u` (`k` values). Returns `false`
-    /// when the prediction leaves the finite numbers (the caller falls back). Allocation-free.
-    pub fn run(&mut self, m0: &Measured, u: &[f64]) -> bool {
+    /// The instantaneous bounds of the law at a measured state.
+    pub fn bounds_at(&mut self, m: &Measured) -> Bounds {
+        self.imp.affine(m.sigma, m.sigma_d, m.q, m.qd, &m.force);
+        acceleration_bounds(self.imp.beta1.as_slice(), self.imp.beta2.as_slice(), &self.tau_lo, &self.tau_hi)
+    }
+
+    /// `β1`, `β2` of the last [`Rollout::bounds_at`].
+    pub fn affine_form(&self) -> (&[f64], &[f64]) {
+        (self.imp.beta1.as_slice(), self.imp.beta2.as_slice())
+    }
+
+    /// Rolls the closed loop out from `m0` under the inputs `u` (`k` values); with
+    /// `sensitivities` (and a path) also `∂τ/∂σ`, `∂τ/∂σ̇` per stage. Returns `false` when the
+    /// prediction leaves the finite numbers (the caller falls back). Allocation-free.
+    pub fn run(&mut self, m0: &Measured, u: &[f64], sensitivities: bool) -> bool {
         let (n, h) = (self.n, self.h);
         self.q.as_mut_slice().copy_from_slice(m0.q);
         self.qd.as_mut_slice().copy_from_slice(m0.qd);
@@ -124,33 +209,160 @@ impl Rollout {
         self.sigma_d[0] = m0.sigma_d;
         let decay = if self.force_filter > 0.0 { (-h / self.force_filter).exp() } else { 0.0 };
         for k in 0..self.k {
-            self.imp.affine(self.sigma[k], self.sigma_d[k], self.q.as_slice(), self.qd.as_slice(), &force);
-            let (b1, b2) = (&self.imp.beta1, &self.imp.beta2);
-            self.beta1[k * n..(k + 1) * n].copy_from_slice(b1.as_slice());
-            self.beta2[k * n..(k + 1) * n].copy_from_slice(b2.as_slice());
-            self.bounds[k] = acceleration_bounds(b1.as_slice(), b2.as_slice(), &self.tau_lo, &self.tau_hi);
+            let (s, v, uk) = (self.sigma[k], self.sigma_d[k], u[k]);
+            self.imp.affine(s, v, self.q.as_slice(), self.qd.as_slice(), &force);
+            let r = k * n..(k + 1) * n;
+            self.beta1[r.clone()].copy_from_slice(self.imp.beta1.as_slice());
+            self.beta2[r.clone()].copy_from_slice(self.imp.beta2.as_slice());
+            self.bounds[k] =
+                acceleration_bounds(self.imp.beta1.as_slice(), self.imp.beta2.as_slice(), &self.tau_lo, &self.tau_hi);
             let dev = self.imp.deviation;
             let f_env: Vector3<f64> = self.env.force(&dev.tool, &dev.tool_velocity);
-            let uk = u[k];
-            self.imp.closed_loop_acceleration(uk, &force, &f_env, self.qdd.as_mut_slice());
+            let c = &self.correction;
+            self.imp.plant_acceleration(uk, &force, &f_env, c.kappa, &c.w, self.qdd.as_mut_slice());
+            if sensitivities && self.path.is_some() {
+                self.sensitivities(k, &force, uk);
+            }
+            self.event(k, &force, uk);
             for i in 0..n {
                 let a = self.qdd[i];
                 self.q[i] += h * self.qd[i] + 0.5 * h * h * a;
                 self.qd[i] += h * a;
             }
             force = f_env + (force - f_env) * decay;
-            let (s, v) = (self.sigma[k], self.sigma_d[k]);
             self.sigma[k + 1] = s + h * v + 0.5 * h * h * uk;
             self.sigma_d[k + 1] = v + h * uk;
             let finite = self.sigma[k + 1].is_finite()
                 && self.sigma_d[k + 1].is_finite()
                 && self.qd.iter().chain(self.q.iter()).all(|x| x.is_finite())
-                && self.imp.beta2.iter().all(|x| x.is_finite());
+                && self.beta2[r].iter().all(|x| x.is_finite());
             if !finite {
                 return false;
             }
         }
         true
+    }
+
+    /// A feasible first guess: rolls out from `m0` choosing each stage's input as `desired(σ,
+    /// σ̇)` clamped to the stage's instantaneous bounds at its predicted state (the smaller
+    /// bound when they are inadmissible) — instantaneous PVC along the horizon — into `u`.
+    /// Returns `false` when the prediction leaves the finite numbers. Allocation-free.
+    pub fn run_greedy(&mut self, m0: &Measured, u: &mut [f64], mut desired: impl FnMut(f64, f64) -> f64) -> bool {
+        let (n, h) = (self.n, self.h);
+        self.q.as_mut_slice().copy_from_slice(m0.q);
+        self.qd.as_mut_slice().copy_from_slice(m0.qd);
+        let mut force = m0.force;
+        let (mut s, mut v) = (m0.sigma, m0.sigma_d);
+        let decay = if self.force_filter > 0.0 { (-h / self.force_filter).exp() } else { 0.0 };
+        for uk in u.iter_mut().take(self.k) {
+            self.imp.affine(s, v, self.q.as_slice(), self.qd.as_slice(), &force);
+            let b =
+                acceleration_bounds(self.imp.beta1.as_slice(), self.imp.beta2.as_slice(), &self.tau_lo, &self.tau_hi);
+            let want = desired(s, v);
+            let mut a = if b.admissible { want.clamp(b.lo, b.hi) } else { b.lo.min(b.hi) };
+            if !a.is_finite() {
+                a = 0.0;
+            }
+            if v + h * a < 0.0 {
+                a = -v / h;
+            }
+            *uk = a;
+            let dev = self.imp.deviation;
+            let f_env: Vector3<f64> = self.env.force(&dev.tool, &dev.tool_velocity);
+            let c = &self.correction;
+            self.imp.plant_acceleration(a, &force, &f_env, c.kappa, &c.w, self.qdd.as_mut_slice());
+            for i in 0..n {
+                let acc = self.qdd[i];
+                self.q[i] += h * self.qd[i] + 0.5 * h * h * acc;
+                self.qd[i] += h * acc;
+            }
+            force = f_env + (force - f_env) * decay;
+            s += h * v + 0.5 * h * h * a;
+            v = (v + h * a).max(0.0);
+            if !(s.is_finite() && v.is_finite() && self.q.iter().chain(self.qd.iter()).all(|x| x.is_finite())) {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// The law just after a breakpoint the path passes during stage `k` (at the state the
+    /// stage's constant accelerations predict there), or NaN in `event_fraction`.
+    fn event(&mut self, k: usize, force: &Vector3<f64>, u: f64) {
+        self.event_fraction[k] = f64::NAN;
+        let Some((_, breaks)) = &self.path else { return };
+        let (s, v, h, n) = (self.sigma[k], self.sigma_d[k], self.h, self.n);
+        let s1 = s + h * v + 0.5 * h * h * u;
+        let next = breaks.partition_point(|b| *b <= s);
+        let Some(&b) = breaks.get(next).filter(|b| **b <= s1) else { return };
+        // σ(τ) = s + v τ + u τ²/2 = b.
+        let d = b - s;
+        let tau = if u.abs() < 1e-12 {
+            if v > 0.0 {
+                d / v
+            } else {
+                return;
+            }
+        } else {
+            let disc = v * v + 2.0 * u * d;
+            if disc < 0.0 {
+                return;
+            }
+            (-v + disc.sqrt()) / u
+        };
+        if !(tau.is_finite() && (0.0..=h).contains(&tau)) {
+            return;
+        }
+        for i in 0..n {
+            let a = self.qdd[i];
+            self.qe[i] = self.q[i] + tau * self.qd[i] + 0.5 * tau * tau * a;
+            self.qde[i] = self.qd[i] + tau * a;
+        }
+        let after = b + 1e-9 * (1.0 + b.abs());
+        self.imp.affine(after, v + u * tau, self.qe.as_slice(), self.qde.as_slice(), force);
+        let r = k * n..(k + 1) * n;
+        self.event_beta1[r.clone()].copy_from_slice(self.imp.beta1.as_slice());
+        self.event_beta2[r].copy_from_slice(self.imp.beta2.as_slice());
+        self.event_fraction[k] = tau / h;
+    }
+
+    /// `∂τ/∂σ` and `∂τ/∂σ̇` of stage `k` at its input `u` (the law's caches are overwritten: call
+    /// after the stage's own response is taken).
+    fn sensitivities(&mut self, k: usize, force: &Vector3<f64>, u: f64) {
+        let n = self.n;
+        let (s, v) = (self.sigma[k], self.sigma_d[k]);
+        // Along the path: reference and robot move together (one-sided away from a breakpoint).
+        let ds = 1e-6 * (1.0 + s.abs());
+        let (path, dir) = match &self.path {
+            Some((p, breaks)) => {
+                let next = breaks.partition_point(|b| *b <= s);
+                (p.clone(), if breaks.get(next).is_some_and(|b| *b <= s + ds) { -1.0 } else { 1.0 })
+            }
+            None => return,
+        };
+        path.eval(s, &mut self.jp);
+        let r = k * n..(k + 1) * n;
+        let tau = |b1: &[f64], b2: &[f64], i: usize| b1[i] * u + b2[i];
+        let d = dir * ds;
+        for i in 0..n {
+            self.qa[i] = self.q[i] + self.jp.dq[i] * d;
+            self.qda[i] = self.qd[i] + self.jp.ddq[i] * v * d;
+        }
+        self.imp.affine(s + d, v, self.qa.as_slice(), self.qda.as_slice(), force);
+        for (j, i) in r.clone().enumerate() {
+            let t0 = tau(&self.beta1, &self.beta2, i);
+            self.dtau_dsigma[i] = (tau(self.imp.beta1.as_slice(), self.imp.beta2.as_slice(), j) - t0) / d;
+        }
+        // Along the speed: the robot's joint speed with the reference's.
+        let dv = 1e-6 * (1.0 + v.abs());
+        for i in 0..n {
+            self.qda[i] = self.qd[i] + self.jp.dq[i] * dv;
+        }
+        self.imp.affine(s, v + dv, self.q.as_slice(), self.qda.as_slice(), force);
+        for (j, i) in r.enumerate() {
+            let t0 = tau(&self.beta1, &self.beta2, i);
+            self.dtau_dsigma_d[i] = (tau(self.imp.beta1.as_slice(), self.imp.beta2.as_slice(), j) - t0) / dv;
+        }
     }
 
     /// Joint positions and velocities at the end of the last rollout (after `k` stages).

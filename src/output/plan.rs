@@ -33,6 +33,9 @@ pub struct PlanSummary {
     pub max_torque_violation_nm: f64,
     /// Path range `[s0, sf]`.
     pub path_range: [f64; 2],
+    /// Whose dynamics were planned: `model` (the controller's) or `plant` (the simulated robot,
+    /// `--plant`).
+    pub robot: String,
     /// Files written.
     pub files: Vec<String>,
 }

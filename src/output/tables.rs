@@ -29,10 +29,12 @@ impl fmt::Display for SummaryTable<'_> {
         let opt = |v: Option<f64>| v.map(|x| format!("{x:.4}")).unwrap_or_else(|| "-".into());
         writeln!(
             s,
-            "{:<10} {:>8} {:>10} {:>9} {:>11} {:>9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>9} {:>9} {:>9}",
+            "{:<10} {:>8} {:>10} {:>9} {:>8} {:>9} {:>11} {:>9} {:>9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>9} {:>9} {:>9}",
             "controller",
             "finished",
             "duration_s",
+            "oracle_s",
+            "gap_%",
             "cycles",
             "max_viol_nm",
             "viol_cyc",
@@ -43,15 +45,18 @@ impl fmt::Display for SummaryTable<'_> {
             "F_mean_n",
             "F_std_n",
             "e_q_mrad",
+            "fallback",
             "solve_p99"
         )?;
         for r in self.0 {
             writeln!(
                 s,
-                "{:<10} {:>8} {:>10.4} {:>9} {:>11.4} {:>9} {:>9} {:>10} {:>10.4} {:>9.3} {:>9} {:>9} {:>9} {:>9.1}",
+                "{:<10} {:>8} {:>10.4} {:>9} {:>8} {:>9} {:>11.4} {:>9} {:>9} {:>9} {:>10.4} {:>9.3} {:>9} {:>9} {:>9} {:>9} {:>9.1}",
                 r.controller,
                 r.finished,
                 r.duration_s,
+                opt(r.oracle_duration_s),
+                r.optimality_gap.map_or_else(|| "-".into(), |g| format!("{:.2}", 100.0 * g)),
                 r.cycles,
                 r.max_torque_violation_nm,
                 r.torque_violation_cycles,
@@ -62,6 +67,7 @@ impl fmt::Display for SummaryTable<'_> {
                 opt(r.contact_force_mean_n),
                 opt(r.contact_force_std_n),
                 r.max_joint_error_rad.map_or_else(|| "-".into(), |e| format!("{:.3}", 1e3 * e)),
+                r.fallback_cycles,
                 r.solve_us_p99
             )?;
         }

@@ -119,12 +119,14 @@ pub fn first_infeasible(samples: &PathSamples) -> Option<(f64, String)> {
     })
 }
 
-/// Time-optimal `b` on the grid (N + 1 values) from `b_start` to `b_end`.
+/// The controllable sets `K_k = [lo_k, hi_k]` of `b = ṡ²` at the nodes (N + 1 each): the `b`
+/// from which the path end is reachable at `b_end` within every limit. `hi` is the braking
+/// curve of every later slow-down (and the maximum-velocity curve where nothing is ahead).
 ///
 /// # Errors
-/// [`PlanError::Infeasible`] naming the first position where no speed is feasible, or
-/// where the boundary speeds cannot be met.
-pub fn solve(samples: &PathSamples, b_start: f64, b_end: f64) -> Result<Vec<f64>, PlanError> {
+/// [`PlanError::Infeasible`] naming the first position where no speed is feasible, or where
+/// the end is not reachable.
+pub fn controllable_sets(samples: &PathSamples, b_end: f64) -> Result<(Vec<f64>, Vec<f64>), PlanError> {
     if let Some((s, detail)) = first_infeasible(samples) {
         return Err(PlanError::Infeasible { s, detail });
     }
@@ -155,6 +157,19 @@ pub fn solve(samples: &PathSamples, b_start: f64, b_end: f64) -> Result<Vec<f64>
             }
         }
     }
+    Ok((lo, hi))
+}
+
+/// Time-optimal `b` on the grid (N + 1 values) from `b_start` to `b_end`.
+///
+/// # Errors
+/// [`PlanError::Infeasible`] naming the first position where no speed is feasible, or
+/// where the boundary speeds cannot be met.
+pub fn solve(samples: &PathSamples, b_start: f64, b_end: f64) -> Result<Vec<f64>, PlanError> {
+    let (lo, hi) = controllable_sets(samples, b_end)?;
+    let n = samples.intervals();
+    let mut rows = Vec::with_capacity(4 * samples.n_dof + 2);
+    let mut st = StageBounds::default();
     let tol = 1e-9 * hi[0].abs().max(1.0);
     if b_start < lo[0] - tol || b_start > hi[0] + tol {
         return Err(PlanError::Infeasible {

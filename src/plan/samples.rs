@@ -61,13 +61,6 @@ impl PathSamples {
     /// [`PlanError::ZeroLength`] for an empty range; [`PlanError::Degenerate`] where
     /// `q'(s) = 0` (the path does not move the joints, so the path speed is unbounded).
     pub fn new(model: &RobotModel, path: &dyn JointPath, limits: &Limits, grid: usize) -> Result<Self, PlanError> {
-        let n = model.n_dof();
-        if path.n_dof() != n {
-            return Err(PlanError::Invalid(format!("the path has {} joints, the model {n}", path.n_dof())));
-        }
-        if limits.torque.len() != n || limits.joint_velocity.len() != n || limits.joint_acceleration.len() != n {
-            return Err(PlanError::Invalid("limits need one entry per joint".into()));
-        }
         if grid < 1 {
             return Err(PlanError::Invalid("the grid needs at least one interval".into()));
         }
@@ -76,6 +69,57 @@ impl PathSamples {
             return Err(PlanError::ZeroLength);
         }
         let s: Vec<f64> = (0..=grid).map(|k| s0 + (sf - s0) * k as f64 / grid as f64).collect();
+        Self::on_nodes(model, path, limits, s)
+    }
+
+    /// As [`PathSamples::new`] on `grid` uniform intervals plus a sliver on each side of every
+    /// breakpoint of the path (where `q''` jumps): the dynamics just before and just after each
+    /// jump get an interval of their own, so what changes at a corner is not averaged away.
+    ///
+    /// # Errors
+    /// As [`PathSamples::new`].
+    pub fn with_breakpoints(
+        model: &RobotModel,
+        path: &dyn JointPath,
+        limits: &Limits,
+        grid: usize,
+    ) -> Result<Self, PlanError> {
+        if grid < 1 {
+            return Err(PlanError::Invalid("the grid needs at least one interval".into()));
+        }
+        let (s0, sf) = path.range();
+        if !(sf - s0 > 1e-12) {
+            return Err(PlanError::ZeroLength);
+        }
+        let eps = 1e-6 * (sf - s0);
+        let mut s: Vec<f64> = (0..=grid).map(|k| s0 + (sf - s0) * k as f64 / grid as f64).collect();
+        for b in path.breakpoints() {
+            if b > s0 + 2.0 * eps && b < sf - 2.0 * eps {
+                s.retain(|x| (x - b).abs() > 2.0 * eps);
+                s.extend([b - eps, b, b + eps]);
+            }
+        }
+        s.sort_by(f64::total_cmp);
+        s.dedup_by(|a, b| (*a - *b).abs() <= 0.5 * eps);
+        Self::on_nodes(model, path, limits, s)
+    }
+
+    /// Samples `path` on the increasing nodes `s` (from the path's start to its end).
+    ///
+    /// # Errors
+    /// As [`PathSamples::new`]; non-increasing nodes or nodes beyond the path are invalid.
+    pub fn on_nodes(model: &RobotModel, path: &dyn JointPath, limits: &Limits, s: Vec<f64>) -> Result<Self, PlanError> {
+        let n = model.n_dof();
+        if path.n_dof() != n {
+            return Err(PlanError::Invalid(format!("the path has {} joints, the model {n}", path.n_dof())));
+        }
+        if limits.torque.len() != n || limits.joint_velocity.len() != n || limits.joint_acceleration.len() != n {
+            return Err(PlanError::Invalid("limits need one entry per joint".into()));
+        }
+        if s.len() < 2 || s.windows(2).any(|w| !(w[1] > w[0])) {
+            return Err(PlanError::Invalid("the grid nodes must increase".into()));
+        }
+        let grid = s.len() - 1;
         let mut ws = Workspace::new(model);
         let mut pt = JointPoint::zeros(n);
         let zeros = vec![0.0; n];

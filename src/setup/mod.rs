@@ -16,7 +16,7 @@ use crate::control::{AffineLaw, InadmissiblePolicy, PathController};
 use crate::environment::{Environment, Wall};
 use crate::impedance::Impedance;
 use crate::mpc::Mpc;
-use crate::path::JointPoint;
+use crate::path::{JointPoint, TabulatedPath};
 use crate::plan::NominalProfile;
 use crate::plan::{self, PathSamples, Plan};
 use crate::pvc::Pvc;
@@ -25,6 +25,7 @@ use crate::sim::closed_loop::{LoopSettings, RobotSide};
 use crate::sim::{SensorSettings, SimPlant};
 use crate::task::{ControllerKind, Task};
 use nalgebra::Vector3;
+use std::sync::Arc;
 
 /// The offline plan of a task, made with the controller's model (optimistic).
 ///
@@ -33,6 +34,23 @@ use nalgebra::Vector3;
 pub fn plan_for(task: &Task) -> Result<Plan, String> {
     plan::plan(&task.model, task.path.as_ref(), &task.plan_limits(), &task.plan_settings())
         .map_err(|e| format!("{}: offline plan: {e}", task.file.display()))
+}
+
+/// The oracle: the time-optimal plan for the task's simulated (true) robot — the model's
+/// masses and inertias × `model.mass_scale`, the plant's Coulomb friction in `g(s)` — within the
+/// task's full limits (not `planner.torque_fraction`), by reachability on the planner's grid:
+/// what a controller that knew the robot could reach. Viscous friction is not of the planners'
+/// form `m s̈ + c ṡ² + g` and is left out (it helps braking and costs accelerating).
+///
+/// # Errors
+/// A message naming the file when the true robot cannot follow the path at all.
+pub fn oracle_for(task: &Task) -> Result<Plan, String> {
+    let mut settings = task.plan_settings();
+    settings.method = plan::Method::Reach;
+    settings.gamma_energy = 0.0;
+    settings.gamma_rate = 0.0;
+    plan::plan(&task.plant_model(), task.path.as_ref(), &task.limits, &settings)
+        .map_err(|e| format!("{}: oracle plan (the simulated robot): {e}", task.file.display()))
 }
 
 /// The joints at the path start `q(s_0)`.
@@ -124,13 +142,17 @@ pub fn policy_for(task: &Task, policy: Option<InadmissiblePolicy>) -> Inadmissib
 /// A message for invalid settings or when the path samples or OSQP cannot be set up.
 pub fn mpc_for(task: &Task, plan: &Plan, impedance: Impedance, policy: InadmissiblePolicy) -> Result<Mpc, String> {
     let settings = mpc_settings(task)?;
-    let samples = PathSamples::new(&task.model, task.path.as_ref(), &task.plan_limits(), settings.mvc_grid)
+    // The caps use the full limits (the controller enforces them; `torque_fraction` is the
+    // offline plan's headroom).
+    let samples = PathSamples::with_breakpoints(&task.model, task.path.as_ref(), &task.limits, settings.mvc_grid)
         .map_err(|e| format!("{}: mpc path samples: {e}", task.file.display()))?;
     let (env, sensors) = environment(task);
+    let path = Arc::new(TabulatedPath::new(task.path.as_ref(), crate::robust::PATH_SEGMENTS));
     let mut mpc = Mpc::new(
         impedance,
         env,
         sensors.force_filter_s,
+        path,
         NominalProfile::new(plan),
         &samples,
         &task.limits.torque,

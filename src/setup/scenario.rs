@@ -3,12 +3,12 @@
 //! path-velocity controller; [`Scenario::run`] simulates it, [`Scenario::summarize`] reduces
 //! the log (the CSV and figures are [`crate::output`]'s).
 
-use super::{build_controller, impedance_for, loop_settings, plan_for, plant_for, robot_side, Built};
+use super::{build_controller, impedance_for, loop_settings, oracle_for, plan_for, plant_for, robot_side, Built};
 use crate::control::{InadmissiblePolicy, PathController};
 use crate::plan::Plan;
 use crate::robust::RobustDesign;
 use crate::sim::closed_loop::{self, Clock, LoopSettings, RobotSide, SimLog, SimulatedClock};
-use crate::sim::summary::{joint_errors, summarize, SimSummary};
+use crate::sim::summary::{joint_errors, summarize, total_variation, SimSummary};
 use crate::sim::SimPlant;
 use crate::task::{ControllerKind, Task};
 
@@ -30,6 +30,8 @@ pub struct Scenario {
     pub kind: ControllerKind,
     /// The robust controller's design (gains, envelope, the iteration), for `robust`.
     pub robust: Option<RobustDesign>,
+    /// The oracle: the time-optimal plan for the simulated robot ([`super::oracle_for`]).
+    pub oracle: Option<Plan>,
 }
 
 impl Scenario {
@@ -44,7 +46,18 @@ impl Scenario {
         let robot = robot_side(&task, &impedance, law);
         let plant = plant_for(&task, &q0);
         let settings = loop_settings(&task);
-        Ok(Self { task, plan, plant, robot, controller, settings, kind, robust })
+        let oracle = oracle_for(&task).ok();
+        Ok(Self { task, plan, plant, robot, controller, settings, kind, robust, oracle })
+    }
+
+    /// Perturbs the true robot's initial joints by `eps` \[rad\] per joint (uniform in
+    /// `[−eps, eps]`, seeded): the same run from a state that differs by `eps`.
+    pub fn perturb(&mut self, eps: f64, seed: u64) {
+        let mut rng = crate::sim::Rng::new(seed);
+        let (q, qd) = self.plant.state();
+        let q: Vec<f64> = q.iter().map(|x| x + eps * (2.0 * rng.uniform() - 1.0)).collect();
+        let qd: Vec<f64> = qd.iter().copied().collect();
+        self.plant.set_state(&q, &qd);
     }
 
     /// Runs the closed loop in simulated time.
@@ -59,14 +72,22 @@ impl Scenario {
 
     /// The summary of a run of this scenario.
     pub fn summarize(&self, log: &SimLog) -> SimSummary {
-        summary(&self.task, self.kind, &self.plan, log)
+        summary(&self.task, self.kind, &self.plan, self.oracle.as_ref(), log)
     }
 }
 
-/// The `simulate` summary of a run of `task` under `kind` (the joint error included).
-pub fn summary(task: &Task, kind: ControllerKind, plan: &Plan, log: &SimLog) -> SimSummary {
+/// The `simulate` summary of a run of `task` under `kind`: the joint error, and against the
+/// `oracle` (the time-optimal plan for the simulated robot) the optimality gap and the
+/// oracle's σ̈ total variation at the control period.
+pub fn summary(task: &Task, kind: ControllerKind, plan: &Plan, oracle: Option<&Plan>, log: &SimLog) -> SimSummary {
     let mut s = summarize(&task.name, &kind.to_string(), plan.duration, log, &task.limits.torque);
     let e = joint_errors(task.path.as_ref(), log);
     s.max_joint_error_rad = Some(e.iter().fold(0.0, |m, x| m.max(*x)));
+    if let Some(o) = oracle {
+        s.oracle_duration_s = Some(o.duration);
+        s.optimality_gap = s.finished.then(|| s.duration_s / o.duration - 1.0);
+        let sdd: Vec<f64> = o.sample(task.period()).iter().map(|p| p.sigma_ddot).collect();
+        s.oracle_sigma_ddot_total_variation = Some(total_variation(&sdd));
+    }
     s
 }

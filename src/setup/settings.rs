@@ -35,7 +35,10 @@ pub fn mpc_settings(task: &Task) -> Result<MpcSettings, String> {
         mvc_margin => mvc_margin, max_sqp_iterations => max_sqp_iterations, sqp_tolerance => sqp_tolerance,
         eps_abs => eps_abs, eps_rel => eps_rel, max_qp_iterations => max_qp_iterations,
         rho_interval => rho_interval, osqp_scaling => osqp_scaling, osqp_rho => osqp_rho,
-        accept_residual => accept_residual, mvc_grid => mvc_grid);
+        accept_residual => accept_residual, mvc_grid => mvc_grid, w_progress => w_progress,
+        cap_margin => cap_margin, linearization => linearization, qp_solver => qp_solver,
+        ipm_iterations => ipm_iterations, torque_rows => torque_rows, estimate => estimate,
+        estimate_time_s => estimate_time_s);
     s.time_budget_us = c.time_budget_us.or(s.time_budget_us);
     s.validate().map_err(|e| format!("{}: [controller]: {e}", task.file.display()))?;
     Ok(s)

@@ -224,6 +224,10 @@ pub struct SimLog {
     pub tool: Vec<f64>,
     /// Reference point x_r(σ).
     pub reference: Vec<f64>,
+    /// The controller's inertia-scale estimate per cycle (empty when it estimates none).
+    pub inertia_scale: Vec<f64>,
+    /// The controller's per-joint torque-disturbance estimate per cycle \[N m\] (empty when none).
+    pub disturbance: Vec<f64>,
     /// Time the contact began, if it was uninterrupted until t = 0 (≤ 0; the settle phase).
     pub contact_since_start: Option<f64>,
     /// The path end was reached.
@@ -257,6 +261,8 @@ impl SimLog {
             error: c(3),
             tool: c(3),
             reference: c(3),
+            inertia_scale: c(1),
+            disturbance: c(n),
             contact_since_start: None,
             finished: false,
             finish_time: None,
@@ -379,6 +385,10 @@ impl ClosedLoop {
         push3(&mut log.error, &e);
         push3(&mut log.tool, &truth.tool);
         push3(&mut log.reference, &xr);
+        if let Some(est) = controller.model_estimate() {
+            log.inertia_scale.push(est.inertia_scale);
+            log.disturbance.extend_from_slice(est.disturbance);
+        }
         if cmd.finished {
             log.finished = true;
             log.finish_time = Some(t);

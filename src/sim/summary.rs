@@ -63,6 +63,29 @@ pub struct SimSummary {
     /// Max over time and joints of |f(σ) − q|, the joint path at the reference position vs
     /// the measured joints \[rad\] (robust's tolerance ε is on this; null when not computed).
     pub max_joint_error_rad: Option<f64>,
+    /// Duration of the oracle: the time-optimal plan for the simulated (true) robot \[s\] (null
+    /// when not computed).
+    pub oracle_duration_s: Option<f64>,
+    /// `duration_s / oracle_duration_s − 1` (null without an oracle or when not finished).
+    pub optimality_gap: Option<f64>,
+    /// Total variation of the commanded σ̈ over the run, `Σ |σ̈_k − σ̈_{k−1}|` \[m/s²\].
+    pub sigma_ddot_total_variation: f64,
+    /// The same of the oracle's σ̈ sampled at the control period \[m/s²\] (null without one).
+    pub oracle_sigma_ddot_total_variation: Option<f64>,
+    /// The controller's estimate of how the robot differs from the model at the end of the run
+    /// (null for controllers that estimate nothing).
+    pub model_correction: Option<ModelCorrection>,
+}
+
+/// A controller's online estimate of the robot's deviation from the model.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct ModelCorrection {
+    /// Inertia scale κ: the robot's masses and inertias ≈ κ × the model's.
+    pub inertia_scale: f64,
+    /// Per-joint torque the model lacks (friction and other unmodelled torques) \[N m\].
+    pub disturbance_nm: Vec<f64>,
+    /// κ over the run: smallest and largest estimate.
+    pub inertia_scale_range: [f64; 2],
 }
 
 /// Requested torque beyond its limit at cycle `k` (0 when within).
@@ -155,6 +178,11 @@ pub fn summarize(task: &str, controller: &str, plan_duration: f64, log: &SimLog,
         solve_us_p99: percentile(&log.solve_us, 0.99),
         solve_us_max: log.solve_us.iter().copied().fold(0.0, f64::max),
         max_joint_error_rad: None,
+        oracle_duration_s: None,
+        optimality_gap: None,
+        sigma_ddot_total_variation: total_variation(&log.sigma_dd[..moving_cycles(log)]),
+        oracle_sigma_ddot_total_variation: None,
+        model_correction: model_correction(log),
     }
 }
 
@@ -171,4 +199,24 @@ pub fn joint_errors(path: &dyn JointPath, log: &SimLog) -> Vec<f64> {
         }
     }
     e
+}
+
+/// `Σ |x_k − x_{k−1}|` over the finite entries.
+pub fn total_variation(x: &[f64]) -> f64 {
+    x.windows(2).filter(|w| w[0].is_finite() && w[1].is_finite()).map(|w| (w[1] - w[0]).abs()).sum()
+}
+
+fn model_correction(log: &SimLog) -> Option<ModelCorrection> {
+    let kappa = *log.inertia_scale.last()?;
+    let n = log.n;
+    let k = log.inertia_scale.len();
+    let disturbance_nm = log.disturbance.get((k - 1) * n..k * n).map(<[f64]>::to_vec).unwrap_or_default();
+    let lo = log.inertia_scale.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = log.inertia_scale.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    Some(ModelCorrection { inertia_scale: kappa, disturbance_nm, inertia_scale_range: [lo, hi] })
+}
+
+/// Cycles before the finished one (the σ̈ the controller chose while moving).
+fn moving_cycles(log: &SimLog) -> usize {
+    log.status.iter().position(|s| *s == CycleStatus::Finished).unwrap_or(log.cycles())
 }

@@ -116,6 +116,30 @@ pub struct ControllerSection {
     /// Intervals of the MPC's maximum-velocity-curve table.
     #[serde(default)]
     pub mvc_grid: Option<usize>,
+    /// MPC: progress reward.
+    #[serde(default)]
+    pub w_progress: Option<f64>,
+    /// MPC: the caps are read at the estimated inertia scale × (1 + this).
+    #[serde(default)]
+    pub cap_margin: Option<f64>,
+    /// MPC: `first_order` (default) or `zero_order`.
+    #[serde(default)]
+    pub linearization: Option<crate::mpc::Linearization>,
+    /// MPC: `ipm` (default) or `osqp`.
+    #[serde(default)]
+    pub qp_solver: Option<crate::mpc::QpSolver>,
+    /// MPC: interior-point iterations per QP at most.
+    #[serde(default)]
+    pub ipm_iterations: Option<usize>,
+    /// MPC: torque rows per stage and side.
+    #[serde(default)]
+    pub torque_rows: Option<usize>,
+    /// MPC: estimate the robot's deviation from the model online.
+    #[serde(default)]
+    pub estimate: Option<bool>,
+    /// MPC: forgetting horizon of the estimate \[s\].
+    #[serde(default)]
+    pub estimate_time_s: Option<f64>,
 }
 
 /// `[robust]`: Cahill's robust time-optimal tracking; every key optional (defaults:
