@@ -208,6 +208,8 @@ pub struct Impedance {
     pub beta2: DVector<f64>,
     /// Deviation of the last call.
     pub deviation: Deviation,
+    /// Kinematics of the last [`Impedance::affine`] (reused by [`Impedance::affine_speed`]).
+    kin: Option<Kin>,
 }
 
 /// The reference state and the measured force of one evaluation.
@@ -218,6 +220,7 @@ struct LawInput {
 }
 
 /// Kinematic quantities of one evaluation.
+#[derive(Debug, Clone, Copy)]
 struct Kin {
     x: Vector3<f64>,
     xd: Vector3<f64>,
@@ -285,6 +288,7 @@ impl Impedance {
             beta1: DVector::zeros(n),
             beta2: DVector::zeros(n),
             deviation: Deviation::default(),
+            kin: None,
             model,
         })
     }
@@ -330,16 +334,17 @@ impl Impedance {
         // One forward kinematics for everything at this q (affine() also evaluates the bias
         // and the mass matrix at these placements).
         dynamics::forward_kinematics(&self.model, &mut self.ws, q);
-        let jd = dynamics::jdot_qdot_after_fk(&self.model, &mut self.ws, qd);
         let pose = dynamics::tool_pose_after_fk(&self.model, &self.ws);
         dynamics::jacobian_after_fk(&self.model, &mut self.ws);
-        let (mut xd, mut omega) = (Vector3::zeros(), Vector3::zeros());
-        for (i, &v) in qd.iter().enumerate() {
-            for r in 0..3 {
-                xd[r] += self.ws.jac[(r, i)] * v;
-                omega[r] += self.ws.jac[(r + 3, i)] * v;
-            }
-        }
+        let mut k = Kin {
+            x: pose.translation.vector,
+            xd: Vector3::zeros(),
+            omega: Vector3::zeros(),
+            rot: pose.rotation.to_rotation_matrix().into_inner(),
+            jdqd_lin: Vector3::zeros(),
+            jdqd_ang: Vector3::zeros(),
+        };
+        self.velocities(&mut k, qd);
         // Task Jacobian rows: basis-projected translation, then rotation.
         let n = q.len();
         for i in 0..n {
@@ -353,14 +358,7 @@ impl Impedance {
                 }
             }
         }
-        Kin {
-            x: pose.translation.vector,
-            xd,
-            omega,
-            rot: pose.rotation.to_rotation_matrix().into_inner(),
-            jdqd_lin: Vector3::new(jd[0], jd[1], jd[2]),
-            jdqd_ang: Vector3::new(jd[3], jd[4], jd[5]),
-        }
+        k
     }
 
     /// The target impedance (5) solved for `ë_D`.
@@ -488,15 +486,56 @@ impl Impedance {
     pub fn affine(&mut self, sigma: f64, sigma_d: f64, q: &[f64], qd: &[f64], force: &Vector3<f64>) {
         assert!(self.check(q, qd), "impedance: q/qd length differs from the model's joints");
         let k = self.kinematics(q, qd);
+        self.kin = Some(k);
         self.factor();
         let x = LawInput { sigma, sigma_d, force: *force };
         let (free, coef) = self.task_acceleration(&x, &k);
-        self.task_rhs(&free, &k, true);
-        self.min_norm(0);
-        self.null_space(qd);
         self.task_rhs(&coef, &k, false);
         self.min_norm(1);
-        // β1 = M̂ x1, β2 = M̂ x0 + Ĉ q̇ + Ĝ + F̂ − Jᵀ F.
+        dynamics::crba_after_fk(&self.model, &mut self.ws);
+        self.ws.mass.mul_to(&self.x1, &mut self.beta1);
+        self.speed_part(&free, &k, qd, force);
+    }
+
+    /// `β2` of [`Self::affine`] at the same σ and joint positions for a new speed `(σ̇, q̇)`:
+    /// the position-dependent parts of the last `affine` (placements, Jacobian and its
+    /// factorisation, mass matrix, `β1`, which does not depend on speeds) are reused, only the
+    /// speed-dependent terms (`J̇ q̇`, the damping, `Ĉ q̇`, friction) are evaluated again — the
+    /// speed sensitivity of a prediction at the cost of one velocity pass.
+    ///
+    /// # Panics
+    /// Without a preceding [`Self::affine`], or if `qd` has the wrong length.
+    pub fn affine_speed(&mut self, sigma: f64, sigma_d: f64, qd: &[f64], force: &Vector3<f64>) {
+        let mut k = self.kin.expect("impedance: affine_speed needs a preceding affine");
+        assert!(qd.len() == self.x0.len(), "impedance: qd length differs from the model's joints");
+        self.velocities(&mut k, qd);
+        let x = LawInput { sigma, sigma_d, force: *force };
+        let (free, _) = self.task_acceleration(&x, &k);
+        self.speed_part(&free, &k, qd, force);
+    }
+
+    /// Tool velocity, angular velocity and `J̇ q̇` at the placements of the last kinematics.
+    fn velocities(&mut self, k: &mut Kin, qd: &[f64]) {
+        let jd = dynamics::jdot_qdot_after_fk(&self.model, &mut self.ws, qd);
+        k.jdqd_lin = Vector3::new(jd[0], jd[1], jd[2]);
+        k.jdqd_ang = Vector3::new(jd[3], jd[4], jd[5]);
+        let (mut xd, mut omega) = (Vector3::zeros(), Vector3::zeros());
+        for (i, &v) in qd.iter().enumerate() {
+            for r in 0..3 {
+                xd[r] += self.ws.jac[(r, i)] * v;
+                omega[r] += self.ws.jac[(r + 3, i)] * v;
+            }
+        }
+        k.xd = xd;
+        k.omega = omega;
+    }
+
+    /// `β2 = M̂ x0 + Ĉ q̇ + Ĝ + F̂ − Jᵀ F` for the σ̈-free task acceleration `free` (the mass
+    /// matrix of the last `affine`).
+    fn speed_part(&mut self, free: &Vector3<f64>, k: &Kin, qd: &[f64], force: &Vector3<f64>) {
+        self.task_rhs(free, k, true);
+        self.min_norm(0);
+        self.null_space(qd);
         dynamics::friction(&self.model, qd, self.fric.as_mut_slice());
         let bias = dynamics::bias_after_fk(&self.model, &mut self.ws, qd);
         self.bias.copy_from(bias);
@@ -507,9 +546,7 @@ impl Impedance {
             let col = Vector3::new(self.ws.jac[(0, i)], self.ws.jac[(1, i)], self.ws.jac[(2, i)]);
             self.tmp[i] -= col.dot(force);
         }
-        let mass = dynamics::crba_after_fk(&self.model, &mut self.ws);
-        mass.mul_to(&self.x1, &mut self.beta1);
-        mass.mul_to(&self.x0, &mut self.beta2);
+        self.ws.mass.mul_to(&self.x0, &mut self.beta2);
         self.beta2 += &self.tmp;
     }
 

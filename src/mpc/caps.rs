@@ -102,9 +102,19 @@ impl SpeedCaps {
     pub fn min_speed(&self, kappa: f64, a: f64, b: f64) -> f64 {
         let (lo, hi) = (a.min(b), a.max(b));
         let mut v = self.speed(kappa, lo).min(self.speed(kappa, hi));
+        let (m0, m1, w) = Self::bracket(kappa);
+        let (b0, b1) = (&self.members[m0].b, &self.members[m1].b);
+        if b0.is_empty() || b1.is_empty() {
+            return 0.0;
+        }
+        // The nodes inside, read directly (one search for the first).
         let first = self.s.partition_point(|x| *x < lo);
-        for &x in self.s[first..].iter().take_while(|x| **x <= hi) {
-            v = v.min(self.speed(kappa, x));
+        let mut least = f64::INFINITY;
+        for (k, _) in self.s.iter().enumerate().skip(first).take_while(|(_, x)| **x <= hi) {
+            least = least.min(b0[k] * (1.0 - w) + b1[k] * w);
+        }
+        if least.is_finite() {
+            v = v.min(least.max(0.0).sqrt());
         }
         v
     }

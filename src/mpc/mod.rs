@@ -56,7 +56,7 @@ use crate::plan::{NominalProfile, PathSamples};
 use caps::SpeedCaps;
 use estimate::Estimator;
 use ipm::{Ipm, IpmSettings};
-use ocp::{Mxu, Mxx, Ocp, Vu, Vx};
+use ocp::{Mxx, Ocp, Penalty, Vx};
 use predict::Rollout;
 use qp::{OsqpQp, QpFailure, QpSettings};
 use serde::{Deserialize, Serialize};
@@ -179,13 +179,13 @@ impl Default for MpcSettings {
             inertia_margin: 0.0,
             mvc_margin: 0.0,
             cap_margin: 0.01,
-            max_sqp_iterations: 2,
+            max_sqp_iterations: 1,
             sqp_tolerance: 0.0,
             time_budget_us: None,
             linearization: Linearization::FirstOrder,
             qp_solver: QpSolver::Ipm,
-            ipm_iterations: 25,
-            torque_rows: 2,
+            ipm_iterations: 15,
+            torque_rows: 1,
             estimate: true,
             estimate_time_s: 0.2,
             eps_abs: 1e-5,
@@ -295,9 +295,9 @@ pub struct MpcReport {
     pub terminal: bool,
 }
 
-/// Rows per stage besides the torque rows: two slacks, `σ̇ ≥ 0`, the cap's tangent and its dip
-/// row, the path end, and on the last stage two more tangents.
-const OTHER_ROWS: usize = 9;
+/// Rows per stage besides the torque rows: `σ̇ ≥ 0`, the cap's tangent and its two dip rows,
+/// the path end, and on the last stage two more tangents.
+const OTHER_ROWS: usize = 7;
 /// Torque rows at a breakpoint inside a stage (the tightest joint per side).
 const EVENT_ROWS: usize = 2;
 
@@ -311,7 +311,9 @@ pub struct Mpc {
     ocp: Ocp,
     ipm: Ipm,
     osqp: Option<OsqpQp>,
-    w0: Vec<Vu>,
+    w0: Vec<f64>,
+    /// Torque rows (first in each stage).
+    torque_count: Vec<usize>,
     tau_max: Vec<f64>,
     tau_lo: Vec<f64>,
     /// Inadmissible policy of the last fallback stage.
@@ -376,10 +378,10 @@ impl Mpc {
         let rollout = Rollout::new(impedance, env, force_filter, tau_max, k, h).with_path(path);
         let rows = 2 * settings.torque_rows.min(n) + 1 + OTHER_ROWS + EVENT_ROWS;
         let mut ocp = Ocp::new(k, rows);
-        // x = (σ̂, v̂, p̂) with σ̂ = (σ − σ_0)/(h² U), v̂ = σ̇/(h U), p̂ the previous û;
-        // w = (û, ŝ_τ, ŝ_c): σ̂⁺ = σ̂ + v̂ + û/2, v̂⁺ = v̂ + û, p̂⁺ = û.
+        // x = (σ̂, v̂, p̂) with σ̂ = (σ − σ_0)/(h² U), v̂ = σ̇/(h U), p̂ the previous û; the input
+        // û = σ̈/U: σ̂⁺ = σ̂ + v̂ + û/2, v̂⁺ = v̂ + û, p̂⁺ = û.
         let a = Mxx::new(1.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0);
-        let b = Mxu::new(0.5, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0);
+        let b = Vx::new(0.5, 1.0, 1.0);
         for s in &mut ocp.stages {
             s.a = a;
             s.b = b;
@@ -415,7 +417,8 @@ impl Mpc {
             ocp,
             ipm,
             osqp,
-            w0: vec![Vu::zeros(); k],
+            w0: vec![0.0; k],
+            torque_count: vec![0; k + 1],
             tau_lo: tau_max.iter().map(|t| -t).collect(),
             tau_max: tau_max.to_vec(),
             policy: InadmissiblePolicy::default(),
@@ -553,10 +556,14 @@ impl Mpc {
         let progress = s.w_progress * ps / (self.caps.top_speed().max(1e-3) * h);
         let sigma_f = (sf - m.sigma) / ps;
         let pos_scale = 1.0 / (k as f64);
-        let e = |i: usize| {
-            let mut v = Vu::zeros();
-            v[i] = 1.0;
-            v
+        // The path end bounds the horizon only when it can be reached (at twice the top speed).
+        let reach = (m.sigma_d.max(self.caps.top_speed()) * 2.0 + 0.5 * us * h * k as f64) * h * k as f64;
+        let end_in_reach = m.sigma + reach >= sf;
+        // Slack penalties: torque rows in fractions of the limits, cap rows in scaled speed.
+        let torque_pen = Penalty { linear: s.slack_penalty, quadratic: 2.0 * s.slack_quadratic };
+        let speed_pen = |scale: f64| Penalty {
+            linear: s.slack_penalty / scale,
+            quadratic: 2.0 * s.slack_quadratic / (scale * scale),
         };
         for j in 0..=k {
             let stage = &mut self.ocp.stages[j];
@@ -569,12 +576,9 @@ impl Mpc {
             if j == k {
                 break;
             }
-            stage.hww[(0, 0)] = 2.0 * (s.w_input + s.w_rate);
-            stage.hww[(1, 1)] = 2.0 * s.slack_quadratic;
-            stage.hww[(2, 2)] = 2.0 * s.slack_quadratic;
-            stage.hwx[(0, 2)] = -2.0 * s.w_rate;
+            stage.huu = 2.0 * (s.w_input + s.w_rate);
+            stage.hux[2] = -2.0 * s.w_rate;
             stage.hxx[(2, 2)] += 2.0 * s.w_rate;
-            stage.gw = Vu::new(0.0, s.slack_penalty, s.slack_penalty);
             // Torque rows of the tightest joints, linearised at (ū_j, σ̄_j, σ̄̇_j).
             let inertia = if j == 0 { 1.0 } else { 1.0 + s.inertia_margin };
             let (sbar, vbar, ubar) = ((r.sigma[j] - m.sigma) / ps, r.sigma_d[j] / vs, self.u_bar[j] / us);
@@ -616,10 +620,9 @@ impl Mpc {
                         if first_order && j > 0 { (r.dtau_dsigma[idx], r.dtau_dsigma_d[idx]) } else { (0.0, 0.0) };
                     let (cu, cs, cv) = (b1 * us / tau, p * ps / tau, v * vs / tau);
                     let lin = cu * ubar + cs * sbar + cv * vbar;
-                    // sgn·τ/τ_max − ŝ_τ ≤ 1.
+                    // sgn·τ/τ_max ≤ 1 + s.
                     let cx = Vx::new(sgn * cs, sgn * cv, 0.0);
-                    let cw = Vu::new(sgn * cu, -1.0, 0.0);
-                    stage.push(cx, cw, 1.0 - sgn * (tbar / tau - lin));
+                    stage.push_soft(cx, sgn * cu, 1.0 - sgn * (tbar / tau - lin), torque_pen);
                 }
             }
             // A breakpoint inside the stage: the torques just after it, at the speed there
@@ -641,17 +644,17 @@ impl Mpc {
                     let tau = self.tau_max[i];
                     let b1 = r.event_beta1[idx] * inertia;
                     let tbar = r.event_beta2[idx] + b1 * self.u_bar[j];
-                    let v = if first_order { r.dtau_dsigma_d[idx] } else { 0.0 };
+                    let v = if first_order { r.event_dtau_dsigma_d[idx] } else { 0.0 };
                     let (cu, cv) = (b1 * us / tau, v * vs / tau);
                     // τ ≈ τ̄ + β1 U (û − ū̂) + V h U (v̂ + f û − v̄̂ − f ū̂).
                     let lin = cu * ubar + cv * (vbar + f * ubar);
-                    stage.push(Vx::new(0.0, side * cv, 0.0), Vu::new(side * (cu + cv * f), -1.0, 0.0), 1.0 - side * (tbar / tau - lin));
+                    let rhs = 1.0 - side * (tbar / tau - lin);
+                    stage.push_soft(Vx::new(0.0, side * cv, 0.0), side * (cu + cv * f), rhs, torque_pen);
                 }
             }
-            stage.push(Vx::zeros(), -e(1), 0.0);
-            stage.push(Vx::zeros(), -e(2), 0.0);
+            self.torque_count[j] = stage.rows.len();
             // The next state x_{j+1} = (σ̂ + v̂ + û/2, v̂ + û): σ̇ ≥ 0, the caps (soft), σ ≤ σ_f.
-            stage.push(Vx::new(0.0, -1.0, 0.0), Vu::new(-1.0, 0.0, 0.0), 0.0);
+            stage.push(Vx::new(0.0, -1.0, 0.0), -1.0, 0.0);
             let next = r.sigma[j + 1].clamp(s0, sf);
             let offsets: &[f64] = if j + 1 == k { &[0.0, -1.0, 1.0] } else { &[0.0] };
             for &o in offsets {
@@ -662,31 +665,32 @@ impl Mpc {
                 if b > 1e-12 {
                     let cap = b.sqrt() * margin;
                     let slope = db / (2.0 * b.sqrt()) * margin;
-                    // v − c'(σ − at) ≤ c, normalised.
+                    // v − c'(σ − at) ≤ c, normalised (its slack in scaled speed: ÷ norm·h U).
                     let (cv, cs) = (vs, -slope * ps);
                     let norm = 1.0 / (cv.abs() + cs.abs());
                     let rhs = (cap - slope * (at - m.sigma)) * norm;
                     let (cv, cs) = (cv * norm, cs * norm);
-                    stage.push(Vx::new(cs, cv + cs, 0.0), Vu::new(cv + 0.5 * cs, 0.0, -norm * vs), rhs);
+                    stage.push_soft(Vx::new(cs, cv + cs, 0.0), cv + 0.5 * cs, rhs, speed_pen(norm * vs));
                 } else {
                     // At the boundary's zero (the end): σ ≤ at.
-                    stage.push(Vx::new(pos_scale, pos_scale, 0.0), Vu::new(0.5 * pos_scale, 0.0, 0.0), ((at - m.sigma) / ps) * pos_scale);
+                    let rhs = ((at - m.sigma) / ps) * pos_scale;
+                    stage.push(Vx::new(pos_scale, pos_scale, 0.0), 0.5 * pos_scale, rhs);
                 }
             }
             // A notch of the boundary within the stage's travel, below the tangent's value: both
             // the stage's start and end speed below it (the speed passing the notch lies between).
             let at_next = self.caps.speed(kappa, next) * (1.0 - s.mvc_margin);
-            let dip = if self.cap[j + 1] < 0.95 * at_next { self.cap[j + 1] / vs } else { 1e9 };
-            stage.push(Vx::new(0.0, 1.0, 0.0), Vu::new(1.0, 0.0, -1.0), dip);
-            if j > 0 {
-                stage.push(Vx::new(0.0, 1.0, 0.0), Vu::new(0.0, 0.0, -1.0), dip.min(1e9));
+            if self.cap[j + 1] < 0.95 * at_next {
+                let dip = self.cap[j + 1] / vs;
+                stage.push_soft(Vx::new(0.0, 1.0, 0.0), 1.0, dip, speed_pen(1.0));
+                if j > 0 {
+                    stage.push_soft(Vx::new(0.0, 1.0, 0.0), 0.0, dip, speed_pen(1.0));
+                }
             }
-            stage.push(
-                Vx::new(pos_scale, pos_scale, 0.0),
-                Vu::new(0.5 * pos_scale, 0.0, 0.0),
-                (sigma_f * pos_scale).max(0.0),
-            );
-            self.w0[j] = Vu::new(ubar, 0.0, 0.0);
+            if end_in_reach {
+                stage.push(Vx::new(pos_scale, pos_scale, 0.0), 0.5 * pos_scale, (sigma_f * pos_scale).max(0.0));
+            }
+            self.w0[j] = ubar;
         }
     }
 
@@ -811,20 +815,21 @@ impl Mpc {
                 failure = Some(f);
                 break;
             }
-            let w = match self.osqp.as_ref() {
-                Some(o) => &o.w,
-                None => &self.ipm.w,
+            let (x, w) = match self.osqp.as_ref() {
+                Some(o) => (&o.x, &o.inputs),
+                None => (&self.ipm.x, &self.ipm.u),
             };
-            if !w.iter().all(|x| x.iter().all(|v| v.is_finite())) {
+            if !w.iter().all(|v| v.is_finite()) {
                 failure = Some(Failure::Invalid);
                 break;
             }
             let mut step: f64 = 0.0;
             let mut slack: f64 = 0.0;
             for j in 0..k {
-                let u = w[j][0] * self.u_scale;
+                let u = w[j] * self.u_scale;
                 step = step.max((u - self.u_bar[j]).abs());
-                slack = slack.max(w[j][1]);
+                let rows = &self.ocp.stages[j].rows[..self.torque_count[j]];
+                slack = rows.iter().fold(slack, |a, r| a.max(r.value(&x[j], w[j]) - r.b));
                 self.u_bar[j] = u;
             }
             self.report.max_slack = slack;

@@ -1,45 +1,55 @@
 //! The MPC's quadratic program in optimal-control form (docs/mathematics.md §7): `K` stages,
-//! state `x_k ∈ R³`, input `w_k ∈ R³`, linear dynamics, a quadratic stage cost and per-stage
-//! inequality rows,
+//! state `x_k ∈ R³`, one input `u_k`, linear dynamics, a quadratic stage cost and per-stage
+//! inequality rows, each either hard or softened by its own slack with an exact ℓ1 penalty,
 //!
 //! ```text
-//! min   Σ_k ½ [x_k; w_k]ᵀ H_k [x_k; w_k] + g_kᵀ [x_k; w_k]  +  ½ x_Kᵀ H_K x_K + g_Kᵀ x_K
-//! s.t.  x_{k+1} = A_k x_k + B_k w_k + c_k,     x_0 given,
-//!       c_xᵀ x_k + c_wᵀ w_k ≤ b        (the rows of stage k; the terminal stage: rows on x_K)
+//! min   Σ_k ½ x_kᵀ Q_k x_k + u_k s_kᵀ x_k + ½ r_k u_k² + q_kᵀ x_k + g_k u_k  +  Σ_rows (ρ₁ s + ½ ρ₂ s²)
+//! s.t.  x_{k+1} = A_k x_k + b_k u_k + c_k,     x_0 given,
+//!       c_xᵀ x_k + c_u u_k ≤ b + s,  s ≥ 0    (a soft row; a hard row has s = 0)
 //! ```
 //!
-//! Both QP engines read this one structure: the structure-exploiting interior point of
-//! [`super::ipm`] (the default) and OSQP ([`super::qp`], the cross-checked reference). Every
-//! buffer is sized in [`Ocp::new`]; filling a cycle's data allocates nothing.
+//! (the terminal stage `K` has no input). Both QP engines read this one structure: the
+//! structure-exploiting interior point of [`super::ipm`] (the default) and OSQP
+//! ([`super::qp`], the cross-checked reference). Every buffer is sized in [`Ocp::new`];
+//! filling a cycle's data allocates nothing.
 
 use nalgebra::{SMatrix, SVector};
 
 /// State dimension.
 pub const NX: usize = 3;
-/// Input dimension.
-pub const NU: usize = 3;
 /// A state vector.
 pub type Vx = SVector<f64, NX>;
-/// An input vector.
-pub type Vu = SVector<f64, NU>;
 /// `NX × NX`.
 pub type Mxx = SMatrix<f64, NX, NX>;
-/// `NX × NU`.
-pub type Mxu = SMatrix<f64, NX, NU>;
-/// `NU × NX`.
-pub type Mux = SMatrix<f64, NU, NX>;
-/// `NU × NU`.
-pub type Muu = SMatrix<f64, NU, NU>;
 
-/// One inequality row `c_xᵀ x + c_wᵀ w ≤ b`.
+/// The exact penalty of a soft row's slack `s ≥ 0`: `linear · s + ½ quadratic · s²`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Penalty {
+    /// ρ₁ (larger than the row's multiplier at the solution: then the row holds whenever it
+    /// can).
+    pub linear: f64,
+    /// ρ₂ ≥ 0.
+    pub quadratic: f64,
+}
+
+/// One inequality row `c_xᵀ x + c_u u ≤ b (+ s)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Row {
     /// Coefficients on the stage's state.
     pub cx: Vx,
-    /// Coefficients on the stage's input.
-    pub cw: Vu,
+    /// Coefficient on the stage's input.
+    pub cu: f64,
     /// Right-hand side.
     pub b: f64,
+    /// `None`: a hard row.
+    pub soft: Option<Penalty>,
+}
+
+impl Row {
+    /// `c_xᵀ x + c_u u`.
+    pub fn value(&self, x: &Vx, u: f64) -> f64 {
+        self.cx.dot(x) + self.cu * u
+    }
 }
 
 /// One stage's data.
@@ -47,20 +57,20 @@ pub struct Row {
 pub struct Stage {
     /// `A_k`.
     pub a: Mxx,
-    /// `B_k`.
-    pub b: Mxu,
+    /// `b_k`.
+    pub b: Vx,
     /// `c_k`.
     pub c: Vx,
-    /// Cost Hessian, state block.
+    /// Cost Hessian, state block `Q_k`.
     pub hxx: Mxx,
-    /// Cost Hessian, input–state block.
-    pub hwx: Mux,
-    /// Cost Hessian, input block.
-    pub hww: Muu,
-    /// Cost gradient, state part.
+    /// Cost Hessian, input–state block `s_k`.
+    pub hux: Vx,
+    /// Cost Hessian, input `r_k`.
+    pub huu: f64,
+    /// Cost gradient, state part `q_k`.
     pub gx: Vx,
-    /// Cost gradient, input part.
-    pub gw: Vu,
+    /// Cost gradient, input part `g_k`.
+    pub gu: f64,
     /// The stage's inequality rows (capacity fixed at set-up).
     pub rows: Vec<Row>,
 }
@@ -69,24 +79,36 @@ impl Stage {
     fn new(rows: usize) -> Self {
         Self {
             a: Mxx::zeros(),
-            b: Mxu::zeros(),
+            b: Vx::zeros(),
             c: Vx::zeros(),
             hxx: Mxx::zeros(),
-            hwx: Mux::zeros(),
-            hww: Muu::zeros(),
+            hux: Vx::zeros(),
+            huu: 0.0,
             gx: Vx::zeros(),
-            gw: Vu::zeros(),
+            gu: 0.0,
             rows: Vec::with_capacity(rows),
         }
     }
 
-    /// Adds a row (within the capacity given at set-up: no allocation).
+    /// Adds a hard row (within the capacity given at set-up: no allocation).
     ///
     /// # Panics
     /// Beyond the capacity (a programming error: the capacity is the stage's row count).
-    pub fn push(&mut self, cx: Vx, cw: Vu, b: f64) {
+    pub fn push(&mut self, cx: Vx, cu: f64, b: f64) {
+        self.push_row(Row { cx, cu, b, soft: None });
+    }
+
+    /// Adds a soft row with the slack penalty `soft`.
+    ///
+    /// # Panics
+    /// Beyond the capacity.
+    pub fn push_soft(&mut self, cx: Vx, cu: f64, b: f64, soft: Penalty) {
+        self.push_row(Row { cx, cu, b, soft: Some(soft) });
+    }
+
+    fn push_row(&mut self, row: Row) {
         assert!(self.rows.len() < self.rows.capacity(), "ocp: more rows than the stage was built for");
-        self.rows.push(Row { cx, cw, b });
+        self.rows.push(row);
     }
 }
 
@@ -110,47 +132,62 @@ impl Ocp {
         self.stages.len() - 1
     }
 
+    /// The most rows of any stage.
+    pub fn max_rows(&self) -> usize {
+        self.stages.iter().map(|s| s.rows.len()).max().unwrap_or(0)
+    }
+
     /// Clears every stage's rows and cost (dynamics stay).
     pub fn clear(&mut self) {
         for s in &mut self.stages {
             s.rows.clear();
             s.hxx = Mxx::zeros();
-            s.hwx = Mux::zeros();
-            s.hww = Muu::zeros();
+            s.hux = Vx::zeros();
+            s.huu = 0.0;
             s.gx = Vx::zeros();
-            s.gw = Vu::zeros();
+            s.gu = 0.0;
         }
     }
 
-    /// The states of the input sequence `w` from `x0`, into `x` (`K + 1` entries).
-    pub fn simulate(&self, w: &[Vu], x: &mut [Vx]) {
+    /// The states of the input sequence `u` from `x0`, into `x` (`K + 1` entries).
+    pub fn simulate(&self, u: &[f64], x: &mut [Vx]) {
         x[0] = self.x0;
         for k in 0..self.horizon() {
             let s = &self.stages[k];
-            x[k + 1] = s.a * x[k] + s.b * w[k] + s.c;
+            x[k + 1] = s.a * x[k] + s.b * u[k] + s.c;
         }
     }
 
-    /// The objective at `(x, w)`.
-    pub fn objective(&self, x: &[Vx], w: &[Vu]) -> f64 {
-        let k = self.horizon();
+    /// Input of stage `j` (0 for the terminal stage).
+    fn input(u: &[f64], j: usize) -> f64 {
+        u.get(j).copied().unwrap_or(0.0)
+    }
+
+    /// The objective at `(x, u)`, each soft row's slack at its least value `max(0, c·z − b)`.
+    pub fn objective(&self, x: &[Vx], u: &[f64]) -> f64 {
         let mut f = 0.0;
         for (j, s) in self.stages.iter().enumerate() {
-            let (xj, wj) = (x[j], if j < k { w[j] } else { Vu::zeros() });
-            f += 0.5 * (xj.dot(&(s.hxx * xj)) + wj.dot(&(s.hww * wj))) + wj.dot(&(s.hwx * xj));
-            f += s.gx.dot(&xj) + s.gw.dot(&wj);
+            let (xj, uj) = (x[j], Self::input(u, j));
+            f += 0.5 * (xj.dot(&(s.hxx * xj)) + s.huu * uj * uj) + uj * s.hux.dot(&xj);
+            f += s.gx.dot(&xj) + s.gu * uj;
+            for r in &s.rows {
+                if let Some(p) = r.soft {
+                    let v = (r.value(&xj, uj) - r.b).max(0.0);
+                    f += p.linear * v + 0.5 * p.quadratic * v * v;
+                }
+            }
         }
         f
     }
 
-    /// The largest row violation `max(0, c·z − b)` at `(x, w)`.
-    pub fn max_violation(&self, x: &[Vx], w: &[Vu]) -> f64 {
-        let k = self.horizon();
+    /// The largest violation `max(0, c·z − b)` at `(x, u)` of the hard rows (`soft = false`) or
+    /// of the soft ones (their largest slack).
+    pub fn max_violation(&self, x: &[Vx], u: &[f64], soft: bool) -> f64 {
         let mut v: f64 = 0.0;
         for (j, s) in self.stages.iter().enumerate() {
-            let wj = if j < k { w[j] } else { Vu::zeros() };
-            for r in &s.rows {
-                v = v.max(r.cx.dot(&x[j]) + r.cw.dot(&wj) - r.b);
+            let uj = Self::input(u, j);
+            for r in s.rows.iter().filter(|r| r.soft.is_some() == soft) {
+                v = v.max(r.value(&x[j], uj) - r.b);
             }
         }
         v

@@ -127,6 +127,8 @@ pub struct Rollout {
     pub event_beta1: Vec<f64>,
     /// `β2` just after the stage's breakpoint.
     pub event_beta2: Vec<f64>,
+    /// `∂τ/∂σ̇` just after the stage's breakpoint, at the stage's input (with sensitivities).
+    pub event_dtau_dsigma_d: Vec<f64>,
     qe: DVector<f64>,
     qde: DVector<f64>,
 }
@@ -164,6 +166,7 @@ impl Rollout {
             event_fraction: vec![f64::NAN; k],
             event_beta1: vec![0.0; k * n],
             event_beta2: vec![0.0; k * n],
+            event_dtau_dsigma_d: vec![0.0; k * n],
             qe: z(),
             qde: z(),
         }
@@ -223,7 +226,7 @@ impl Rollout {
             if sensitivities && self.path.is_some() {
                 self.sensitivities(k, &force, uk);
             }
-            self.event(k, &force, uk);
+            self.event(k, &force, uk, sensitivities);
             for i in 0..n {
                 let a = self.qdd[i];
                 self.q[i] += h * self.qd[i] + 0.5 * h * h * a;
@@ -287,8 +290,9 @@ impl Rollout {
     }
 
     /// The law just after a breakpoint the path passes during stage `k` (at the state the
-    /// stage's constant accelerations predict there), or NaN in `event_fraction`.
-    fn event(&mut self, k: usize, force: &Vector3<f64>, u: f64) {
+    /// stage's constant accelerations predict there), or NaN in `event_fraction`; with
+    /// `sensitivities` also its derivative along the speed there.
+    fn event(&mut self, k: usize, force: &Vector3<f64>, u: f64, sensitivities: bool) {
         self.event_fraction[k] = f64::NAN;
         let Some((_, breaks)) = &self.path else { return };
         let (s, v, h, n) = (self.sigma[k], self.sigma_d[k], self.h, self.n);
@@ -319,11 +323,29 @@ impl Rollout {
             self.qde[i] = self.qd[i] + tau * a;
         }
         let after = b + 1e-9 * (1.0 + b.abs());
-        self.imp.affine(after, v + u * tau, self.qe.as_slice(), self.qde.as_slice(), force);
+        let ve = v + u * tau;
+        self.imp.affine(after, ve, self.qe.as_slice(), self.qde.as_slice(), force);
         let r = k * n..(k + 1) * n;
         self.event_beta1[r.clone()].copy_from_slice(self.imp.beta1.as_slice());
-        self.event_beta2[r].copy_from_slice(self.imp.beta2.as_slice());
+        self.event_beta2[r.clone()].copy_from_slice(self.imp.beta2.as_slice());
         self.event_fraction[k] = tau / h;
+        if !sensitivities {
+            return;
+        }
+        // Along the speed at the breakpoint (the robot's joint speed with the reference's), on
+        // the segment after it.
+        let Some((path, _)) = &self.path else { return };
+        path.eval(after, &mut self.jp);
+        let dv = 1e-6 * (1.0 + ve.abs());
+        for i in 0..n {
+            self.qda[i] = self.qde[i] + self.jp.dq[i] * dv;
+        }
+        self.imp.affine(after, ve + dv, self.qe.as_slice(), self.qda.as_slice(), force);
+        for (j, i) in r.enumerate() {
+            let t0 = self.event_beta1[i] * u + self.event_beta2[i];
+            let t1 = self.imp.beta1[j] * u + self.imp.beta2[j];
+            self.event_dtau_dsigma_d[i] = (t1 - t0) / dv;
+        }
     }
 
     /// `∂τ/∂σ` and `∂τ/∂σ̇` of stage `k` at its input `u` (the law's caches are overwritten: call
@@ -331,37 +353,36 @@ impl Rollout {
     fn sensitivities(&mut self, k: usize, force: &Vector3<f64>, u: f64) {
         let n = self.n;
         let (s, v) = (self.sigma[k], self.sigma_d[k]);
-        // Along the path: reference and robot move together (one-sided away from a breakpoint).
         let ds = 1e-6 * (1.0 + s.abs());
-        let (path, dir) = match &self.path {
-            Some((p, breaks)) => {
-                let next = breaks.partition_point(|b| *b <= s);
-                (p.clone(), if breaks.get(next).is_some_and(|b| *b <= s + ds) { -1.0 } else { 1.0 })
-            }
-            None => return,
-        };
+        let Some((path, breaks)) = &self.path else { return };
+        let path = path.clone();
+        // Along the path one-sided away from a breakpoint (curvature jumps are steps).
+        let next = breaks.partition_point(|b| *b <= s);
+        let dir = if breaks.get(next).is_some_and(|b| *b <= s + ds) { -1.0 } else { 1.0 };
         path.eval(s, &mut self.jp);
         let r = k * n..(k + 1) * n;
         let tau = |b1: &[f64], b2: &[f64], i: usize| b1[i] * u + b2[i];
+        // Along the speed first (the law still holds this stage's placements): the robot's joint
+        // speed with the reference's; β1 does not depend on speeds.
+        let dv = 1e-6 * (1.0 + v.abs());
+        for i in 0..n {
+            self.qda[i] = self.qd[i] + self.jp.dq[i] * dv;
+        }
+        self.imp.affine_speed(s, v + dv, self.qda.as_slice(), force);
+        for (j, i) in r.clone().enumerate() {
+            let t0 = tau(&self.beta1, &self.beta2, i);
+            self.dtau_dsigma_d[i] = (self.beta1[i] * u + self.imp.beta2[j] - t0) / dv;
+        }
+        // Along the path: reference and robot move together.
         let d = dir * ds;
         for i in 0..n {
             self.qa[i] = self.q[i] + self.jp.dq[i] * d;
             self.qda[i] = self.qd[i] + self.jp.ddq[i] * v * d;
         }
         self.imp.affine(s + d, v, self.qa.as_slice(), self.qda.as_slice(), force);
-        for (j, i) in r.clone().enumerate() {
-            let t0 = tau(&self.beta1, &self.beta2, i);
-            self.dtau_dsigma[i] = (tau(self.imp.beta1.as_slice(), self.imp.beta2.as_slice(), j) - t0) / d;
-        }
-        // Along the speed: the robot's joint speed with the reference's.
-        let dv = 1e-6 * (1.0 + v.abs());
-        for i in 0..n {
-            self.qda[i] = self.qd[i] + self.jp.dq[i] * dv;
-        }
-        self.imp.affine(s, v + dv, self.q.as_slice(), self.qda.as_slice(), force);
         for (j, i) in r.enumerate() {
             let t0 = tau(&self.beta1, &self.beta2, i);
-            self.dtau_dsigma_d[i] = (tau(self.imp.beta1.as_slice(), self.imp.beta2.as_slice(), j) - t0) / dv;
+            self.dtau_dsigma[i] = (tau(self.imp.beta1.as_slice(), self.imp.beta2.as_slice(), j) - t0) / d;
         }
     }
 

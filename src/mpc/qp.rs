@@ -2,13 +2,14 @@
 //! interior point of [`super::ipm`] is checked against, and a selectable engine of the
 //! controller (`controller.qp_solver = "osqp"`).
 //!
-//! Variables `z = (w_0, x_1, w_1, …, w_{K−1}, x_K)` (`x_0` is data); the dynamics as
-//! equality rows, every stage row as `−∞ ≤ c·z ≤ b`. The sparsity pattern depends only on `K`
-//! and the rows per stage (every coefficient a structural entry, zero or not), so a cycle only
-//! updates values: the cost's linear term, the bounds and `A`'s values (OSQP refactors its KKT
-//! system then). No allocation after set-up.
+//! Variables `z = (u_0, x_1, u_1, …, u_{K−1}, x_K, s)` (`x_0` is data; `s` one slack per row
+//! slot); the dynamics as equality rows, every stage row as `−∞ ≤ c·z − s ≤ b`, and the slacks'
+//! bounds `0 ≤ s ≤ ∞` (soft rows) or `0 ≤ s ≤ 0` (hard rows, padding). The sparsity pattern
+//! depends only on `K` and the rows per stage (every coefficient a structural entry, zero or
+//! not), so a cycle only updates values: the cost, the bounds and `A`'s values (OSQP refactors
+//! its KKT system then). No allocation after set-up.
 
-use super::ocp::{Ocp, Vu, Vx, NU, NX};
+use super::ocp::{Ocp, Vx, NX};
 use osqp::{CscMatrix, Problem, Settings, Status};
 use std::borrow::Cow;
 
@@ -90,13 +91,17 @@ impl Csc {
     }
 }
 
-/// Column of `w_j`'s component `d`.
-fn col_w(j: usize, d: usize) -> usize {
-    j * (NX + NU) + d
+/// Column of `u_j`.
+fn col_u(j: usize) -> usize {
+    j * (NX + 1)
 }
 /// Column of `x_j`'s component `d` (`j ≥ 1`).
 fn col_x(j: usize, d: usize) -> usize {
-    (j - 1) * (NX + NU) + NU + d
+    (j - 1) * (NX + 1) + 1 + d
+}
+/// Column of the slack of row slot `r` of stage `j`.
+fn col_s(k: usize, m: usize, j: usize, r: usize) -> usize {
+    k * (NX + 1) + j * m + r
 }
 
 /// The QP on OSQP for a fixed horizon and row count per stage.
@@ -117,7 +122,7 @@ pub struct OsqpQp {
     /// States of the last solution (`K + 1`).
     pub x: Vec<Vx>,
     /// Inputs of the last solution (`K`).
-    pub w: Vec<Vu>,
+    pub inputs: Vec<f64>,
 }
 
 impl std::fmt::Debug for OsqpQp {
@@ -134,9 +139,9 @@ impl OsqpQp {
     /// OSQP's set-up error, as text.
     pub fn new(qp: &Ocp, m: usize, settings: &QpSettings) -> Result<Self, String> {
         let k = qp.horizon();
-        let nz = k * (NX + NU);
+        let nz = k * (NX + 1) + (k + 1) * m;
         let neq = k * NX;
-        let nrow = neq + (k + 1) * m;
+        let nrow = neq + 2 * (k + 1) * m;
         let (mut ptrip, mut atrip) = (Vec::new(), Vec::new());
         let (mut q, mut l, mut u) = (vec![0.0; nz], vec![0.0; nrow], vec![0.0; nrow]);
         fill(qp, m, &mut ptrip, &mut atrip, &mut q, &mut l, &mut u);
@@ -169,15 +174,15 @@ impl OsqpQp {
             problem,
             iterations: 0,
             x: vec![Vx::zeros(); k + 1],
-            w: vec![Vu::zeros(); k],
+            inputs: vec![0.0; k],
         })
     }
 
-    /// Solves `qp` warm-started at the inputs `w0`. Allocation-free.
+    /// Solves `qp` warm-started at the inputs `u0`. Allocation-free.
     ///
     /// # Errors
     /// [`QpFailure`] naming why no usable solution exists.
-    pub fn solve(&mut self, qp: &Ocp, w0: &[Vu]) -> Result<(), QpFailure> {
+    pub fn solve(&mut self, qp: &Ocp, u0: &[f64]) -> Result<(), QpFailure> {
         self.ptrip.clear();
         self.atrip.clear();
         fill(qp, self.m, &mut self.ptrip, &mut self.atrip, &mut self.q, &mut self.l, &mut self.u);
@@ -195,11 +200,10 @@ impl OsqpQp {
         self.problem.update_lin_cost(&self.q);
         self.problem.update_bounds(&self.l, &self.u);
         // Warm start: the inputs and the states they give.
-        qp.simulate(w0, &mut self.x);
+        qp.simulate(u0, &mut self.x);
+        self.z0.fill(0.0);
         for j in 0..self.k {
-            for d in 0..NU {
-                self.z0[col_w(j, d)] = w0[j][d];
-            }
+            self.z0[col_u(j)] = u0[j];
             for d in 0..NX {
                 self.z0[col_x(j + 1, d)] = self.x[j + 1][d];
             }
@@ -222,9 +226,7 @@ impl OsqpQp {
         }
         self.x[0] = qp.x0;
         for j in 0..self.k {
-            for d in 0..NU {
-                self.w[j][d] = z[col_w(j, d)];
-            }
+            self.inputs[j] = z[col_u(j)];
             for d in 0..NX {
                 self.x[j + 1][d] = z[col_x(j + 1, d)];
             }
@@ -238,14 +240,14 @@ impl OsqpQp {
 ///
 /// # Errors
 /// As [`OsqpQp::solve`], or the set-up error.
-pub fn reference_solve(qp: &Ocp) -> Result<(Vec<Vx>, Vec<Vu>), String> {
-    let m = qp.stages.iter().map(|s| s.rows.len()).max().unwrap_or(0);
+pub fn reference_solve(qp: &Ocp) -> Result<(Vec<Vx>, Vec<f64>), String> {
+    let m = qp.max_rows();
     let settings =
         QpSettings { eps_abs: 1e-8, eps_rel: 1e-8, max_iter: 1_000_000, polish: true, ..QpSettings::default() };
     let mut s = OsqpQp::new(qp, m, &settings)?;
-    let w0 = vec![Vu::zeros(); qp.horizon()];
-    s.solve(qp, &w0).map_err(|e| format!("OSQP: {e:?}"))?;
-    Ok((s.x.clone(), s.w.clone()))
+    let u0 = vec![0.0; qp.horizon()];
+    s.solve(qp, &u0).map_err(|e| format!("OSQP: {e:?}"))?;
+    Ok((s.x.clone(), s.inputs.clone()))
 }
 
 /// The triplets of `P` (upper triangle) and `A`, the linear cost and the bounds, always in the
@@ -262,22 +264,15 @@ fn fill(
     let k = qp.horizon();
     q.fill(0.0);
     let x0 = qp.x0;
-    // Cost: stage j's blocks on (x_j, w_j); x_0 is data (its terms become linear in w_0).
+    // Cost: stage j's blocks on (x_j, u_j); x_0 is data (its terms become linear in u_0).
     for j in 0..=k {
         let s = &qp.stages[j];
         if j < k {
-            for r in 0..NU {
-                for c in r..NU {
-                    pt.push((col_w(j, r), col_w(j, c), s.hww[(r, c)]));
-                }
-                q[col_w(j, r)] += s.gw[r];
-            }
+            pt.push((col_u(j), col_u(j), s.huu));
+            q[col_u(j)] += s.gu;
         }
         if j == 0 {
-            let lin = s.hwx * x0;
-            for r in 0..NU {
-                q[col_w(0, r)] += lin[r];
-            }
+            q[col_u(0)] += s.hux.dot(&x0);
             continue;
         }
         for r in 0..NX {
@@ -287,23 +282,28 @@ fn fill(
             q[col_x(j, r)] += s.gx[r];
         }
         if j < k {
-            // wᵀ Hwx x: in the upper triangle at (x_j, w_j) (x_j's columns come before w_j's).
-            for r in 0..NU {
-                for c in 0..NX {
-                    pt.push((col_x(j, c), col_w(j, r), s.hwx[(r, c)]));
-                }
+            // u hᵀ x: in the upper triangle at (x_j, u_j) (x_j's columns come before u_j's).
+            for c in 0..NX {
+                pt.push((col_x(j, c), col_u(j), s.hux[c]));
             }
         }
     }
-    // Dynamics: x_{j+1} − A x_j − B w_j = c_j (+ A x_0 for j = 0).
+    // Slacks: ρ₂ on the diagonal, ρ₁ linear (0 for hard rows and padding, fixed at 0).
+    for j in 0..=k {
+        for r in 0..m {
+            let pen = qp.stages[j].rows.get(r).and_then(|row| row.soft);
+            let c = col_s(k, m, j, r);
+            pt.push((c, c, pen.map_or(0.0, |p| p.quadratic)));
+            q[c] = pen.map_or(0.0, |p| p.linear);
+        }
+    }
+    // Dynamics: x_{j+1} − A x_j − b u_j = c_j (+ A x_0 for j = 0).
     for j in 0..k {
         let s = &qp.stages[j];
         for r in 0..NX {
             let row = j * NX + r;
             at.push((row, col_x(j + 1, r), 1.0));
-            for c in 0..NU {
-                at.push((row, col_w(j, c), -s.b[(r, c)]));
-            }
+            at.push((row, col_u(j), -s.b[r]));
             let mut rhs = s.c[r];
             if j == 0 {
                 rhs += (s.a * x0)[r];
@@ -316,17 +316,17 @@ fn fill(
             u[row] = rhs;
         }
     }
-    // Stage rows, padded to m per stage.
+    // Stage rows c·z − s ≤ b, padded to m per stage, and the slacks' bounds.
     for j in 0..=k {
         let s = &qp.stages[j];
         for r in 0..m {
             let row = k * NX + j * m + r;
-            let (cx, cw, b) = s.rows.get(r).map_or((Vx::zeros(), Vu::zeros(), INF), |r| (r.cx, r.cw, r.b));
+            let bound = k * NX + (k + 1) * m + j * m + r;
+            let given = s.rows.get(r);
+            let (cx, cu, b) = given.map_or((Vx::zeros(), 0.0, INF), |r| (r.cx, r.cu, r.b));
             let mut rhs = b.min(INF);
             if j < k {
-                for c in 0..NU {
-                    at.push((row, col_w(j, c), cw[c]));
-                }
+                at.push((row, col_u(j), cu));
             }
             if j == 0 {
                 rhs -= cx.dot(&x0);
@@ -335,8 +335,13 @@ fn fill(
                     at.push((row, col_x(j, c), cx[c]));
                 }
             }
+            let sc = col_s(k, m, j, r);
+            at.push((row, sc, -1.0));
             l[row] = -INF;
             u[row] = rhs;
+            at.push((bound, sc, 1.0));
+            l[bound] = 0.0;
+            u[bound] = if given.is_some_and(|r| r.soft.is_some()) { INF } else { 0.0 };
         }
     }
 }
