@@ -29,7 +29,7 @@
 
 use crate::dynamics::{self, Workspace, Wrench};
 use crate::model::RobotModel;
-use crate::path::{rotation_log, Curve, CurvePoint, FrameNormal, PathFrame};
+use crate::path::{rotation_log, Curve, CurvePoint, FrameNormal, JointPath, JointPoint, PathFrame, Transported};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use std::sync::Arc;
 use thiserror::Error;
@@ -57,6 +57,9 @@ pub struct ImpedanceSettings {
     pub rotational_stiffness: f64,
     /// Null-space joint damping \[1/s\] (redundant arms).
     pub null_damping: f64,
+    /// Null-space posture stiffness \[1/s²\] towards the planned joint path (redundant arms
+    /// with [`Impedance::with_posture`]; 0: damping only).
+    pub null_stiffness: f64,
 }
 
 impl Default for ImpedanceSettings {
@@ -69,7 +72,15 @@ impl ImpedanceSettings {
     /// Stiffness and mass with critical damping `D = 2 √(K M)`.
     pub fn critically_damped(stiffness: Vec<f64>, mass: Vec<f64>) -> Self {
         let damping = stiffness.iter().zip(&mass).map(|(k, m)| 2.0 * (k * m).sqrt()).collect();
-        Self { stiffness, damping, mass, normal_offset: 0.0, rotational_stiffness: 400.0, null_damping: 10.0 }
+        Self {
+            stiffness,
+            damping,
+            mass,
+            normal_offset: 0.0,
+            rotational_stiffness: 400.0,
+            null_damping: 10.0,
+            null_stiffness: 25.0,
+        }
     }
 
     /// Checks dimensions (2 or 3, all equal) and signs.
@@ -93,9 +104,14 @@ impl ImpedanceSettings {
             && self.rotational_stiffness.is_finite()
             && self.rotational_stiffness > 0.0
             && self.null_damping.is_finite()
-            && self.null_damping >= 0.0;
+            && self.null_damping >= 0.0
+            && self.null_stiffness.is_finite()
+            && self.null_stiffness >= 0.0;
         if !finite {
-            return bad("normal offset, rotational stiffness and null damping must be finite (stiffness > 0)".into());
+            return bad(
+                "normal offset, rotational stiffness, null damping and null stiffness must be finite (rotational stiffness > 0, the others ≥ 0)"
+                    .into(),
+            );
         }
         Ok(())
     }
@@ -116,6 +132,8 @@ pub struct PathReference {
     offset: f64,
     range: (f64, f64),
     dims: usize,
+    /// The rotation-minimising frame of a curve that leaves the plane ⟂ the frame normal.
+    transported: Option<Transported>,
 }
 
 impl PathReference {
@@ -123,13 +141,23 @@ impl PathReference {
     /// dimension `dims` (2: planar, the binormal is not regulated; 3: spatial).
     pub fn new(curve: Curve, normal: FrameNormal, offset: f64, dims: usize) -> Self {
         let range = (0.0, curve.length());
-        Self { curve, normal, offset, range, dims }
+        let transported = match (&curve, normal) {
+            (Curve::Piecewise(pw), FrameNormal::InPlane(p)) if Transported::needed(pw, &p) => {
+                Some(Transported::new(pw, &p))
+            }
+            _ => None,
+        };
+        Self { curve, normal, offset, range, dims, transported }
     }
 
     /// Reference point, its σ-derivatives and the frame at `σ` (clamped to the path).
     pub fn at(&self, sigma: f64) -> (CurvePoint, PathFrame) {
-        let cp = self.curve.eval(sigma.clamp(self.range.0, self.range.1));
-        let f = PathFrame::at(&cp, self.normal);
+        let s = sigma.clamp(self.range.0, self.range.1);
+        let cp = self.curve.eval(s);
+        let f = match &self.transported {
+            Some(t) => t.at(s),
+            None => PathFrame::at(&cp, self.normal),
+        };
         let off = self.offset;
         let point = CurvePoint {
             p: cp.p + f.r.column(1) * off,
@@ -210,6 +238,11 @@ pub struct Impedance {
     pub deviation: Deviation,
     /// Kinematics of the last [`Impedance::affine`] (reused by [`Impedance::affine_speed`]).
     kin: Option<Kin>,
+    /// The planned joint path the null space follows (redundant arms), its point at the last
+    /// σ, and `q − q_ref(σ)` there.
+    posture: Option<Arc<dyn JointPath>>,
+    posture_point: JointPoint,
+    posture_err: DVector<f64>,
 }
 
 /// The reference state and the measured force of one evaluation.
@@ -289,6 +322,9 @@ impl Impedance {
             beta2: DVector::zeros(n),
             deviation: Deviation::default(),
             kin: None,
+            posture: None,
+            posture_point: JointPoint::zeros(n),
+            posture_err: DVector::zeros(n),
             model,
         })
     }
@@ -316,6 +352,31 @@ impl Impedance {
     /// Reference point, its σ-derivatives and the frame at `σ` (clamped to the path).
     pub fn reference(&self, sigma: f64) -> (CurvePoint, PathFrame) {
         self.reference.at(sigma)
+    }
+
+    /// The planned joint path `q(σ)` as the null-space posture of a redundant arm: the null
+    /// space then tracks `q(σ)`, `q'(σ) σ̇` with stiffness `null_stiffness` and damping
+    /// `null_damping` (so the arm moves as the plan assumed), instead of damping alone. No
+    /// effect on arms without a null space.
+    ///
+    /// # Errors
+    /// When the path's joints differ from the model's.
+    pub fn with_posture(mut self, path: Arc<dyn JointPath>) -> Result<Self, ImpedanceError> {
+        if path.n_dof() != self.model.n_dof() {
+            return Err(ImpedanceError::Invalid(format!(
+                "posture path has {} joints, the model {}",
+                path.n_dof(),
+                self.model.n_dof()
+            )));
+        }
+        self.posture = Some(path);
+        Ok(self)
+    }
+
+    /// The arm has joints beyond the task's dimensions (a null space).
+    pub fn redundant(&self) -> bool {
+        let (m, n) = self.jt.shape();
+        m < n
     }
 
     /// The reference geometry.
@@ -449,26 +510,63 @@ impl Impedance {
     }
 
     /// Adds the null-space damping `(I − J⁺J)(−k q̇)` to `x0` (redundant arms only).
-    fn null_space(&mut self, qd: &[f64]) {
+    fn null_space(&mut self, qd: &[f64], sigma_d: f64) {
         let (m, n) = self.jt.shape();
-        if m >= n || self.settings.null_damping == 0.0 {
+        let kd = self.settings.null_damping;
+        let kp = if self.posture.is_some() { self.settings.null_stiffness } else { 0.0 };
+        if m >= n || (kd == 0.0 && kp == 0.0 && self.posture.is_none()) {
             return;
         }
-        let k = self.settings.null_damping;
+        // q̈_N = q''(σ) σ̇² − k_d (q̇ − q'(σ) σ̇) − k_p (q − q(σ)) (without a posture path:
+        // −k_d q̇; its σ̈ part q'(σ) σ̈ is in β1), projected onto the task's null space.
+        let p = &self.posture_point;
+        for i in 0..n {
+            self.tmp[i] = p.ddq[i] * sigma_d * sigma_d - kd * (qd[i] - p.dq[i] * sigma_d) - kp * self.posture_err[i];
+        }
+        self.add_null_projection(false);
+    }
+
+    /// `x += v − J⁺ J v` for `v` in `tmp`, into `x1` (`coefficient`) or `x0`.
+    fn add_null_projection(&mut self, coefficient: bool) {
+        let (m, n) = self.jt.shape();
         for r in 0..m {
             let mut v = 0.0;
             for i in 0..n {
-                v += self.jt[(r, i)] * (-k * qd[i]);
+                v += self.jt[(r, i)] * self.tmp[i];
             }
             self.rhs[r] = v;
         }
         dynamics::cholesky_solve_in_place(&self.gram, self.rhs.as_mut_slice());
+        let x = if coefficient { &mut self.x1 } else { &mut self.x0 };
         for i in 0..n {
             let mut proj = 0.0;
             for r in 0..m {
                 proj += self.jt[(r, i)] * self.rhs[r];
             }
-            self.x0[i] += -k * qd[i] - proj;
+            x[i] += self.tmp[i] - proj;
+        }
+    }
+
+    /// The posture's σ̈ coefficient `q'(σ)` in the null space, added to `x1`.
+    fn null_coefficient(&mut self) {
+        if self.posture.is_none() || !self.redundant() {
+            return;
+        }
+        let n = self.tmp.len();
+        for i in 0..n {
+            self.tmp[i] = self.posture_point.dq[i];
+        }
+        self.add_null_projection(true);
+    }
+
+    /// The posture path's point at σ and the joints' error from it (redundant arms).
+    fn posture_at(&mut self, sigma: f64, q: &[f64]) {
+        if let Some(path) = &self.posture {
+            let (s0, sf) = path.range();
+            path.eval(sigma.clamp(s0, sf), &mut self.posture_point);
+            for (i, e) in self.posture_err.iter_mut().enumerate() {
+                *e = q[i] - self.posture_point.q[i];
+            }
         }
     }
 
@@ -487,14 +585,16 @@ impl Impedance {
         assert!(self.check(q, qd), "impedance: q/qd length differs from the model's joints");
         let k = self.kinematics(q, qd);
         self.kin = Some(k);
+        self.posture_at(sigma, q);
         self.factor();
         let x = LawInput { sigma, sigma_d, force: *force };
         let (free, coef) = self.task_acceleration(&x, &k);
         self.task_rhs(&coef, &k, false);
         self.min_norm(1);
+        self.null_coefficient();
         dynamics::crba_after_fk(&self.model, &mut self.ws);
         self.ws.mass.mul_to(&self.x1, &mut self.beta1);
-        self.speed_part(&free, &k, qd, force);
+        self.speed_part(&free, &k, qd, sigma_d, force);
     }
 
     /// `β2` of [`Self::affine`] at the same σ and joint positions for a new speed `(σ̇, q̇)`:
@@ -511,7 +611,7 @@ impl Impedance {
         self.velocities(&mut k, qd);
         let x = LawInput { sigma, sigma_d, force: *force };
         let (free, _) = self.task_acceleration(&x, &k);
-        self.speed_part(&free, &k, qd, force);
+        self.speed_part(&free, &k, qd, sigma_d, force);
     }
 
     /// Tool velocity, angular velocity and `J̇ q̇` at the placements of the last kinematics.
@@ -532,10 +632,10 @@ impl Impedance {
 
     /// `β2 = M̂ x0 + Ĉ q̇ + Ĝ + F̂ − Jᵀ F` for the σ̈-free task acceleration `free` (the mass
     /// matrix of the last `affine`).
-    fn speed_part(&mut self, free: &Vector3<f64>, k: &Kin, qd: &[f64], force: &Vector3<f64>) {
+    fn speed_part(&mut self, free: &Vector3<f64>, k: &Kin, qd: &[f64], sigma_d: f64, force: &Vector3<f64>) {
         self.task_rhs(free, k, true);
         self.min_norm(0);
-        self.null_space(qd);
+        self.null_space(qd, sigma_d);
         dynamics::friction(&self.model, qd, self.fric.as_mut_slice());
         let bias = dynamics::bias_after_fk(&self.model, &mut self.ws, qd);
         self.bias.copy_from(bias);
@@ -584,7 +684,14 @@ impl Impedance {
         let xdd = xr.d1 * sigma_dd + xr.d2 * (sd * sd) + edd;
         self.task_rhs(&xdd, &k, true);
         self.min_norm(0);
-        self.null_space(qd);
+        self.posture_at(sigma, q);
+        self.null_space(qd, sigma_d);
+        if self.posture.is_some() && self.redundant() {
+            for i in 0..self.tmp.len() {
+                self.tmp[i] = self.posture_point.dq[i] * sigma_dd;
+            }
+            self.add_null_projection(false);
+        }
         let wrench = Wrench::force(*force);
         let tau = dynamics::rnea(&self.model, &mut self.ws, q, qd, self.x0.as_slice(), Some(&wrench));
         out.copy_from_slice(tau.as_slice());

@@ -11,8 +11,23 @@
 //! value over a stage's travel, caps every stage: it catches events between the stage nodes
 //! such as zero-inertia points.
 
-use crate::plan::reach::{self, max_velocity_curve};
+use crate::plan::reach::{self, max_velocity_curve, StageBounds};
 use crate::plan::{PathSamples, PlanError};
+
+/// Margins of the caps.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CapMargins {
+    /// Share of the maximum-velocity curve's speed kept free.
+    pub mvc: f64,
+    /// Share of the torque limits kept free where the boundary cannot brake.
+    pub torque: f64,
+    /// The path acceleration that measures a joint's authority \[m/s²\].
+    pub accel: f64,
+}
+
+/// Where the boundary of the controllable set can brake by less than this share of
+/// [`CapMargins::accel`] (or its σ̈ interval is that narrow), the torque margin applies.
+pub const FORCED: f64 = 0.1;
 
 /// The κ of the family (the estimate is clamped to `[0.7, 1.5]`).
 pub const KAPPAS: [f64; 9] = [0.7, 0.85, 1.0, 1.05, 1.1, 1.2, 1.3, 1.4, 1.5];
@@ -38,18 +53,58 @@ pub struct SpeedCaps {
 }
 
 impl SpeedCaps {
-    /// From the path samples (the full torque limits `tau_max`, symmetric) and the end speed.
+    /// From the path samples (the full torque limits `tau_max`, symmetric), the end speed, and
+    /// the share `mvc_margin` of the maximum-velocity curve kept free: where the speed is
+    /// limited by the curve itself (dips, zero-inertia points, where the admissible σ̈ reacts
+    /// most to a state error), the set's boundary lies that much below it, and the braking
+    /// curves before such a dip end there; the braking to the path end is not affected.
     ///
     /// # Errors
     /// When even the model itself (κ = 1) cannot follow the path.
-    pub fn new(samples: &PathSamples, tau_max: &[f64], b_end: f64) -> Result<Self, PlanError> {
+    pub fn new(samples: &PathSamples, tau_max: &[f64], b_end: f64, margins: CapMargins) -> Result<Self, PlanError> {
         let cells = samples.intervals();
+        let n = samples.n_dof;
         let mut members = Vec::with_capacity(KAPPAS.len());
+        let keep = (1.0 - margins.mvc).powi(2);
         for &kappa in &KAPPAS {
             let mut sm = samples.clone();
             sm.set_torque_bounds(|_, i| (-tau_max[i] / kappa, tau_max[i] / kappa))?;
-            let mvc: Vec<f64> =
-                max_velocity_curve(&sm).into_iter().map(|b| b.map_or(0.0, |b| b.max(0.0).sqrt())).collect();
+            if margins.torque > 0.0 {
+                // The torque margin where the set's boundary cannot brake: at the boundary's
+                // speed the least admissible σ̈ is above −FORCED × accel (the arm is driven
+                // along the path), or the admissible σ̈ interval is narrower than that (the
+                // maximum-velocity curve is close). There the closed loop's own feedback torque
+                // (tracking errors of a robot that differs from the model) decides feasibility;
+                // where the boundary brakes freely, the prediction's torque rows do.
+                if let Ok((_, hi)) = reach::controllable_sets(&sm, b_end) {
+                    let (mut rows, mut st) = (Vec::new(), StageBounds::default());
+                    let a = margins.accel.max(1e-9);
+                    for k in 0..cells {
+                        sm.rows(k, &mut rows);
+                        st.build(&rows, f64::INFINITY, None);
+                        let (ulo, uhi) = st.u_range(hi[k].min(hi[k + 1]));
+                        let forced = ((ulo / a + FORCED) / FORCED).clamp(0.0, 1.0);
+                        let narrow = (1.0 - (uhi - ulo) / (FORCED * a)).clamp(0.0, 1.0);
+                        let keep = 1.0 - margins.torque * forced.max(narrow);
+                        for i in 0..n {
+                            sm.tau_lo[k * n + i] *= keep;
+                            sm.tau_hi[k * n + i] *= keep;
+                        }
+                    }
+                }
+            }
+            let mvc_b = max_velocity_curve(&sm);
+            let mvc: Vec<f64> = mvc_b.iter().map(|b| b.map_or(0.0, |b| b.max(0.0).sqrt())).collect();
+            if margins.mvc > 0.0 {
+                // Lower the speed limit at each node to the margin below the curve there.
+                for k in 0..=cells {
+                    let around = [k.checked_sub(1), (k < cells).then_some(k)];
+                    let b = around.iter().flatten().filter_map(|&c| mvc_b[c]).fold(f64::INFINITY, f64::min);
+                    if b.is_finite() {
+                        sm.b_max[k] = sm.b_max[k].min(keep * b.max(0.0)).max(b_end);
+                    }
+                }
+            }
             match reach::controllable_sets(&sm, b_end) {
                 Ok((_, hi)) => members.push(Member { b: hi, mvc }),
                 Err(e) if kappa == 1.0 => return Err(e),

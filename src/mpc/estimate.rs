@@ -2,20 +2,25 @@
 //! differs from the model, estimated from its measured response to the torques the known law
 //! applied — nothing learned offline.
 //!
-//! The robot is modelled as `κ M̂(q) q̈ + κ n̂(q, q̇) + F̂(q̇) + w = τ + Jᵀ F`: masses and inertias
-//! `κ` × the model's (one scale, shared by all bodies) and a per-joint torque `w` the model
-//! lacks (friction, and what else is unmodelled). Each control period gives one equation per
-//! joint from the applied torque `τ` (the law's, at the previous measured state, saturated as
-//! the drives saturate it) and the measured mean acceleration `a = (q̇_k − q̇_{k−1})/Δt`:
+//! The robot is modelled as `κ M̂(q) q̈ + κ n̂(q, q̇) + F̂(q̇) + w + B q̇ = τ + Jᵀ F`: masses and
+//! inertias `κ` × the model's (one scale, shared by all bodies), a per-joint torque `w` and a
+//! per-joint viscous friction `B = diag(b_i)` the model lacks. Each control period gives one
+//! equation per joint from the applied torque `τ` (the law's, at the previous measured state,
+//! saturated as the drives saturate it) and the measured mean acceleration
+//! `a = (q̇_k − q̇_{k−1})/Δt`:
 //!
 //! ```text
-//! κ φ_i + w_i = y_i,      φ = M̂ a + n̂ = RNEA(q, q̇, a),      y = τ + Jᵀ F − F̂(q̇)
+//! κ φ_i + w_i + b_i q̇_i = y_i,      φ = M̂ a + n̂ = RNEA(q, q̇, a),      y = τ + Jᵀ F − F̂(q̇)
 //! ```
+//!
+//! (without `b` an unmodelled friction, correlated with the speed of an accelerating arm, would
+//! be read as inertia).
 //!
 //! solved by recursive least squares with exponential forgetting (time constant
 //! `estimate_time_s`) and a prior (`κ = 1`, `w = 0`) that holds the estimate where the data say
 //! nothing (a horizontal arm at rest); each joint's rows are normalised by its torque limit. The
-//! estimate is bounded (`κ ∈ [0.7, 1.5]`, `|w_i| ≤ 0.3 τ_max,i`), so a sensor glitch or an
+//! estimate is bounded (`κ ∈ [0.7, 1.5]`, `|w_i| ≤ 0.3 τ_max,i`, `0 ≤ b_i ≤ 0.1 τ_max,i` s/rad),
+//! so a sensor glitch or an
 //! impact cannot throw the prediction off. Allocation-free after [`Estimator::new`].
 
 use super::predict::Correction;
@@ -29,6 +34,10 @@ use std::sync::Arc;
 pub const KAPPA_RANGE: (f64, f64) = (0.7, 1.5);
 /// Bound of the torque estimate, as a fraction of each joint's limit.
 pub const W_FRACTION: f64 = 0.3;
+/// Bound of the viscous-friction estimate \[s/rad × the joint's limit\].
+pub const VISCOUS_FRACTION: f64 = 0.1;
+/// Joint speed that normalises the viscous regressor \[rad/s\].
+const SPEED_SCALE: f64 = 1.0;
 
 /// The recursive estimator.
 #[derive(Debug, Clone)]
@@ -63,9 +72,9 @@ impl Estimator {
     /// forgetting horizon of the least squares.
     pub fn new(model: Arc<RobotModel>, tau_max: &[f64], time_constant: f64) -> Self {
         let n = model.n_dof();
-        let p = n + 1;
+        let p = 2 * n + 1;
         // The prior in units of normalised samples: κ = 1 as strongly as ~1 sample at a torque
-        // of a tenth of the limit, w = 0 as ~20 samples.
+        // of a tenth of the limit, w = 0 and b = 0 as ~20 samples.
         let mut prior = vec![20.0; p];
         prior[0] = 0.01;
         Self {
@@ -127,14 +136,21 @@ impl Estimator {
             self.rhs *= lambda;
             for i in 0..n {
                 let s = self.tau_scale[i];
-                let (a, b, y) = (self.phi[i] / s, 1.0 / s, self.y[i] / s);
-                // h = a e_0 + b e_{1+i}
+                let (a, b, c, y) = (self.phi[i] / s, 1.0 / s, qd[i] / SPEED_SCALE / s, self.y[i] / s);
+                // h = a e_0 + b e_{1+i} + c e_{1+n+i}
+                let (iw, ib) = (1 + i, 1 + n + i);
                 self.info[(0, 0)] += a * a;
-                self.info[(0, 1 + i)] += a * b;
-                self.info[(1 + i, 0)] += a * b;
-                self.info[(1 + i, 1 + i)] += b * b;
+                self.info[(0, iw)] += a * b;
+                self.info[(iw, 0)] += a * b;
+                self.info[(0, ib)] += a * c;
+                self.info[(ib, 0)] += a * c;
+                self.info[(iw, iw)] += b * b;
+                self.info[(iw, ib)] += b * c;
+                self.info[(ib, iw)] += b * c;
+                self.info[(ib, ib)] += c * c;
                 self.rhs[0] += a * y;
-                self.rhs[1 + i] += b * y;
+                self.rhs[iw] += b * y;
+                self.rhs[ib] += c * y;
             }
             self.solve();
         }
@@ -153,10 +169,10 @@ impl Estimator {
     }
 
     fn solve(&mut self) {
-        let p = self.n + 1;
+        let (n, p) = (self.n, 2 * self.n + 1);
         self.sol.copy_from(&self.info);
         for d in 0..p {
-            let scale = if d == 0 { 1.0 } else { 1.0 / (self.tau_scale[d - 1] * self.tau_scale[d - 1]) };
+            let scale = if d == 0 { 1.0 } else { 1.0 / self.tau_scale[(d - 1) % n].powi(2) };
             self.sol[(d, d)] += self.prior[d] * scale;
         }
         // Right-hand side with the prior's mean (κ = 1, w = 0).
@@ -170,9 +186,11 @@ impl Estimator {
             return;
         }
         self.correction.kappa = self.theta[0].clamp(KAPPA_RANGE.0, KAPPA_RANGE.1);
-        for i in 0..self.n {
+        for i in 0..n {
             let bound = W_FRACTION * self.tau_scale[i];
             self.correction.w[i] = self.theta[1 + i].clamp(-bound, bound);
+            let vb = VISCOUS_FRACTION * self.tau_scale[i];
+            self.correction.viscous[i] = (self.theta[1 + n + i] / SPEED_SCALE).clamp(0.0, vb);
         }
     }
 }

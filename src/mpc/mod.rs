@@ -47,13 +47,13 @@ pub mod qp;
 
 use crate::control::{
     inadmissible_command, Bounds, Command, CycleStatus, Fallback, InadmissiblePolicy, Measured, ModelEstimate,
-    PathController, PathEnd,
+    PathController, PathEnd, END_TOLERANCE,
 };
 use crate::environment::Environment;
 use crate::impedance::Impedance;
 use crate::path::TabulatedPath;
 use crate::plan::{NominalProfile, PathSamples};
-use caps::SpeedCaps;
+use caps::{CapMargins, SpeedCaps};
 use estimate::Estimator;
 use ipm::{Ipm, IpmSettings};
 use ocp::{Mxx, Ocp, Penalty, Vx};
@@ -106,8 +106,15 @@ pub enum QpSolver {
 pub struct MpcSettings {
     /// Horizon K (stages).
     pub horizon: usize,
-    /// Stage length h \[s\].
+    /// Longest stage length h \[s\] (the far part of the horizon).
     pub step: f64,
+    /// First stage length \[s\] (0: the control period): the stages grow from it
+    /// geometrically by `step_growth` up to `step`, so the first inputs are decided at the
+    /// rate they are applied (a switch from accelerating to braking, a breakpoint, the end
+    /// approach) and the horizon still reaches far.
+    pub first_step: f64,
+    /// Growth factor of consecutive stage lengths (1: uniform stages of `first_step`).
+    pub step_growth: f64,
     /// Progress reward `w_p` on `Σ_k (σ_k − σ_0) / (v_top h)` (the time-optimal drive).
     pub w_progress: f64,
     /// Weight of tracking the speed cap, `w_v (σ̇ − cap)²` on scaled speeds (0: none).
@@ -123,10 +130,20 @@ pub struct MpcSettings {
     pub slack_quadratic: f64,
     /// At the predicted stages `k ≥ 1` the inertial torque `β1 u` counts `1 + μ` times.
     pub inertia_margin: f64,
-    /// Fraction of the cap's speed kept free.
+    /// Fraction of the torque limits kept free at the predicted stages `k ≥ 1` (constraint
+    /// tightening: the prediction's errors, e.g. near zero-inertia points where the admissible
+    /// σ̈ is most sensitive to the state, eat into it rather than into the limits).
+    pub torque_margin: f64,
+    /// Share of the maximum-velocity curve's speed kept free in the caps (where the speed is
+    /// limited by the curve itself: dips, zero-inertia points).
     pub mvc_margin: f64,
     /// The caps are read at the estimated inertia scale × (1 + this).
     pub cap_margin: f64,
+    /// Share of the torque limits the caps keep free where their boundary cannot brake (the
+    /// arm driven along the path, or the maximum-velocity curve close): there the closed
+    /// loop's own feedback torque — tracking errors of a robot that differs from its model —
+    /// decides whether the path stays feasible.
+    pub cap_torque_margin: f64,
     /// SQP iterations per cycle (a fixed count; an earlier stop only below `sqp_tolerance`).
     pub max_sqp_iterations: usize,
     /// SQP stops early when no input changes by more than this \[m/s²\] (0: never).
@@ -170,6 +187,8 @@ impl Default for MpcSettings {
         Self {
             horizon: 20,
             step: 0.01,
+            first_step: 0.0,
+            step_growth: 1.5,
             w_progress: 1.0,
             w_speed: 0.0,
             w_input: 1e-4,
@@ -177,8 +196,10 @@ impl Default for MpcSettings {
             slack_penalty: 1000.0,
             slack_quadratic: 100.0,
             inertia_margin: 0.0,
+            torque_margin: 0.0,
             mvc_margin: 0.0,
-            cap_margin: 0.01,
+            cap_margin: 0.02,
+            cap_torque_margin: 0.06,
             max_sqp_iterations: 1,
             sqp_tolerance: 0.0,
             time_budget_us: None,
@@ -201,6 +222,20 @@ impl Default for MpcSettings {
 }
 
 impl MpcSettings {
+    /// The stage lengths \[s\]: `first_step` (`step` when 0) growing by `step_growth` up to
+    /// `step`, each a whole number of first steps (the stage nodes fall on control cycles).
+    pub fn stage_lengths(&self) -> Vec<f64> {
+        let h0 = if self.first_step > 0.0 { self.first_step } else { self.step };
+        let mut h = h0;
+        (0..self.horizon)
+            .map(|_| {
+                let this = ((h / h0).round().max(1.0) * h0).min(self.step);
+                h *= self.step_growth;
+                this
+            })
+            .collect()
+    }
+
     /// Checks ranges.
     ///
     /// # Errors
@@ -215,6 +250,12 @@ impl MpcSettings {
         if !pos(self.step) || self.step > 1.0 {
             return bad("step_s must be in (0, 1] s");
         }
+        if !(nonneg(self.first_step) && self.first_step <= self.step) {
+            return bad("first_step_s must be in [0, step_s] (0: the control period)");
+        }
+        if !(self.step_growth.is_finite() && (1.0..=4.0).contains(&self.step_growth)) {
+            return bad("step_growth must be in [1, 4]");
+        }
         if !nonneg(self.w_progress)
             || !nonneg(self.w_speed)
             || !nonneg(self.w_input)
@@ -227,8 +268,14 @@ impl MpcSettings {
         if !(nonneg(self.inertia_margin) && self.inertia_margin <= 1.0) {
             return bad("inertia_margin must be in [0, 1]");
         }
+        if !(nonneg(self.torque_margin) && self.torque_margin < 0.5) {
+            return bad("torque_margin must be in [0, 0.5)");
+        }
         if !(nonneg(self.mvc_margin) && self.mvc_margin < 1.0 && nonneg(self.cap_margin) && self.cap_margin <= 0.5) {
             return bad("mvc_margin must be in [0, 1) and cap_margin in [0, 0.5]");
+        }
+        if !(nonneg(self.cap_torque_margin) && self.cap_torque_margin < 0.5) {
+            return bad("cap_torque_margin must be in [0, 0.5)");
         }
         if self.max_sqp_iterations == 0 || !nonneg(self.sqp_tolerance) {
             return bad("max_sqp_iterations must be ≥ 1 and sqp_tolerance ≥ 0");
@@ -298,6 +345,9 @@ pub struct MpcReport {
 /// Rows per stage besides the torque rows: `σ̇ ≥ 0`, the cap's tangent and its two dip rows,
 /// the path end, and on the last stage two more tangents.
 const OTHER_ROWS: usize = 7;
+/// The exact stop takes over this many cycles before the reference would stop at σ_f.
+const TERMINAL_CYCLES: f64 = 4.0;
+
 /// Torque rows at a breakpoint inside a stage (the tightest joint per side).
 const EVENT_ROWS: usize = 2;
 
@@ -314,6 +364,11 @@ pub struct Mpc {
     w0: Vec<f64>,
     /// Torque rows (first in each stage).
     torque_count: Vec<usize>,
+    /// Stage lengths \[s\] and the stage nodes' times from the cycle \[s\] (`K + 1`).
+    steps: Vec<f64>,
+    times: Vec<f64>,
+    /// The plan resampled at `step` (what [`PathController::plan`] publishes).
+    plan_out: Vec<f64>,
     tau_max: Vec<f64>,
     tau_lo: Vec<f64>,
     /// Inadmissible policy of the last fallback stage.
@@ -372,19 +427,26 @@ impl Mpc {
         if !(force_filter.is_finite() && force_filter >= 0.0) {
             return Err(MpcError::Invalid("force filter time constant must be ≥ 0".into()));
         }
-        let (k, h) = (settings.horizon, settings.step);
-        let caps = SpeedCaps::new(samples, tau_max, 0.0).map_err(|e| MpcError::Solver(format!("caps: {e}")))?;
+        let k = settings.horizon;
+        let steps = settings.stage_lengths();
+        let u_scale = nominal.max_accel().max(0.1);
+        let margins = CapMargins { mvc: settings.mvc_margin, torque: settings.cap_torque_margin, accel: u_scale };
+        let caps = SpeedCaps::new(samples, tau_max, 0.0, margins).map_err(|e| MpcError::Solver(format!("caps: {e}")))?;
         let estimator = Estimator::new(impedance.model().clone(), tau_max, settings.estimate_time_s);
-        let rollout = Rollout::new(impedance, env, force_filter, tau_max, k, h).with_path(path);
+        let rollout = Rollout::new(impedance, env, force_filter, tau_max, &steps).with_path(path);
         let rows = 2 * settings.torque_rows.min(n) + 1 + OTHER_ROWS + EVENT_ROWS;
         let mut ocp = Ocp::new(k, rows);
-        // x = (σ̂, v̂, p̂) with σ̂ = (σ − σ_0)/(h² U), v̂ = σ̇/(h U), p̂ the previous û; the input
-        // û = σ̈/U: σ̂⁺ = σ̂ + v̂ + û/2, v̂⁺ = v̂ + û, p̂⁺ = û.
-        let a = Mxx::new(1.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0);
-        let b = Vx::new(0.5, 1.0, 1.0);
-        for s in &mut ocp.stages {
-            s.a = a;
-            s.b = b;
+        // x = (σ̂, v̂, p̂) with σ̂ = (σ − σ_0)/(h² U), v̂ = σ̇/(h U) (h the longest stage), p̂ the
+        // previous û; the input û = σ̈/U; a stage of r h seconds: σ̂⁺ = σ̂ + r v̂ + r² û/2,
+        // v̂⁺ = v̂ + r û, p̂⁺ = û.
+        for (st, hk) in ocp.stages.iter_mut().zip(&steps) {
+            let r = hk / settings.step;
+            st.a = Mxx::new(1.0, r, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0);
+            st.b = Vx::new(0.5 * r * r, r, 1.0);
+        }
+        let mut times = vec![0.0; k + 1];
+        for j in 0..k {
+            times[j + 1] = times[j] + steps[j];
         }
         let ipm = Ipm::new(k, rows, IpmSettings { max_iterations: settings.ipm_iterations, tolerance: 1e-9 });
         let osqp = match settings.qp_solver {
@@ -402,7 +464,6 @@ impl Mpc {
             }
             QpSolver::Ipm => None,
         };
-        let u_scale = nominal.max_accel().max(0.1);
         let brake = nominal_brake(&nominal);
         Ok(Self {
             end: nominal.end(),
@@ -419,6 +480,9 @@ impl Mpc {
             osqp,
             w0: vec![0.0; k],
             torque_count: vec![0; k + 1],
+            plan_out: vec![0.0; k],
+            steps,
+            times,
             tau_lo: tau_max.iter().map(|t| -t).collect(),
             tau_max: tau_max.to_vec(),
             policy: InadmissiblePolicy::default(),
@@ -446,14 +510,19 @@ impl Mpc {
         &self.report
     }
 
-    /// The planned σ̈ sequence of the last cycle (one value per stage of [`Self::plan_dt`]).
+    /// The planned σ̈ of the last cycle, one value per stage of [`Self::stage_lengths`].
     pub fn plan(&self) -> &[f64] {
         &self.plan
     }
 
-    /// Stage length of the plan \[s\].
-    pub fn plan_dt(&self) -> f64 {
-        self.settings.step
+    /// The stages' lengths \[s\].
+    pub fn stage_lengths(&self) -> &[f64] {
+        &self.steps
+    }
+
+    /// The stage nodes' times from the cycle \[s\] (`K + 1`, the first 0).
+    pub fn stage_times(&self) -> &[f64] {
+        &self.times
     }
 
     /// The instantaneous bounds at every predicted stage of the last plan.
@@ -497,11 +566,12 @@ impl Mpc {
         if !self.plan_valid {
             return None;
         }
-        let j = ((t - self.plan_t) / self.settings.step + 1e-9).floor();
-        if !(j >= 0.0) || j as usize >= self.settings.horizon {
+        let dt = t - self.plan_t + 1e-9;
+        if !(dt >= 0.0) || dt >= self.times[self.settings.horizon] {
             return None;
         }
-        Some(self.plan[j as usize])
+        let j = self.times.partition_point(|x| *x <= dt).saturating_sub(1);
+        Some(self.plan[j])
     }
 
     /// κ at which the caps are read.
@@ -512,19 +582,21 @@ impl Mpc {
     /// Fills the warm start `u_bar` for time `t`: the previous plan shifted, else
     /// instantaneous PVC along the horizon towards the cap (a torque-feasible first guess).
     fn warm_start(&mut self, t: f64, m: &Measured) -> bool {
-        let (k, h, us) = (self.settings.horizon, self.settings.step, self.u_scale);
+        let (k, us) = (self.settings.horizon, self.u_scale);
         if self.plan_valid {
+            // The previous plan at each new stage's middle.
             let last = self.plan[k - 1];
             for j in 0..k {
-                self.u_bar[j] = self.shifted(t + j as f64 * h).unwrap_or(last);
+                let mid = 0.5 * (self.times[j] + self.times[j + 1]);
+                self.u_bar[j] = self.shifted(t + mid).unwrap_or(last);
             }
             return true;
         }
         let kappa = self.cap_kappa();
-        let (caps, end, margin) = (&self.caps, self.end, self.settings.mvc_margin);
-        self.rollout.run_greedy(m, &mut self.u_bar, |s, v| {
+        let (caps, end) = (&self.caps, self.end);
+        self.rollout.run_greedy(m, &mut self.u_bar, |s, v, h| {
             let ahead = (s + v.max(1e-3) * h).min(end);
-            let want = caps.speed(kappa, ahead) * (1.0 - margin);
+            let want = caps.speed(kappa, ahead);
             ((want - v) / h).clamp(-2.0 * us, 2.0 * us).min(((end - s) / h - v) / h)
         })
     }
@@ -548,16 +620,17 @@ impl Mpc {
         // between the nodes, e.g. zero-inertia points).
         for j in 1..=k {
             let (a, b) = (r.sigma[j - 1].clamp(s0, sf), r.sigma[j].clamp(s0, sf));
-            self.cap[j] = self.caps.min_speed(kappa, a, b) * (1.0 - s.mvc_margin);
+            self.cap[j] = self.caps.min_speed(kappa, a, b);
         }
-        let dk = (r.sigma_d[k].max(0.0) * h).max(1e-3 * (sf - s0));
+        let dk = (r.sigma_d[k].max(0.0) * self.steps[k - 1]).max(1e-3 * (sf - s0));
         // Progress: the reward Σ_j (σ_j − σ_0) in stages of top-speed travel — an earlier arrival
         // scores more (a sum of speeds would not care when, within the horizon, σ_f is reached).
         let progress = s.w_progress * ps / (self.caps.top_speed().max(1e-3) * h);
         let sigma_f = (sf - m.sigma) / ps;
         let pos_scale = 1.0 / (k as f64);
         // The path end bounds the horizon only when it can be reached (at twice the top speed).
-        let reach = (m.sigma_d.max(self.caps.top_speed()) * 2.0 + 0.5 * us * h * k as f64) * h * k as f64;
+        let horizon_s = self.times[k];
+        let reach = (m.sigma_d.max(self.caps.top_speed()) * 2.0 + 0.5 * us * horizon_s) * horizon_s;
         let end_in_reach = m.sigma + reach >= sf;
         // Slack penalties: torque rows in fractions of the limits, cap rows in scaled speed.
         let torque_pen = Penalty { linear: s.slack_penalty, quadratic: 2.0 * s.slack_quadratic };
@@ -567,20 +640,27 @@ impl Mpc {
         };
         for j in 0..=k {
             let stage = &mut self.ocp.stages[j];
+            // This stage's length in units of h.
+            let rj = if j < k { self.steps[j] / h } else { 0.0 };
             if j >= 1 {
-                // State j: progress reward and the optional cap tracking.
-                stage.gx[0] -= progress;
+                // State j: progress reward (weighted by the time until the next node) and the
+                // optional cap tracking.
+                stage.gx[0] -= progress * self.steps[j - 1] / h;
                 stage.hxx[(1, 1)] += 2.0 * s.w_speed;
                 stage.gx[1] -= 2.0 * s.w_speed * self.cap[j] / vs;
             }
             if j == k {
                 break;
             }
-            stage.huu = 2.0 * (s.w_input + s.w_rate);
+            stage.huu = 2.0 * (s.w_input * rj + s.w_rate);
             stage.hux[2] = -2.0 * s.w_rate;
             stage.hxx[(2, 2)] += 2.0 * s.w_rate;
             // Torque rows of the tightest joints, linearised at (ū_j, σ̄_j, σ̄̇_j).
             let inertia = if j == 0 { 1.0 } else { 1.0 + s.inertia_margin };
+            // The margin where σ̈ has little authority over the joint's torque (|cu| = |β1| U /
+            // τ_max small: the row bounds the speed, and a small state error moves the joint's
+            // admissible σ̈ far), none where it has full authority.
+            let margin = |cu: f64| if j == 0 { 0.0 } else { s.torque_margin * (1.0 - cu.abs() / 0.5).max(0.0) };
             let (sbar, vbar, ubar) = ((r.sigma[j] - m.sigma) / ps, r.sigma_d[j] / vs, self.u_bar[j] / us);
             self.tight.clear();
             for i in 0..n {
@@ -622,7 +702,7 @@ impl Mpc {
                     let lin = cu * ubar + cs * sbar + cv * vbar;
                     // sgn·τ/τ_max ≤ 1 + s.
                     let cx = Vx::new(sgn * cs, sgn * cv, 0.0);
-                    stage.push_soft(cx, sgn * cu, 1.0 - sgn * (tbar / tau - lin), torque_pen);
+                    stage.push_soft(cx, sgn * cu, 1.0 - margin(cu) - sgn * (tbar / tau - lin), torque_pen);
                 }
             }
             // A breakpoint inside the stage: the torques just after it, at the speed there
@@ -646,49 +726,55 @@ impl Mpc {
                     let tbar = r.event_beta2[idx] + b1 * self.u_bar[j];
                     let v = if first_order { r.event_dtau_dsigma_d[idx] } else { 0.0 };
                     let (cu, cv) = (b1 * us / tau, v * vs / tau);
-                    // τ ≈ τ̄ + β1 U (û − ū̂) + V h U (v̂ + f û − v̄̂ − f ū̂).
-                    let lin = cu * ubar + cv * (vbar + f * ubar);
-                    let rhs = 1.0 - side * (tbar / tau - lin);
-                    stage.push_soft(Vx::new(0.0, side * cv, 0.0), side * (cu + cv * f), rhs, torque_pen);
+                    // τ ≈ τ̄ + β1 U (û − ū̂) + V h U (v̂ + f r û − v̄̂ − f r ū̂).
+                    let fr = f * rj;
+                    let lin = cu * ubar + cv * (vbar + fr * ubar);
+                    let rhs = 1.0 - margin(cu) - side * (tbar / tau - lin);
+                    stage.push_soft(Vx::new(0.0, side * cv, 0.0), side * (cu + cv * fr), rhs, torque_pen);
                 }
             }
             self.torque_count[j] = stage.rows.len();
-            // The next state x_{j+1} = (σ̂ + v̂ + û/2, v̂ + û): σ̇ ≥ 0, the caps (soft), σ ≤ σ_f.
-            stage.push(Vx::new(0.0, -1.0, 0.0), -1.0, 0.0);
+            // The next state x_{j+1} = (σ̂ + r v̂ + r² û/2, v̂ + r û): σ̇ ≥ 0, the caps (soft),
+            // σ ≤ σ_f.
+            let next_row = |cs: f64, cv: f64| (Vx::new(cs, cs * rj + cv, 0.0), 0.5 * cs * rj * rj + cv * rj);
+            let (cx, cu) = next_row(0.0, -1.0);
+            stage.push(cx, cu, 0.0);
             let next = r.sigma[j + 1].clamp(s0, sf);
             let offsets: &[f64] = if j + 1 == k { &[0.0, -1.0, 1.0] } else { &[0.0] };
             for &o in offsets {
                 // Short of the end, where the boundary is still positive.
                 let at = (next + o * dk).clamp(s0, sf - 1e-4 * (sf - s0));
                 let (b, db) = self.caps.b_and_slope(kappa, at);
-                let margin = 1.0 - s.mvc_margin;
                 if b > 1e-12 {
-                    let cap = b.sqrt() * margin;
-                    let slope = db / (2.0 * b.sqrt()) * margin;
+                    let cap = b.sqrt();
+                    let slope = db / (2.0 * b.sqrt());
                     // v − c'(σ − at) ≤ c, normalised (its slack in scaled speed: ÷ norm·h U).
                     let (cv, cs) = (vs, -slope * ps);
                     let norm = 1.0 / (cv.abs() + cs.abs());
                     let rhs = (cap - slope * (at - m.sigma)) * norm;
-                    let (cv, cs) = (cv * norm, cs * norm);
-                    stage.push_soft(Vx::new(cs, cv + cs, 0.0), cv + 0.5 * cs, rhs, speed_pen(norm * vs));
+                    let (cx, cu) = next_row(cs * norm, cv * norm);
+                    stage.push_soft(cx, cu, rhs, speed_pen(norm * vs));
                 } else {
                     // At the boundary's zero (the end): σ ≤ at.
                     let rhs = ((at - m.sigma) / ps) * pos_scale;
-                    stage.push(Vx::new(pos_scale, pos_scale, 0.0), 0.5 * pos_scale, rhs);
+                    let (cx, cu) = next_row(pos_scale, 0.0);
+                    stage.push(cx, cu, rhs);
                 }
             }
             // A notch of the boundary within the stage's travel, below the tangent's value: both
             // the stage's start and end speed below it (the speed passing the notch lies between).
-            let at_next = self.caps.speed(kappa, next) * (1.0 - s.mvc_margin);
+            let at_next = self.caps.speed(kappa, next);
             if self.cap[j + 1] < 0.95 * at_next {
                 let dip = self.cap[j + 1] / vs;
-                stage.push_soft(Vx::new(0.0, 1.0, 0.0), 1.0, dip, speed_pen(1.0));
+                let (cx, cu) = next_row(0.0, 1.0);
+                stage.push_soft(cx, cu, dip, speed_pen(1.0));
                 if j > 0 {
                     stage.push_soft(Vx::new(0.0, 1.0, 0.0), 0.0, dip, speed_pen(1.0));
                 }
             }
             if end_in_reach {
-                stage.push(Vx::new(pos_scale, pos_scale, 0.0), 0.5 * pos_scale, (sigma_f * pos_scale).max(0.0));
+                let (cx, cu) = next_row(pos_scale, 0.0);
+                stage.push(cx, cu, (sigma_f * pos_scale).max(0.0));
             }
             self.w0[j] = ubar;
         }
@@ -704,7 +790,7 @@ impl Mpc {
             }
         }
         if let Some(b) = bounds {
-            let nominal = self.nominal.accel(m.sigma, m.sigma_d, self.settings.step);
+            let nominal = self.nominal.accel(m.sigma, m.sigma_d, self.steps[0]);
             if b.admissible && nominal.is_finite() {
                 return (nominal.clamp(b.lo, b.hi), Fallback::PvcClamp);
             }
@@ -760,7 +846,7 @@ impl Mpc {
     fn cycle(&mut self, t: f64, m: &Measured, out: &mut Command, start: Instant) {
         let budget = self.settings.time_budget_us.map(|us| Duration::from_secs_f64(us * 1e-6));
         self.report = MpcReport::default();
-        let nominal = self.nominal.accel(m.sigma, m.sigma_d, self.settings.step);
+        let nominal = self.nominal.accel(m.sigma, m.sigma_d, self.steps[0]);
         if !self.input_ok(m) {
             let (u, fb) = self.fallback(t, m, None);
             self.finish_fallback(t, u, fb, nominal, Bounds::UNKNOWN, out, start);
@@ -770,10 +856,15 @@ impl Mpc {
             self.estimator.update(t, m);
             self.rollout.correction.kappa = self.estimator.correction.kappa;
             self.rollout.correction.w.copy_from_slice(&self.estimator.correction.w);
+            self.rollout.correction.viscous.copy_from_slice(&self.estimator.correction.viscous);
         }
-        let h = self.settings.step;
+        let h = self.steps[0];
         let d = self.end - m.sigma;
-        if m.sigma_d > 0.0 && 2.0 * d <= m.sigma_d * h {
+        // The last cycles of the approach (the stop at constant deceleration takes
+        // 2d/σ̇ ≤ TERMINAL_CYCLES h), and the reference at rest within the end tolerance:
+        // planned exactly.
+        let at_rest = m.sigma_d <= 1e-6 && d < END_TOLERANCE;
+        if (m.sigma_d > 0.0 && 2.0 * d <= TERMINAL_CYCLES * m.sigma_d * h) || at_rest {
             self.terminal(t, m, nominal, out, start);
             return;
         }
@@ -859,7 +950,11 @@ impl Mpc {
             let active = (b0.hi - u).abs() <= 1e-6 * (1.0 + u.abs()) || (u - b0.lo).abs() <= 1e-6 * (1.0 + u.abs());
             (u, if active || u != u_qp { CycleStatus::Limited } else { CycleStatus::Ok })
         } else {
-            (u_qp, CycleStatus::Inadmissible)
+            // No σ̈ keeps every joint within its limits at the measured state: the policy's
+            // answer over all joints (the QP saw only the tightest rows).
+            let n = self.rollout.n_dof();
+            let (b1, b2) = (&self.rollout.beta1[..n], &self.rollout.beta2[..n]);
+            (inadmissible_command(self.policy, b1, b2, &self.tau_lo, &self.tau_max, &b0), CycleStatus::Inadmissible)
         };
         self.record(u, true);
         let predicted = self.report.inadmissible_warm;
@@ -871,6 +966,13 @@ impl Mpc {
     fn publish(&mut self, t: f64, u: f64, cmd: Command, out: &mut Command, start: Instant) {
         self.plan.copy_from_slice(&self.u_bar);
         self.plan[0] = u;
+        // Published at `step` (uniform): the plan at each sample's time.
+        let k = self.settings.horizon;
+        for i in 0..k {
+            let ti = i as f64 * self.settings.step + 1e-9;
+            let j = self.times.partition_point(|x| *x <= ti).saturating_sub(1).min(k - 1);
+            self.plan_out[i] = self.plan[j];
+        }
         self.plan_bounds.copy_from_slice(&self.rollout.bounds);
         self.plan_t = t;
         self.plan_valid = true;
@@ -891,7 +993,8 @@ impl Mpc {
         self.report.terminal = true;
         let b = self.rollout.bounds_at(m);
         let d = (self.end - m.sigma).max(1e-12);
-        let want = -m.sigma_d * m.sigma_d / (2.0 * d);
+        // σ̈ = −σ̇²/(2d) stops the reference on σ_f (at rest: nothing left to do).
+        let want = if m.sigma_d > 1e-6 { -m.sigma_d * m.sigma_d / (2.0 * d) } else { 0.0 };
         let (u, status) = if b.admissible {
             let u = want.clamp(b.lo, b.hi);
             (u, if u == want { CycleStatus::Ok } else { CycleStatus::Limited })
@@ -922,6 +1025,7 @@ impl Mpc {
         if fb != Fallback::ShiftedPlan {
             self.plan_valid = false;
             self.plan.fill(u);
+            self.plan_out.fill(u);
             self.plan_t = t;
         }
         self.u_applied = u;
@@ -971,7 +1075,7 @@ impl PathController for Mpc {
     }
 
     fn plan(&self) -> (&[f64], f64) {
-        (&self.plan, self.settings.step)
+        (&self.plan_out, self.settings.step)
     }
 
     fn model_estimate(&self) -> Option<ModelEstimate<'_>> {

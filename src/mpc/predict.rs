@@ -36,6 +36,7 @@ use crate::plan::PathSamples;
 use nalgebra::{DVector, Vector3};
 use std::sync::Arc;
 
+
 /// The path's maximum-velocity curve (the model's, from the planner's samples) per interval.
 #[derive(Debug, Clone)]
 pub struct PathTable {
@@ -73,12 +74,21 @@ pub struct Correction {
     pub kappa: f64,
     /// Per-joint torque the model lacks \[N m\].
     pub w: Vec<f64>,
+    /// Per-joint viscous friction the model lacks \[N m s/rad\] (its torque `b q̇` adds to `w`).
+    pub viscous: Vec<f64>,
 }
 
 impl Correction {
-    /// The model itself (κ = 1, w = 0) for `n` joints.
+    /// The model itself (κ = 1, w = 0, no extra friction) for `n` joints.
     pub fn none(n: usize) -> Self {
-        Self { kappa: 1.0, w: vec![0.0; n] }
+        Self { kappa: 1.0, w: vec![0.0; n], viscous: vec![0.0; n] }
+    }
+
+    /// The extra torque at joint speeds `qd`, into `out`.
+    pub fn torque(&self, qd: &[f64], out: &mut [f64]) {
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = self.w[i] + self.viscous[i] * qd[i];
+        }
     }
 }
 
@@ -88,13 +98,13 @@ impl Correction {
 pub struct Rollout {
     imp: Impedance,
     env: Environment,
-    /// Force-sensor time constant \[s\] (0: no filter).
-    force_filter: f64,
     n: usize,
     /// Stages.
     pub k: usize,
-    /// Stage length \[s\].
-    pub h: f64,
+    /// Stage lengths \[s\] (`k`).
+    pub steps: Vec<f64>,
+    /// The force sensor's decay over each stage.
+    decays: Vec<f64>,
     tau_lo: Vec<f64>,
     tau_hi: Vec<f64>,
     /// The robot as the prediction believes it is.
@@ -131,21 +141,23 @@ pub struct Rollout {
     pub event_dtau_dsigma_d: Vec<f64>,
     qe: DVector<f64>,
     qde: DVector<f64>,
+    w_eff: Vec<f64>,
 }
 
 impl Rollout {
-    /// For `k` stages of `h` seconds; `tau_max` symmetric limits. No sensitivities until a
-    /// path is given ([`Rollout::with_path`]).
-    pub fn new(imp: Impedance, env: Environment, force_filter: f64, tau_max: &[f64], k: usize, h: f64) -> Self {
+    /// For stages of the lengths `steps` \[s\]; `tau_max` symmetric limits. No sensitivities
+    /// until a path is given ([`Rollout::with_path`]).
+    pub fn new(imp: Impedance, env: Environment, force_filter: f64, tau_max: &[f64], steps: &[f64]) -> Self {
         let n = tau_max.len();
+        let k = steps.len();
         let z = || DVector::zeros(n);
         Self {
             imp,
             env,
-            force_filter,
             n,
             k,
-            h,
+            steps: steps.to_vec(),
+            decays: steps.iter().map(|h| if force_filter > 0.0 { (-h / force_filter).exp() } else { 0.0 }).collect(),
             tau_lo: tau_max.iter().map(|t| -t).collect(),
             tau_hi: tau_max.to_vec(),
             correction: Correction::none(n),
@@ -169,6 +181,7 @@ impl Rollout {
             event_dtau_dsigma_d: vec![0.0; k * n],
             qe: z(),
             qde: z(),
+            w_eff: vec![0.0; n],
         }
     }
 
@@ -204,14 +217,15 @@ impl Rollout {
     /// `sensitivities` (and a path) also `∂τ/∂σ`, `∂τ/∂σ̇` per stage. Returns `false` when the
     /// prediction leaves the finite numbers (the caller falls back). Allocation-free.
     pub fn run(&mut self, m0: &Measured, u: &[f64], sensitivities: bool) -> bool {
-        let (n, h) = (self.n, self.h);
+        let n = self.n;
         self.q.as_mut_slice().copy_from_slice(m0.q);
         self.qd.as_mut_slice().copy_from_slice(m0.qd);
         let mut force = m0.force;
         self.sigma[0] = m0.sigma;
         self.sigma_d[0] = m0.sigma_d;
-        let decay = if self.force_filter > 0.0 { (-h / self.force_filter).exp() } else { 0.0 };
         for k in 0..self.k {
+            let h = self.steps[k];
+            let decay = self.decays[k];
             let (s, v, uk) = (self.sigma[k], self.sigma_d[k], u[k]);
             self.imp.affine(s, v, self.q.as_slice(), self.qd.as_slice(), &force);
             let r = k * n..(k + 1) * n;
@@ -221,8 +235,9 @@ impl Rollout {
                 acceleration_bounds(self.imp.beta1.as_slice(), self.imp.beta2.as_slice(), &self.tau_lo, &self.tau_hi);
             let dev = self.imp.deviation;
             let f_env: Vector3<f64> = self.env.force(&dev.tool, &dev.tool_velocity);
-            let c = &self.correction;
-            self.imp.plant_acceleration(uk, &force, &f_env, c.kappa, &c.w, self.qdd.as_mut_slice());
+            self.correction.torque(self.qd.as_slice(), &mut self.w_eff);
+            let kappa = self.correction.kappa;
+            self.imp.plant_acceleration(uk, &force, &f_env, kappa, &self.w_eff, self.qdd.as_mut_slice());
             if sensitivities && self.path.is_some() {
                 self.sensitivities(k, &force, uk);
             }
@@ -250,18 +265,19 @@ impl Rollout {
     /// σ̇)` clamped to the stage's instantaneous bounds at its predicted state (the smaller
     /// bound when they are inadmissible) — instantaneous PVC along the horizon — into `u`.
     /// Returns `false` when the prediction leaves the finite numbers. Allocation-free.
-    pub fn run_greedy(&mut self, m0: &Measured, u: &mut [f64], mut desired: impl FnMut(f64, f64) -> f64) -> bool {
-        let (n, h) = (self.n, self.h);
+    pub fn run_greedy(&mut self, m0: &Measured, u: &mut [f64], mut desired: impl FnMut(f64, f64, f64) -> f64) -> bool {
+        let n = self.n;
         self.q.as_mut_slice().copy_from_slice(m0.q);
         self.qd.as_mut_slice().copy_from_slice(m0.qd);
         let mut force = m0.force;
         let (mut s, mut v) = (m0.sigma, m0.sigma_d);
-        let decay = if self.force_filter > 0.0 { (-h / self.force_filter).exp() } else { 0.0 };
-        for uk in u.iter_mut().take(self.k) {
+        for (k, uk) in u.iter_mut().enumerate().take(self.k) {
+            let h = self.steps[k];
+            let decay = self.decays[k];
             self.imp.affine(s, v, self.q.as_slice(), self.qd.as_slice(), &force);
             let b =
                 acceleration_bounds(self.imp.beta1.as_slice(), self.imp.beta2.as_slice(), &self.tau_lo, &self.tau_hi);
-            let want = desired(s, v);
+            let want = desired(s, v, h);
             let mut a = if b.admissible { want.clamp(b.lo, b.hi) } else { b.lo.min(b.hi) };
             if !a.is_finite() {
                 a = 0.0;
@@ -272,8 +288,9 @@ impl Rollout {
             *uk = a;
             let dev = self.imp.deviation;
             let f_env: Vector3<f64> = self.env.force(&dev.tool, &dev.tool_velocity);
-            let c = &self.correction;
-            self.imp.plant_acceleration(a, &force, &f_env, c.kappa, &c.w, self.qdd.as_mut_slice());
+            self.correction.torque(self.qd.as_slice(), &mut self.w_eff);
+            let kappa = self.correction.kappa;
+            self.imp.plant_acceleration(a, &force, &f_env, kappa, &self.w_eff, self.qdd.as_mut_slice());
             for i in 0..n {
                 let acc = self.qdd[i];
                 self.q[i] += h * self.qd[i] + 0.5 * h * h * acc;
@@ -295,7 +312,7 @@ impl Rollout {
     fn event(&mut self, k: usize, force: &Vector3<f64>, u: f64, sensitivities: bool) {
         self.event_fraction[k] = f64::NAN;
         let Some((_, breaks)) = &self.path else { return };
-        let (s, v, h, n) = (self.sigma[k], self.sigma_d[k], self.h, self.n);
+        let (s, v, h, n) = (self.sigma[k], self.sigma_d[k], self.steps[k], self.n);
         let s1 = s + h * v + 0.5 * h * h * u;
         let next = breaks.partition_point(|b| *b <= s);
         let Some(&b) = breaks.get(next).filter(|b| **b <= s1) else { return };

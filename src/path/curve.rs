@@ -50,14 +50,16 @@ pub enum Segment {
 }
 
 impl Segment {
-    fn length(&self) -> f64 {
+    /// Arc length \[m\].
+    pub fn length(&self) -> f64 {
         match self {
             Segment::Line { length, .. } => *length,
             Segment::Arc { radius, sweep, .. } => radius * sweep,
         }
     }
 
-    fn eval(&self, s: f64) -> CurvePoint {
+    /// Point and derivatives at arc length `s` from the segment's start.
+    pub fn eval(&self, s: f64) -> CurvePoint {
         match self {
             Segment::Line { start, dir, .. } => {
                 CurvePoint { p: start + dir * s, d1: *dir, d2: Vector3::zeros(), d3: Vector3::zeros() }

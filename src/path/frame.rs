@@ -6,10 +6,15 @@
 //! * [`FrameNormal::Surface`] — a curve on a surface with unit normal `n_s` (a wall, a
 //!   table): `n = n_s`, `b = t × n_s`.
 //!
-//! Both are right-handed orthonormal frames when `t ⟂ p` (resp. `t ⟂ n_s`).
+//! Both are right-handed orthonormal frames when `t ⟂ p` (resp. `t ⟂ n_s`). A curve of lines
+//! and arcs that leaves the plane ⟂ `p` (a segment along `p`, an arc in another plane) gets the
+//! rotation-minimising frame instead ([`Transported`]): the normal is parallel-transported
+//! along the curve from `n_0 = p × t_0` (another world axis when `t_0 ∥ p`), so the frame is
+//! orthonormal everywhere and never degenerates; on a curve in the plane ⟂ `p` it equals the
+//! `InPlane` frame.
 
-use super::curve::CurvePoint;
-use nalgebra::{Matrix3, Vector3};
+use super::curve::{CurvePoint, Piecewise, Segment};
+use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
 
 /// How the normal of the path frame is chosen.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -45,5 +50,71 @@ impl PathFrame {
         };
         let m = |c: [Vector3<f64>; 3]| Matrix3::from_columns(&c);
         Self { r: m(cols[0]), dr: m(cols[1]), ddr: m(cols[2]) }
+    }
+}
+
+/// The rotation-minimising frame along lines and arcs: constant along a line, turning about the
+/// arc's axis `w` at the rate `1/r` along an arc (`R(σ) = Rot(w, σ/r) R_k`, `R' = [w]× R / r`,
+/// `R'' = [w]×² R / r²`), continuous at the (tangent-continuous) joints.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Transported {
+    starts: Vec<f64>,
+    /// The frame at each segment's start.
+    frames: Vec<Matrix3<f64>>,
+    /// Per segment: the arc's unit axis and curvature `1/r` (`None`: a line).
+    turn: Vec<Option<(Vector3<f64>, f64)>>,
+}
+
+impl Transported {
+    /// Whether `curve` leaves the plane ⟂ `p` (then the `InPlane` frame degenerates).
+    pub fn needed(curve: &Piecewise, p: &Vector3<f64>) -> bool {
+        curve.segments().iter().any(|seg| match seg {
+            Segment::Line { dir, .. } => dir.dot(p).abs() > 1e-9,
+            Segment::Arc { u, v, .. } => u.dot(p).abs() > 1e-9 || v.dot(p).abs() > 1e-9,
+        })
+    }
+
+    /// The frame along `curve`, its normal at the start `p × t_0` (normalised; when the start
+    /// tangent is within 25° of `p`, the world axis least aligned with it takes `p`'s place).
+    pub fn new(curve: &Piecewise, p: &Vector3<f64>) -> Self {
+        let segs = curve.segments();
+        let t0 = segs.first().map_or(Vector3::x(), |s| s.eval(0.0).d1);
+        let mut up = *p;
+        if up.cross(&t0).norm() < 0.42 {
+            let axes = [Vector3::x(), Vector3::y(), Vector3::z()];
+            up = axes.into_iter().min_by(|a, b| a.dot(&t0).abs().total_cmp(&b.dot(&t0).abs())).unwrap_or(*p);
+        }
+        let n0 = up.cross(&t0).normalize();
+        let mut r = Matrix3::from_columns(&[t0, n0, t0.cross(&n0)]);
+        let (mut starts, mut frames, mut turn) = (Vec::new(), Vec::new(), Vec::new());
+        let mut at = 0.0;
+        for seg in segs {
+            starts.push(at);
+            frames.push(r);
+            at += seg.length();
+            match seg {
+                Segment::Line { .. } => turn.push(None),
+                Segment::Arc { u, v, radius, sweep, .. } => {
+                    let w = u.cross(v).normalize();
+                    turn.push(Some((w, 1.0 / radius)));
+                    r = Rotation3::from_axis_angle(&Unit::new_unchecked(w), *sweep) * r;
+                }
+            }
+        }
+        Self { starts, frames, turn }
+    }
+
+    /// The frame at arc length `s` (the end segments extended beyond the ends).
+    pub fn at(&self, s: f64) -> PathFrame {
+        let k = self.starts.partition_point(|x| *x <= s).saturating_sub(1);
+        let r0 = self.frames[k];
+        match self.turn[k] {
+            None => PathFrame { r: r0, dr: Matrix3::zeros(), ddr: Matrix3::zeros() },
+            Some((w, kappa)) => {
+                let r = Rotation3::from_axis_angle(&Unit::new_unchecked(w), (s - self.starts[k]) * kappa) * r0;
+                let wx = w.cross_matrix();
+                PathFrame { r, dr: wx * r * kappa, ddr: wx * wx * r * (kappa * kappa) }
+            }
+        }
     }
 }

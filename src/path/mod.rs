@@ -20,7 +20,7 @@ mod spline;
 mod table;
 
 pub use curve::{Curve, CurvePoint, Piecewise, Sampled, Segment};
-pub use frame::{FrameNormal, PathFrame};
+pub use frame::{FrameNormal, PathFrame, Transported};
 pub use ik::{rotation_log, CartesianJointPath, IkSolver, TaskSpace, IK_TOLERANCE};
 pub use spline::{CubicSpline, EndCondition, JointLinear, JointSpline};
 pub use table::TabulatedPath;

@@ -75,8 +75,14 @@ pub fn impedance_for(task: &Task) -> Result<(Impedance, Vec<f64>), String> {
         }
     };
     let q0 = start_joints(task);
-    let imp = Impedance::new(task.model.clone(), curve, normal, impedance_settings(task), &q0)
-        .map_err(|e| format!("{}: {e}", task.file.display()))?;
+    let err = |e: crate::impedance::ImpedanceError| format!("{}: {e}", task.file.display());
+    let mut imp = Impedance::new(task.model.clone(), curve, normal, impedance_settings(task), &q0).map_err(err)?;
+    if imp.redundant() {
+        // The null space follows the planned joint path (tabulated: the law evaluates it
+        // every cycle).
+        let path = Arc::new(TabulatedPath::new(task.path.as_ref(), crate::robust::PATH_SEGMENTS));
+        imp = imp.with_posture(path).map_err(err)?;
+    }
     Ok((imp, q0))
 }
 
@@ -141,7 +147,11 @@ pub fn policy_for(task: &Task, policy: Option<InadmissiblePolicy>) -> Inadmissib
 /// # Errors
 /// A message for invalid settings or when the path samples or OSQP cannot be set up.
 pub fn mpc_for(task: &Task, plan: &Plan, impedance: Impedance, policy: InadmissiblePolicy) -> Result<Mpc, String> {
-    let settings = mpc_settings(task)?;
+    let mut settings = mpc_settings(task)?;
+    if settings.first_step == 0.0 {
+        // The first stage is the control period (no longer than the longest stage).
+        settings.first_step = task.period().min(settings.step);
+    }
     // The caps use the full limits (the controller enforces them; `torque_fraction` is the
     // offline plan's headroom).
     let samples = PathSamples::with_breakpoints(&task.model, task.path.as_ref(), &task.limits, settings.mvc_grid)

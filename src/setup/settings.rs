@@ -17,6 +17,7 @@ pub fn impedance_settings(task: &Task) -> ImpedanceSettings {
     s.normal_offset = imp.normal_offset;
     s.rotational_stiffness = imp.rotational_stiffness;
     s.null_damping = imp.null_damping;
+    s.null_stiffness = imp.null_stiffness;
     s
 }
 
@@ -31,14 +32,15 @@ pub fn mpc_settings(task: &Task) -> Result<MpcSettings, String> {
         ($($f:ident => $g:ident),*) => { $( if let Some(v) = c.$f { s.$g = v; } )* };
     }
     set!(horizon => horizon, step_s => step, w_speed => w_speed, w_input => w_input, w_rate => w_rate,
-        slack_penalty => slack_penalty, slack_quadratic => slack_quadratic, inertia_margin => inertia_margin,
+        slack_penalty => slack_penalty, slack_quadratic => slack_quadratic, inertia_margin => inertia_margin, torque_margin => torque_margin,
         mvc_margin => mvc_margin, max_sqp_iterations => max_sqp_iterations, sqp_tolerance => sqp_tolerance,
         eps_abs => eps_abs, eps_rel => eps_rel, max_qp_iterations => max_qp_iterations,
         rho_interval => rho_interval, osqp_scaling => osqp_scaling, osqp_rho => osqp_rho,
         accept_residual => accept_residual, mvc_grid => mvc_grid, w_progress => w_progress,
         cap_margin => cap_margin, linearization => linearization, qp_solver => qp_solver,
         ipm_iterations => ipm_iterations, torque_rows => torque_rows, estimate => estimate,
-        estimate_time_s => estimate_time_s);
+        estimate_time_s => estimate_time_s, first_step_s => first_step, step_growth => step_growth,
+        cap_torque_margin => cap_torque_margin);
     s.time_budget_us = c.time_budget_us.or(s.time_budget_us);
     s.validate().map_err(|e| format!("{}: [controller]: {e}", task.file.display()))?;
     Ok(s)

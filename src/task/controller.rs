@@ -80,6 +80,18 @@ pub struct ControllerSection {
     /// MPC: extra share of the inertial torque counted at predicted stages.
     #[serde(default)]
     pub inertia_margin: Option<f64>,
+    /// MPC: share of the torque limits the caps keep free where they cannot brake.
+    #[serde(default)]
+    pub cap_torque_margin: Option<f64>,
+    /// MPC: first stage length \[s\] (0 or absent: the control period).
+    #[serde(default)]
+    pub first_step_s: Option<f64>,
+    /// MPC: growth factor of consecutive stage lengths.
+    #[serde(default)]
+    pub step_growth: Option<f64>,
+    /// MPC: fraction of the torque limits kept free at the predicted stages.
+    #[serde(default)]
+    pub torque_margin: Option<f64>,
     /// MPC: share of the maximum-velocity-curve speed kept free.
     #[serde(default)]
     pub mvc_margin: Option<f64>,

@@ -271,6 +271,9 @@ pub struct ImpedanceSection {
     /// Null-space joint damping of redundant arms \[1/s\].
     #[serde(default = "null_damping")]
     pub null_damping: f64,
+    /// Null-space posture stiffness of redundant arms towards the planned joint path \[1/s²\].
+    #[serde(default = "null_stiffness")]
+    pub null_stiffness: f64,
 }
 
 fn rot_stiffness() -> f64 {
@@ -278,6 +281,9 @@ fn rot_stiffness() -> f64 {
 }
 fn null_damping() -> f64 {
     10.0
+}
+fn null_stiffness() -> f64 {
+    25.0
 }
 
 fn stiffness() -> Vec<f64> {
@@ -296,6 +302,7 @@ impl Default for ImpedanceSection {
             normal_offset: 0.0,
             rotational_stiffness: rot_stiffness(),
             null_damping: null_damping(),
+            null_stiffness: null_stiffness(),
         }
     }
 }

@@ -215,6 +215,9 @@ pub(super) fn rest(raw: &TaskFile) -> Check {
     if !(imp.null_damping >= 0.0 && imp.null_damping.is_finite()) {
         return bad("impedance.null_damping", "must be finite and ≥ 0".into());
     }
+    if !(imp.null_stiffness >= 0.0 && imp.null_stiffness.is_finite()) {
+        return bad("impedance.null_stiffness", "must be finite and ≥ 0".into());
+    }
     if !(r.max_time_s > 0.0 && r.max_time_s.is_finite()) {
         return bad("rates.max_time_s", format!("must be positive, got {}", r.max_time_s));
     }
