@@ -1,7 +1,9 @@
 //! Writes MPC problems from a closed-loop run as JSON, for the CasADi + IPOPT comparison
-//! (`benches/casadi_mpc.py`): every `--every` cycles, the measured state, the warm start,
-//! the QP data (reference speeds, speed caps, scales, weights), pathvel's first input and
-//! its solve time. Usage: `cargo run --release --example mpc_states -- TASK [EVERY] > FILE`.
+//! (`benches/casadi_mpc.py`): every `EVERY` cycles, the measured state, the model correction,
+//! the stage lengths and scales, the QP pathvel solved (objective blocks and rows in its scaled
+//! variables, the torque rows marked — the comparison replaces them by the nonlinear torques),
+//! the linearisation inputs, pathvel's plan, first input and solve time.
+//! Usage: `cargo run --release --example mpc_states -- TASK [EVERY] > FILE`.
 
 use pathvel::control::{Command, PathController};
 use pathvel::setup::{impedance_for, mpc_for, Scenario};
@@ -38,14 +40,40 @@ fn main() {
         PathController::step(&mut mpc, t, &m, &mut cmd);
         let us = start.elapsed().as_secs_f64() * 1e6;
         let r = *mpc.report();
-        if k % every == 0 && r.fallback.is_none() && k > 0 {
-            let d = mpc.qp_data();
+        if k % every == 0 && r.fallback.is_none() && !r.terminal && k > 0 {
+            let qp = mpc.ocp();
+            let stages: Vec<_> = qp
+                .stages
+                .iter()
+                .enumerate()
+                .map(|(j, st)| {
+                    let rows: Vec<_> = st
+                        .rows
+                        .iter()
+                        .enumerate()
+                        .map(|(i, row)| {
+                            json!({
+                                "cx": row.cx.as_slice(), "cu": row.cu, "b": row.b,
+                                "soft": row.soft.map(|p| [p.linear, p.quadratic]), "torque": i < mpc.torque_rows(j),
+                            })
+                        })
+                        .collect();
+                    json!({
+                        "a": st.a.transpose().as_slice(), "b": st.b.as_slice(), "c": st.c.as_slice(),
+                        "hxx": st.hxx.transpose().as_slice(), "gx": st.gx.as_slice(), "huu": st.huu,
+                        "hux": st.hux.as_slice(), "gu": st.gu, "rows": rows,
+                    })
+                })
+                .collect();
+            let c = mpc.correction();
             out.push(json!({
                 "t": t, "sigma": m.sigma, "sigma_dot": m.sigma_d, "q": m.q, "q_dot": m.qd,
                 "force": [m.force.x, m.force.y, m.force.z], "u_prev": u_prev,
-                "warm_start": mpc.warm_start_inputs(), "v_ref": d.v_ref, "cap": d.cap, "u_scale": d.u_scale,
-                "sigma_f": d.sigma_f, "u0": cmd.sigma_dd, "plan": mpc.plan(), "bounds": [cmd.bounds.lo, cmd.bounds.hi],
-                "solve_us": us, "sqp_iterations": r.sqp_iterations, "qp_iterations": r.qp_iterations,
+                "kappa": c.kappa, "w": c.w, "viscous": c.viscous,
+                "stage_lengths": mpc.stage_lengths(), "u_scale": mpc.u_scale(), "x0": qp.x0.as_slice(),
+                "linearised_at": mpc.warm_start_inputs(), "stages": stages,
+                "u0": cmd.sigma_dd, "plan": mpc.plan(), "solve_us": us,
+                "sqp_iterations": r.sqp_iterations, "qp_iterations": r.qp_iterations,
             }));
         }
         u_prev = cmd.sigma_dd;
@@ -57,9 +85,9 @@ fn main() {
         sc.robot.integrate(cmd.sigma_dd, dt);
     }
     let doc = json!({
-        "task": task.name, "horizon": s.horizon, "step": s.step, "w_speed": s.w_speed, "w_input": s.w_input,
-        "w_rate": s.w_rate, "slack_penalty": s.slack_penalty, "slack_quadratic": s.slack_quadratic,
-        "inertia_margin": s.inertia_margin, "tau_max": task.limits.torque, "states": out,
+        "task": task.name, "horizon": s.horizon, "step": s.step, "w_progress": s.w_progress, "w_speed": s.w_speed,
+        "w_input": s.w_input, "w_rate": s.w_rate, "slack_penalty": s.slack_penalty,
+        "slack_quadratic": s.slack_quadratic, "tau_max": task.limits.torque, "states": out,
     });
     println!("{}", serde_json::to_string_pretty(&doc).expect("json"));
 }

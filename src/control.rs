@@ -366,6 +366,8 @@ pub struct ModelEstimate<'a> {
     pub inertia_scale: f64,
     /// Per-joint torque the model lacks \[N m\].
     pub disturbance: &'a [f64],
+    /// Per-joint viscous friction the model lacks \[N m s/rad\] (empty when not estimated).
+    pub viscous: &'a [f64],
 }
 
 /// A path-velocity controller: one decision per control cycle, deterministic, synchronous.

@@ -186,3 +186,45 @@ fn decelerate_policy_is_named_and_selectable() {
     }
     assert!(found > 20, "{found} inadmissible states sampled");
 }
+
+/// The two policies in closed loop, on a task where PVC meets crossed bounds (`σ̈_min > σ̈_max`:
+/// the UR5 arc, at a dip of the maximum-velocity curve): `decelerate` commands the smaller bound
+/// at every such cycle, `least_violation` a σ̈ between the crossed bounds (where the worst
+/// violation is least) — different trajectories, and least violation violates less. (On
+/// `inadmissible_2link` PVC never meets crossed bounds — its inadmissible cycles are the end
+/// approach, where both policies stop on the path — so there the two runs coincide.)
+#[test]
+fn inadmissible_policies_do_what_they_say() {
+    let rel = "models/tasks/arc_ur5.toml";
+    let mut summaries = Vec::new();
+    let mut commands = Vec::new();
+    for policy in [InadmissiblePolicy::LeastViolation, InadmissiblePolicy::Decelerate] {
+        let mut sc = Scenario::new(task(rel), ControllerKind::Pvc, Some(policy)).unwrap();
+        let log = sc.run(None);
+        let mut crossed = 0;
+        for k in 0..log.cycles() {
+            let (u, lo, hi) = (log.sigma_dd[k], log.lo[k], log.hi[k]);
+            if log.status[k] != CycleStatus::Inadmissible || lo <= hi {
+                continue;
+            }
+            crossed += 1;
+            match policy {
+                InadmissiblePolicy::Decelerate => assert_eq!(u, hi, "t = {}: decelerate takes σ̈_max", log.t[k]),
+                InadmissiblePolicy::LeastViolation => {
+                    assert!(u > hi && u < lo, "t = {}: {u} between the crossed bounds [{hi}, {lo}]", log.t[k])
+                }
+            }
+        }
+        assert!(crossed >= 3, "{policy}: {crossed} cycles with crossed bounds");
+        commands.push(log.sigma_dd.clone());
+        summaries.push(sc.summarize(&log));
+    }
+    let differ = commands[0].iter().zip(&commands[1]).filter(|(a, b)| (*a - *b).abs() > 1e-6).count();
+    assert!(differ > 10, "the trajectories differ ({differ} cycles)");
+    assert!(
+        summaries[0].max_torque_violation_nm < summaries[1].max_torque_violation_nm,
+        "least violation {} N m, decelerate {} N m",
+        summaries[0].max_torque_violation_nm,
+        summaries[1].max_torque_violation_nm
+    );
+}

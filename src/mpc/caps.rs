@@ -27,7 +27,7 @@ pub struct CapMargins {
 
 /// Where the boundary of the controllable set can brake by less than this share of
 /// [`CapMargins::accel`] (or its σ̈ interval is that narrow), the torque margin applies.
-pub const FORCED: f64 = 0.1;
+pub const FORCED: f64 = 0.05;
 
 /// The κ of the family (the estimate is clamped to `[0.7, 1.5]`).
 pub const KAPPAS: [f64; 9] = [0.7, 0.85, 1.0, 1.05, 1.1, 1.2, 1.3, 1.4, 1.5];

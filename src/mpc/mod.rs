@@ -192,14 +192,14 @@ impl Default for MpcSettings {
             w_progress: 1.0,
             w_speed: 0.0,
             w_input: 1e-4,
-            w_rate: 1e-3,
+            w_rate: 5e-3,
             slack_penalty: 1000.0,
             slack_quadratic: 100.0,
             inertia_margin: 0.0,
             torque_margin: 0.0,
             mvc_margin: 0.0,
-            cap_margin: 0.02,
-            cap_torque_margin: 0.06,
+            cap_margin: 0.015,
+            cap_torque_margin: 0.05,
             max_sqp_iterations: 1,
             sqp_tolerance: 0.0,
             time_budget_us: None,
@@ -431,9 +431,10 @@ impl Mpc {
         let steps = settings.stage_lengths();
         let u_scale = nominal.max_accel().max(0.1);
         let margins = CapMargins { mvc: settings.mvc_margin, torque: settings.cap_torque_margin, accel: u_scale };
-        let caps = SpeedCaps::new(samples, tau_max, 0.0, margins).map_err(|e| MpcError::Solver(format!("caps: {e}")))?;
+        let caps =
+            SpeedCaps::new(samples, tau_max, 0.0, margins).map_err(|e| MpcError::Solver(format!("caps: {e}")))?;
         let estimator = Estimator::new(impedance.model().clone(), tau_max, settings.estimate_time_s);
-        let rollout = Rollout::new(impedance, env, force_filter, tau_max, &steps).with_path(path);
+        let rollout = Rollout::new(impedance, env, force_filter, tau_max, &steps).with_path(path, samples);
         let rows = 2 * settings.torque_rows.min(n) + 1 + OTHER_ROWS + EVENT_ROWS;
         let mut ocp = Ocp::new(k, rows);
         // x = (σ̂, v̂, p̂) with σ̂ = (σ − σ_0)/(h² U), v̂ = σ̇/(h U) (h the longest stage), p̂ the
@@ -546,6 +547,12 @@ impl Mpc {
         &self.ocp
     }
 
+    /// How many of stage `j`'s rows in [`Mpc::ocp`] are torque rows (they come first; the rest
+    /// are the speed, cap and position rows).
+    pub fn torque_rows(&self, j: usize) -> usize {
+        self.torque_count.get(j).copied().unwrap_or(0)
+    }
+
     /// The input scale `U` of the QP's variables \[m/s²\].
     pub fn u_scale(&self) -> f64 {
         self.u_scale
@@ -632,6 +639,10 @@ impl Mpc {
         let horizon_s = self.times[k];
         let reach = (m.sigma_d.max(self.caps.top_speed()) * 2.0 + 0.5 * us * horizon_s) * horizon_s;
         let end_in_reach = m.sigma + reach >= sf;
+        // σ̇ ≥ 0 can bind only where the plan may stop: the end in reach, or a cap in the
+        // horizon near zero (else the caps and the progress reward keep the speed positive).
+        let low_cap = self.cap[1..].iter().any(|c| *c < 0.05 * self.caps.top_speed());
+        let may_stop = end_in_reach || low_cap || m.sigma_d < 0.05 * self.caps.top_speed();
         // Slack penalties: torque rows in fractions of the limits, cap rows in scaled speed.
         let torque_pen = Penalty { linear: s.slack_penalty, quadratic: 2.0 * s.slack_quadratic };
         let speed_pen = |scale: f64| Penalty {
@@ -737,13 +748,20 @@ impl Mpc {
             // The next state x_{j+1} = (σ̂ + r v̂ + r² û/2, v̂ + r û): σ̇ ≥ 0, the caps (soft),
             // σ ≤ σ_f.
             let next_row = |cs: f64, cv: f64| (Vx::new(cs, cs * rj + cv, 0.0), 0.5 * cs * rj * rj + cv * rj);
-            let (cx, cu) = next_row(0.0, -1.0);
-            stage.push(cx, cu, 0.0);
+            if may_stop {
+                let (cx, cu) = next_row(0.0, -1.0);
+                stage.push(cx, cu, 0.0);
+            }
             let next = r.sigma[j + 1].clamp(s0, sf);
             let offsets: &[f64] = if j + 1 == k { &[0.0, -1.0, 1.0] } else { &[0.0] };
             for &o in offsets {
                 // Short of the end, where the boundary is still positive.
                 let at = (next + o * dk).clamp(s0, sf - 1e-4 * (sf - s0));
+                if o != 0.0 && at <= m.sigma {
+                    // A tangent behind the robot (a short horizon at the start) bounds nothing
+                    // ahead; where the boundary is zero there, it would hold the robot.
+                    continue;
+                }
                 let (b, db) = self.caps.b_and_slope(kappa, at);
                 if b > 1e-12 {
                     let cap = b.sqrt();
@@ -1082,6 +1100,7 @@ impl PathController for Mpc {
         self.settings.estimate.then(|| ModelEstimate {
             inertia_scale: self.estimator.correction.kappa,
             disturbance: &self.estimator.correction.w,
+            viscous: &self.estimator.correction.viscous,
         })
     }
 }

@@ -36,7 +36,6 @@ use crate::plan::PathSamples;
 use nalgebra::{DVector, Vector3};
 use std::sync::Arc;
 
-
 /// The path's maximum-velocity curve (the model's, from the planner's samples) per interval.
 #[derive(Debug, Clone)]
 pub struct PathTable {
@@ -64,6 +63,60 @@ impl PathTable {
         let (lo, hi) = (a.min(b), a.max(b));
         let cell = |x: f64| (((x - self.s0) / self.ds).floor().max(0.0) as usize).min(self.cells - 1);
         self.mvc[cell(lo)..=cell(hi)].iter().copied().fold(f64::INFINITY, f64::min)
+    }
+}
+
+/// The path dynamics of the model along the path, `τ = m(σ) σ̈ + c(σ) σ̇² + g(σ)` (the robot
+/// on the path, the planner's samples), differentiated along σ: the prediction's `∂τ/∂σ`
+/// without evaluating the law again (a robot moved along the path with its reference keeps its
+/// tracking error, so the law's torque changes like the path dynamics). One-sided at the
+/// path's breakpoints, where the curvature and so `c` jump; the Coulomb friction in `g` is a
+/// step where a joint reverses (no slope), so it is left out of `∂g/∂σ`.
+#[derive(Debug, Clone)]
+pub struct PathSlopes {
+    mid: Vec<f64>,
+    n: usize,
+    dm: Vec<f64>,
+    dc: Vec<f64>,
+    dg: Vec<f64>,
+}
+
+impl PathSlopes {
+    /// From the planner's samples (intervals not straddling the breakpoints `breaks`) and the
+    /// joints' Coulomb friction `coulomb` \[N m\] (the samples' `g` includes it).
+    pub fn new(samples: &PathSamples, breaks: &[f64], coulomb: &[f64]) -> Self {
+        let (cells, n) = (samples.intervals(), samples.n_dof);
+        let mid: Vec<f64> = (0..cells).map(|k| 0.5 * (samples.s[k] + samples.s[k + 1])).collect();
+        let crosses = |a: f64, b: f64| breaks.iter().any(|x| *x > a && *x < b);
+        let (mut dm, mut dc, mut dg) = (vec![0.0; cells * n], vec![0.0; cells * n], vec![0.0; cells * n]);
+        for k in 0..cells {
+            let lo = if k > 0 && !crosses(mid[k - 1], mid[k]) { k - 1 } else { k };
+            let hi = if k + 1 < cells && !crosses(mid[k], mid[k + 1]) { k + 1 } else { k };
+            if hi == lo {
+                continue;
+            }
+            let ds = mid[hi] - mid[lo];
+            let smooth_g = |j: usize, i: usize| {
+                let dq = samples.dq_mid[j];
+                samples.g[j] - coulomb[i] * dq.signum() * f64::from(dq != 0.0)
+            };
+            for i in 0..n {
+                let (a, b) = (lo * n + i, hi * n + i);
+                dm[k * n + i] = (samples.m[b] - samples.m[a]) / ds;
+                dc[k * n + i] = (samples.c[b] - samples.c[a]) / ds;
+                dg[k * n + i] = (smooth_g(b, i) - smooth_g(a, i)) / ds;
+            }
+        }
+        Self { mid, n, dm, dc, dg }
+    }
+
+    /// `∂τ/∂σ` per joint at `sigma` for the speed `v` and path acceleration `u`, into `out`.
+    pub fn slope(&self, sigma: f64, v: f64, u: f64, out: &mut [f64]) {
+        let k = self.mid.partition_point(|x| *x <= sigma).saturating_sub(1).min(self.mid.len() - 1);
+        for (i, o) in out.iter_mut().enumerate().take(self.n) {
+            let j = k * self.n + i;
+            *o = self.dm[j] * u + self.dc[j] * v * v + self.dg[j];
+        }
     }
 }
 
@@ -109,12 +162,12 @@ pub struct Rollout {
     tau_hi: Vec<f64>,
     /// The robot as the prediction believes it is.
     pub correction: Correction,
-    path: Option<(Arc<TabulatedPath>, Vec<f64>)>,
+    path: Option<(Arc<TabulatedPath>, Vec<f64>, PathSlopes)>,
+    slope: Vec<f64>,
     jp: JointPoint,
     q: DVector<f64>,
     qd: DVector<f64>,
     qdd: DVector<f64>,
-    qa: DVector<f64>,
     qda: DVector<f64>,
     /// σ at the stage starts, `k + 1` values.
     pub sigma: Vec<f64>,
@@ -162,11 +215,11 @@ impl Rollout {
             tau_hi: tau_max.to_vec(),
             correction: Correction::none(n),
             path: None,
+            slope: vec![0.0; n],
             jp: JointPoint::zeros(n),
             q: z(),
             qd: z(),
             qdd: z(),
-            qa: z(),
             qda: z(),
             sigma: vec![0.0; k + 1],
             sigma_d: vec![0.0; k + 1],
@@ -185,10 +238,13 @@ impl Rollout {
         }
     }
 
-    /// The joint path `q(σ)` the sensitivities move the robot along.
-    pub fn with_path(mut self, path: Arc<TabulatedPath>) -> Self {
+    /// The joint path `q(σ)` the sensitivities move the robot along, and the model's path
+    /// dynamics on it (`samples`, the planner's, for `∂τ/∂σ`).
+    pub fn with_path(mut self, path: Arc<TabulatedPath>, samples: &PathSamples) -> Self {
         let breaks = path.breakpoints();
-        self.path = Some((path, breaks));
+        let coulomb: Vec<f64> = self.imp.model().joints.iter().map(|j| j.friction.coulomb).collect();
+        let slopes = PathSlopes::new(samples, &breaks, &coulomb);
+        self.path = Some((path, breaks, slopes));
         self
     }
 
@@ -311,7 +367,7 @@ impl Rollout {
     /// `sensitivities` also its derivative along the speed there.
     fn event(&mut self, k: usize, force: &Vector3<f64>, u: f64, sensitivities: bool) {
         self.event_fraction[k] = f64::NAN;
-        let Some((_, breaks)) = &self.path else { return };
+        let Some((_, breaks, _)) = &self.path else { return };
         let (s, v, h, n) = (self.sigma[k], self.sigma_d[k], self.steps[k], self.n);
         let s1 = s + h * v + 0.5 * h * h * u;
         let next = breaks.partition_point(|b| *b <= s);
@@ -351,13 +407,13 @@ impl Rollout {
         }
         // Along the speed at the breakpoint (the robot's joint speed with the reference's), on
         // the segment after it.
-        let Some((path, _)) = &self.path else { return };
+        let Some((path, _, _)) = &self.path else { return };
         path.eval(after, &mut self.jp);
         let dv = 1e-6 * (1.0 + ve.abs());
         for i in 0..n {
             self.qda[i] = self.qde[i] + self.jp.dq[i] * dv;
         }
-        self.imp.affine(after, ve + dv, self.qe.as_slice(), self.qda.as_slice(), force);
+        self.imp.affine_speed(after, ve + dv, self.qda.as_slice(), force);
         for (j, i) in r.enumerate() {
             let t0 = self.event_beta1[i] * u + self.event_beta2[i];
             let t1 = self.imp.beta1[j] * u + self.imp.beta2[j];
@@ -365,41 +421,27 @@ impl Rollout {
         }
     }
 
-    /// `∂τ/∂σ` and `∂τ/∂σ̇` of stage `k` at its input `u` (the law's caches are overwritten: call
-    /// after the stage's own response is taken).
+    /// `∂τ/∂σ` (from the path dynamics, [`PathSlopes`]) and `∂τ/∂σ̇` (the law at the stage's
+    /// placements, speeds moved with the reference's) of stage `k` at its input `u` (the law's
+    /// caches are overwritten: call after the stage's own response is taken).
     fn sensitivities(&mut self, k: usize, force: &Vector3<f64>, u: f64) {
         let n = self.n;
         let (s, v) = (self.sigma[k], self.sigma_d[k]);
-        let ds = 1e-6 * (1.0 + s.abs());
-        let Some((path, breaks)) = &self.path else { return };
-        let path = path.clone();
-        // Along the path one-sided away from a breakpoint (curvature jumps are steps).
-        let next = breaks.partition_point(|b| *b <= s);
-        let dir = if breaks.get(next).is_some_and(|b| *b <= s + ds) { -1.0 } else { 1.0 };
+        let Some((path, _, slopes)) = &self.path else { return };
         path.eval(s, &mut self.jp);
+        slopes.slope(s, v, u, &mut self.slope);
         let r = k * n..(k + 1) * n;
-        let tau = |b1: &[f64], b2: &[f64], i: usize| b1[i] * u + b2[i];
-        // Along the speed first (the law still holds this stage's placements): the robot's joint
-        // speed with the reference's; β1 does not depend on speeds.
+        self.dtau_dsigma[r.clone()].copy_from_slice(&self.slope);
+        // Along the speed: the robot's joint speed with the reference's; β1 does not depend
+        // on speeds.
         let dv = 1e-6 * (1.0 + v.abs());
         for i in 0..n {
             self.qda[i] = self.qd[i] + self.jp.dq[i] * dv;
         }
         self.imp.affine_speed(s, v + dv, self.qda.as_slice(), force);
-        for (j, i) in r.clone().enumerate() {
-            let t0 = tau(&self.beta1, &self.beta2, i);
-            self.dtau_dsigma_d[i] = (self.beta1[i] * u + self.imp.beta2[j] - t0) / dv;
-        }
-        // Along the path: reference and robot move together.
-        let d = dir * ds;
-        for i in 0..n {
-            self.qa[i] = self.q[i] + self.jp.dq[i] * d;
-            self.qda[i] = self.qd[i] + self.jp.ddq[i] * v * d;
-        }
-        self.imp.affine(s + d, v, self.qa.as_slice(), self.qda.as_slice(), force);
         for (j, i) in r.enumerate() {
-            let t0 = tau(&self.beta1, &self.beta2, i);
-            self.dtau_dsigma[i] = (tau(self.imp.beta1.as_slice(), self.imp.beta2.as_slice(), j) - t0) / d;
+            let t0 = self.beta1[i] * u + self.beta2[i];
+            self.dtau_dsigma_d[i] = (self.beta1[i] * u + self.imp.beta2[j] - t0) / dv;
         }
     }
 

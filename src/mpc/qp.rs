@@ -26,7 +26,8 @@ pub struct QpSettings {
     pub max_iter: u32,
     /// Iterations between rho adaptations (fixed: deterministic).
     pub rho_interval: u32,
-    /// Ruiz scaling iterations (0: off).
+    /// Ruiz scaling iterations (0: off, the default: the OCP's variables are scaled already, and
+    /// Ruiz equilibration of its soft rows stalls OSQP).
     pub scaling: u32,
     /// Initial ADMM step rho.
     pub rho: f64,
@@ -36,7 +37,7 @@ pub struct QpSettings {
 
 impl Default for QpSettings {
     fn default() -> Self {
-        Self { eps_abs: 1e-6, eps_rel: 1e-6, max_iter: 4000, rho_interval: 25, scaling: 10, rho: 0.1, polish: false }
+        Self { eps_abs: 1e-6, eps_rel: 1e-6, max_iter: 4000, rho_interval: 25, scaling: 0, rho: 0.1, polish: false }
     }
 }
 
@@ -235,19 +236,48 @@ impl OsqpQp {
     }
 }
 
-/// Solves `qp` once with OSQP to high accuracy (polished): the reference the interior point
-/// is tested against. Returns states and inputs.
+/// Solves `qp` with OSQP as accurately as it gets (polished): the reference the interior point
+/// is tested against. Returns the inputs and the states they give.
 ///
 /// # Errors
 /// As [`OsqpQp::solve`], or the set-up error.
 pub fn reference_solve(qp: &Ocp) -> Result<(Vec<Vx>, Vec<f64>), String> {
     let m = qp.max_rows();
-    let settings =
-        QpSettings { eps_abs: 1e-8, eps_rel: 1e-8, max_iter: 1_000_000, polish: true, ..QpSettings::default() };
-    let mut s = OsqpQp::new(qp, m, &settings)?;
     let u0 = vec![0.0; qp.horizon()];
-    s.solve(qp, &u0).map_err(|e| format!("OSQP: {e:?}"))?;
-    Ok((s.x.clone(), s.inputs.clone()))
+    // ADMM stalls on some of these exact-penalty QPs at one setting and converges at another:
+    // several tolerances and ρ-adaptation intervals, each polished; the best objective among
+    // the solutions that hold the hard rows.
+    let mut best: Option<(f64, Vec<Vx>, Vec<f64>)> = None;
+    let mut last = String::from("no setting tried");
+    for (eps, rho_interval) in [(1e-6, 1000), (1e-6, 100), (1e-5, 25), (1e-5, 100)] {
+        let settings = QpSettings {
+            eps_abs: eps,
+            eps_rel: eps,
+            max_iter: 50_000,
+            polish: true,
+            rho_interval,
+            ..QpSettings::default()
+        };
+        let mut s = OsqpQp::new(qp, m, &settings)?;
+        // Judged on the states its inputs give (ADMM leaves a residual in the dynamics rows).
+        let mut x = vec![Vx::zeros(); qp.horizon() + 1];
+        match s.solve(qp, &u0) {
+            Ok(())
+                if {
+                    qp.simulate(&s.inputs, &mut x);
+                    qp.max_violation(&x, &s.inputs, false) <= 1e-4
+                } =>
+            {
+                let f = qp.objective(&x, &s.inputs);
+                if best.as_ref().is_none_or(|b| f < b.0) {
+                    best = Some((f, x, s.inputs.clone()));
+                }
+            }
+            Ok(()) => last = format!("OSQP at {eps:e}: hard rows violated"),
+            Err(e) => last = format!("OSQP at {eps:e}: {e:?}"),
+        }
+    }
+    best.map(|(_, x, u)| (x, u)).ok_or(last)
 }
 
 /// The triplets of `P` (upper triangle) and `A`, the linear cost and the bounds, always in the

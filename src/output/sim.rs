@@ -38,7 +38,18 @@ pub fn write_outputs(
             let _ = write!(csv, ",{what}_{}", i + 1);
         }
     }
-    csv.push_str(",fx,fy,fz,fx_meas,fy_meas,fz_meas,e_t,e_n,e_b,x,y,z,x_ref,y_ref,z_ref\n");
+    csv.push_str(",fx,fy,fz,fx_meas,fy_meas,fz_meas,e_t,e_n,e_b,x,y,z,x_ref,y_ref,z_ref");
+    // The controller's model correction (MPC), when it estimates one.
+    let estimated = log.inertia_scale.len() == log.cycles();
+    if estimated {
+        csv.push_str(",inertia_scale");
+        for what in ["disturbance", "viscous"] {
+            for i in 0..n {
+                let _ = write!(csv, ",{what}_{}", i + 1);
+            }
+        }
+    }
+    csv.push('\n');
     for k in 0..log.cycles() {
         let _ = write!(
             csv,
@@ -62,6 +73,14 @@ pub fn write_outputs(
         for v in [&log.force, &log.force_meas, &log.error, &log.tool, &log.reference] {
             for x in &v[3 * k..3 * k + 3] {
                 let _ = write!(csv, ",{x:.9}");
+            }
+        }
+        if estimated {
+            let _ = write!(csv, ",{:.9}", log.inertia_scale[k]);
+            for v in [&log.disturbance, &log.viscous] {
+                for x in log.row(v, k) {
+                    let _ = write!(csv, ",{x:.9}");
+                }
             }
         }
         csv.push('\n');

@@ -228,6 +228,9 @@ pub struct SimLog {
     pub inertia_scale: Vec<f64>,
     /// The controller's per-joint torque-disturbance estimate per cycle \[N m\] (empty when none).
     pub disturbance: Vec<f64>,
+    /// The controller's per-joint viscous-friction estimate per cycle \[N m s/rad\] (empty
+    /// when none).
+    pub viscous: Vec<f64>,
     /// Time the contact began, if it was uninterrupted until t = 0 (≤ 0; the settle phase).
     pub contact_since_start: Option<f64>,
     /// The path end was reached.
@@ -263,6 +266,7 @@ impl SimLog {
             reference: c(3),
             inertia_scale: c(1),
             disturbance: c(n),
+            viscous: c(n),
             contact_since_start: None,
             finished: false,
             finish_time: None,
@@ -388,6 +392,11 @@ impl ClosedLoop {
         if let Some(est) = controller.model_estimate() {
             log.inertia_scale.push(est.inertia_scale);
             log.disturbance.extend_from_slice(est.disturbance);
+            if est.viscous.len() == log.n {
+                log.viscous.extend_from_slice(est.viscous);
+            } else {
+                log.viscous.extend(std::iter::repeat_n(0.0, log.n));
+            }
         }
         if cmd.finished {
             log.finished = true;

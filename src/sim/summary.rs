@@ -86,6 +86,8 @@ pub struct ModelCorrection {
     pub disturbance_nm: Vec<f64>,
     /// κ over the run: smallest and largest estimate.
     pub inertia_scale_range: [f64; 2],
+    /// Per-joint viscous friction the model lacks \[N m s/rad\].
+    pub viscous_nm_s_per_rad: Vec<f64>,
 }
 
 /// Requested torque beyond its limit at cycle `k` (0 when within).
@@ -210,10 +212,11 @@ fn model_correction(log: &SimLog) -> Option<ModelCorrection> {
     let kappa = *log.inertia_scale.last()?;
     let n = log.n;
     let k = log.inertia_scale.len();
-    let disturbance_nm = log.disturbance.get((k - 1) * n..k * n).map(<[f64]>::to_vec).unwrap_or_default();
+    let last = |v: &[f64]| v.get((k - 1) * n..k * n).map(<[f64]>::to_vec).unwrap_or_default();
+    let (disturbance_nm, viscous_nm_s_per_rad) = (last(&log.disturbance), last(&log.viscous));
     let lo = log.inertia_scale.iter().copied().fold(f64::INFINITY, f64::min);
     let hi = log.inertia_scale.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    Some(ModelCorrection { inertia_scale: kappa, disturbance_nm, inertia_scale_range: [lo, hi] })
+    Some(ModelCorrection { inertia_scale: kappa, disturbance_nm, inertia_scale_range: [lo, hi], viscous_nm_s_per_rad })
 }
 
 /// Cycles before the finished one (the σ̈ the controller chose while moving).
