@@ -1,20 +1,25 @@
 #!/usr/bin/env python3
-"""Peer comparison: pathvel's MPC problem solved with CasADi + IPOPT.
+"""Peer comparison: pathvel's MPC problem solved as a nonlinear program with CasADi + IPOPT.
 
-The nonlinear OCP of one MPC cycle on the `wall_2link` task (docs/mathematics.md §7), written out
-independently here: the two-link arm's dynamics in closed form (uniform bars, Spong et al.
-§7.4.2 — the `two_link_planar` URDF), the Cartesian impedance law along the line in the path
-frame, the wall's spring–damper contact and the force sensor's low-pass, discretised exactly as
-pathvel does (σ exactly, the joints with the constant-acceleration rule, the filter exactly);
-the same normalised objective, the same soft torque limits (σ̈ slack, exact penalty), the same
-speed caps and path end — but the torques along the horizon as the nonlinear functions of the
-inputs they are (pathvel bounds each stage at its predicted state and re-linearises). IPOPT (exact Hessian by CasADi's AD) solves it from the same measured
-states and the same initial guess as pathvel's warm start; we compare the solve times and the
-first inputs.
+The OCP of one MPC cycle on the `wall_2link` task (docs/mathematics.md §7) with the torques along
+the horizon as the nonlinear functions of the inputs they are: the two-link arm's dynamics in
+closed form, written out independently here (uniform bars, Spong et al. §7.4.2 — the
+`two_link_planar` URDF), the Cartesian impedance law along the line in the path frame, the wall's
+spring–damper contact and the force sensor's low-pass, the model corrected as pathvel's estimate
+says (`κ M q̈ + κ n + w + b q̇ = τ + Jᵀ f`), rolled out on pathvel's graded stages exactly as
+pathvel discretises (σ exactly, the joints with the constant-acceleration rule, the filter
+exactly). Every joint's torque at every stage is bounded (soft, the same exact penalty in
+fractions of the limits) — pathvel linearises them along its rollout and keeps the tightest joint
+per side. The rest is pathvel's QP as exported by `examples/mpc_states.rs`: the same scaled state
+and input, the same quadratic objective (progress reward, input and rate penalties), the same
+speed, cap and position rows. IPOPT (exact Hessian by CasADi's AD) solves it from the same
+measured states, starting at pathvel's linearisation inputs; we compare the first inputs
+(projected onto the same instantaneous bounds), the objectives (the NLP's objective at pathvel's
+plan against IPOPT's optimum) and the solve times.
 
 Usage (the states come from a closed-loop run of pathvel's MPC):
 
-    cargo run --release --example mpc_states -- models/tasks/wall_2link.toml 100 > out/mpc_states.json
+    cargo run --release --example mpc_states -- models/tasks/wall_2link.toml 50 > out/mpc_states.json
     pip install casadi numpy
     python3 benches/casadi_mpc.py out/mpc_states.json
 
@@ -35,14 +40,13 @@ K_IMP = np.array([750.0, 30.0])
 M_IMP = np.array([1.0, 1.0])
 D_IMP = 2.0 * np.sqrt(K_IMP * M_IMP)
 WALL_X, WALL_K, WALL_D = 1.1533333333333333, 5.0, 1.0
-T_FILTER = 0.005
 START = np.array([1.2, -0.4])
 TANGENT = np.array([0.0, 1.0])
 NORMAL = np.array([-1.0, 0.0])  # sign irrelevant: the impedance is diagonal in (t, n)
 
 
 def arm(q, qd):
-    """M(q), C(q, q̇) q̇, tool x, J, J̇ q̇ of the planar 2R arm (horizontal: no gravity)."""
+    """M(q), n(q, q̇) = C(q, q̇) q̇, tool x, J, J̇ q̇ of the planar 2R arm (horizontal: no gravity)."""
     c2, s2 = ca.cos(q[1]), ca.sin(q[1])
     m11 = 2 * IZ + M * LC**2 + M * (L1**2 + LC**2 + 2 * L1 * LC * c2)
     m12 = IZ + M * (LC**2 + L1 * LC * c2)
@@ -64,8 +68,9 @@ def arm(q, qd):
     return mass, cqd, x, jac, jdqd
 
 
-def closed_loop(sigma, sigma_d, q, qd, force, u):
-    """Torque of the impedance law and the model's joint accelerations under it."""
+def closed_loop(sigma, sigma_d, q, qd, force, u, kappa, w_eff):
+    """Torque of the impedance law (on the model, compensating the measured force) and the
+    joint accelerations of the corrected robot under it, with the wall's force."""
     mass, cqd, x, jac, jdqd = arm(q, qd)
     r = np.column_stack([TANGENT, NORMAL])
     e = x - (START + TANGENT * sigma)
@@ -78,91 +83,137 @@ def closed_loop(sigma, sigma_d, q, qd, force, u):
     p = x[0] - WALL_X
     pd = (jac @ qd)[0]
     f_env = ca.vertcat(-ca.fmax(0, WALL_K * p + WALL_D * pd) * (p > 0), 0)
-    qdd = qdd_star + ca.solve(mass, jac.T @ (f_env - force))
+    # κ M q̈ + κ n + w_eff = τ + Jᵀ f_env  ⇔  q̈ = (q̈* + M⁻¹((1 − κ) n − w_eff + Jᵀ(f_env − F))) / κ
+    qdd = (qdd_star + ca.solve(mass, (1 - kappa) * cqd - w_eff + jac.T @ (f_env - force))) / kappa
     return tau, qdd, f_env
 
 
-def build(doc):
-    """The OCP as a CasADi NLP with parameters for the measured state and the data."""
-    k, h = doc["horizon"], doc["step"]
+def build(doc, st):
+    """The NLP of one state: variables (û, torque slacks, soft-row slacks); also the objective
+    as a function of û alone (every slack at its least value) to score pathvel's plan."""
+    stages = st["stages"]
+    steps = st["stage_lengths"]
+    k = len(steps)
+    h, us = doc["step"], st["u_scale"]
     tau_max = np.array(doc["tau_max"])
-    decay = np.exp(-h / T_FILTER)
-    u_hat, s_hat = ca.SX.sym("u", k), ca.SX.sym("s", k)
-    par = ca.SX.sym("p", 2 + 2 + 2 + 2 + 1 + 1 + 1 + 2 * k)
-    sigma, sigma_d, q, qd, force = par[0], par[1], par[2:4], par[4:6], par[6:8]
-    u_prev, u_scale, sigma_f = par[8], par[9], par[10]
-    v_ref, cap = (par[11 + j * k : 11 + (j + 1) * k] for j in range(2))
-    w_v, w_u, w_r = doc["w_speed"], doc["w_input"], doc["w_rate"]
-    rho, rho2 = doc["slack_penalty"], doc["slack_quadratic"]
-    mu = doc["inertia_margin"]
-    obj, g, lbg, ubg = 0, [], [], []
-    prev = u_prev / u_scale
-    for j in range(k):
-        u = u_hat[j] * u_scale
-        tau, qdd, f_env = closed_loop(sigma, sigma_d, q, qd, force, u)
-        # τ is affine in this stage's input: β1 = τ(1) − τ(0) at the stage's state.
-        tau0, _, _ = closed_loop(sigma, sigma_d, q, qd, force, 0.0)
-        tau1, _, _ = closed_loop(sigma, sigma_d, q, qd, force, 1.0)
-        beta1 = tau1 - tau0
-        if j > 0 and mu != 0.0:
-            tau = tau0 + (1.0 + mu) * (tau - tau0)
-            beta1 = (1.0 + mu) * beta1
-        # The soft σ̈ bounds of pathvel's QP, per joint: |τ_i| ≤ τ_max,i + |β1_i| U ŝ.
+    t_f = doc["force_filter_s"]
+    rho, rho2 = doc["slack_penalty"], 2.0 * doc["slack_quadratic"]
+    kappa = st["kappa"]
+    w, b = np.array(st["w"]), np.array(st["viscous"])
+    u_hat = ca.SX.sym("u", k)
+    s_tau = ca.SX.sym("st", 2 * k)
+    soft_rows = [(j, r) for j, sg in enumerate(stages) for r in sg["rows"] if not r["torque"] and r["soft"]]
+    s_row = ca.SX.sym("sr", len(soft_rows))
+    x = ca.DM(st["x0"])
+    q, qd = ca.DM(st["q"]), ca.DM(st["q_dot"])
+    force = ca.DM(st["force"][:2])
+    sigma0 = st["sigma"]
+    obj_q, pen, pen_least, excess = 0, 0, 0, -1.0
+    g, lbg, ubg = [], [], []
+    si = 0
+    for j in range(k + 1):
+        sg = stages[j]
+        hxx = np.array(sg["hxx"]).reshape(3, 3)
+        uj = u_hat[j] if j < k else 0
+        obj_q += 0.5 * ca.mtimes([x.T, hxx, x]) + ca.dot(ca.DM(sg["gx"]), x)
+        if j < k:
+            obj_q += 0.5 * sg["huu"] * uj**2 + uj * ca.dot(ca.DM(sg["hux"]), x) + sg["gu"] * uj
+        for r in sg["rows"]:
+            if r["torque"]:
+                continue
+            val = ca.dot(ca.DM(r["cx"]), x) + r["cu"] * uj - r["b"]
+            if r["soft"]:
+                lin, quad = r["soft"]
+                s = s_row[si]
+                si += 1
+                g.append(val - s)
+                pen += lin * s + 0.5 * quad * s**2
+                v = ca.fmax(val, 0)
+                pen_least += lin * v + 0.5 * quad * v**2
+            else:
+                g.append(val)
+            lbg.append(-ca.inf)
+            ubg.append(0.0)
+        if j == k:
+            break
+        # The nonlinear closed loop of stage j.
+        sigma = sigma0 + x[0] * h * h * us
+        sigma_d = x[1] * h * us
+        u = uj * us
+        tau, qdd, f_env = closed_loop(sigma, sigma_d, q, qd, force, u, kappa, w + b * qd)
         for i in range(2):
-            g += [tau[i] - tau_max[i] - ca.fabs(beta1[i]) * u_scale * s_hat[j], -tau_max[i] - tau[i] - ca.fabs(beta1[i]) * u_scale * s_hat[j]]
+            s = s_tau[2 * j + i]
+            ratio = tau[i] / tau_max[i]
+            g += [ratio - 1 - s, -ratio - 1 - s]
             lbg += [-ca.inf, -ca.inf]
             ubg += [0.0, 0.0]
-        q = q + h * qd + 0.5 * h * h * qdd
-        qd = qd + h * qdd
+            pen += rho * s + 0.5 * rho2 * s**2
+            v = ca.fmax(ca.fabs(ratio) - 1, 0)
+            pen_least += rho * v + 0.5 * rho2 * v**2
+            excess = ca.fmax(excess, ca.fabs(ratio) - 1)
+        hj = steps[j]
+        q = q + hj * qd + 0.5 * hj * hj * qdd
+        qd = qd + hj * qdd
+        decay = np.exp(-hj / t_f) if t_f > 0 else 0.0
         force = f_env + (force - f_env) * decay
-        sigma, sigma_d = sigma + h * sigma_d + 0.5 * h * h * u, sigma_d + h * u
-        g += [sigma_d, sigma_d - cap[j], sigma - sigma_f]
-        lbg += [0.0, -ca.inf, -ca.inf]
-        ubg += [ca.inf, 0.0, 0.0]
-        obj += w_v * ((sigma_d - v_ref[j]) / (h * u_scale)) ** 2 + w_u * u_hat[j] ** 2
-        obj += w_r * (u_hat[j] - prev) ** 2 + rho * s_hat[j] + rho2 * s_hat[j] ** 2
-        prev = u_hat[j]
-    nlp = {"x": ca.vertcat(u_hat, s_hat), "p": par, "f": obj, "g": ca.vertcat(*g)}
-    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": 1e-8, "ipopt.max_iter": 500}
-    return ca.nlpsol("mpc", "ipopt", nlp, opts), lbg, ubg, k
+        a = np.array(sg["a"]).reshape(3, 3)
+        x = ca.mtimes(ca.DM(a), x) + ca.DM(sg["b"]) * uj + ca.DM(sg["c"])
+    z = ca.vertcat(u_hat, s_tau, s_row)
+    nlp = {"x": z, "f": obj_q + pen, "g": ca.vertcat(*g)}
+    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": 1e-10, "ipopt.max_iter": 1000}
+    solver = ca.nlpsol("mpc", "ipopt", nlp, opts)
+    score = ca.Function("score", [u_hat], [obj_q + pen_least, pen_least, excess])
+    return solver, score, lbg, ubg, k, 2 * k + len(soft_rows)
 
 
 def main():
     doc = json.load(open(sys.argv[1]))
-    solver, lbg, ubg, k = build(doc)
+    if doc["task"] != "wall_2link":
+        sys.exit("this comparison writes out the wall_2link task's arm and law (got " + doc["task"] + ")")
     rows = []
     for st in doc["states"]:
-        f = st["force"]
-        par = [st["sigma"], st["sigma_dot"], *st["q"], *st["q_dot"], f[0], f[1], st["u_prev"], st["u_scale"], st["sigma_f"]]
-        par += st["v_ref"] + [c if c is not None and np.isfinite(c) else 1e3 for c in st["cap"]]
-        x0 = np.concatenate([np.array(st["warm_start"]) / st["u_scale"], np.zeros(k)])
-        lbx = np.concatenate([-np.inf * np.ones(k), np.zeros(k)])
+        solver, score, lbg, ubg, k, ns = build(doc, st)
+        us = st["u_scale"]
+        z0 = np.concatenate([np.array(st["linearised_at"]) / us, np.zeros(ns)])
+        lbx = np.concatenate([-np.inf * np.ones(k), np.zeros(ns)])
         t0 = time.perf_counter()
-        sol = solver(x0=x0, p=par, lbg=lbg, ubg=ubg, lbx=lbx, ubx=np.inf)
+        sol = solver(x0=z0, lbg=lbg, ubg=ubg, lbx=lbx, ubx=np.inf)
         wall = time.perf_counter() - t0
         stats = solver.stats()
-        u0 = float(sol["x"][0]) * st["u_scale"]
+        u_opt = np.array(sol["x"][:k]).ravel()
         lo, hi = st["bounds"]
-        u0_proj = min(max(u0, lo), hi)
-        ipopt_us = stats["t_wall_total"] * 1e6 if "t_wall_total" in stats else wall * 1e6
-        rows.append((st["t"], st["u0"], u0, u0_proj, st["solve_us"], ipopt_us, stats["return_status"], stats["iter_count"]))
-    print(f"{'t':>6} {'pathvel u0':>11} {'ipopt u0':>10} {'ipopt proj':>11} {'pathvel us':>11} {'ipopt us':>10} {'ratio':>7}  status")
-    for t, ours, theirs, proj, us, ius, status, it in rows:
-        print(f"{t:6.3f} {ours:11.5f} {theirs:10.5f} {proj:11.5f} {us:11.1f} {ius:10.0f} {ius / us:7.0f}  {status} ({it} it)")
-    ours = np.array([r[1] for r in rows])
-    proj = np.array([r[3] for r in rows])
-    ratio = np.array([r[5] / r[4] for r in rows])
-    scale = max(1e-9, float(np.max(np.abs(proj))))
+        u0 = min(max(u_opt[0] * us, lo), hi)
+        f_ipopt, p_ipopt, _ = (float(v) for v in score(u_opt))
+        f_pathvel, p_pathvel, x_pathvel = (float(v) for v in score(np.array(st["plan"]) / us))
+        ipopt_us = stats.get("t_wall_total", wall) * 1e6
+        rows.append(dict(t=st["t"], ours=st["u0"], theirs=u0, f_ours=f_pathvel, f_theirs=f_ipopt, p_ours=p_pathvel, p_theirs=p_ipopt, excess=x_pathvel,
+                         us=st["solve_us"], ius=ipopt_us, status=stats["return_status"], it=stats["iter_count"]))
+    print(f"{'t':>6} {'pathvel u0':>11} {'ipopt u0':>10} {'f pathvel':>11} {'f ipopt':>11} {'pen pathvel':>12} {'pen ipopt':>10} {'pathvel us':>11} {'ipopt us':>10} {'ratio':>7}  status")
+    for r in rows:
+        print(f"{r['t']:6.3f} {r['ours']:11.5f} {r['theirs']:10.5f} {r['f_ours']:11.5f} {r['f_theirs']:11.5f} {r['p_ours']:12.5f} {r['p_theirs']:10.5f} "
+              f"{r['us']:11.1f} {r['ius']:10.0f} {r['ius'] / r['us']:7.0f}  {r['status']} ({r['it']} it)")
+    ours = np.array([r["ours"] for r in rows])
+    theirs = np.array([r["theirs"] for r in rows])
+    scale = max(1e-9, float(np.max(np.abs(theirs))))
+    f_gap = np.array([(r["f_ours"] - r["f_theirs"]) / max(1.0, abs(r["f_theirs"])) for r in rows])
+    # Without the penalty of the plan's predicted torque excess (the linearisation's error on
+    # the later stages, weighted by the exact penalty): the QP's own objective terms.
+    q_gap = np.array([((r["f_ours"] - r["p_ours"]) - (r["f_theirs"] - r["p_theirs"])) / max(1.0, abs(r["f_theirs"])) for r in rows])
+    ratio = np.array([r["ius"] / r["us"] for r in rows])
     summary = {
         "task": doc["task"],
         "states": len(rows),
+        "first_input_max_abs_diff": float(np.max(np.abs(ours - theirs))),
+        "first_input_max_diff_of_largest_input": float(np.max(np.abs(ours - theirs))) / scale,
+        "objective_max_rel_excess": float(np.max(f_gap)),
+        "objective_min_rel_excess": float(np.min(f_gap)),
+        "objective_without_penalty_max_rel_diff": float(np.max(np.abs(q_gap))),
+        "plan_max_predicted_torque_excess": float(max(r["excess"] for r in rows)),
         "time_ratio_median": float(np.median(ratio)),
         "time_ratio_min": float(np.min(ratio)),
-        "pathvel_us_median": float(np.median([r[4] for r in rows])),
-        "ipopt_us_median": float(np.median([r[5] for r in rows])),
-        "first_input_max_abs_diff": float(np.max(np.abs(ours - proj))),
-        "first_input_max_rel_diff": float(np.max(np.abs(ours - proj))) / scale,
-        "ipopt_all_solved": all(r[6] == "Solve_Succeeded" for r in rows),
+        "pathvel_us_median": float(np.median([r["us"] for r in rows])),
+        "ipopt_us_median": float(np.median([r["ius"] for r in rows])),
+        "ipopt_all_solved": all(r["status"] == "Solve_Succeeded" for r in rows),
     }
     print(json.dumps(summary, indent=2))
 

@@ -1,50 +1,74 @@
-//! One MPC cycle (warm start, SQP with rollouts and OSQP solves) at K = 5, 10, 20, 40, at a
-//! state 0.1 s into the closed-loop run (accelerating at the torque limits): the two-link wall
-//! task and the six-joint UR5 line task.
+//! Whole closed-loop MPC runs on the embedded simulator — every control cycle of a task, from
+//! rest to the path end (the plant, the robot side and the log included; planning and set-up
+//! excluded) — for the two-link, UR5 and Panda tasks at K = 20, with both linearisations and
+//! both QP engines, and the horizon sweep on the hard two-link task. Divide by the run's cycles
+//! (printed once per case) for the mean cycle; the in-run histogram (`simulate --json`,
+//! `solve_us_p50/p99/max`) gives the controller's own step times.
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use pathvel::control::{Command, PathController};
-use pathvel::setup::{impedance_for, mpc_for, Scenario};
-use pathvel::sim::{Plant, Sensors};
-use pathvel::task::ControllerKind;
-use pathvel::task::Task;
+use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion};
+use pathvel::mpc::{Linearization, QpSolver};
+use pathvel::setup::Scenario;
+use pathvel::task::{ControllerKind, Task};
 use std::path::Path;
 
-fn bench_mpc(c: &mut Criterion) {
+fn scenario(rel: &str, k: usize, lin: Linearization, solver: QpSolver) -> Scenario {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let mut g = c.benchmark_group("mpc_cycle");
-    for (name, rel) in [("2link_wall", "models/tasks/wall_2link.toml"), ("ur5_line", "models/tasks/line_ur5.toml")] {
-        for k in [5usize, 10, 20, 40] {
-            let mut task = Task::from_file(root.join(rel)).unwrap();
-            task.raw.controller.horizon = Some(k);
-            let mut sc = Scenario::new(task.clone(), ControllerKind::Mpc, None).unwrap();
-            let mut mpc = mpc_for(&task, &sc.plan, impedance_for(&task).unwrap().0, Default::default()).unwrap();
-            let n = sc.plant.n_dof();
-            let mut sensors = Sensors::zeros(n);
-            let mut cmd = Command::default();
-            let dt = sc.settings.period;
-            let mut t = 0.0;
-            for _ in 0..100 {
-                sc.plant.measure(&mut sensors);
-                let m = sc.robot.measured(&sensors);
-                PathController::step(&mut mpc, t, &m, &mut cmd);
-                sc.robot.torques(&sensors, cmd.sigma_dd);
-                sc.plant.advance(sc.robot.tau_app.as_slice(), dt);
-                sc.robot.integrate(cmd.sigma_dd, dt);
-                t += dt;
+    let mut task = Task::from_file(root.join(rel)).unwrap();
+    task.raw.controller.horizon = Some(k);
+    task.raw.controller.linearization = Some(lin);
+    task.raw.controller.qp_solver = Some(solver);
+    Scenario::new(task, ControllerKind::Mpc, None).unwrap()
+}
+
+fn bench_runs(c: &mut Criterion) {
+    let mut g = c.benchmark_group("mpc_closed_loop_run");
+    g.sample_size(10);
+    let cases = [
+        ("inadmissible_2link", "models/tasks/inadmissible_2link.toml"),
+        ("wall_2link", "models/tasks/wall_2link.toml"),
+        ("line_ur5", "models/tasks/line_ur5.toml"),
+        ("arc_ur5", "models/tasks/arc_ur5.toml"),
+        ("arc_panda", "models/tasks/arc_panda.toml"),
+    ];
+    let variants = [
+        ("first_order_ipm", Linearization::FirstOrder, QpSolver::Ipm),
+        ("zero_order_ipm", Linearization::ZeroOrder, QpSolver::Ipm),
+        ("first_order_osqp", Linearization::FirstOrder, QpSolver::Osqp),
+    ];
+    for (name, rel) in cases {
+        for (vname, lin, solver) in variants {
+            // OSQP only where it is the design's cross-check (the two-link tasks): it is the
+            // slow engine, and the interior point is tested against it on the same QPs.
+            if solver == QpSolver::Osqp && !name.ends_with("2link") {
+                continue;
             }
-            sc.plant.measure(&mut sensors);
-            let m = sc.robot.measured(&sensors);
-            g.bench_with_input(BenchmarkId::new(name, k), &k, |b, _| {
-                b.iter(|| {
-                    PathController::step(&mut mpc, t, &m, &mut cmd);
-                    std::hint::black_box(cmd.sigma_dd)
-                })
+            let mut probe = scenario(rel, 20, lin, solver);
+            let cycles = probe.run(None).cycles();
+            eprintln!("{name} {vname}: {cycles} cycles per run");
+            g.bench_with_input(BenchmarkId::new(name, vname), &(), |b, _| {
+                b.iter_batched(
+                    || scenario(rel, 20, lin, solver),
+                    |mut sc| std::hint::black_box(sc.run(None).cycles()),
+                    BatchSize::LargeInput,
+                )
             });
         }
     }
     g.finish();
+    let mut g = c.benchmark_group("mpc_horizon_run");
+    g.sample_size(10);
+    for k in [5usize, 10, 20, 40] {
+        let rel = "models/tasks/inadmissible_2link.toml";
+        g.bench_with_input(BenchmarkId::new("inadmissible_2link", k), &k, |b, &k| {
+            b.iter_batched(
+                || scenario(rel, k, Linearization::FirstOrder, QpSolver::Ipm),
+                |mut sc| std::hint::black_box(sc.run(None).cycles()),
+                BatchSize::LargeInput,
+            )
+        });
+    }
+    g.finish();
 }
 
-criterion_group!(benches, bench_mpc);
+criterion_group!(benches, bench_runs);
 criterion_main!(benches);

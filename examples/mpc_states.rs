@@ -72,7 +72,7 @@ fn main() {
                 "kappa": c.kappa, "w": c.w, "viscous": c.viscous,
                 "stage_lengths": mpc.stage_lengths(), "u_scale": mpc.u_scale(), "x0": qp.x0.as_slice(),
                 "linearised_at": mpc.warm_start_inputs(), "stages": stages,
-                "u0": cmd.sigma_dd, "plan": mpc.plan(), "solve_us": us,
+                "u0": cmd.sigma_dd, "bounds": [cmd.bounds.lo, cmd.bounds.hi], "plan": mpc.plan(), "solve_us": us,
                 "sqp_iterations": r.sqp_iterations, "qp_iterations": r.qp_iterations,
             }));
         }
@@ -87,7 +87,8 @@ fn main() {
     let doc = json!({
         "task": task.name, "horizon": s.horizon, "step": s.step, "w_progress": s.w_progress, "w_speed": s.w_speed,
         "w_input": s.w_input, "w_rate": s.w_rate, "slack_penalty": s.slack_penalty,
-        "slack_quadratic": s.slack_quadratic, "tau_max": task.limits.torque, "states": out,
+        "slack_quadratic": s.slack_quadratic, "tau_max": task.limits.torque,
+        "force_filter_s": task.raw.environment.force_filter_s, "states": out,
     });
     println!("{}", serde_json::to_string_pretty(&doc).expect("json"));
 }

@@ -139,8 +139,19 @@ struct TuneArgs {
     /// Comma-separated horizons K.
     #[arg(long, value_delimiter = ',', default_value = "1,2,5,10,20,40")]
     horizons: Vec<usize>,
+    /// Comma-separated linearisations (first_order, zero_order), each run at every horizon.
+    #[arg(long, value_delimiter = ',', default_value = "first_order,zero_order", value_parser = parse_linearization)]
+    linearizations: Vec<pathvel::mpc::Linearization>,
     #[command(flatten)]
     output: OutputArgs,
+}
+
+fn parse_linearization(s: &str) -> Result<pathvel::mpc::Linearization, String> {
+    match s {
+        "first_order" => Ok(pathvel::mpc::Linearization::FirstOrder),
+        "zero_order" => Ok(pathvel::mpc::Linearization::ZeroOrder),
+        other => Err(format!("unknown linearization \"{other}\" (first_order, zero_order)")),
+    }
 }
 
 #[derive(Args)]
@@ -307,7 +318,13 @@ fn demo_verb(a: DemoArgs) -> Result<(), String> {
 }
 
 fn tune_verb(a: TuneArgs) -> Result<(), String> {
-    let opts = tune::TuneOptions { task: a.task.task, horizons: a.horizons, out: a.output.out, progress: progress() };
+    let opts = tune::TuneOptions {
+        task: a.task.task,
+        horizons: a.horizons,
+        linearizations: a.linearizations,
+        out: a.output.out,
+        progress: progress(),
+    };
     let (rows, files) = tune::tune_horizon_command(&opts)?;
     if a.output.json {
         return print_json(&serde_json::json!({ "runs": rows, "files": files }));

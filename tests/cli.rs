@@ -242,16 +242,18 @@ fn tune_horizon_writes_rows_and_files() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
     let runs = v["runs"].as_array().unwrap();
-    assert_eq!(runs.len(), 2);
-    for (r, k) in runs.iter().zip([1, 3]) {
+    assert_eq!(runs.len(), 4, "both linearisations at each horizon");
+    for (r, (lin, k)) in runs.iter().zip([("first_order", 1), ("first_order", 3), ("zero_order", 1), ("zero_order", 3)])
+    {
         assert_eq!(r["horizon"], k);
+        assert_eq!(r["linearization"], lin);
         assert_eq!(r["controller"], "mpc");
         for key in ["predicted_inadmissible_steps", "fallback_cycles", "solve_us_p99", "duration_s"] {
             assert!(r.get(key).is_some(), "missing {key}: {r}");
         }
     }
     let csv = std::fs::read_to_string(dir.join("tune_horizon.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 3);
+    assert_eq!(csv.lines().count(), 5);
     assert!(std::fs::metadata(dir.join("tune_horizon.png")).unwrap().len() > 1000);
     assert_fails_with(&["tune-horizon", "--task", "models/tasks/wall_2link.toml", "--horizons", "0"], "horizon");
     assert_fails_with(

@@ -476,3 +476,19 @@ fn mpc_runs_survive_a_perturbation() {
         assert!(hi / lo - 1.0 <= 0.002, "{rel}: durations {lo}…{hi}");
     }
 }
+
+/// The first-order rows are what keeps the UR5 polyline within its limits: with each stage's
+/// torques in its own input only (`zero_order`, the previous generation) an earlier input moves a
+/// later torque across its limit unseen.
+#[test]
+fn zero_order_rows_miss_what_the_first_order_rows_see() {
+    let rel = "models/tasks/polyline_xyz_ur5.toml";
+    let mut t = task(rel);
+    t.raw.controller.linearization = Some(pathvel::mpc::Linearization::ZeroOrder);
+    let mut sc = Scenario::new(t, ControllerKind::Mpc, None).unwrap();
+    let log = sc.run(None);
+    let zero = sc.summarize(&log);
+    let first = summary(rel, ControllerKind::Mpc, None);
+    assert!(first.max_torque_violation_nm <= 1e-3, "{first:?}");
+    assert!(zero.max_torque_violation_nm > 1.0 && zero.inadmissible_cycles > 0, "{zero:?}");
+}

@@ -172,7 +172,8 @@ pub struct MpcSettings {
     pub max_qp_iterations: u32,
     /// OSQP iterations between rho adaptations (fixed for determinism).
     pub rho_interval: u32,
-    /// OSQP's Ruiz scaling iterations (0: off).
+    /// OSQP's Ruiz scaling iterations (0: off, the default — the variables are scaled by
+    /// construction, and equilibrating the exact-penalty rows stalls ADMM).
     pub osqp_scaling: u32,
     /// OSQP's initial ADMM step rho.
     pub osqp_rho: f64,
@@ -213,7 +214,7 @@ impl Default for MpcSettings {
             eps_rel: 1e-5,
             max_qp_iterations: 4000,
             rho_interval: 25,
-            osqp_scaling: 10,
+            osqp_scaling: 0,
             osqp_rho: 0.1,
             accept_residual: 1e-2,
             mvc_grid: 2000,

@@ -82,7 +82,8 @@ impl fmt::Display for TuneTable<'_> {
     fn fmt(&self, s: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
             s,
-            "{:>4} {:>10} {:>10} {:>10} {:>10} {:>12} {:>11} {:>9} {:>9} {:>9}",
+            "{:>12} {:>4} {:>10} {:>10} {:>10} {:>10} {:>12} {:>11} {:>8} {:>9} {:>9} {:>9}",
+            "linearization",
             "K",
             "p50_us",
             "p99_us",
@@ -90,6 +91,7 @@ impl fmt::Display for TuneTable<'_> {
             "inadm_cyc",
             "max_viol_nm",
             "duration_s",
+            "gap_%",
             "e_t_mm",
             "fallback",
             "finished"
@@ -98,7 +100,8 @@ impl fmt::Display for TuneTable<'_> {
             let m = &r.summary;
             writeln!(
                 s,
-                "{:>4} {:>10.1} {:>10.1} {:>10.1} {:>10} {:>12.4} {:>11.4} {:>9.3} {:>9} {:>9}",
+                "{:>12} {:>4} {:>10.1} {:>10.1} {:>10.1} {:>10} {:>12.4} {:>11.4} {:>8} {:>9.3} {:>9} {:>9}",
+                crate::output::tune::lin_name(r.linearization),
                 r.horizon,
                 m.solve_us_p50,
                 m.solve_us_p99,
@@ -106,6 +109,7 @@ impl fmt::Display for TuneTable<'_> {
                 m.inadmissible_cycles,
                 m.max_torque_violation_nm,
                 m.duration_s,
+                m.optimality_gap.map_or("–".to_string(), |g| format!("{:.2}", 100.0 * g)),
                 m.max_tangential_error_mm,
                 m.fallback_cycles,
                 m.finished
