@@ -110,3 +110,32 @@ fn encoder_quantisation_and_noise_are_seeded() {
     }
     assert!(a.iter().any(|(_, f)| f.z != 0.0), "noise on every axis");
 }
+
+/// The whole deviation `|x − x_ref|` and its path-frame components: the components are the
+/// coordinates of the same vector in an orthonormal frame, so the largest whole deviation lies
+/// between the largest component and the root of the components' squares; a curve in a plane
+/// has no binormal deviation.
+#[test]
+fn path_error_keys_are_the_frame_components_of_one_deviation() {
+    use pathvel::setup::Scenario;
+    use pathvel::task::{ControllerKind, Task};
+    for (rel, planar) in [
+        ("models/tasks/wall_2link.toml", true),
+        ("models/tasks/polyline_xyz_ur5.toml", false),
+        ("models/tasks/polyline_xyz_panda.toml", false),
+    ] {
+        let task = Task::from_file(common::root().join(rel)).unwrap();
+        let mut sc = Scenario::new(task, ControllerKind::Pvc, None).unwrap();
+        let log = sc.run(None);
+        let s = sc.summarize(&log);
+        let (et, en, eb, ep) =
+            (s.max_tangential_error_mm, s.max_normal_error_mm, s.max_binormal_error_mm, s.max_path_error_mm);
+        assert!(ep >= et.max(en).max(eb) - 1e-9, "{rel}: {ep} below a component ({et}, {en}, {eb})");
+        assert!(ep <= (et * et + en * en + eb * eb).sqrt() + 1e-9, "{rel}: {ep} beyond the components");
+        if planar {
+            assert!(eb < 1e-9, "{rel}: binormal deviation {eb} mm on a planar task");
+        } else {
+            assert!(eb > 1e-3, "{rel}: a 3D path is followed with some binormal deviation ({eb} mm)");
+        }
+    }
+}

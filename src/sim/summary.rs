@@ -44,6 +44,10 @@ pub struct SimSummary {
     pub max_tangential_error_mm: f64,
     /// Max |normal deviation| \[mm\].
     pub max_normal_error_mm: f64,
+    /// Max |binormal deviation| \[mm\] (0 for a curve in a plane).
+    pub max_binormal_error_mm: f64,
+    /// Max |x − x_ref|, the whole deviation of the true tool from the reference \[mm\].
+    pub max_path_error_mm: f64,
     /// Cycles in the steady contact phase.
     pub steady_contact_cycles: usize,
     /// Mean |contact force| over the steady contact phase \[N\] (null without contact).
@@ -113,7 +117,7 @@ pub fn summarize(task: &str, controller: &str, plan_duration: f64, log: &SimLog,
     let (mut maxv, mut maxv_adm, mut viol) = (0.0f64, 0.0f64, 0);
     let (mut inad, mut limited, mut fallback) = (0, 0, 0);
     let (mut lf, mut ll) = (None, None);
-    let (mut et, mut en) = (0.0f64, 0.0f64);
+    let (mut et, mut en, mut eb, mut ep) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     let mut contact_since = log.contact_since_start;
     let mut steady = Vec::new();
     for k in 0..cycles {
@@ -137,6 +141,13 @@ pub fn summarize(task: &str, controller: &str, plan_duration: f64, log: &SimLog,
         }
         et = et.max(log.error[3 * k].abs());
         en = en.max(log.error[3 * k + 1].abs());
+        eb = eb.max(log.error[3 * k + 2].abs());
+        let d = Vector3::new(
+            log.tool[3 * k] - log.reference[3 * k],
+            log.tool[3 * k + 1] - log.reference[3 * k + 1],
+            log.tool[3 * k + 2] - log.reference[3 * k + 2],
+        );
+        ep = ep.max(d.norm());
         let f = Vector3::new(log.force[3 * k], log.force[3 * k + 1], log.force[3 * k + 2]).norm();
         if f > 0.0 {
             let since = *contact_since.get_or_insert(log.t[k]);
@@ -171,6 +182,8 @@ pub fn summarize(task: &str, controller: &str, plan_duration: f64, log: &SimLog,
         limited_last_s: ll,
         max_tangential_error_mm: et * 1e3,
         max_normal_error_mm: en * 1e3,
+        max_binormal_error_mm: eb * 1e3,
+        max_path_error_mm: ep * 1e3,
         steady_contact_cycles: steady.len(),
         contact_force_mean_n: mean,
         contact_force_std_n: std,
