@@ -405,8 +405,9 @@ fn model_correction_finds_the_simulated_robot() {
 
 /// Closed-loop tasks the MPC is accepted on (free motion and contact, two, six and seven joints;
 /// the true robot heavier than the model, most with friction the model lacks).
-const ACCEPTANCE: [&str; 10] = [
+const ACCEPTANCE: [&str; 11] = [
     "models/tasks/wall_2link.toml",
+    "models/tasks/floor_vertical_2link.toml",
     "models/tasks/inadmissible_2link.toml",
     "models/tasks/line_ur5.toml",
     "models/tasks/arc_ur5.toml",

@@ -228,3 +228,33 @@ fn inadmissible_policies_do_what_they_say() {
         summaries[1].max_torque_violation_nm
     );
 }
+
+/// The vertical arm pressing a compliant floor in its own plane: the steady normal force is the
+/// series-spring value the task file's numbers give (floor stiffness in series with the normal
+/// impedance stiffness, times the reference's depth) within 5 %, its spread within 5 %, the tool
+/// within 1 mm of the reference along the path; the plan is at the torque limits, so without PVC
+/// the robot violates them, with PVC only where no admissible σ̈ stops on the path, with the MPC
+/// nowhere.
+#[test]
+fn floor_task_holds_the_design_force_within_the_limits() {
+    let rel = "models/tasks/floor_vertical_2link.toml";
+    let t = task(rel);
+    let floor = &t.raw.environment.walls[0];
+    let depth = floor.point[2] - t.raw.path.start.unwrap()[2];
+    let k_n = t.raw.impedance.stiffness[1];
+    let design = depth * floor.stiffness * k_n / (floor.stiffness + k_n);
+    let (nominal, _) = run(rel, ControllerKind::Nominal);
+    assert!(nominal.max_torque_violation_nm > 0.5, "the plan is at the limits: {nominal:?}");
+    for kind in [ControllerKind::Pvc, ControllerKind::Mpc] {
+        let (s, _) = run(rel, kind);
+        assert!(s.finished, "{s:?}");
+        let f = s.contact_force_mean_n.expect("in contact");
+        assert!((f / design - 1.0).abs() <= 0.05, "{kind:?}: force {f} N vs {design} N");
+        assert!(s.contact_force_std_n.unwrap() <= 0.05 * design, "{kind:?}: {s:?}");
+        assert!(s.max_tangential_error_mm <= 1.0, "{kind:?}: {s:?}");
+        assert!(s.max_torque_violation_admissible_nm <= 1e-9, "{kind:?}: {s:?}");
+        if kind == ControllerKind::Mpc {
+            assert!(s.max_torque_violation_nm <= 1e-3 && s.inadmissible_cycles == 0, "{s:?}");
+        }
+    }
+}

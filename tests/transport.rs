@@ -24,7 +24,7 @@ fn state(seq: u64, t: f64, n: usize, f: usize) -> StateMsg {
         t,
         sigma: 0.0,
         sigma_dot: 0.0,
-        q: vec![0.56, -1.77][..n].to_vec(),
+        q: (0..n).map(|i| [0.56, -1.77].get(i).copied().unwrap_or(0.0)).collect(),
         q_dot: vec![0.0; n],
         force: vec![0.0; f],
     }
@@ -43,13 +43,15 @@ fn every_bad_state_gets_its_kind() {
     assert_eq!(parse_state(&vec![b' '; MAX_PAYLOAD + 1]).unwrap_err().kind, ErrorKind::Oversized);
 
     let mut s = RobotSession::new("r", task("models/tasks/wall_2link.toml")).unwrap();
-    let (n, f) = (s.n_dof(), s.force_dims());
-    assert_eq!((n, f), (2, 2));
+    let (n, f) = (s.n_dof(), 2);
+    assert_eq!(n, 2);
+    assert!(s.arm_plane().is_some(), "a planar task takes two in-plane force entries");
     let (cmd, err) = s.handle(&state(1, 0.0, n, f));
     assert!(cmd.is_some() && err.is_none());
     let cases: Vec<(StateMsg, ErrorKind)> = vec![
         (StateMsg { q: vec![0.0; 3], ..state(2, 0.001, n, f) }, ErrorKind::Dimension),
-        (StateMsg { force: vec![0.0; 3], ..state(2, 0.001, n, f) }, ErrorKind::Dimension),
+        (StateMsg { force: vec![0.0; 4], ..state(2, 0.001, n, f) }, ErrorKind::Dimension),
+        (StateMsg { force: vec![0.0; 1], ..state(2, 0.001, n, f) }, ErrorKind::Dimension),
         (StateMsg { sigma_dot: -0.1, ..state(2, 0.001, n, f) }, ErrorKind::NegativeSpeed),
         (StateMsg { sigma: 5.0, ..state(2, 0.001, n, f) }, ErrorKind::OutOfRange),
         (StateMsg { q_dot: vec![f64::INFINITY, 0.0], ..state(2, 0.001, n, f) }, ErrorKind::NotFinite),
@@ -74,7 +76,7 @@ fn every_bad_state_gets_its_kind() {
     let (cmd, err) = s.handle(&state(9, 0.002, n, f));
     assert!(err.is_none() && cmd.unwrap().status != "fallback");
     let st = s.status();
-    assert_eq!((st.states, st.errors), (9, 7));
+    assert_eq!((st.states, st.errors), (10, 8));
     assert!(RobotSession::from_toml("x", "name = 1", &common::root()).is_err_and(|e| e.kind == ErrorKind::InvalidTask));
 }
 
@@ -214,4 +216,66 @@ fn realtime_client_stops_safely_and_resumes_after_a_service_restart() {
     assert!(l.task_puts >= 2 && l.errors.contains_key("unknown_robot"), "{l:?}");
     assert!(l.on_time > l.states / 2 && l.braked > 100, "{l:?}");
     assert_eq!(service.robots(), vec!["rt".to_string()]);
+}
+
+/// The force contract: three world-frame entries for every task, or for a planar task two
+/// entries along its arm plane's axes. On the vertical arm (the arm plane is x–z) a force given
+/// both ways gives the same command; a spatial task refuses two entries.
+#[test]
+fn force_entries_are_world_or_arm_plane_components() {
+    let t = task("models/tasks/inadmissible_2link.toml");
+    let [e1, e2] = t.arm_plane.expect("planar");
+    assert!(e1.y.abs() < 1e-12 && e2.y.abs() < 1e-12, "the vertical arm's plane is x–z: {e1:?} {e2:?}");
+    eprintln!("vertical arm plane axes: e1 {e1:?}, e2 {e2:?}");
+    let world = nalgebra::Vector3::new(0.4, 0.0, -1.3);
+    let (mut a, mut b) = (RobotSession::new("a", t.clone()).unwrap(), RobotSession::new("b", t).unwrap());
+    let n = a.n_dof();
+    let mut s3 = state(1, 0.0, n, 3);
+    s3.force = vec![world.x, world.y, world.z];
+    let mut s2 = state(1, 0.0, n, 2);
+    s2.force = vec![world.dot(&e1), world.dot(&e2)];
+    let (ca, ea) = a.handle(&s3);
+    let (cb, eb) = b.handle(&s2);
+    assert!(ea.is_none() && eb.is_none(), "{ea:?} {eb:?}");
+    let (ca, cb) = (ca.unwrap(), cb.unwrap());
+    let axes = b.status().force_axes.expect("the status states the axes");
+    assert_eq!(axes, [[e1.x, e1.y, e1.z], [e2.x, e2.y, e2.z]]);
+    assert!((ca.sigma_ddot - cb.sigma_ddot).abs() < 1e-9, "{} vs {}", ca.sigma_ddot, cb.sigma_ddot);
+    assert_eq!(ca.bounds, cb.bounds);
+    let mut u = RobotSession::new("u", task("models/tasks/line_ur5.toml")).unwrap();
+    assert!(u.arm_plane().is_none());
+    let (_, e) = u.handle(&state(1, 0.0, 6, 2));
+    assert_eq!(e.expect("refused").kind, ErrorKind::Dimension);
+}
+
+/// The vertical arm pressing the floor in its own plane (x–z), through the service: lock-step
+/// over Zenoh equals the in-process run — the contact force reaches the service whole (the
+/// simulator client sends the world-frame force; a two-entry force would be along x and z).
+#[test]
+fn lockstep_on_the_vertical_floor_task_equals_in_process() {
+    let rel = "models/tasks/floor_vertical_2link.toml";
+    let port = free_port().unwrap();
+    let _service =
+        Service::start(open(&endpoints(port, true)).unwrap(), "pathvel", &common::root().join("models/tasks")).unwrap();
+    let o = SimClientOptions {
+        task: common::root().join(rel),
+        robot: "floor".into(),
+        prefix: "pathvel".into(),
+        endpoints: endpoints(port, false),
+        out: None,
+        progress: false,
+        mode: "lockstep".into(),
+    };
+    let remote = sim_client_command(&o).unwrap();
+    let l = &remote.link;
+    assert!(l.errors.is_empty() && l.braked == 0 && l.on_time == l.states, "{l:?}");
+    let mut sc = Scenario::new(task(rel), ControllerKind::Mpc, None).unwrap();
+    let log = sc.run(None);
+    let local = sc.summarize(&log);
+    let r = &remote.summary;
+    assert!(r.finished && r.fallback_cycles == 0, "{r:?}");
+    assert_eq!((r.cycles, r.duration_s), (local.cycles, local.duration_s));
+    assert_eq!(r.max_torque_violation_nm, local.max_torque_violation_nm);
+    assert_eq!(r.contact_force_mean_n, local.contact_force_mean_n);
+    assert_eq!(r.max_path_error_mm, local.max_path_error_mm);
 }

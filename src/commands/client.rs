@@ -43,7 +43,8 @@ pub fn sim_client_command(o: &SimClientOptions) -> Result<crate::transport::clie
     let kind = crate::transport::session::controller_kind(&task)?;
     let plan = setup::plan_for(&task)?;
     let (impedance, q0) = setup::impedance_for(&task)?;
-    let force_dims = setup::force_dims(&task);
+    // The full world-frame force (3 entries are accepted for every task).
+    let force_dims = 3;
     let brake = setup::brake_for(&plan);
     let settings = setup::loop_settings(&task);
     let period = settings.period;

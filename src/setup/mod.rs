@@ -127,13 +127,19 @@ pub fn brake_for(plan: &Plan) -> f64 {
     plan.a.iter().fold(0.1f64, |m, a| m.max(a.abs()))
 }
 
-/// Entries of the force vector on the wire: 2 for a planar task (the impedance has two
-/// stiffness entries), 3 otherwise.
-pub fn force_dims(task: &Task) -> usize {
-    if task.raw.impedance.stiffness.len() == 2 {
-        2
-    } else {
-        3
+/// The force entries a state may carry: 3 (world frame) for every task, or 2 for a planar task
+/// (the components along its arm plane's axes [`Task::arm_plane`]).
+pub fn force_entries_allowed(task: &Task, entries: usize) -> bool {
+    entries == 3 || (entries == 2 && task.arm_plane.is_some())
+}
+
+/// The world-frame force of a state's `force` entries (see [`force_entries_allowed`]); `None`
+/// for any other count.
+pub fn world_force(arm_plane: Option<&[nalgebra::Vector3<f64>; 2]>, f: &[f64]) -> Option<nalgebra::Vector3<f64>> {
+    match (f.len(), arm_plane) {
+        (3, _) => Some(nalgebra::Vector3::new(f[0], f[1], f[2])),
+        (2, Some([e1, e2])) => Some(e1 * f[0] + e2 * f[1]),
+        _ => None,
     }
 }
 

@@ -42,6 +42,7 @@ pub(super) struct Built {
     pub path: Arc<dyn JointPath>,
     pub curve: Option<Curve>,
     pub frame_normal: Option<FrameNormal>,
+    pub arm_plane: Option<[Vector3<f64>; 2]>,
 }
 
 /// Builds the joint path of `[path]` on `model`.
@@ -58,13 +59,17 @@ pub(super) fn joint_path(model: &Arc<RobotModel>, p: &PathSection) -> Result<Bui
             } else {
                 Arc::new(JointLinear::new(&k, waypoints)?)
             };
-            Ok(Built { path, curve: None, frame_normal: None })
+            Ok(Built { path, curve: None, frame_normal: None, arm_plane: None })
         }
         _ => {
             let curve = cartesian_curve(p)?;
             let q_init = need(&p.q_init, "path.q_init")?;
             model.check_vector("q_init", q_init).map_err(|d| FieldError::new("path.q_init", d))?;
             let (task_space, normal) = task_space(model, p, q_init);
+            let arm_plane = match &task_space {
+                TaskSpace::Planar { e1, e2, .. } => Some([*e1, *e2]),
+                _ => None,
+            };
             let locks = p.lock_joints.clone().unwrap_or_else(|| IkSolver::default_locks(n, &task_space));
             let solver = IkSolver::new(model.clone(), task_space, &locks)?;
             let step = p.ik_step.unwrap_or(DEFAULT_IK_STEP);
@@ -83,7 +88,7 @@ pub(super) fn joint_path(model: &Arc<RobotModel>, p: &PathSection) -> Result<Bui
                 .into());
             }
             let jp = CartesianJointPath::new(curve.clone(), solver, q_init, step)?;
-            Ok(Built { path: Arc::new(jp), curve: Some(curve), frame_normal: Some(normal) })
+            Ok(Built { path: Arc::new(jp), curve: Some(curve), frame_normal: Some(normal), arm_plane })
         }
     }
 }

@@ -82,6 +82,10 @@ pub struct Task {
     pub curve: Option<Curve>,
     /// The frame normal of a Cartesian path.
     pub frame_normal: Option<FrameNormal>,
+    /// A planar task's arm plane: its two in-plane axes `e1`, `e2` (world frame; `path.plane`,
+    /// or normal to the first joint axis at `q_init`, `e1` the world x axis where it lies in the
+    /// plane). Two-entry forces on the wire are components along them.
+    pub arm_plane: Option<[nalgebra::Vector3<f64>; 2]>,
     /// Resolved limits.
     pub limits: Limits,
 }
@@ -134,6 +138,7 @@ impl Task {
             path: built.path,
             curve: built.curve,
             frame_normal: built.frame_normal,
+            arm_plane: built.arm_plane,
             limits,
         })
     }

@@ -4,7 +4,7 @@
 
 use super::wire::{CommandMsg, ErrorKind, StateMsg, StatusMsg, WireError};
 use crate::control::{Command, CycleStatus, Measured, PathController};
-use crate::setup::{brake_for, build_controller, force_dims, plan_for};
+use crate::setup::{brake_for, build_controller, plan_for, world_force};
 use crate::task::{ControllerKind, Task};
 use nalgebra::Vector3;
 use std::path::Path;
@@ -21,7 +21,7 @@ pub struct RobotSession {
     controller: Box<dyn PathController>,
     kind: ControllerKind,
     n: usize,
-    force_dims: usize,
+    arm_plane: Option<[Vector3<f64>; 2]>,
     range: (f64, f64),
     brake: f64,
     last: Option<(u64, f64)>,
@@ -76,12 +76,11 @@ impl RobotSession {
         let plan = plan_for(&task)?;
         let built = build_controller(&task, &plan, kind, None)?;
         let brake = brake_for(&plan);
-        let force_dims = force_dims(&task);
         Ok(Self {
             robot: robot.into(),
             task: task.name.clone(),
             n: task.model.n_dof(),
-            force_dims,
+            arm_plane: task.arm_plane,
             range: task.path.range(),
             brake,
             controller: built.controller,
@@ -103,9 +102,13 @@ impl RobotSession {
         self.n
     }
 
-    /// Entries of the force vector (2 planar, 3 otherwise).
-    pub fn force_dims(&self) -> usize {
-        self.force_dims
+    /// A planar task's arm-plane axes (the meaning of a two-entry force), `None` otherwise.
+    pub fn arm_plane(&self) -> Option<[Vector3<f64>; 2]> {
+        self.arm_plane
+    }
+
+    fn force_ok(&self, f: &[f64]) -> bool {
+        f.len() == 3 || (f.len() == 2 && self.arm_plane.is_some())
     }
 
     /// The checks a state passes before the controller sees it.
@@ -117,11 +120,13 @@ impl RobotSession {
                 format!("q and q_dot need {} entries, got {} and {}", self.n, s.q.len(), s.q_dot.len()),
             );
         }
-        if s.force.len() != self.force_dims {
-            return err(
-                ErrorKind::Dimension,
-                format!("force needs {} entries, got {}", self.force_dims, s.force.len()),
-            );
+        if !self.force_ok(&s.force) {
+            let want = if self.arm_plane.is_some() {
+                "3 (world frame) or 2 (along the arm plane's axes)"
+            } else {
+                "3 (world frame)"
+            };
+            return err(ErrorKind::Dimension, format!("force needs {want} entries, got {}", s.force.len()));
         }
         let finite =
             [s.t, s.sigma, s.sigma_dot].iter().chain(&s.q).chain(&s.q_dot).chain(&s.force).all(|x| x.is_finite());
@@ -153,7 +158,7 @@ impl RobotSession {
             sigma_d: s.sigma_dot,
             q: &s.q,
             qd: &s.q_dot,
-            force: Vector3::new(f[0], f[1], if f.len() > 2 { f[2] } else { 0.0 }),
+            force: world_force(self.arm_plane.as_ref(), f).unwrap_or_else(Vector3::zeros),
         }
     }
 
@@ -191,7 +196,7 @@ impl RobotSession {
             if !(numeric && self.last.is_some() && s.q.len() == self.n && s.q_dot.len() == self.n) {
                 return (None, Some(e));
             }
-            if self.kind == ControllerKind::Mpc && s.force.len() == self.force_dims {
+            if self.kind == ControllerKind::Mpc && self.force_ok(&s.force) {
                 // The MPC's own chain: the shifted plan, else braking.
                 let m = self.measured(s);
                 let t = if s.t.is_finite() { s.t } else { 0.0 };
@@ -234,6 +239,7 @@ impl RobotSession {
             solve_us_p50: pct(0.5),
             solve_us_p99: pct(0.99),
             solve_us_max: v.last().copied().unwrap_or(0.0),
+            force_axes: self.arm_plane.map(|[a, b]| [[a.x, a.y, a.z], [b.x, b.y, b.z]]),
         }
     }
 }

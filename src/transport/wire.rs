@@ -90,6 +90,10 @@ pub struct StatusMsg {
     pub solve_us_p99: f64,
     /// Maximum \[µs\].
     pub solve_us_max: f64,
+    /// A planar task's arm-plane axes `[e1, e2]` (world frame): a two-entry `force` is
+    /// `[F·e1, F·e2]`; `null` for a spatial task (three world-frame entries only).
+    #[serde(default)]
+    pub force_axes: Option<[[f64; 3]; 2]>,
 }
 
 /// Why a message was rejected (the `kind` of [`ErrorMsg`]).
