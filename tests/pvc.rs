@@ -128,6 +128,10 @@ fn wall_run_of_seed_000() {
     let expect = depth * wall.stiffness * k_n / (wall.stiffness + k_n);
     let mean = pvc.contact_force_mean_n.unwrap();
     assert!((mean - expect).abs() <= 0.1 * expect, "mean force {mean} vs {expect}");
+    let target = pvc.contact_force_target_n.expect("the reference starts behind the wall");
+    assert!((target - expect).abs() <= 1e-9, "contact_force_target_n {target} vs {expect}");
+    let (free, _) = run("models/tasks/line_2link.toml", ControllerKind::Pvc);
+    assert_eq!(free.contact_force_target_n, None, "no surface, no target");
     assert!(pvc.contact_force_std_n.unwrap() <= 0.05 * mean, "{pvc:?}");
     assert!(pvc.steady_contact_cycles + 10 >= pvc.cycles, "in contact all along");
     assert!(pvc.max_tangential_error_mm <= 1.0, "{pvc:?}");
@@ -250,6 +254,8 @@ fn floor_task_holds_the_design_force_within_the_limits() {
         assert!(s.finished, "{s:?}");
         let f = s.contact_force_mean_n.expect("in contact");
         assert!((f / design - 1.0).abs() <= 0.05, "{kind:?}: force {f} N vs {design} N");
+        let target = s.contact_force_target_n.expect("a target");
+        assert!((target - design).abs() <= 1e-9 * design, "contact_force_target_n {target} vs {design}");
         assert!(s.contact_force_std_n.unwrap() <= 0.05 * design, "{kind:?}: {s:?}");
         assert!(s.max_tangential_error_mm <= 1.0, "{kind:?}: {s:?}");
         assert!(s.max_torque_violation_admissible_nm <= 1e-9, "{kind:?}: {s:?}");

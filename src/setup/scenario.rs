@@ -83,6 +83,7 @@ pub fn summary(task: &Task, kind: ControllerKind, plan: &Plan, oracle: Option<&P
     let mut s = summarize(&task.name, &kind.to_string(), plan.duration, log, &task.limits.torque);
     let e = joint_errors(task.path.as_ref(), log);
     s.max_joint_error_rad = Some(e.iter().fold(0.0, |m, x| m.max(*x)));
+    s.contact_force_target_n = contact_force_target(task);
     if let Some(o) = oracle {
         s.oracle_duration_s = Some(o.duration);
         s.optimality_gap = s.finished.then(|| s.duration_s / o.duration - 1.0);
@@ -90,4 +91,34 @@ pub fn summary(task: &Task, kind: ControllerKind, plan: &Plan, oracle: Option<&P
         s.oracle_sigma_ddot_total_variation = Some(total_variation(&sdd));
     }
     s
+}
+
+/// The steady normal force the task's numbers give (the `contact_force_target_n` key): for each
+/// wall the reference starts behind by a depth `d` along its normal `n`, the wall's stiffness in
+/// series with the impedance's stiffness along `n` (`Σ_i K_i (e_i · n)²` over the path-frame
+/// axes at the start), `F = d K_w K / (K_w + K)`; `None` when it starts behind none.
+pub fn contact_force_target(task: &Task) -> Option<f64> {
+    let walls = &task.raw.environment.walls;
+    if walls.is_empty() {
+        return None;
+    }
+    let (impedance, _) = super::impedance_for(task).ok()?;
+    let (s0, _) = task.path.range();
+    let (point, frame) = impedance.reference(s0);
+    let k = &task.raw.impedance.stiffness;
+    let mut total = 0.0;
+    let mut touching = false;
+    for w in walls {
+        let n = nalgebra::Vector3::from(w.normal).normalize();
+        let depth = (nalgebra::Vector3::from(w.point) - point.p).dot(&n);
+        if !(depth > 0.0) {
+            continue;
+        }
+        let k_n: f64 = k.iter().enumerate().map(|(i, ki)| ki * frame.r.column(i).dot(&n).powi(2)).sum();
+        if k_n > 0.0 && w.stiffness > 0.0 {
+            total += depth * w.stiffness * k_n / (w.stiffness + k_n);
+            touching = true;
+        }
+    }
+    touching.then_some(total)
 }

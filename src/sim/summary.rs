@@ -52,6 +52,10 @@ pub struct SimSummary {
     pub steady_contact_cycles: usize,
     /// Mean |contact force| over the steady contact phase \[N\] (null without contact).
     pub contact_force_mean_n: Option<f64>,
+    /// The task's target normal force \[N\]: the steady force of each surface the reference
+    /// starts behind, in series with the impedance's stiffness along its normal (null when the
+    /// reference touches no surface).
+    pub contact_force_target_n: Option<f64>,
     /// Standard deviation of |contact force| over the steady contact phase \[N\].
     pub contact_force_std_n: Option<f64>,
     /// Predicted inadmissible steps summed over the run, on the warm starts (MPC; 0 otherwise).
@@ -186,6 +190,7 @@ pub fn summarize(task: &str, controller: &str, plan_duration: f64, log: &SimLog,
         max_path_error_mm: ep * 1e3,
         steady_contact_cycles: steady.len(),
         contact_force_mean_n: mean,
+        contact_force_target_n: None,
         contact_force_std_n: std,
         predicted_inadmissible_steps: log.predicted_inadmissible.iter().map(|&p| u64::from(p)).sum(),
         fallback_cycles: fallback,
