@@ -139,3 +139,35 @@ fn path_error_keys_are_the_frame_components_of_one_deviation() {
         }
     }
 }
+
+/// `max_orientation_error_deg`: recomputed from the logged joints by forward kinematics, the
+/// angle between the tool axis and the axis at the start (the orientation the law holds); null
+/// where the law holds none (planar tasks).
+#[test]
+fn orientation_error_is_the_tool_axis_angle_from_the_joints() {
+    use pathvel::setup::{impedance_for, Scenario};
+    use pathvel::task::{ControllerKind, Task};
+    for rel in ["models/tasks/line_ur5.toml", "models/tasks/arc_panda.toml", "models/tasks/wall_2link.toml"] {
+        let task = Task::from_file(common::root().join(rel)).unwrap();
+        let (_, q0) = impedance_for(&task).unwrap();
+        let model = task.model.clone();
+        let mut sc = Scenario::new(task, ControllerKind::Mpc, None).unwrap();
+        let log = sc.run(None);
+        let s = sc.summarize(&log);
+        let mut ws = Workspace::new(&model);
+        let held = dynamics::tool_pose(&model, &mut ws, &q0).rotation * Vector3::z();
+        let worst = (0..log.cycles())
+            .map(|k| {
+                let axis = dynamics::tool_pose(&model, &mut ws, log.row(&log.q, k)).rotation * Vector3::z();
+                axis.dot(&held).clamp(-1.0, 1.0).acos().to_degrees()
+            })
+            .fold(0.0, f64::max);
+        match s.max_orientation_error_deg {
+            Some(e) => {
+                assert!(model.n_dof() >= 6, "{rel}: only arms that hold the orientation report one");
+                assert!((e - worst).abs() < 1e-6 && e < 5.0, "{rel}: {e}° vs {worst}° from the joints");
+            }
+            None => assert!(model.n_dof() < 6, "{rel}: a six-joint 3D task holds its orientation"),
+        }
+    }
+}

@@ -384,6 +384,12 @@ impl Impedance {
         &self.reference
     }
 
+    /// The tool orientation the law holds (world frame; arms with six or more joints on a 3D
+    /// path), `None` when it holds none.
+    pub fn held_orientation(&self) -> Option<Matrix3<f64>> {
+        self.orientation
+    }
+
     fn mask(&self, mut v: Vector3<f64>) -> Vector3<f64> {
         if self.d == 2 {
             v.z = 0.0;

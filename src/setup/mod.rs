@@ -230,5 +230,7 @@ pub fn build_controller(
 /// the path start.
 pub fn robot_side(task: &Task, impedance: &Impedance, law: Box<dyn AffineLaw>) -> RobotSide {
     let (s0, sf) = task.path.range();
-    RobotSide::new(law, impedance.path_reference().clone(), s0, sf, &task.limits.torque)
+    let mut side = RobotSide::new(law, impedance.path_reference().clone(), s0, sf, &task.limits.torque);
+    side.held_axis = impedance.held_orientation().map(|r| r * nalgebra::Vector3::z());
+    side
 }

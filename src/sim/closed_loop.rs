@@ -35,6 +35,9 @@ pub struct RobotSide {
     pub tau_req: DVector<f64>,
     /// Applied (saturated) torques of the last cycle.
     pub tau_app: DVector<f64>,
+    /// The tool axis the law holds (world frame), `None` when it holds no orientation: the
+    /// log's orientation error is measured against it.
+    pub held_axis: Option<Vector3<f64>>,
 }
 
 impl RobotSide {
@@ -50,13 +53,15 @@ impl RobotSide {
             tau_max: tau_max.to_vec(),
             tau_req: DVector::zeros(n),
             tau_app: DVector::zeros(n),
+            held_axis: None,
         }
     }
 
     /// At rest at `start`, running the impedance law along its own reference.
     pub fn impedance(impedance: Impedance, start: f64, end: f64, tau_max: &[f64]) -> Self {
         let reference = impedance.path_reference().clone();
-        Self::new(Box::new(impedance), reference, start, end, tau_max)
+        let held_axis = impedance.held_orientation().map(|r| r * Vector3::z());
+        Self { held_axis, ..Self::new(Box::new(impedance), reference, start, end, tau_max) }
     }
 
     /// The controller input: the reference state with the sensor readings.
@@ -224,6 +229,9 @@ pub struct SimLog {
     pub tool: Vec<f64>,
     /// Reference point x_r(σ).
     pub reference: Vec<f64>,
+    /// Angle between the true tool axis and the axis the law holds \[deg\] (empty when the law
+    /// holds no orientation).
+    pub orientation_error_deg: Vec<f64>,
     /// The controller's inertia-scale estimate per cycle (empty when it estimates none).
     pub inertia_scale: Vec<f64>,
     /// The controller's per-joint torque-disturbance estimate per cycle \[N m\] (empty when none).
@@ -264,6 +272,7 @@ impl SimLog {
             error: c(3),
             tool: c(3),
             reference: c(3),
+            orientation_error_deg: c(1),
             inertia_scale: c(1),
             disturbance: c(n),
             viscous: c(n),
@@ -389,6 +398,9 @@ impl ClosedLoop {
         push3(&mut log.error, &e);
         push3(&mut log.tool, &truth.tool);
         push3(&mut log.reference, &xr);
+        if let Some(axis) = robot.held_axis {
+            log.orientation_error_deg.push(axis.dot(&truth.tool_axis).clamp(-1.0, 1.0).acos().to_degrees());
+        }
         if let Some(est) = controller.model_estimate() {
             log.inertia_scale.push(est.inertia_scale);
             log.disturbance.extend_from_slice(est.disturbance);

@@ -49,6 +49,8 @@ pub struct Truth {
     pub tool_velocity: Vector3<f64>,
     /// Contact force on the tool \[N\].
     pub contact_force: Vector3<f64>,
+    /// The tool frame's z axis in the world (unit).
+    pub tool_axis: Vector3<f64>,
     /// Kinetic + potential energy \[J\].
     pub energy: f64,
 }
@@ -310,6 +312,7 @@ impl Plant for SimPlant {
         let f = self.env.force(&x, &xd);
         let energy = dynamics::kinetic_energy(&self.model, &mut self.ws, self.q.as_slice(), self.qd.as_slice())
             + dynamics::potential_energy(&self.model, &mut self.ws, self.q.as_slice());
-        Some(Truth { tool: x, tool_velocity: xd, contact_force: f, energy })
+        let axis = dynamics::tool_pose(&self.model, &mut self.ws, self.q.as_slice()).rotation * Vector3::z();
+        Some(Truth { tool: x, tool_velocity: xd, contact_force: f, tool_axis: axis, energy })
     }
 }

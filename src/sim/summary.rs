@@ -48,6 +48,9 @@ pub struct SimSummary {
     pub max_binormal_error_mm: f64,
     /// Max |x − x_ref|, the whole deviation of the true tool from the reference \[mm\].
     pub max_path_error_mm: f64,
+    /// Max angle between the true tool axis and the axis the law holds \[deg\] (null where the
+    /// law holds no orientation).
+    pub max_orientation_error_deg: Option<f64>,
     /// Cycles in the steady contact phase.
     pub steady_contact_cycles: usize,
     /// Mean |contact force| over the steady contact phase \[N\] (null without contact).
@@ -188,6 +191,8 @@ pub fn summarize(task: &str, controller: &str, plan_duration: f64, log: &SimLog,
         max_normal_error_mm: en * 1e3,
         max_binormal_error_mm: eb * 1e3,
         max_path_error_mm: ep * 1e3,
+        max_orientation_error_deg: (!log.orientation_error_deg.is_empty())
+            .then(|| log.orientation_error_deg.iter().copied().fold(0.0, f64::max)),
         steady_contact_cycles: steady.len(),
         contact_force_mean_n: mean,
         contact_force_target_n: None,
