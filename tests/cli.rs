@@ -330,3 +330,30 @@ fn identify_and_compare_from_the_cli() {
     assert_fails_with(&["simulate", "--task", "models/tasks/wall_2link.toml", "--compare", "pvc,fast"], "fast");
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// Without contact there is no contact figure: the deviation figure instead, and the tool path.
+#[test]
+fn simulate_without_contact_writes_the_deviation_figure() {
+    let dir = tmp_dir("nocontact");
+    let out = pathvel(&[
+        "simulate",
+        "--task",
+        "models/tasks/line_2link.toml",
+        "--controller",
+        "pvc",
+        "--json",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let files: Vec<String> =
+        v["files"].as_array().expect("files").iter().map(|f| f.as_str().unwrap().to_string()).collect();
+    assert!(files.iter().any(|f| f.ends_with("sim_deviation.png")), "{files:?}");
+    assert!(!files.iter().any(|f| f.ends_with("sim_contact.png")), "{files:?}");
+    for f in ["sim_deviation.png", "sim_path.png"] {
+        assert!(std::fs::metadata(dir.join(f)).map(|m| m.len() > 1000).unwrap_or(false), "{f} written");
+    }
+    assert!(!dir.join("sim_contact.png").exists());
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -82,19 +82,89 @@ fn range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// The y range of a panel: all values, unless a few outliers (single-cycle spikes) stretch it
+/// beyond three times the span of the central 99 % — then that span (the spikes are clipped).
+fn robust_range(panel: &Panel) -> (f64, f64) {
+    let mut v: Vec<f64> =
+        panel.series.iter().flat_map(|s| s.points.iter().map(|p| p.1)).filter(|y| y.is_finite()).collect();
+    let full = range(v.iter().copied());
+    if v.len() < 200 {
+        return full;
+    }
+    v.sort_by(f64::total_cmp);
+    let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
+    let (lo, hi) = (q(0.005), q(0.995));
+    let span = (hi - lo).max(1e-12);
+    if full.1 - full.0 > 3.0 * span {
+        (lo - 0.15 * span, hi + 0.15 * span)
+    } else {
+        full
+    }
+}
+
+/// The legend's corner: the one with the fewest points of the panel near it.
+fn legend_corner(panel: &Panel, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> SeriesLabelPosition {
+    let (w, h) = (x1 - x0, y1 - y0);
+    let near = |left: bool, top: bool| {
+        panel
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter())
+            .filter(|(x, y)| {
+                let fx = (x - x0) / w;
+                let fy = (y - y0) / h;
+                (if left { fx < 0.35 } else { fx > 0.65 }) && (if top { fy > 0.6 } else { fy < 0.4 })
+            })
+            .count()
+    };
+    let corners = [
+        (near(false, true), SeriesLabelPosition::UpperRight),
+        (near(true, true), SeriesLabelPosition::UpperLeft),
+        (near(false, false), SeriesLabelPosition::LowerRight),
+        (near(true, false), SeriesLabelPosition::LowerLeft),
+    ];
+    corners.into_iter().min_by_key(|c| c.0).map(|c| c.1).unwrap_or(SeriesLabelPosition::UpperRight)
+}
+
 /// Writes the panels stacked vertically into a PNG of `width` pixels.
 ///
 /// # Errors
 /// A message when the file cannot be written.
 pub fn write_png(path: &Path, panels: &[Panel], width: u32) -> Result<(), String> {
+    write_panels(path, panels, width, 320, false)
+}
+
+/// Writes the panels stacked, each with equal scales on both axes (a path in a plane), `width`
+/// pixels wide.
+///
+/// # Errors
+/// A message when the file cannot be written.
+pub fn write_png_equal(path: &Path, panels: &[Panel], width: u32) -> Result<(), String> {
+    write_panels(path, panels, width, width * 4 / 5, true)
+}
+
+fn write_panels(path: &Path, panels: &[Panel], width: u32, panel_height: u32, equal: bool) -> Result<(), String> {
     register();
-    let height = 320 * panels.len().max(1) as u32;
+    let height = panel_height * panels.len().max(1) as u32;
     let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let areas = root.split_evenly((panels.len().max(1), 1));
     for (panel, area) in panels.iter().zip(areas.iter()) {
-        let (x0, x1) = range(panel.series.iter().flat_map(|s| s.points.iter().map(|p| p.0)));
-        let (y0, y1) = range(panel.series.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
+        let (mut x0, mut x1) = range(panel.series.iter().flat_map(|s| s.points.iter().map(|p| p.0)));
+        let (mut y0, mut y1) = if equal {
+            range(panel.series.iter().flat_map(|s| s.points.iter().map(|p| p.1)))
+        } else {
+            robust_range(panel)
+        };
+        if equal {
+            // The plotting area (less captions and label areas): metres per pixel alike.
+            let (aw, ah) = area.dim_in_pixel();
+            let (pw, ph) = ((aw as f64 - 100.0).max(1.0), (ah as f64 - 90.0).max(1.0));
+            let scale = ((x1 - x0) / pw).max((y1 - y0) / ph);
+            let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+            (x0, x1) = (cx - 0.5 * scale * pw, cx + 0.5 * scale * pw);
+            (y0, y1) = (cy - 0.5 * scale * ph, cy + 0.5 * scale * ph);
+        }
         let mut chart = ChartBuilder::on(area)
             .caption(&panel.title, ("sans-serif", 20))
             .margin(10)
@@ -123,6 +193,7 @@ pub fn write_png(path: &Path, panels: &[Panel], width: u32) -> Result<(), String
         }
         chart
             .configure_series_labels()
+            .position(legend_corner(panel, (x0, x1), (y0, y1)))
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .label_font(("sans-serif", 13))

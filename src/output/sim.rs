@@ -2,7 +2,7 @@
 //! Figs. 5–7 (path speed and acceleration with the bounds, torques with limits, contact force
 //! and deviation, the tool path), plus Cahill's phase plane for `robust`.
 
-use super::plot::{write_png, Panel, Series};
+use super::plot::{write_png, write_png_equal, Panel, Series};
 use super::write_file;
 use crate::path::FrameNormal;
 use crate::plan::NominalProfile;
@@ -99,9 +99,9 @@ pub fn write_outputs(
         x_label: "time [s]".into(),
         y_label: "dσ/dt [m/s]".into(),
         series: vec![
-            Series::line("σ̇(t)", series(&log.sigma_d), 0),
-            Series::dashed("nominal σ̇_nom(σ(t))", series(&nominal_at), 1),
-            Series::dashed("offline plan σ̇(t)", plan_ref, 7),
+            Series::line("dσ/dt (t)", series(&log.sigma_d), 0),
+            Series::dashed("nominal dσ/dt at σ(t)", series(&nominal_at), 1),
+            Series::dashed("offline plan dσ/dt (t)", plan_ref, 7),
         ],
     };
     let accel = Panel {
@@ -109,10 +109,10 @@ pub fn write_outputs(
         x_label: "time [s]".into(),
         y_label: "d²σ/dt² [m/s²]".into(),
         series: vec![
-            Series::line("σ̈ command", series(&log.sigma_dd), 0),
+            Series::line("d²σ/dt² command", series(&log.sigma_dd), 0),
             Series::dashed("nominal", series(&log.nominal), 1),
-            Series::dashed("σ̈_min", finite(&log.lo), 2),
-            Series::dashed("σ̈_max", finite(&log.hi), 3),
+            Series::dashed("lower bound", finite(&log.lo), 2),
+            Series::dashed("upper bound", finite(&log.hi), 3),
         ],
     };
     let path = dir.join("sim_speed.png");
@@ -158,56 +158,113 @@ pub fn write_outputs(
         y_label: "|F| [N]".into(),
         series: vec![Series::line("true", fnorm, 0), Series::dashed("measured", fmeas, 1)],
     };
+    let whole: Vec<(f64, f64)> = (0..log.cycles())
+        .map(|k| {
+            let d = Vector3::new(
+                log.tool[3 * k] - log.reference[3 * k],
+                log.tool[3 * k + 1] - log.reference[3 * k + 1],
+                log.tool[3 * k + 2] - log.reference[3 * k + 2],
+            );
+            (t[k], d.norm() * 1e3)
+        })
+        .collect();
+    let mut dev = vec![
+        Series::line("tangential e_t", comp(&log.error, 0, 1e3), 0),
+        Series::line("normal e_n", comp(&log.error, 1, 1e3), 1),
+    ];
+    if task.arm_plane.is_none() {
+        dev.push(Series::line("binormal e_b", comp(&log.error, 2, 1e3), 2));
+    }
+    dev.push(Series::dashed("|x − x_ref|", whole, 7));
     let err = Panel {
-        title: "deviation in the path frame".into(),
+        title: format!("{name} — {label}: deviation of the tool from the reference, path frame"),
         x_label: "time [s]".into(),
         y_label: "[mm]".into(),
-        series: vec![
-            Series::line("tangential e_t", comp(&log.error, 0, 1e3), 0),
-            Series::line("normal e_n", comp(&log.error, 1, 1e3), 1),
-        ],
+        series: dev,
     };
-    let path = dir.join("sim_contact.png");
-    write_png(&path, &[force, err], 900)?;
+    // The contact figure only where there is contact; the deviation alone otherwise.
+    let touched = log.force.iter().any(|f| *f != 0.0);
+    let path = if touched {
+        let p = dir.join("sim_contact.png");
+        write_png(&p, &[force, err], 900)?;
+        p
+    } else {
+        let p = dir.join("sim_deviation.png");
+        write_png(&p, &[err], 900)?;
+        p
+    };
     files.push(path.display().to_string());
 
-    // Tool path in the task plane, axes as close to the world's as possible.
-    let (u, v) = plot_axes(task.frame_normal);
-    let proj = |arr: &[f64]| {
-        (0..log.cycles())
-            .map(|k| {
-                let p = Vector3::new(arr[3 * k], arr[3 * k + 1], arr[3 * k + 2]);
-                (p.dot(&u), p.dot(&v))
-            })
-            .collect::<Vec<_>>()
-    };
-    let tool = proj(&log.tool);
-    let mut series = vec![Series::line("tool", tool.clone(), 0), Series::dashed("reference", proj(&log.reference), 1)];
-    if let (Some(FrameNormal::InPlane(p)), Some(first)) = (task.frame_normal, tool.first()) {
-        let env_walls = environment(task).0.walls;
-        let extent = tool.iter().fold(0.0f64, |m, (a, b)| m.max((a - first.0).hypot(b - first.1))).max(0.1);
-        for (w, wall) in env_walls.iter().enumerate() {
-            let dir = p.cross(&wall.normal);
-            if dir.norm() < 1e-9 {
-                continue;
+    // Tool path in its plane (a planar task's arm plane), or a 3D path from above and from the
+    // side; equal scales on both axes.
+    let views: Vec<(Vector3<f64>, Vector3<f64>, String)> = match task.arm_plane {
+        Some([e1, e2]) => vec![(e1, e2, "arm plane".into())],
+        None => match task.frame_normal {
+            Some(FrameNormal::InPlane(p)) if curve_in_plane(log, &p) => {
+                let (u, v) = plot_axes(Some(FrameNormal::InPlane(p)));
+                vec![(u, v, "path plane".into())]
             }
-            let dir = dir.normalize();
-            let c = Vector3::new(first.0, first.1, 0.0);
-            let origin = wall.point + dir * (c - wall.point).dot(&dir);
-            let a = origin - dir * 1.2 * extent;
-            let b = origin + dir * 1.2 * extent;
-            let label = if w == 0 { "wall" } else { "" };
-            series.push(Series::dashed(label, vec![(a.dot(&u), a.dot(&v)), (b.dot(&u), b.dot(&v))], 7));
-        }
-    }
-    let tool_panel = Panel {
-        title: format!("{name} — {label}: tool path (task plane)"),
-        x_label: "[m]".into(),
-        y_label: "[m]".into(),
-        series,
+            _ => vec![
+                (Vector3::x(), Vector3::y(), "from above (x–y)".into()),
+                (Vector3::x(), Vector3::z(), "from the side (x–z)".into()),
+            ],
+        },
     };
+    let axis_name = |a: &Vector3<f64>| {
+        let names = [(Vector3::x(), "x"), (Vector3::y(), "y"), (Vector3::z(), "z")];
+        names
+            .iter()
+            .find_map(|(w, n)| {
+                if (a - w).norm() < 1e-9 {
+                    Some(format!("{n} [m]"))
+                } else if (a + w).norm() < 1e-9 {
+                    Some(format!("−{n} [m]"))
+                } else {
+                    None
+                }
+            })
+            .unwrap_or_else(|| format!("along ({:.2}, {:.2}, {:.2}) [m]", a.x, a.y, a.z))
+    };
+    let walls = environment(task).0.walls;
+    let mut panels = Vec::new();
+    for (u, v, what) in views {
+        let proj = |arr: &[f64]| {
+            (0..log.cycles())
+                .map(|k| {
+                    let p = Vector3::new(arr[3 * k], arr[3 * k + 1], arr[3 * k + 2]);
+                    (p.dot(&u), p.dot(&v))
+                })
+                .collect::<Vec<_>>()
+        };
+        let tool = proj(&log.tool);
+        let mut series =
+            vec![Series::line("tool", tool.clone(), 0), Series::dashed("reference", proj(&log.reference), 1)];
+        let normal = u.cross(&v);
+        if let Some(first) = tool.first() {
+            let extent = tool.iter().fold(0.0f64, |m, (a, b)| m.max((a - first.0).hypot(b - first.1))).max(0.1);
+            for (w, wall) in walls.iter().enumerate() {
+                // A wall seen edge-on in this view: its trace, a line through the view's plane.
+                let dir = normal.cross(&wall.normal);
+                if dir.norm() < 1e-9 {
+                    continue;
+                }
+                let dir = dir.normalize();
+                let c = u * first.0 + v * first.1;
+                let origin = wall.point + dir * (c - wall.point).dot(&dir);
+                let (a, b) = (origin - dir * 1.2 * extent, origin + dir * 1.2 * extent);
+                let label = if w == 0 { "surface" } else { "" };
+                series.push(Series::dashed(label, vec![(a.dot(&u), a.dot(&v)), (b.dot(&u), b.dot(&v))], 7));
+            }
+        }
+        panels.push(Panel {
+            title: format!("{name} — {label}: tool path, {what}"),
+            x_label: axis_name(&u),
+            y_label: axis_name(&v),
+            series,
+        });
+    }
     let path = dir.join("sim_path.png");
-    write_png(&path, &[tool_panel], 700)?;
+    write_png_equal(&path, &panels, 700)?;
     files.push(path.display().to_string());
     if let Some(d) = robust {
         // Cahill's phase plane: the run, the worst-case controllable region's boundary, the
@@ -227,7 +284,7 @@ pub fn write_outputs(
             x_label: "σ [m]".into(),
             y_label: "dσ/dt [m/s]".into(),
             series: vec![
-                Series::line("run σ̇(σ)", run, 0),
+                Series::line("run dσ/dt (σ)", run, 0),
                 Series::dashed("C_wc boundary (reduced limits)", cwc, 3),
                 Series::dashed("model plan", plan_curve, 7),
                 Series::dashed("maximum-velocity curve (model)", mvc, 2),
@@ -238,6 +295,16 @@ pub fn write_outputs(
         files.push(path.display().to_string());
     }
     Ok(files)
+}
+
+/// Whether the logged tool path stays within 1 mm of the plane through its start ⟂ `p`.
+fn curve_in_plane(log: &SimLog, p: &Vector3<f64>) -> bool {
+    let Some(x0) = log.reference.get(..3).map(|x| Vector3::new(x[0], x[1], x[2])) else { return true };
+    let n = p.normalize();
+    (0..log.cycles()).all(|k| {
+        let x = Vector3::new(log.reference[3 * k], log.reference[3 * k + 1], log.reference[3 * k + 2]);
+        (x - x0).dot(&n).abs() < 1e-3
+    })
 }
 
 /// Plot axes of the task plane: world x (or y) projected into the plane, and normal × it.
