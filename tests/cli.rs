@@ -357,3 +357,19 @@ fn simulate_without_contact_writes_the_deviation_figure() {
     assert!(!dir.join("sim_contact.png").exists());
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// `plan --sample-period` must give a positive, finite period and a bounded number of samples;
+/// nothing is written otherwise.
+#[test]
+fn plan_refuses_bad_sample_periods() {
+    let dir = tmp_dir("badperiod");
+    for p in ["nan", "-1", "0", "1e-12", "inf"] {
+        let flag = format!("--sample-period={p}");
+        assert_fails_with(
+            &["plan", "--task", "models/tasks/line_2link.toml", &flag, "--out", dir.to_str().unwrap()],
+            "--sample-period must be a positive number",
+        );
+    }
+    assert!(!dir.join("reference.csv").exists(), "nothing written");
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -88,3 +88,19 @@ fn model_files_must_be_regular_and_bounded() {
     let err = Task::from_file("/dev/zero").unwrap_err().to_string();
     assert!(err.contains("not a regular file"), "{err}");
 }
+
+/// Limits are finite and positive: an infinite torque, speed or acceleration limit is refused by
+/// name (omitting the key is how a task has no speed or acceleration limit), so no planner
+/// returns a meaningless time-optimal duration for an unbounded robot.
+#[test]
+fn limits_must_be_finite() {
+    for (extra, field) in [
+        ("[limits]\ntorque = [inf, inf]", "limits.torque"),
+        ("[limits]\ntorque = [10.0, nan]", "limits.torque"),
+        ("[limits]\njoint_velocity = [inf, 1.0]", "limits.joint_velocity"),
+        ("[limits]\njoint_acceleration = [1.0, -1.0]", "limits.joint_acceleration"),
+    ] {
+        let err = task_with("", extra).expect_err(field);
+        assert!(err.contains(&format!("`{field}`")) && err.contains("finite and positive"), "{field}: {err}");
+    }
+}

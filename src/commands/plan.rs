@@ -67,8 +67,15 @@ pub fn plan_command(o: &PlanOptions) -> Result<(PlanSummary, Plan), String> {
     let p = plan::solve(&samples, &settings).map_err(|e| e.to_string())?;
     let mut files = Vec::new();
     if let Some(dir) = &o.out {
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         let period = o.sample_period.unwrap_or(1.0 / task.raw.rates.control_hz);
+        // Bounded like every size a user gives: at most 10⁷ reference samples.
+        if !(period.is_finite() && period > 0.0) || p.duration / period > 1e7 {
+            return Err(format!(
+                "--sample-period must be a positive number of seconds giving at most 10^7 samples of the {:.4} s plan, got {period}",
+                p.duration
+            ));
+        }
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         files = write_plan_outputs(dir, &task, &p, period)?;
     }
     let (s0, sf) = task.path.range();

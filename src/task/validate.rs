@@ -62,8 +62,8 @@ fn positive_vec(name: &str, v: &[f64], n: usize) -> Check {
     if v.len() != n {
         return bad(name, format!("has {} entries, the model has {n} joints", v.len()));
     }
-    if let Some(i) = v.iter().position(|x| !(*x > 0.0) || x.is_nan()) {
-        return bad(name, format!("entry {i} must be positive, got {}", v[i]));
+    if let Some(i) = v.iter().position(|x| !(x.is_finite() && *x > 0.0)) {
+        return bad(name, format!("entry {i} must be finite and positive (omit a limit to have none), got {}", v[i]));
     }
     Ok(())
 }
