@@ -277,3 +277,23 @@ fn path_dependent_torque_bounds_are_respected_by_every_method() {
     }
     assert!(samples.set_torque_bounds(|_, _| (1.0, -1.0)).is_err());
 }
+
+/// Honest statuses: a finished method whose own profile exceeds a torque limit says so
+/// (`violates_limits`), one within the limits says `solved` — on the shipped UR5 spline, where
+/// shooting's integrated switching points overshoot and reachability's do not.
+#[test]
+fn a_plan_beyond_its_limits_is_not_called_solved() {
+    let t = pathvel::task::Task::from_file(root().join("models/tasks/spline_ur5.toml")).unwrap();
+    for method in [Method::Reach, Method::Socp, Method::Shoot] {
+        let p = plan::plan(&t.model, t.path.as_ref(), &t.limits, &settings(method, 1000)).unwrap();
+        let rel = p.max_relative_torque_violation();
+        if rel > plan::LIMIT_TOLERANCE {
+            assert_eq!(p.status, PlanStatus::ViolatesLimits, "{method}: {rel} beyond the limits");
+        } else {
+            assert_ne!(p.status, PlanStatus::ViolatesLimits, "{method}");
+        }
+        if method != Method::Shoot {
+            assert_eq!(p.status, PlanStatus::Solved, "{method}: within the limits ({rel})");
+        }
+    }
+}

@@ -103,7 +103,14 @@ pub enum PlanStatus {
     Infeasible,
     /// The solver failed numerically.
     NumericalError,
+    /// The method finished but its own profile exceeds a torque limit by more than
+    /// [`LIMIT_TOLERANCE`] of it at the grid's sample points (`shoot` can: its switching points
+    /// are found by integration, not by the constraints) — a number to read, not to execute.
+    ViolatesLimits,
 }
+
+/// Relative torque excess beyond which a finished plan is reported `violates_limits`.
+pub const LIMIT_TOLERANCE: f64 = 1e-6;
 
 impl std::fmt::Display for PlanStatus {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -276,7 +283,11 @@ pub fn solve(samples: &PathSamples, settings: &PlanSettings) -> Result<Plan, Pla
         }
     };
     let solve_time = start.elapsed();
-    Ok(Plan::from_profile(samples, settings.method, status, b, solve_time))
+    let mut plan = Plan::from_profile(samples, settings.method, status, b, solve_time);
+    if plan.status == PlanStatus::Solved && plan.max_relative_torque_violation() > LIMIT_TOLERANCE {
+        plan.status = PlanStatus::ViolatesLimits;
+    }
+    Ok(plan)
 }
 
 impl Plan {
@@ -381,5 +392,13 @@ impl Plan {
     /// (0 when none).
     pub fn max_torque_violation(&self) -> f64 {
         self.tau.iter().flat_map(|row| row.iter().zip(&self.torque_limit).map(|(t, m)| t.abs() - m)).fold(0.0, f64::max)
+    }
+
+    /// The largest torque excess as a fraction of its limit.
+    pub fn max_relative_torque_violation(&self) -> f64 {
+        self.tau
+            .iter()
+            .flat_map(|row| row.iter().zip(&self.torque_limit).map(|(t, m)| (t.abs() - m) / m))
+            .fold(0.0, f64::max)
     }
 }

@@ -90,7 +90,7 @@ pub fn solve(samples: &PathSamples, b_start: f64, b_end: f64, w: Weights) -> Res
         }
         let rank = |s: &SocpSolution| match s.status {
             PlanStatus::Solved => 0,
-            PlanStatus::AlmostSolved => 1,
+            PlanStatus::AlmostSolved | PlanStatus::ViolatesLimits => 1,
             PlanStatus::MaxIterations => 2,
             PlanStatus::NumericalError => 3,
             PlanStatus::Infeasible => 4,
