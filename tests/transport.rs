@@ -178,6 +178,14 @@ fn lockstep_over_zenoh_equals_in_process_and_robots_are_isolated() {
     let commands = st["commands"].as_u64().unwrap() as usize;
     assert!(commands + 1 >= local.cycles && commands <= local.cycles, "{commands} commands, {} cycles", local.cycles);
     assert_eq!(st["errors"], 0);
+    // A wildcard query answers for every robot the service runs.
+    let replies = z.get("pathvel/*/status").wait().unwrap();
+    let mut seen = Vec::new();
+    while let Ok(Some(reply)) = replies.recv_timeout(Duration::from_secs(5)) {
+        let st: serde_json::Value = serde_json::from_slice(&reply.result().unwrap().payload().to_bytes()).unwrap();
+        seen.push(st["robot"].as_str().unwrap().to_string());
+    }
+    assert_eq!(seen, vec!["a".to_string()], "pathvel/*/status");
 }
 
 /// Real time, and the service restarts mid-run: the client bridges and then brakes within the

@@ -279,14 +279,25 @@ impl Service {
             let (p, r) = (prefix.clone(), robots.clone());
             z.declare_queryable(format!("{prefix}/*/status"))
                 .callback(move |query| {
-                    let key = query.key_expr().as_str().to_string();
-                    let Some(robot) = robot_of(&key, &p, "status") else { return };
-                    let status =
-                        r.lock().expect("robots").get(robot).map(|rb| rb.session.lock().expect("session").status());
-                    if let Some(s) = status {
-                        if let Ok(json) = serde_json::to_string(&s) {
-                            let _ = query.reply(key.as_str(), json).wait();
-                        }
+                    // One reply per robot whose status key the query's key expression matches
+                    // (`pathvel/r1/status`, or a wildcard such as `pathvel/*/status`).
+                    let asked = query.key_expr().clone();
+                    let replies: Vec<(String, String)> = r
+                        .lock()
+                        .expect("robots")
+                        .iter()
+                        .filter_map(|(robot, rb)| {
+                            let key = format!("{p}/{robot}/status");
+                            let ke = zenoh::key_expr::KeyExpr::try_from(key.clone()).ok()?;
+                            if !asked.intersects(&ke) {
+                                return None;
+                            }
+                            let status = rb.session.lock().expect("session").status();
+                            serde_json::to_string(&status).ok().map(|json| (key, json))
+                        })
+                        .collect();
+                    for (key, json) in replies {
+                        let _ = query.reply(key, json).wait();
                     }
                 })
                 .wait()
