@@ -80,6 +80,19 @@ fn every_bad_state_gets_its_kind() {
     assert!(RobotSession::from_toml("x", "name = 1", &common::root()).is_err_and(|e| e.kind == ErrorKind::InvalidTask));
 }
 
+/// The simulator client of `rel` as robot `robot`, connected to a service on `port`.
+fn client_options(rel: &str, robot: &str, port: u16, mode: &str) -> SimClientOptions {
+    SimClientOptions {
+        task: common::root().join(rel),
+        robot: robot.into(),
+        prefix: "pathvel".into(),
+        endpoints: endpoints(port, false),
+        out: None,
+        progress: false,
+        mode: mode.into(),
+    }
+}
+
 fn endpoints(port: u16, listen: bool) -> Endpoints {
     let e = format!("tcp/127.0.0.1:{port}");
     if listen {
@@ -142,15 +155,7 @@ fn lockstep_over_zenoh_equals_in_process_and_robots_are_isolated() {
             }
         })
     };
-    let o = SimClientOptions {
-        task: common::root().join(rel),
-        robot: "a".into(),
-        prefix: "pathvel".into(),
-        endpoints: endpoints(port, false),
-        out: None,
-        progress: false,
-        mode: "lockstep".into(),
-    };
+    let o = client_options(rel, "a", port, "lockstep");
     let remote = sim_client_command(&o).unwrap();
     flood.join().unwrap();
     let l = &remote.link;
@@ -197,15 +202,7 @@ fn realtime_client_stops_safely_and_resumes_after_a_service_restart() {
     let port = free_port().unwrap();
     let base = common::root().join("models/tasks");
     let service = Service::start(open(&endpoints(port, true)).unwrap(), "pathvel", &base).unwrap();
-    let o = SimClientOptions {
-        task: common::root().join(rel),
-        robot: "rt".into(),
-        prefix: "pathvel".into(),
-        endpoints: endpoints(port, false),
-        out: None,
-        progress: false,
-        mode: "realtime".into(),
-    };
+    let o = client_options(rel, "rt", port, "realtime");
     let client = std::thread::spawn(move || sim_client_command(&o));
     // The wall run takes ~2 s of wall clock; take the service away for 1.3 s from ~0.5 s on
     // (the arm needs ~1 s to stop at its torque-limited deceleration).
@@ -265,15 +262,7 @@ fn lockstep_on_the_vertical_floor_task_equals_in_process() {
     let port = free_port().unwrap();
     let _service =
         Service::start(open(&endpoints(port, true)).unwrap(), "pathvel", &common::root().join("models/tasks")).unwrap();
-    let o = SimClientOptions {
-        task: common::root().join(rel),
-        robot: "floor".into(),
-        prefix: "pathvel".into(),
-        endpoints: endpoints(port, false),
-        out: None,
-        progress: false,
-        mode: "lockstep".into(),
-    };
+    let o = client_options(rel, "floor", port, "lockstep");
     let remote = sim_client_command(&o).unwrap();
     let l = &remote.link;
     assert!(l.errors.is_empty() && l.braked == 0 && l.on_time == l.states, "{l:?}");

@@ -405,15 +405,8 @@ impl Rollout {
         if !sensitivities {
             return;
         }
-        // Along the speed at the breakpoint (the robot's joint speed with the reference's), on
-        // the segment after it.
-        let Some((path, _, _)) = &self.path else { return };
-        path.eval(after, &mut self.jp);
-        let dv = 1e-6 * (1.0 + ve.abs());
-        for i in 0..n {
-            self.qda[i] = self.qde[i] + self.jp.dq[i] * dv;
-        }
-        self.imp.affine_speed(after, ve + dv, self.qda.as_slice(), force);
+        // Along the speed at the breakpoint, on the segment after it.
+        let dv = self.speed_probe(after, ve, true, force);
         for (j, i) in r.enumerate() {
             let t0 = self.event_beta1[i] * u + self.event_beta2[i];
             let t1 = self.imp.beta1[j] * u + self.imp.beta2[j];
@@ -427,22 +420,33 @@ impl Rollout {
     fn sensitivities(&mut self, k: usize, force: &Vector3<f64>, u: f64) {
         let n = self.n;
         let (s, v) = (self.sigma[k], self.sigma_d[k]);
-        let Some((path, _, slopes)) = &self.path else { return };
-        path.eval(s, &mut self.jp);
+        let Some((_, _, slopes)) = &self.path else { return };
         slopes.slope(s, v, u, &mut self.slope);
         let r = k * n..(k + 1) * n;
         self.dtau_dsigma[r.clone()].copy_from_slice(&self.slope);
-        // Along the speed: the robot's joint speed with the reference's; β1 does not depend
-        // on speeds.
-        let dv = 1e-6 * (1.0 + v.abs());
-        for i in 0..n {
-            self.qda[i] = self.qd[i] + self.jp.dq[i] * dv;
-        }
-        self.imp.affine_speed(s, v + dv, self.qda.as_slice(), force);
+        // Along the speed (β1 does not depend on speeds).
+        let dv = self.speed_probe(s, v, false, force);
         for (j, i) in r.enumerate() {
             let t0 = self.beta1[i] * u + self.beta2[i];
             self.dtau_dsigma_d[i] = (self.beta1[i] * u + self.imp.beta2[j] - t0) / dv;
         }
+    }
+
+    /// The law's speed-dependent part re-evaluated (into the law's `β2`) at path speed `v + δv`
+    /// with the robot's joint speeds moved with the reference's (`q̇ + q'(σ) δv`, from the stage
+    /// start's `q̇`, or from the breakpoint's with `at_event`); returns `δv`. Needs a path and a
+    /// preceding `affine` at the same placements.
+    fn speed_probe(&mut self, sigma: f64, v: f64, at_event: bool, force: &Vector3<f64>) -> f64 {
+        let dv = 1e-6 * (1.0 + v.abs());
+        if let Some((path, _, _)) = &self.path {
+            path.eval(sigma, &mut self.jp);
+        }
+        let base = if at_event { &self.qde } else { &self.qd };
+        for i in 0..self.n {
+            self.qda[i] = base[i] + self.jp.dq[i] * dv;
+        }
+        self.imp.affine_speed(sigma, v + dv, self.qda.as_slice(), force);
+        dv
     }
 
     /// Joint positions and velocities at the end of the last rollout (after `k` stages).

@@ -127,13 +127,8 @@ pub fn brake_for(plan: &Plan) -> f64 {
     plan.a.iter().fold(0.1f64, |m, a| m.max(a.abs()))
 }
 
-/// The force entries a state may carry: 3 (world frame) for every task, or 2 for a planar task
-/// (the components along its arm plane's axes [`Task::arm_plane`]).
-pub fn force_entries_allowed(task: &Task, entries: usize) -> bool {
-    entries == 3 || (entries == 2 && task.arm_plane.is_some())
-}
-
-/// The world-frame force of a state's `force` entries (see [`force_entries_allowed`]); `None`
+/// The world-frame force of a state's `force` entries: 3 (world frame) for every task, or 2
+/// for a planar task (the components along its arm plane's axes [`Task::arm_plane`]); `None`
 /// for any other count.
 pub fn world_force(arm_plane: Option<&[nalgebra::Vector3<f64>; 2]>, f: &[f64]) -> Option<nalgebra::Vector3<f64>> {
     match (f.len(), arm_plane) {

@@ -309,10 +309,11 @@ impl Plant for SimPlant {
 
     fn truth(&mut self) -> Option<Truth> {
         let (x, xd) = self.tool(true);
+        // `tool` left the workspace at the current placements.
+        let axis = dynamics::tool_pose_after_fk(&self.model, &self.ws).rotation * Vector3::z();
         let f = self.env.force(&x, &xd);
         let energy = dynamics::kinetic_energy(&self.model, &mut self.ws, self.q.as_slice(), self.qd.as_slice())
             + dynamics::potential_energy(&self.model, &mut self.ws, self.q.as_slice());
-        let axis = dynamics::tool_pose(&self.model, &mut self.ws, self.q.as_slice()).rotation * Vector3::z();
         Some(Truth { tool: x, tool_velocity: xd, contact_force: f, tool_axis: axis, energy })
     }
 }

@@ -108,7 +108,7 @@ impl RobotSession {
     }
 
     fn force_ok(&self, f: &[f64]) -> bool {
-        f.len() == 3 || (f.len() == 2 && self.arm_plane.is_some())
+        world_force(self.arm_plane.as_ref(), f).is_some()
     }
 
     /// The checks a state passes before the controller sees it.
