@@ -181,7 +181,7 @@ fn main() {
     let ping = client.declare_publisher("bench/ping").express(true).wait().unwrap();
     let mut echo = Echo { ping, rx, payload, rtt: Vec::new() };
     // The service, one robot; each cycle's round trip is followed by a raw echo.
-    let _service = Service::start(server.clone(), "pathvel", &root.join("models/tasks")).unwrap();
+    let _service = Service::start(server.clone(), "pathvel").unwrap();
     put_task(&client, "r0", &task_text(root));
     let (mut rtt, solve) = robot_loop(&client, "r0", cycles, &Barrier::new(1), Some(&mut echo));
     let mut echo: Vec<f64> = echo.rtt.into_iter().filter(|x| x.is_finite()).collect();

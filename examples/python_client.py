@@ -1,9 +1,12 @@
 #!/usr/bin/env python3
 """A minimal pathvel client in Python (eclipse-zenoh), speaking the wire contract.
 
-It puts the wall task on `pathvel/{robot}/task`, then runs a lock-step loop at 1 kHz of
-simulated time: publish the state on `pathvel/{robot}/state`, wait for the command with the
-same `seq` on `pathvel/{robot}/command`, integrate σ with the commanded σ̈. The "robot" is ideal
+It sends the wall task as a query on `pathvel/{robot}/task` (its `model.urdf` reduced to the file
+name: the service finds models by name) and keeps the owned session's secret from the reply, then
+runs a lock-step loop at 1 kHz of simulated time: publish the state on `pathvel/{robot}/state`
+with its tag — hex HMAC-SHA256 of the payload under the secret — as the attachment, wait for the
+command with the same `seq` on `pathvel/{robot}/command` and a valid tag (anything else is
+dropped as forged), integrate σ with the commanded σ̈. The "robot" is ideal
 (it is exactly on the reference: closed-form inverse kinematics of the planar two-link arm of
 `models/two_link_planar.urdf` along the task's line, no contact force) — enough to show the
 protocol; `pathvel sim-client` is the real simulator client.
@@ -14,9 +17,12 @@ protocol; `pathvel sim-client` is the real simulator client.
 """
 
 import argparse
+import hashlib
+import hmac
 import json
 import math
 import queue
+import re
 import time
 
 import zenoh
@@ -41,6 +47,17 @@ def joint_speeds(q, xd, yd):
     return ((j[1][1] * xd - j[0][1] * yd) / det, (-j[1][0] * xd + j[0][0] * yd) / det)
 
 
+def tag(secret, payload):
+    """The attachment of a message for an owned session."""
+    return hmac.new(secret.encode(), payload, hashlib.sha256).hexdigest()
+
+
+def authentic(secret, sample):
+    att = sample.attachment
+    return att is not None and hmac.compare_digest(att.to_bytes().decode(errors="replace"),
+                                                   tag(secret, sample.payload.to_bytes()))
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--connect", default="tcp/127.0.0.1:7447")
@@ -54,15 +71,28 @@ def main():
     conf.insert_json5("connect/endpoints", json.dumps([args.connect]))
     base = f"pathvel/{args.robot}"
     inbox = queue.Queue()
+    secret = None
+    # The service finds the model by its file name in its model directory.
+    task = re.sub(r'urdf\s*=\s*"(?:[^"]*/)?([^"/]+)"', r'urdf = "\1"', open(args.task).read(), count=1)
     with zenoh.open(conf) as session:
-        session.declare_subscriber(f"{base}/command", lambda s: inbox.put(("command", json.loads(s.payload.to_string()))))
-        session.declare_subscriber(f"{base}/error", lambda s: inbox.put(("error", json.loads(s.payload.to_string()))))
-        session.put(f"{base}/task", open(args.task).read())
-        deadline = time.time() + 10
-        while not list(session.liveliness().get(f"pathvel/alive/{args.robot}")):
-            if time.time() > deadline:
-                raise SystemExit(f"no session for {args.robot}: is `pathvel serve` running on {args.connect}?")
-            time.sleep(0.05)
+        def receive(kind):
+            def on(sample):
+                if secret is not None and authentic(secret, sample):
+                    inbox.put((kind, json.loads(sample.payload.to_string())))
+            return on
+        session.declare_subscriber(f"{base}/command", receive("command"))
+        session.declare_subscriber(f"{base}/error", receive("error"))
+        deadline = time.time() + 20
+        while secret is None:
+            for reply in session.get(f"{base}/task", payload=task, timeout=20.0):
+                if reply.ok is not None:
+                    secret = json.loads(reply.ok.payload.to_string())["secret"]
+                else:
+                    raise SystemExit(f"the service refused the task: {reply.err.payload.to_string()}")
+            if secret is None:
+                if time.time() > deadline:
+                    raise SystemExit(f"no pathvel service answers on {args.connect} (is `pathvel serve` running?)")
+                time.sleep(0.05)
 
         sigma, sigma_dot, dt, seq = 0.0, 0.0, 1e-3, 0
         t0 = time.perf_counter()
@@ -73,7 +103,8 @@ def main():
             qd = joint_speeds(q, 0.0, sigma_dot)
             state = {"seq": seq, "t": seq * dt, "sigma": sigma, "sigma_dot": sigma_dot,
                      "q": list(q), "q_dot": list(qd), "force": [0.0, 0.0]}
-            session.put(f"{base}/state", json.dumps(state))
+            payload = json.dumps(state).encode()
+            session.put(f"{base}/state", payload, attachment=tag(secret, payload))
             while True:
                 kind, msg = inbox.get(timeout=5)
                 if kind == "error":

@@ -3,13 +3,14 @@
 use clap::{Args, Parser, Subcommand};
 use pathvel::commands::{client, dynamics, identify, plan, serve, simulate, tune};
 use pathvel::control::InadmissiblePolicy;
+use pathvel::model::ModelStore;
 use pathvel::output::tables::{ClientReportText, Files, IdentTable, PlanLine, SummaryTable, SweepTable, TuneTable};
 use pathvel::plan::Method;
 use pathvel::task::ControllerKind;
-use pathvel::transport::service::Endpoints;
+use pathvel::transport::service::{Endpoints, ServiceOptions};
 use serde::Serialize;
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -94,9 +95,28 @@ struct ServeArgs {
     /// Key prefix.
     #[arg(long, default_value = "pathvel")]
     prefix: String,
-    /// Folder that relative paths in tasks put over Zenoh resolve against.
-    #[arg(long, default_value = "models/tasks")]
-    task_base: PathBuf,
+    /// Folder of the URDF models that tasks sent over Zenoh name (`model.urdf = "ur5.urdf"`);
+    /// default: the shipped models, built into the binary.
+    #[arg(long)]
+    models: Option<PathBuf>,
+    /// Deprecated (kept for scripts): the model folder is this folder's parent.
+    #[arg(long, hide = true)]
+    task_base: Option<PathBuf>,
+    /// Most robots with a session; more are refused with `capacity`.
+    #[arg(long, default_value_t = 64)]
+    max_robots: usize,
+    /// A session without a state for this long [s] is closed (0: never).
+    #[arg(long, default_value_t = 60.0)]
+    session_timeout: f64,
+    /// Planning worker threads.
+    #[arg(long, default_value_t = 2)]
+    planners: usize,
+    /// Most tasks waiting for a planner; more are refused with `busy`.
+    #[arg(long, default_value_t = 16)]
+    plan_queue: usize,
+    /// Run owned sessions only: tasks must come as queries (a put is refused `unauthorized`).
+    #[arg(long)]
+    require_owner: bool,
 }
 
 #[derive(Args)]
@@ -270,9 +290,29 @@ fn identify_verb(a: IdentifyArgs) -> Result<(), String> {
 fn serve_verb(a: ServeArgs) -> Result<(), String> {
     let o = serve::ServeOptions {
         tasks: a.task,
-        endpoints: Endpoints { listen: a.listen.clone(), connect: a.connect, config_file: a.zenoh_config },
+        endpoints: Endpoints { listen: a.listen.clone(), connect: a.connect, config_file: a.zenoh_config, mode: None },
         prefix: a.prefix.clone(),
-        task_base: a.task_base,
+        service: ServiceOptions {
+            models: match (a.models, a.task_base) {
+                (Some(d), _) => ModelStore::Dir(d),
+                (None, Some(b)) => {
+                    ModelStore::Dir(b.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("..")))
+                }
+                (None, None) => ModelStore::Builtin,
+            },
+            max_robots: a.max_robots,
+            session_timeout: if a.session_timeout.is_finite() && a.session_timeout >= 0.0 {
+                std::time::Duration::from_secs_f64(a.session_timeout.min(7.0 * 24.0 * 3600.0 + 1.0))
+            } else {
+                return Err(format!(
+                    "--session-timeout must be a non-negative number of seconds, got {}",
+                    a.session_timeout
+                ));
+            },
+            planners: a.planners,
+            plan_queue: a.plan_queue,
+            require_owner: a.require_owner,
+        },
     };
     let service = serve::serve_command(&o)?;
     eprintln!(
@@ -303,7 +343,7 @@ fn sim_client_verb(a: SimClientArgs) -> Result<(), String> {
         task: a.task.task,
         robot: a.robot,
         prefix: a.client.prefix,
-        endpoints: Endpoints { listen: Vec::new(), connect: a.client.connect, config_file: None },
+        endpoints: Endpoints { listen: Vec::new(), connect: a.client.connect, config_file: None, mode: None },
         out: a.output.out,
         progress: progress(),
         mode: a.mode,

@@ -5,6 +5,7 @@
 mod common;
 
 use pathvel::commands::client::{free_port, sim_client_command, SimClientOptions};
+use pathvel::model::ModelStore;
 use pathvel::setup::Scenario;
 use pathvel::task::{ControllerKind, Task};
 use pathvel::transport::service::{open, Endpoints, Service};
@@ -35,11 +36,26 @@ fn every_bad_state_gets_its_kind() {
     assert_eq!(parse_state(b"{\"seq\": 3, \"t\": ").unwrap_err().kind, ErrorKind::Malformed);
     let e = parse_state(b"{\"seq\": 4, \"t\": 0.1, \"sigma\": 0}").unwrap_err();
     assert_eq!((e.kind, e.seq), (ErrorKind::Malformed, Some(4)), "missing fields, seq recovered");
-    let e = parse_state(
-        br#"{"seq": 5, "t": NaN, "sigma": 0, "sigma_dot": 0, "q": [0, 0], "q_dot": [0, 0], "force": [0, 0]}"#,
-    )
-    .unwrap_err();
-    assert_eq!((e.kind, e.seq), (ErrorKind::NotFinite, Some(5)), "Python's json writes NaN");
+    // Non-finite numbers by structure (Python's json writes NaN/Infinity; 1e999 overflows): a
+    // state with those entries non-finite, which the session refuses as `not_finite`.
+    let state_with = |t: &str, q0: &str| {
+        format!(
+            r#"{{"seq": 5, "t": {t}, "sigma": 0, "sigma_dot": 0, "q": [{q0}, 0], "q_dot": [0, 0], "force": [0, 0]}}"#
+        )
+    };
+    for (t, q0) in [("NaN", "0"), ("0.1", "-Infinity"), ("1e999", "0"), ("0.1", "Infinity")] {
+        let s = parse_state(state_with(t, q0).as_bytes()).unwrap_or_else(|e| panic!("{t} {q0}: {e}"));
+        assert_eq!(s.seq, 5);
+        assert!(!(s.t.is_finite() && s.q[0].is_finite()), "{t} {q0}: {s:?}");
+    }
+    // Strings and the sender's own nulls are not numbers: malformed, whatever they spell.
+    for (t, q0) in [("\"NaN\"", "0"), ("null", "0"), ("NaN", "null"), ("\"Infinity\"", "NaN"), ("NaNa", "0")] {
+        let e = parse_state(state_with(t, q0).as_bytes()).unwrap_err();
+        assert_eq!(e.kind, ErrorKind::Malformed, "{t} {q0}");
+        // The sequence number is recovered when the rest is JSON.
+        let json = serde_json::from_str::<serde_json::Value>(&state_with(t, q0)).is_ok();
+        assert_eq!(e.seq, json.then_some(5), "{t} {q0}");
+    }
     assert_eq!(parse_state(&vec![b' '; MAX_PAYLOAD + 1]).unwrap_err().kind, ErrorKind::Oversized);
 
     let mut s = RobotSession::new("r", task("models/tasks/wall_2link.toml")).unwrap();
@@ -77,7 +93,9 @@ fn every_bad_state_gets_its_kind() {
     assert!(err.is_none() && cmd.unwrap().status != "fallback");
     let st = s.status();
     assert_eq!((st.states, st.errors), (10, 8));
-    assert!(RobotSession::from_toml("x", "name = 1", &common::root()).is_err_and(|e| e.kind == ErrorKind::InvalidTask));
+    assert!(
+        RobotSession::from_toml("x", "name = 1", &ModelStore::Builtin).is_err_and(|e| e.kind == ErrorKind::InvalidTask)
+    );
 }
 
 /// The simulator client of `rel` as robot `robot`, connected to a service on `port`.
@@ -117,8 +135,7 @@ fn a_robust_task_is_refused_by_the_service_with_its_reason() {
 fn lockstep_over_zenoh_equals_in_process_and_robots_are_isolated() {
     let rel = "models/tasks/wall_2link.toml";
     let port = free_port().unwrap();
-    let service =
-        Service::start(open(&endpoints(port, true)).unwrap(), "pathvel", &common::root().join("models/tasks")).unwrap();
+    let service = Service::start(open(&endpoints(port, true)).unwrap(), "pathvel").unwrap();
 
     // A second client: garbage for robot "b" and an unknown robot "ghost".
     let z = open(&endpoints(port, false)).unwrap();
@@ -200,8 +217,7 @@ fn lockstep_over_zenoh_equals_in_process_and_robots_are_isolated() {
 fn realtime_client_stops_safely_and_resumes_after_a_service_restart() {
     let rel = "models/tasks/wall_2link.toml";
     let port = free_port().unwrap();
-    let base = common::root().join("models/tasks");
-    let service = Service::start(open(&endpoints(port, true)).unwrap(), "pathvel", &base).unwrap();
+    let service = Service::start(open(&endpoints(port, true)).unwrap(), "pathvel").unwrap();
     let o = client_options(rel, "rt", port, "realtime");
     let client = std::thread::spawn(move || sim_client_command(&o));
     // The wall run takes ~2 s of wall clock; take the service away for 1.3 s from ~0.5 s on
@@ -209,7 +225,7 @@ fn realtime_client_stops_safely_and_resumes_after_a_service_restart() {
     std::thread::sleep(Duration::from_millis(700));
     service.close();
     std::thread::sleep(Duration::from_millis(1300));
-    let service = Service::start(open(&endpoints(port, true)).unwrap(), "pathvel", &base).unwrap();
+    let service = Service::start(open(&endpoints(port, true)).unwrap(), "pathvel").unwrap();
     let r = client.join().unwrap().unwrap();
     let (s, l) = (&r.summary, &r.link);
     assert!(s.finished, "{s:?} {l:?}");
@@ -260,8 +276,7 @@ fn force_entries_are_world_or_arm_plane_components() {
 fn lockstep_on_the_vertical_floor_task_equals_in_process() {
     let rel = "models/tasks/floor_vertical_2link.toml";
     let port = free_port().unwrap();
-    let _service =
-        Service::start(open(&endpoints(port, true)).unwrap(), "pathvel", &common::root().join("models/tasks")).unwrap();
+    let _service = Service::start(open(&endpoints(port, true)).unwrap(), "pathvel").unwrap();
     let o = client_options(rel, "floor", port, "lockstep");
     let remote = sim_client_command(&o).unwrap();
     let l = &remote.link;

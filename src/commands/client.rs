@@ -55,7 +55,7 @@ pub fn sim_client_command(o: &SimClientOptions) -> Result<crate::transport::clie
     let z = crate::transport::service::open(&o.endpoints)?;
     let wait = std::time::Duration::from_secs(10);
     let link = Link { prefix: o.prefix.clone(), robot: o.robot.clone(), force_dims, mode, end: task.path.range().1 };
-    let mut remote = RemoteController::connect(z, &link, &text, guard, wait)?;
+    let mut remote = RemoteController::connect(z, &link, &remote_task_text(&text)?, guard, wait)?;
     let mut clock: Box<dyn Clock> =
         if matches!(mode, Mode::Realtime { .. }) { Box::new(WallClock::new(period)) } else { Box::new(SimulatedClock) };
     let max = settings.max_time;
@@ -76,6 +76,20 @@ pub fn sim_client_command(o: &SimClientOptions) -> Result<crate::transport::clie
     Ok(SimClientReport { summary, files, link })
 }
 
+/// A task's text as it is sent to a service: `model.urdf` reduced to its file name (a service
+/// finds models by name in its model directory, never by a path of the client's machine).
+///
+/// # Errors
+/// A message when the text is not a TOML table with a `model.urdf` string.
+pub fn remote_task_text(text: &str) -> Result<String, String> {
+    let mut t: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
+    let model = t.get_mut("model").and_then(|m| m.as_table_mut()).ok_or("the task has no [model] table")?;
+    let urdf = model.get("urdf").and_then(|u| u.as_str()).ok_or("the task has no model.urdf")?;
+    let name = Path::new(urdf).file_name().and_then(|n| n.to_str()).ok_or("model.urdf has no file name")?;
+    model.insert("urdf".into(), toml::Value::String(name.to_string()));
+    toml::to_string(&t).map_err(|e| e.to_string())
+}
+
 /// A free TCP port on the loopback interface (for the demo's embedded service).
 pub fn free_port() -> Result<u16, String> {
     let l = std::net::TcpListener::bind("127.0.0.1:0").map_err(|e| format!("no free port: {e}"))?;
@@ -92,12 +106,16 @@ pub fn demo_command(
     progress: bool,
     mode: &str,
 ) -> Result<crate::transport::client::SimClientReport, String> {
-    use crate::transport::service::{open, Endpoints, Service};
+    use crate::model::ModelStore;
+    use crate::transport::service::{open, Endpoints, Service, ServiceOptions};
     let port = free_port()?;
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    let base = task.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
+    // The service offers the models of the task's own model folder.
+    let local = Task::from_file(task).map_err(|e| e.to_string())?;
+    let urdf = local.model.source.clone().unwrap_or_default();
+    let opts = ServiceOptions { models: ModelStore::around(&urdf), ..ServiceOptions::default() };
     let z = open(&Endpoints::listen_on(&endpoint))?;
-    let _service = Service::start(z, "pathvel", &base)?;
+    let _service = Service::start_with(z, "pathvel", opts)?;
     let o = SimClientOptions {
         task: task.to_path_buf(),
         robot: "demo".into(),

@@ -1,8 +1,7 @@
 //! `pathvel serve`: the Zenoh service, with tasks preloaded from files.
 
 use crate::task::Task;
-use crate::transport::service::{open, Endpoints, Service};
-use std::path::PathBuf;
+use crate::transport::service::{open, Endpoints, Service, ServiceOptions};
 
 /// What `pathvel serve` does.
 #[derive(Debug, Clone)]
@@ -13,8 +12,8 @@ pub struct ServeOptions {
     pub endpoints: Endpoints,
     /// Key prefix.
     pub prefix: String,
-    /// Folder that relative paths in tasks put over Zenoh resolve against.
-    pub task_base: PathBuf,
+    /// Bounds, policies and the model store of remote tasks.
+    pub service: ServiceOptions,
 }
 
 /// Starts the service and preloads the tasks; returns it running.
@@ -23,7 +22,7 @@ pub struct ServeOptions {
 /// Zenoh failures and invalid preloaded tasks.
 pub fn serve_command(o: &ServeOptions) -> Result<Service, String> {
     let z = open(&o.endpoints)?;
-    let service = Service::start(z, &o.prefix, &o.task_base)?;
+    let service = Service::start_with(z, &o.prefix, o.service.clone())?;
     for spec in &o.tasks {
         let (file, robot) = match spec.split_once('=') {
             Some((f, r)) => (f.to_string(), Some(r.to_string())),

@@ -17,11 +17,13 @@
 //! Models are immutable and `Send + Sync`: share them with `Arc`; every
 //! algorithm writes into a [`crate::dynamics::Workspace`] built from the model.
 
+pub mod store;
 mod urdf;
 
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use std::path::{Path, PathBuf};
 
+pub use store::ModelStore;
 pub use urdf::parse_urdf;
 
 /// Standard gravity acceleration in the world frame \[m/s²\] (URDF convention: z up).

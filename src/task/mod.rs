@@ -16,7 +16,7 @@ pub mod validate;
 pub use crate::plan::Limits;
 pub use schema::*;
 
-use crate::model::{read_capped, Friction, ModelError, RobotModel};
+use crate::model::{parse_urdf, read_capped, Friction, ModelError, ModelStore, RobotModel};
 use crate::path::{Curve, FrameNormal, JointPath, PathError};
 use crate::plan::PlanSettings;
 use std::path::{Path, PathBuf};
@@ -65,6 +65,15 @@ pub enum TaskError {
     },
 }
 
+/// Where a task's `model.urdf` is looked up.
+#[derive(Debug, Clone, Copy)]
+pub enum ModelSource<'a> {
+    /// A file path, relative ones against this folder (the task file's): local use.
+    Files(&'a Path),
+    /// A name in a model store, nothing else (a task from the network).
+    Store(&'a ModelStore),
+}
+
 /// A loaded, validated task.
 #[derive(Debug, Clone)]
 pub struct Task {
@@ -108,17 +117,36 @@ impl Task {
     /// # Errors
     /// [`TaskError`] naming the file and the field.
     pub fn from_toml(text: &str, file: &str, base: &Path) -> Result<Self, TaskError> {
+        Self::from_toml_in(text, file, &ModelSource::Files(base))
+    }
+
+    /// Parses task TOML text whose model comes from `models`: a local file path
+    /// ([`ModelSource::Files`]) or a name in a [`ModelStore`] (a task from the network).
+    ///
+    /// # Errors
+    /// [`TaskError`] naming the file and the field.
+    pub fn from_toml_in(text: &str, file: &str, models: &ModelSource) -> Result<Self, TaskError> {
         let raw: TaskFile =
             toml::from_str(text).map_err(|e| TaskError::Syntax { file: file.into(), detail: e.to_string() })?;
         let field = |e: FieldError| TaskError::Field { file: file.into(), field: e.field, detail: e.detail };
-        let urdf = if raw.model.urdf.is_absolute() { raw.model.urdf.clone() } else { base.join(&raw.model.urdf) };
         if !(raw.model.mass_scale.is_finite() && raw.model.mass_scale > 0.0) {
             return Err(field(FieldError::new(
                 "model.mass_scale",
                 format!("must be positive, got {}", raw.model.mass_scale),
             )));
         }
-        let model = Arc::new(RobotModel::from_urdf_file_with_tool(&urdf, raw.model.tool_link.as_deref())?);
+        let tool = raw.model.tool_link.as_deref();
+        let model = Arc::new(match models {
+            ModelSource::Files(base) => {
+                let urdf =
+                    if raw.model.urdf.is_absolute() { raw.model.urdf.clone() } else { base.join(&raw.model.urdf) };
+                RobotModel::from_urdf_file_with_tool(&urdf, tool)?
+            }
+            ModelSource::Store(store) => {
+                let (text, name) = store.read(&raw.model.urdf)?;
+                parse_urdf(&text, &name, tool)?
+            }
+        });
         validate::model_section(&raw, model.n_dof()).map_err(field)?;
         let limits = validate::resolve_limits(&raw.limits, &model).map_err(field)?;
         validate::planner(&raw.planner).map_err(field)?;

@@ -14,13 +14,15 @@
 //!   no bridged or braking cycle asks for more torque than the drives have. When the service
 //!   returns (a restart answers `unknown_robot`), the task is put again and the run resumes.
 
-use super::wire::{CommandMsg, ErrorMsg, StateMsg};
+use super::auth::{Secret, HEX_LEN};
+use super::wire::{CommandMsg, ErrorMsg, SessionMsg, StateMsg};
 use crate::control::{
     bounds_at, inadmissible_command, AffineLaw, Bounds, Command, CycleStatus, Fallback, InadmissiblePolicy, Measured,
     PathController, PathEnd,
 };
 use serde::Serialize;
 use std::sync::mpsc::{channel, Receiver, RecvTimeoutError};
+use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
 
@@ -144,6 +146,9 @@ pub struct LinkStats {
     pub overruns: u64,
     /// Times the task was put (the first, and after every service restart).
     pub task_puts: u64,
+    /// Commands and errors dropped because their tag was not the session's (forged, or from
+    /// an old session).
+    pub forged: u64,
     /// Intervals without commands.
     pub outages: Vec<Outage>,
     /// Errors the service sent, by kind.
@@ -167,6 +172,67 @@ pub struct SimClientReport {
 enum Incoming {
     Command(CommandMsg),
     Error(ErrorMsg),
+    /// A message on the robot's keys without the session's tag.
+    Forged,
+}
+
+/// The session secret the client holds (replaced when a restarted service gives a new one).
+type SharedSecret = Arc<Mutex<Option<Secret>>>;
+
+fn held(s: &SharedSecret) -> Option<Secret> {
+    s.lock().unwrap_or_else(PoisonError::into_inner).clone()
+}
+
+/// Whether a sample from the service carries the held secret's tag (never before the session's
+/// reply has brought the secret: nothing for this client can come earlier).
+fn authentic(secret: &SharedSecret, sample: &zenoh::sample::Sample, payload: &[u8]) -> bool {
+    held(secret).is_some_and(|s| s.verify(payload, sample.attachment().map(|a| a.to_bytes()).as_deref()))
+}
+
+/// Sends a task as a query on `key` and returns the session it created (with its secret), retrying
+/// while no service answers or its planners are busy; `tag_with` signs a replacement.
+///
+/// # Errors
+/// Zenoh errors, the service's refusal (kind: detail), or no answer within `timeout`.
+pub fn request_session(
+    z: &zenoh::Session,
+    key: &str,
+    task_toml: &str,
+    tag_with: Option<&Secret>,
+    timeout: Duration,
+) -> Result<SessionMsg, String> {
+    let start = Instant::now();
+    loop {
+        let left = timeout.saturating_sub(start.elapsed());
+        let get = z.get(key).payload(task_toml.to_string()).timeout(left);
+        let get = match tag_with {
+            Some(s) => get.attachment(s.tag(task_toml.as_bytes())),
+            None => get,
+        };
+        let replies = get.wait().map_err(|e| format!("zenoh query: {e}"))?;
+        while let Ok(reply) = replies.recv() {
+            match reply.result() {
+                Ok(sample) => {
+                    return serde_json::from_slice::<SessionMsg>(&sample.payload().to_bytes())
+                        .map_err(|e| format!("the service's session reply: {e}"));
+                }
+                Err(err) => {
+                    let e = serde_json::from_slice::<ErrorMsg>(&err.payload().to_bytes())
+                        .map_err(|_| "the service refused the task (unreadable reply)".to_string())?;
+                    if e.kind != "busy" {
+                        return Err(format!("the service rejected the task: {}: {}", e.kind, e.detail));
+                    }
+                }
+            }
+        }
+        if start.elapsed() > timeout {
+            return Err(format!(
+                "no pathvel service answered the task on {key} after {:.1} s (is `pathvel serve` running and reachable?)",
+                timeout.as_secs_f64()
+            ));
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
 }
 
 /// The last plan received: σ̈ per stage from the state time `t`.
@@ -237,6 +303,8 @@ pub struct RemoteController {
     task_key: String,
     task_toml: String,
     rx: Receiver<Incoming>,
+    secret: SharedSecret,
+    tag: [u8; HEX_LEN],
     _subs: Vec<zenoh::pubsub::Subscriber<()>>,
     force_dims: usize,
     mode: Mode,
@@ -251,8 +319,9 @@ pub struct RemoteController {
 }
 
 impl RemoteController {
-    /// Subscribes to the robot's commands and errors, puts the task and waits (up to
-    /// `wait_ready`) until the service has a session for the robot.
+    /// Subscribes to the robot's commands and errors, sends the task as a query and keeps the
+    /// owned session's secret (waiting up to `wait_ready` for the service): states are tagged
+    /// with it, and commands and errors without its tag are dropped as forged.
     ///
     /// # Errors
     /// Zenoh errors, or when no session comes up in time (with the service's error, if any).
@@ -266,59 +335,39 @@ impl RemoteController {
         let (prefix, robot, mode) = (link.prefix.as_str(), link.robot.as_str(), link.mode);
         let (tx, rx) = channel();
         let base = format!("{prefix}/{robot}");
+        let secret: SharedSecret = Arc::default();
         let tx2 = tx.clone();
+        let sec = secret.clone();
         let cmd = z
             .declare_subscriber(format!("{base}/command"))
             .callback(move |s| {
-                if let Ok(c) = serde_json::from_slice::<CommandMsg>(&s.payload().to_bytes()) {
-                    let _ = tx.send(Incoming::Command(c));
-                }
+                let bytes = s.payload().to_bytes();
+                let msg = match serde_json::from_slice::<CommandMsg>(&bytes) {
+                    Ok(c) if authentic(&sec, &s, &bytes) => Incoming::Command(c),
+                    _ => Incoming::Forged,
+                };
+                let _ = tx.send(msg);
             })
             .wait()
             .map_err(|e| format!("zenoh subscriber: {e}"))?;
+        let sec = secret.clone();
         let err = z
             .declare_subscriber(format!("{base}/error"))
             .callback(move |s| {
-                if let Ok(e) = serde_json::from_slice::<ErrorMsg>(&s.payload().to_bytes()) {
-                    let _ = tx2.send(Incoming::Error(e));
-                }
+                let bytes = s.payload().to_bytes();
+                let msg = match serde_json::from_slice::<ErrorMsg>(&bytes) {
+                    Ok(e) if authentic(&sec, &s, &bytes) => Incoming::Error(e),
+                    // A restarted service does not know the robot (nor its secret): untagged.
+                    Ok(e) if e.kind == "unknown_robot" && s.attachment().is_none() => Incoming::Error(e),
+                    _ => Incoming::Forged,
+                };
+                let _ = tx2.send(msg);
             })
             .wait()
             .map_err(|e| format!("zenoh subscriber: {e}"))?;
-        let alive = format!("{prefix}/alive/{robot}");
         let task_key = format!("{base}/task");
-        // Put the task, then wait for the session's liveliness token (a rejected task is
-        // answered on the error key).
-        put_when_matched(&z, &task_key, task_toml, wait_ready)?;
-        let start = Instant::now();
-        loop {
-            let replies = z.liveliness().get(&alive).wait().map_err(|e| format!("zenoh liveliness: {e}"))?;
-            let mut up = false;
-            while let Ok(r) = replies.recv_timeout(Duration::from_millis(200)) {
-                if let Some(_reply) = r {
-                    up = true;
-                } else {
-                    break;
-                }
-            }
-            while let Ok(m) = rx.try_recv() {
-                if let Incoming::Error(e) = m {
-                    if e.kind == "invalid_task" {
-                        return Err(format!("the service rejected the task: {}", e.detail));
-                    }
-                }
-            }
-            if up {
-                break;
-            }
-            if start.elapsed() > wait_ready {
-                return Err(format!(
-                    "no pathvel session for \"{robot}\" after {:.1} s (is `pathvel serve` running?)",
-                    wait_ready.as_secs_f64()
-                ));
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        let session = request_session(&z, &task_key, task_toml, None, wait_ready)?;
+        *secret.lock().unwrap_or_else(PoisonError::into_inner) = session.secret.as_deref().and_then(Secret::parse);
         let mode_name = match mode {
             Mode::Lockstep { .. } => "lockstep",
             Mode::Realtime { .. } => "realtime",
@@ -334,6 +383,8 @@ impl RemoteController {
             task_key,
             task_toml: task_toml.to_string(),
             rx,
+            secret,
+            tag: [0; HEX_LEN],
             _subs: vec![cmd, err],
             force_dims: link.force_dims,
             mode,
@@ -360,10 +411,22 @@ impl RemoteController {
         if self.stats.first_errors.len() < FIRST_ERRORS {
             self.stats.first_errors.push(format!("{}: {}", e.kind, e.detail));
         }
-        // A restarted service does not know the robot: give it the task again.
+        // A restarted service does not know the robot: give it the task again (a query
+        // without a tag: if the session in fact still exists — a forged `unknown_robot` — it is
+        // owned and the service refuses, leaving the run alone). The answer comes in the
+        // background; the new session's secret replaces the old one.
         if e.kind == "unknown_robot" && self.last_put.elapsed() >= REPUT_INTERVAL {
             self.last_put = Instant::now();
-            if self.z.put(&self.task_key, self.task_toml.clone()).wait().is_ok() {
+            let secret = self.secret.clone();
+            let asked = self.z.get(&self.task_key).payload(self.task_toml.clone()).callback(move |reply| {
+                let Ok(sample) = reply.result() else { return };
+                if let Ok(m) = serde_json::from_slice::<SessionMsg>(&sample.payload().to_bytes()) {
+                    if let Some(s) = m.secret.as_deref().and_then(Secret::parse) {
+                        *secret.lock().unwrap_or_else(PoisonError::into_inner) = Some(s);
+                    }
+                }
+            });
+            if asked.wait().is_ok() {
                 self.stats.task_puts += 1;
             }
         }
@@ -397,6 +460,7 @@ impl RemoteController {
                     }
                 }
                 Ok(Incoming::Error(e)) => self.note_error(&e),
+                Ok(Incoming::Forged) => self.stats.forged += 1,
                 Err(RecvTimeoutError::Timeout) | Err(RecvTimeoutError::Disconnected) => return None,
             }
         }
@@ -446,7 +510,14 @@ impl RemoteController {
         msg.force.extend_from_slice(&m.force.as_slice()[..self.force_dims]);
         self.buf.clear();
         if serde_json::to_writer(&mut self.buf, &self.msg).is_ok() {
-            let _ = self.states.put(self.buf.as_slice()).wait();
+            let put = self.states.put(self.buf.as_slice());
+            let _ = match held(&self.secret) {
+                Some(s) => {
+                    s.tag_into(&self.buf, &mut self.tag);
+                    put.attachment(self.tag.to_vec()).wait()
+                }
+                None => put.wait(),
+            };
         }
         let (deadline, watchdog) = match self.mode {
             Mode::Lockstep { timeout } => (timeout, Duration::ZERO),

@@ -1,17 +1,28 @@
-//! The Zenoh edge of `pathvel serve`: subscribers decode states and tasks, each robot's
-//! synchronous controller runs on its own thread fed by a keep-latest slot (a newer state
-//! replaces an unprocessed older one), commands, errors and status go back over Zenoh. Robots
-//! are isolated: one robot's bad input or slow solve never reaches another's thread.
+//! The Zenoh edge of `pathvel serve`. Subscribers decode states and check them — ownership
+//! tag, shape, values, order — *before* the hand-over, so every refused message is answered by
+//! exactly one error (sent with blocking congestion control: a burst is not dropped) and counted;
+//! accepted states reach the robot's synchronous controller through a keep-latest slot (a newer
+//! state replaces an unprocessed older one). Task puts and queries go to a bounded pool of
+//! planning workers (`busy` when its queue is full); at most `max_robots` sessions exist, idle
+//! ones expire. Robots are isolated: one robot's bad input, slow solve or panicking controller
+//! never reaches another's thread, and no shared lock is left poisoned by a panic.
 //!
 //! Zenoh's synchronous API (`Wait`) is used from plain threads; Zenoh runs its own
 //! multi-thread runtime underneath.
 
-use super::session::RobotSession;
-use super::wire::{parse_state, ErrorKind, StateMsg, WireError, MAX_PAYLOAD};
-use std::collections::HashMap;
-use std::path::{Path, PathBuf};
-use std::sync::{Arc, Condvar, Mutex};
+use super::auth::Secret;
+use super::session::{RobotSession, StateGate};
+use super::wire::{parse_state, ErrorKind, ServiceStatusMsg, SessionMsg, StateMsg, WireError, MAX_PAYLOAD};
+use crate::model::ModelStore;
+use std::collections::{BTreeMap, HashMap};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
 use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+use zenoh::qos::CongestionControl;
 use zenoh::Wait;
 
 /// Where and how the service talks.
@@ -23,23 +34,25 @@ pub struct Endpoints {
     pub connect: Vec<String>,
     /// A Zenoh configuration file (JSON5) to start from.
     pub config_file: Option<PathBuf>,
+    /// Zenoh mode: `peer` (the embedded default), `client` (through a router) or `router`.
+    pub mode: Option<String>,
 }
 
 impl Default for Endpoints {
     fn default() -> Self {
-        Self { listen: vec!["tcp/127.0.0.1:7447".into()], connect: Vec::new(), config_file: None }
+        Self { listen: vec!["tcp/127.0.0.1:7447".into()], connect: Vec::new(), config_file: None, mode: None }
     }
 }
 
 impl Endpoints {
     /// Listening on one endpoint (the service's side).
     pub fn listen_on(endpoint: &str) -> Self {
-        Self { listen: vec![endpoint.into()], connect: Vec::new(), config_file: None }
+        Self { listen: vec![endpoint.into()], connect: Vec::new(), config_file: None, mode: None }
     }
 
     /// Connecting to one endpoint (a client's side).
     pub fn connect_to(endpoint: &str) -> Self {
-        Self { listen: Vec::new(), connect: vec![endpoint.into()], config_file: None }
+        Self { listen: Vec::new(), connect: vec![endpoint.into()], config_file: None, mode: None }
     }
 }
 
@@ -68,6 +81,12 @@ pub fn zenoh_config(e: &Endpoints) -> Result<zenoh::Config, String> {
             r#"{"period_init_ms": 50, "period_max_ms": 500, "period_increase_factor": 1.5}"#.into(),
         )?;
     }
+    if let Some(m) = &e.mode {
+        if !matches!(m.as_str(), "peer" | "client" | "router") {
+            return Err(format!("zenoh mode \"{m}\": peer, client or router"));
+        }
+        set(&mut c, "mode", format!("\"{m}\""))?;
+    }
     if !e.listen.is_empty() {
         set(&mut c, "listen/endpoints", serde_json::json!(e.listen).to_string())?;
     }
@@ -85,248 +104,737 @@ pub fn open(e: &Endpoints) -> Result<zenoh::Session, String> {
     zenoh::open(zenoh_config(e)?).wait().map_err(|err| format!("zenoh: {err}"))
 }
 
+/// Longest robot id \[bytes\]; ids are ASCII letters, digits, `_`, `-` and `.`.
+pub const MAX_ROBOT_ID: usize = 64;
+
+/// The service's bounds and policies (`pathvel serve` flags).
+#[derive(Debug, Clone)]
+pub struct ServiceOptions {
+    /// Where remote tasks find their models (`--models`; default the built-in shipped ones).
+    pub models: ModelStore,
+    /// Most robots with a session (`--max-robots`).
+    pub max_robots: usize,
+    /// A session without a state for this long is closed (`--session-timeout`; zero: never).
+    pub session_timeout: Duration,
+    /// Planning worker threads (`--planners`).
+    pub planners: usize,
+    /// Most task puts waiting for a planner (`--plan-queue`).
+    pub plan_queue: usize,
+    /// Refuse sessions without an owner: tasks only as queries (`--require-owner`).
+    pub require_owner: bool,
+}
+
+impl Default for ServiceOptions {
+    fn default() -> Self {
+        Self {
+            models: ModelStore::Builtin,
+            max_robots: 64,
+            session_timeout: Duration::from_secs(60),
+            planners: 2,
+            plan_queue: 16,
+            require_owner: false,
+        }
+    }
+}
+
+/// Upper bounds of [`ServiceOptions`]' sizes.
+const MAX_ROBOTS: usize = 4096;
+const MAX_PLANNERS: usize = 64;
+const MAX_PLAN_QUEUE: usize = 4096;
+
+impl ServiceOptions {
+    /// Checks the sizes (each bounded, named by its flag).
+    ///
+    /// # Errors
+    /// The flag and its bound.
+    pub fn validate(&self) -> Result<(), String> {
+        let check = |flag: &str, v: usize, max: usize| {
+            if v == 0 || v > max {
+                Err(format!("--{flag} must be in 1..={max}, got {v}"))
+            } else {
+                Ok(())
+            }
+        };
+        check("max-robots", self.max_robots, MAX_ROBOTS)?;
+        check("planners", self.planners, MAX_PLANNERS)?;
+        check("plan-queue", self.plan_queue, MAX_PLAN_QUEUE)?;
+        if self.session_timeout > Duration::from_secs(7 * 24 * 3600) {
+            return Err("--session-timeout must be at most a week".into());
+        }
+        Ok(())
+    }
+}
+
+/// A lock that a panicking holder does not poison for everybody else.
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// What the controller thread is handed.
+enum Work {
+    /// An accepted state: its command.
+    Step(StateMsg),
+    /// A numerically invalid state of a running robot: a fallback command.
+    Fallback(StateMsg),
+}
+
 /// The keep-latest hand-over between the Zenoh edge and a robot's thread.
 #[derive(Default)]
 struct Slot {
-    state: Mutex<(Option<StateMsg>, bool)>,
+    work: Mutex<(Option<Work>, bool)>,
     ready: Condvar,
 }
 
+/// A robot's counters as the edge sees them.
+#[derive(Default)]
+struct Counters {
+    states: AtomicU64,
+    errors: AtomicU64,
+    unauthorized: AtomicU64,
+}
+
 struct Robot {
+    session_id: String,
+    owner: Option<Secret>,
     session: Arc<Mutex<RobotSession>>,
+    gate: Mutex<StateGate>,
     slot: Arc<Slot>,
-    worker: Option<JoinHandle<()>>,
+    counters: Counters,
+    failed: Arc<AtomicBool>,
+    /// Milliseconds since the service started, at the last message.
+    last_active: AtomicU64,
+    worker: Mutex<Option<JoinHandle<()>>>,
     _token: zenoh::liveliness::LivelinessToken,
 }
 
 impl Robot {
-    fn stop(&mut self) {
-        self.slot.state.lock().expect("slot").1 = true;
+    fn stop(&self) {
+        lock(&self.slot.work).1 = true;
         self.slot.ready.notify_all();
-        if let Some(w) = self.worker.take() {
+        if let Some(w) = lock(&self.worker).take() {
             let _ = w.join();
         }
     }
 }
 
-type Robots = Arc<Mutex<HashMap<String, Robot>>>;
+/// A task waiting for a planner.
+struct Job {
+    robot: String,
+    text: Vec<u8>,
+    tag: Option<Vec<u8>>,
+    /// The query to answer (a task query), `None` for a put.
+    query: Option<zenoh::query::Query>,
+}
+
+struct Shared {
+    z: zenoh::Session,
+    prefix: String,
+    opts: ServiceOptions,
+    robots: Mutex<HashMap<String, Arc<Robot>>>,
+    epoch: Instant,
+    expired: AtomicU64,
+    pending: AtomicUsize,
+    errors: Mutex<BTreeMap<&'static str, u64>>,
+    closing: AtomicBool,
+}
 
 /// The running service. Dropping it stops every robot's thread.
 pub struct Service {
-    z: zenoh::Session,
-    prefix: String,
-    robots: Robots,
+    shared: Arc<Shared>,
+    jobs: Option<SyncSender<Job>>,
+    threads: Vec<JoinHandle<()>>,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
-    _queryable: zenoh::query::Queryable<()>,
+    _queryables: Vec<zenoh::query::Queryable<()>>,
 }
 
 fn robot_of<'a>(key: &'a str, prefix: &str, suffix: &str) -> Option<&'a str> {
     let id = key.strip_prefix(prefix)?.strip_prefix('/')?.strip_suffix(suffix)?.strip_suffix('/')?;
-    (!id.is_empty() && !id.contains('/')).then_some(id)
+    valid_robot_id(id).then_some(id)
 }
 
-fn send_error(z: &zenoh::Session, prefix: &str, robot: &str, e: &WireError) {
-    if let Ok(json) = serde_json::to_string(&e.to_msg()) {
-        let _ = z.put(format!("{prefix}/{robot}/error"), json).wait();
+/// Robot ids: 1 to [`MAX_ROBOT_ID`] ASCII letters, digits, `_`, `-`, `.`.
+pub fn valid_robot_id(id: &str) -> bool {
+    !id.is_empty()
+        && id.len() <= MAX_ROBOT_ID
+        && id.bytes().all(|b| b.is_ascii_alphanumeric() || matches!(b, b'_' | b'-' | b'.'))
+}
+
+/// The first `"seq": N` of a payload that could not be read as a state (for the error's `seq`).
+fn seq_of(bytes: &[u8]) -> Option<u64> {
+    serde_json::from_slice::<serde_json::Value>(bytes).ok().and_then(|v| v.get("seq")?.as_u64())
+}
+
+impl Shared {
+    fn now_ms(&self) -> u64 {
+        self.epoch.elapsed().as_millis() as u64
+    }
+
+    fn count(&self, kind: ErrorKind) {
+        *lock(&self.errors).entry(kind.as_str()).or_default() += 1;
+    }
+
+    /// Sends an error on `{robot}/error` (tagged for an owned robot), or on `{robot}/rejected`
+    /// for an unauthorized message; blocking congestion control, so a burst is not dropped.
+    fn send_error(&self, robot: &str, owner: Option<&Secret>, e: &WireError) {
+        self.count(e.kind);
+        let Ok(json) = serde_json::to_vec(&e.to_msg()) else { return };
+        let suffix = if e.kind == ErrorKind::Unauthorized { "rejected" } else { "error" };
+        let put = self.z.put(format!("{}/{robot}/{suffix}", self.prefix), json.clone());
+        let put = put.congestion_control(CongestionControl::Block);
+        let _ = match owner.filter(|_| e.kind != ErrorKind::Unauthorized) {
+            Some(o) => put.attachment(o.tag(&json)).wait(),
+            None => put.wait(),
+        };
+    }
+
+    /// Answers a task: on the query when there is one, else on the error keys.
+    fn refuse(&self, job: &Job, owner: Option<&Secret>, e: &WireError) {
+        match &job.query {
+            Some(q) => {
+                self.count(e.kind);
+                if let Ok(json) = serde_json::to_vec(&e.to_msg()) {
+                    let _ = q.reply_err(json).wait();
+                }
+            }
+            None => self.send_error(&job.robot, owner, e),
+        }
+    }
+
+    fn robot(&self, id: &str) -> Option<Arc<Robot>> {
+        lock(&self.robots).get(id).cloned()
+    }
+
+    /// One state payload from the edge.
+    fn on_state(&self, robot: &str, bytes: &[u8], tag: Option<&[u8]>) {
+        let Some(rb) = self.robot(robot) else {
+            let e = WireError::new(
+                ErrorKind::UnknownRobot,
+                format!("no session for \"{robot}\": put a task on {}/{robot}/task", self.prefix),
+                seq_of(bytes),
+            );
+            return self.send_error(robot, None, &e);
+        };
+        if let Some(owner) = &rb.owner {
+            if !owner.verify(bytes, tag) {
+                rb.counters.unauthorized.fetch_add(1, Ordering::Relaxed);
+                let e = WireError::new(
+                    ErrorKind::Unauthorized,
+                    "the robot's session is owned: a state needs its secret's tag (attachment)",
+                    None,
+                );
+                return self.send_error(robot, None, &e);
+            }
+        }
+        rb.last_active.store(self.now_ms(), Ordering::Relaxed);
+        rb.counters.states.fetch_add(1, Ordering::Relaxed);
+        let owner = rb.owner.as_ref();
+        let reject = |e: WireError| {
+            rb.counters.errors.fetch_add(1, Ordering::Relaxed);
+            self.send_error(robot, owner, &e);
+        };
+        if rb.failed.load(Ordering::Relaxed) {
+            return reject(WireError::new(
+                ErrorKind::Internal,
+                "the robot's controller failed; put the task again",
+                seq_of(bytes),
+            ));
+        }
+        let work = match parse_state(bytes) {
+            Err(e) => return reject(e),
+            Ok(s) => {
+                let mut gate = lock(&rb.gate);
+                match gate.check(&s) {
+                    Ok(()) => {
+                        gate.accept(&s);
+                        Work::Step(s)
+                    }
+                    Err(e) => {
+                        let fallback = gate.wants_fallback(&s, &e);
+                        drop(gate);
+                        reject(e);
+                        if !fallback {
+                            return;
+                        }
+                        Work::Fallback(s)
+                    }
+                }
+            }
+        };
+        lock(&rb.slot.work).0 = Some(work);
+        rb.slot.ready.notify_one();
+    }
+
+    /// A task from the edge: refused at once when it cannot succeed, else queued for a planner.
+    fn on_task(&self, job: Job, jobs: &SyncSender<Job>) {
+        if job.text.len() > MAX_PAYLOAD {
+            let e = WireError::new(
+                ErrorKind::Oversized,
+                format!("task of {} bytes, at most {MAX_PAYLOAD}", job.text.len()),
+                None,
+            );
+            return self.refuse(&job, None, &e);
+        }
+        let existing = self.robot(&job.robot);
+        if let Err(e) = self.may_install(&job, existing.as_deref(), lock(&self.robots).len()) {
+            return self.refuse(&job, existing.as_ref().and_then(|r| r.owner.as_ref()), &e);
+        }
+        self.pending.fetch_add(1, Ordering::Relaxed);
+        match jobs.try_send(job) {
+            Ok(()) => {}
+            Err(TrySendError::Full(job)) | Err(TrySendError::Disconnected(job)) => {
+                self.pending.fetch_sub(1, Ordering::Relaxed);
+                let e = WireError::new(
+                    ErrorKind::Busy,
+                    format!("{} tasks are waiting for a planner (serve --plan-queue): try again", self.opts.plan_queue),
+                    None,
+                );
+                self.refuse(&job, existing.as_ref().and_then(|r| r.owner.as_ref()), &e);
+            }
+        }
+    }
+
+    /// Whether `job` may create or replace its robot's session; `sessions` robots exist.
+    fn may_install(&self, job: &Job, existing: Option<&Robot>, sessions: usize) -> Result<(), WireError> {
+        let unauthorized = |d: &str| WireError::new(ErrorKind::Unauthorized, d, None);
+        match existing.and_then(|r| r.owner.as_ref()) {
+            Some(owner) if !owner.verify(&job.text, job.tag.as_deref()) => {
+                return Err(unauthorized(
+                    "the robot's session is owned: replacing its task needs its secret's tag (attachment)",
+                ))
+            }
+            Some(_) => {}
+            None if self.opts.require_owner && job.query.is_none() => {
+                return Err(unauthorized(
+                    "this service runs owned sessions only (serve --require-owner): send the task as a query",
+                ))
+            }
+            None => {}
+        }
+        if existing.is_none() && sessions >= self.opts.max_robots {
+            return Err(WireError::new(
+                ErrorKind::Capacity,
+                format!("the service runs {sessions} robots, its maximum (serve --max-robots)"),
+                None,
+            ));
+        }
+        Ok(())
+    }
+
+    /// A planner's work on one job: the session, installed, and the answer.
+    fn plan(&self, job: Job) {
+        let built = catch_unwind(AssertUnwindSafe(|| {
+            let text = std::str::from_utf8(&job.text)
+                .map_err(|e| WireError::new(ErrorKind::InvalidTask, format!("not UTF-8: {e}"), None))?;
+            RobotSession::from_toml(&job.robot, text, &self.opts.models)
+        }))
+        .unwrap_or_else(|_| Err(WireError::new(ErrorKind::Internal, "planning the task failed (a bug)", None)));
+        let owner = self.robot(&job.robot).and_then(|r| r.owner.clone());
+        let session = match built {
+            Ok(s) => s,
+            Err(e) => return self.refuse(&job, owner.as_ref(), &e),
+        };
+        match self.install(&job, session) {
+            Ok(reply) => {
+                if let Some(q) = &job.query {
+                    if let Ok(json) = serde_json::to_vec(&reply) {
+                        let _ = q.reply(format!("{}/{}/task", self.prefix, job.robot), json).wait();
+                    }
+                }
+            }
+            Err(e) => self.refuse(&job, owner.as_ref(), &e),
+        }
+    }
+
+    /// Installs (or replaces) a robot's session, checking ownership and capacity again.
+    fn install(&self, job: &Job, session: RobotSession) -> Result<SessionMsg, WireError> {
+        let internal = |d: String| WireError::new(ErrorKind::Internal, d, None);
+        let robot = job.robot.clone();
+        let mut map = lock(&self.robots);
+        let existing = map.get(&robot).cloned();
+        self.may_install(job, existing.as_deref(), map.len())?;
+        let owner = match existing.as_ref().and_then(|r| r.owner.clone()) {
+            Some(o) => Some(o),
+            None if job.query.is_some() => Some(Secret::generate().map_err(internal)?),
+            None => None,
+        };
+        let session_id = Secret::generate().map_err(internal)?.as_str()[..16].to_string();
+        let token = self
+            .z
+            .liveliness()
+            .declare_token(format!("{}/alive/{robot}", self.prefix))
+            .wait()
+            .map_err(|e| internal(format!("zenoh liveliness: {e}")))?;
+        let reply = SessionMsg {
+            robot: robot.clone(),
+            session: session_id.clone(),
+            task: session.task.clone(),
+            controller: session.status().controller,
+            secret: job.query.as_ref().and(owner.as_ref()).map(|o| o.as_str().to_string()),
+        };
+        let gate = session.gate();
+        let session = Arc::new(Mutex::new(session));
+        let slot = Arc::new(Slot::default());
+        let failed = Arc::new(AtomicBool::new(false));
+        let w = {
+            let ctx = WorkerCtx {
+                z: self.z.clone(),
+                prefix: self.prefix.clone(),
+                robot: robot.clone(),
+                owner: owner.clone(),
+                session: session.clone(),
+                slot: slot.clone(),
+                failed: failed.clone(),
+            };
+            std::thread::Builder::new()
+                .name(format!("pathvel-{robot}"))
+                .spawn(move || worker(ctx))
+                .map_err(|e| internal(format!("cannot start the robot's thread: {e}")))?
+        };
+        let new = Arc::new(Robot {
+            session_id,
+            owner,
+            session,
+            gate: Mutex::new(gate),
+            slot,
+            counters: Counters::default(),
+            failed,
+            last_active: AtomicU64::new(self.now_ms()),
+            worker: Mutex::new(Some(w)),
+            _token: token,
+        });
+        let old = map.insert(robot, new);
+        drop(map);
+        if let Some(old) = old {
+            old.stop();
+        }
+        Ok(reply)
+    }
+
+    /// Closes the sessions idle for longer than the timeout.
+    fn expire(&self) {
+        let limit = self.opts.session_timeout.as_millis() as u64;
+        if limit == 0 {
+            return;
+        }
+        let now = self.now_ms();
+        let idle: Vec<Arc<Robot>> = {
+            let mut map = lock(&self.robots);
+            let ids: Vec<String> = map
+                .iter()
+                .filter(|(_, r)| now.saturating_sub(r.last_active.load(Ordering::Relaxed)) > limit)
+                .map(|(id, _)| id.clone())
+                .collect();
+            ids.iter().filter_map(|id| map.remove(id)).collect()
+        };
+        for r in idle {
+            r.stop();
+            self.expired.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    fn status(&self) -> ServiceStatusMsg {
+        let (sessions, owned) = {
+            let map = lock(&self.robots);
+            (map.len(), map.values().filter(|r| r.owner.is_some()).count())
+        };
+        let (threads, rss_bytes) = process_usage();
+        ServiceStatusMsg {
+            sessions,
+            owned,
+            max_robots: self.opts.max_robots,
+            session_timeout_s: self.opts.session_timeout.as_secs_f64(),
+            expired: self.expired.load(Ordering::Relaxed),
+            planners: self.opts.planners,
+            plans_pending: self.pending.load(Ordering::Relaxed),
+            plan_queue: self.opts.plan_queue,
+            require_owner: self.opts.require_owner,
+            errors: lock(&self.errors).iter().map(|(k, v)| ((*k).to_string(), *v)).collect(),
+            threads,
+            rss_bytes,
+        }
     }
 }
 
-fn worker(z: zenoh::Session, prefix: String, robot: String, session: Arc<Mutex<RobotSession>>, slot: Arc<Slot>) {
+/// Threads and resident bytes of this process (Linux; zeros elsewhere).
+pub fn process_usage() -> (u64, u64) {
+    let text = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    let field = |name: &str| {
+        text.lines()
+            .find_map(|l| l.strip_prefix(name))
+            .and_then(|v| v.split_whitespace().next()?.parse::<u64>().ok())
+            .unwrap_or(0)
+    };
+    (field("Threads:"), field("VmRSS:") * 1024)
+}
+
+/// What a robot's controller thread needs.
+struct WorkerCtx {
+    z: zenoh::Session,
+    prefix: String,
+    robot: String,
+    owner: Option<Secret>,
+    session: Arc<Mutex<RobotSession>>,
+    slot: Arc<Slot>,
+    failed: Arc<AtomicBool>,
+}
+
+fn worker(c: WorkerCtx) {
     // Declared publishers (the key is resolved once), express: a command is never held back
-    // to be batched with others.
-    let declare = |suffix: &str| z.declare_publisher(format!("{prefix}/{robot}/{suffix}")).express(true).wait();
-    let (Ok(commands), Ok(errors)) = (declare("command"), declare("error")) else {
-        eprintln!("pathvel serve: robot {robot}: cannot declare its publishers; its session will not answer");
+    // to be batched with others; errors block rather than drop.
+    let declare = |suffix: &str| c.z.declare_publisher(format!("{}/{}/{suffix}", c.prefix, c.robot)).express(true);
+    let (Ok(commands), Ok(errors)) =
+        (declare("command").wait(), declare("error").congestion_control(CongestionControl::Block).wait())
+    else {
+        eprintln!("pathvel serve: robot {}: cannot declare its publishers; its session will not answer", c.robot);
+        c.failed.store(true, Ordering::Relaxed);
         return;
     };
     let mut buf = Vec::with_capacity(1024);
-    loop {
-        let state = {
-            let mut g = slot.state.lock().expect("slot");
-            while g.0.is_none() && !g.1 {
-                g = slot.ready.wait(g).expect("slot");
+    let mut tag = [0u8; super::auth::HEX_LEN];
+    let send = |p: &zenoh::pubsub::Publisher<'_>, buf: &[u8], tag: &mut [u8; super::auth::HEX_LEN]| {
+        let put = p.put(buf);
+        let _ = match &c.owner {
+            Some(o) => {
+                o.tag_into(buf, tag);
+                put.attachment(tag.to_vec()).wait()
             }
-            if g.1 {
-                return;
-            }
-            g.0.take().expect("state")
+            None => put.wait(),
         };
-        let (cmd, err) = session.lock().expect("session").handle(&state);
-        if let Some(e) = err {
-            buf.clear();
-            if serde_json::to_writer(&mut buf, &e.to_msg()).is_ok() {
-                let _ = errors.put(buf.as_slice()).wait();
+    };
+    loop {
+        let work = {
+            let mut g = lock(&c.slot.work);
+            while g.0.is_none() && !g.1 {
+                g = c.slot.ready.wait(g).unwrap_or_else(PoisonError::into_inner);
             }
-        }
-        if let Some(c) = cmd {
-            buf.clear();
-            if serde_json::to_writer(&mut buf, &c).is_ok() {
-                let _ = commands.put(buf.as_slice()).wait();
+            match (g.1, g.0.take()) {
+                (false, Some(w)) => w,
+                _ => return,
+            }
+        };
+        let result = catch_unwind(AssertUnwindSafe(|| {
+            let mut s = lock(&c.session);
+            match &work {
+                Work::Step(state) => s.step(state),
+                Work::Fallback(state) => s.fallback(state),
+            }
+        }));
+        match result {
+            Ok(cmd) => {
+                buf.clear();
+                if serde_json::to_writer(&mut buf, &cmd).is_ok() {
+                    send(&commands, &buf, &mut tag);
+                }
+            }
+            Err(_) => {
+                c.failed.store(true, Ordering::Relaxed);
+                let seq = match &work {
+                    Work::Step(s) | Work::Fallback(s) => s.seq,
+                };
+                let e = WireError::new(
+                    ErrorKind::Internal,
+                    "the robot's controller failed (a bug); put the task again",
+                    Some(seq),
+                );
+                buf.clear();
+                if serde_json::to_writer(&mut buf, &e.to_msg()).is_ok() {
+                    send(&errors, &buf, &mut tag);
+                }
+                return;
             }
         }
     }
 }
 
-/// Installs (or replaces) a robot's session.
-fn install(z: &zenoh::Session, prefix: &str, robots: &Robots, session: RobotSession) -> Result<(), String> {
-    let robot = session.robot.clone();
-    let token = z
-        .liveliness()
-        .declare_token(format!("{prefix}/alive/{robot}"))
-        .wait()
-        .map_err(|e| format!("zenoh liveliness: {e}"))?;
-    let session = Arc::new(Mutex::new(session));
-    let slot = Arc::new(Slot::default());
-    let w = {
-        let (z, prefix, robot, session, slot) =
-            (z.clone(), prefix.to_string(), robot.clone(), session.clone(), slot.clone());
-        std::thread::Builder::new()
-            .name(format!("pathvel-{robot}"))
-            .spawn(move || worker(z, prefix, robot, session, slot))
-            .map_err(|e| e.to_string())?
-    };
-    let new = Robot { session, slot, worker: Some(w), _token: token };
-    let old = robots.lock().expect("robots").insert(robot, new);
-    if let Some(mut old) = old {
-        old.stop();
+fn planner(shared: Arc<Shared>, jobs: Arc<Mutex<Receiver<Job>>>) {
+    while !shared.closing.load(Ordering::Relaxed) {
+        let job = match lock(&jobs).recv_timeout(Duration::from_millis(100)) {
+            Ok(j) => j,
+            Err(RecvTimeoutError::Timeout) => continue,
+            Err(RecvTimeoutError::Disconnected) => return,
+        };
+        shared.pending.fetch_sub(1, Ordering::Relaxed);
+        shared.plan(job);
     }
-    Ok(())
 }
 
 impl Service {
-    /// Starts the service on `z` under `prefix`; tasks put over Zenoh resolve their relative
-    /// paths against `task_base`.
+    /// Starts the service on `z` under `prefix` with the default [`ServiceOptions`].
     ///
     /// # Errors
     /// Zenoh's declaration errors, as text.
-    pub fn start(z: zenoh::Session, prefix: &str, task_base: &Path) -> Result<Self, String> {
-        let robots: Robots = Arc::new(Mutex::new(HashMap::new()));
+    pub fn start(z: zenoh::Session, prefix: &str) -> Result<Self, String> {
+        Self::start_with(z, prefix, ServiceOptions::default())
+    }
+
+    /// Starts the service on `z` under `prefix`.
+    ///
+    /// # Errors
+    /// Invalid options, Zenoh's declaration errors and thread start failures, as text.
+    pub fn start_with(z: zenoh::Session, prefix: &str, opts: ServiceOptions) -> Result<Self, String> {
+        opts.validate()?;
         let prefix = prefix.trim_end_matches('/').to_string();
+        let shared = Arc::new(Shared {
+            z: z.clone(),
+            prefix: prefix.clone(),
+            robots: Mutex::new(HashMap::new()),
+            epoch: Instant::now(),
+            expired: AtomicU64::new(0),
+            pending: AtomicUsize::new(0),
+            errors: Mutex::new(BTreeMap::new()),
+            closing: AtomicBool::new(false),
+            opts,
+        });
+        let (tx, rx) = sync_channel::<Job>(shared.opts.plan_queue);
+        let rx = Arc::new(Mutex::new(rx));
+        let mut threads = Vec::new();
+        for i in 0..shared.opts.planners {
+            let (sh, rx) = (shared.clone(), rx.clone());
+            let t = std::thread::Builder::new()
+                .name(format!("pathvel-planner-{i}"))
+                .spawn(move || planner(sh, rx))
+                .map_err(|e| format!("cannot start a planning thread: {e}"))?;
+            threads.push(t);
+        }
+        {
+            let sh = shared.clone();
+            let every = (sh.opts.session_timeout / 4).clamp(Duration::from_millis(20), Duration::from_secs(1));
+            let t = std::thread::Builder::new()
+                .name("pathvel-expiry".into())
+                .spawn(move || {
+                    while !sh.closing.load(Ordering::Relaxed) {
+                        std::thread::park_timeout(every);
+                        sh.expire();
+                    }
+                })
+                .map_err(|e| format!("cannot start the expiry thread: {e}"))?;
+            threads.push(t);
+        }
         let states = {
-            let (zc, p, r) = (z.clone(), prefix.clone(), robots.clone());
+            let sh = shared.clone();
             z.declare_subscriber(format!("{prefix}/*/state"))
                 .callback(move |sample| {
-                    let key = sample.key_expr().as_str();
-                    let Some(robot) = robot_of(key, &p, "state") else { return };
+                    let Some(robot) = robot_of(sample.key_expr().as_str(), &sh.prefix, "state") else { return };
                     let bytes = sample.payload().to_bytes();
-                    let parsed = parse_state(&bytes);
-                    let map = r.lock().expect("robots");
-                    let Some(rb) = map.get(robot) else {
-                        let seq = parsed.as_ref().ok().map(|s| s.seq).or(parsed.as_ref().err().and_then(|e| e.seq));
-                        let e = WireError::new(
-                            ErrorKind::UnknownRobot,
-                            format!("no session for \"{robot}\": put a task on {p}/{robot}/task"),
-                            seq,
-                        );
-                        drop(map);
-                        send_error(&zc, &p, robot, &e);
-                        return;
-                    };
-                    match parsed {
-                        Ok(state) => {
-                            let mut g = rb.slot.state.lock().expect("slot");
-                            g.0 = Some(state);
-                            rb.slot.ready.notify_one();
-                        }
-                        Err(e) => {
-                            {
-                                let mut s = rb.session.lock().expect("session");
-                                s.states += 1;
-                                s.errors += 1;
-                            }
-                            drop(map);
-                            send_error(&zc, &p, robot, &e);
-                        }
-                    }
+                    let tag = sample.attachment().map(|a| a.to_bytes());
+                    sh.on_state(robot, &bytes, tag.as_deref());
                 })
                 .wait()
                 .map_err(|e| format!("zenoh subscriber: {e}"))?
         };
         let tasks = {
-            let (zc, p, r, base) = (z.clone(), prefix.clone(), robots.clone(), task_base.to_path_buf());
+            let (sh, jobs) = (shared.clone(), tx.clone());
             z.declare_subscriber(format!("{prefix}/*/task"))
                 .callback(move |sample| {
-                    let key = sample.key_expr().as_str();
-                    let Some(robot) = robot_of(key, &p, "task").map(str::to_string) else { return };
-                    let bytes = sample.payload().to_bytes().into_owned();
-                    let (zc, p, r, base) = (zc.clone(), p.clone(), r.clone(), base.clone());
-                    // Planning takes milliseconds to seconds: off Zenoh's callback thread.
-                    std::thread::spawn(move || {
-                        let result = if bytes.len() > MAX_PAYLOAD {
-                            Err(WireError::new(
-                                ErrorKind::Oversized,
-                                format!("task of {} bytes, at most {MAX_PAYLOAD}", bytes.len()),
-                                None,
-                            ))
-                        } else {
-                            match std::str::from_utf8(&bytes) {
-                                Ok(text) => RobotSession::from_toml(&robot, text, &base),
-                                Err(e) => Err(WireError::new(ErrorKind::InvalidTask, format!("not UTF-8: {e}"), None)),
-                            }
-                        };
-                        match result.and_then(|s| {
-                            install(&zc, &p, &r, s).map_err(|e| WireError::new(ErrorKind::InvalidTask, e, None))
-                        }) {
-                            Ok(()) => {}
-                            Err(e) => send_error(&zc, &p, &robot, &e),
-                        }
-                    });
+                    let Some(robot) = robot_of(sample.key_expr().as_str(), &sh.prefix, "task") else { return };
+                    let job = Job {
+                        robot: robot.to_string(),
+                        text: sample.payload().to_bytes().into_owned(),
+                        tag: sample.attachment().map(|a| a.to_bytes().into_owned()),
+                        query: None,
+                    };
+                    sh.on_task(job, &jobs);
                 })
                 .wait()
                 .map_err(|e| format!("zenoh subscriber: {e}"))?
         };
-        let queryable = {
-            let (p, r) = (prefix.clone(), robots.clone());
+        let task_queries = {
+            let (sh, jobs) = (shared.clone(), tx.clone());
+            z.declare_queryable(format!("{prefix}/*/task"))
+                .callback(move |query| {
+                    let Some(robot) = robot_of(query.key_expr().as_str(), &sh.prefix, "task").map(str::to_string)
+                    else {
+                        return;
+                    };
+                    let job = Job {
+                        robot,
+                        text: query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default(),
+                        tag: query.attachment().map(|a| a.to_bytes().into_owned()),
+                        query: Some(query),
+                    };
+                    sh.on_task(job, &jobs);
+                })
+                .wait()
+                .map_err(|e| format!("zenoh queryable: {e}"))?
+        };
+        let status = {
+            let sh = shared.clone();
             z.declare_queryable(format!("{prefix}/*/status"))
                 .callback(move |query| {
                     // One reply per robot whose status key the query's key expression matches
                     // (`pathvel/r1/status`, or a wildcard such as `pathvel/*/status`).
                     let asked = query.key_expr().clone();
-                    let replies: Vec<(String, String)> = r
-                        .lock()
-                        .expect("robots")
-                        .iter()
-                        .filter_map(|(robot, rb)| {
-                            let key = format!("{p}/{robot}/status");
-                            let ke = zenoh::key_expr::KeyExpr::try_from(key.clone()).ok()?;
-                            if !asked.intersects(&ke) {
-                                return None;
-                            }
-                            let status = rb.session.lock().expect("session").status();
-                            serde_json::to_string(&status).ok().map(|json| (key, json))
-                        })
-                        .collect();
-                    for (key, json) in replies {
-                        let _ = query.reply(key, json).wait();
+                    let robots: Vec<(String, Arc<Robot>)> =
+                        lock(&sh.robots).iter().map(|(id, r)| (id.clone(), r.clone())).collect();
+                    for (robot, rb) in robots {
+                        let key = format!("{}/{robot}/status", sh.prefix);
+                        let Ok(ke) = zenoh::key_expr::KeyExpr::try_from(key.clone()) else { continue };
+                        if !asked.intersects(&ke) {
+                            continue;
+                        }
+                        let mut st = lock(&rb.session).status();
+                        st.states = rb.counters.states.load(Ordering::Relaxed);
+                        st.errors = rb.counters.errors.load(Ordering::Relaxed);
+                        st.unauthorized = rb.counters.unauthorized.load(Ordering::Relaxed);
+                        st.session = rb.session_id.clone();
+                        st.owned = rb.owner.is_some();
+                        if let Ok(json) = serde_json::to_string(&st) {
+                            let _ = query.reply(key, json).wait();
+                        }
                     }
                 })
                 .wait()
                 .map_err(|e| format!("zenoh queryable: {e}"))?
         };
-        Ok(Self { z, prefix, robots, _subscribers: vec![states, tasks], _queryable: queryable })
+        let service_status = {
+            let sh = shared.clone();
+            z.declare_queryable(format!("{prefix}/service"))
+                .callback(move |query| {
+                    if let Ok(json) = serde_json::to_string(&sh.status()) {
+                        let _ = query.reply(format!("{}/service", sh.prefix), json).wait();
+                    }
+                })
+                .wait()
+                .map_err(|e| format!("zenoh queryable: {e}"))?
+        };
+        Ok(Self {
+            shared,
+            jobs: Some(tx),
+            threads,
+            _subscribers: vec![states, tasks],
+            _queryables: vec![task_queries, status, service_status],
+        })
     }
 
-    /// Adds a session for a task read from a file (the `--task FILE[=ROBOT]` of `serve`).
+    /// Adds a session for a task read from a file (the `--task FILE[=ROBOT]` of `serve`); it is
+    /// not owned (the operator's own).
     ///
     /// # Errors
-    /// A message for an invalid task.
+    /// A message for an invalid task or a robot id the wire cannot carry.
     pub fn add(&self, robot: &str, task: crate::task::Task) -> Result<(), String> {
+        if !valid_robot_id(robot) {
+            return Err(format!("robot id \"{robot}\": 1 to {MAX_ROBOT_ID} ASCII letters, digits, `_`, `-` or `.`"));
+        }
         let s = RobotSession::new(robot, task)?;
-        install(&self.z, &self.prefix, &self.robots, s)
+        let job = Job { robot: robot.into(), text: Vec::new(), tag: None, query: None };
+        self.shared.install(&job, s).map(|_| ()).map_err(|e| e.to_string())
     }
 
     /// Robot ids with a session.
     pub fn robots(&self) -> Vec<String> {
-        let mut v: Vec<String> = self.robots.lock().expect("robots").keys().cloned().collect();
+        let mut v: Vec<String> = lock(&self.shared.robots).keys().cloned().collect();
         v.sort();
         v
     }
-}
 
-impl Service {
+    /// The service's status (what `{prefix}/service` answers).
+    pub fn status(&self) -> ServiceStatusMsg {
+        self.shared.status()
+    }
+
     /// Stops every robot's session and closes the Zenoh session (its listeners and links).
     pub fn close(self) {
-        let z = self.z.clone();
+        let z = self.shared.z.clone();
         drop(self);
         let _ = z.close().wait();
     }
@@ -334,10 +842,17 @@ impl Service {
 
 impl Drop for Service {
     fn drop(&mut self) {
-        let mut map = self.robots.lock().expect("robots");
-        for (_, r) in map.iter_mut() {
+        self.shared.closing.store(true, Ordering::Relaxed);
+        self._subscribers.clear();
+        self._queryables.clear();
+        self.jobs = None;
+        for t in self.threads.drain(..) {
+            t.thread().unpark();
+            let _ = t.join();
+        }
+        let robots: Vec<Arc<Robot>> = lock(&self.shared.robots).drain().map(|(_, r)| r).collect();
+        for r in robots {
             r.stop();
         }
-        map.clear();
     }
 }

@@ -4,10 +4,10 @@
 
 use super::wire::{CommandMsg, ErrorKind, StateMsg, StatusMsg, WireError};
 use crate::control::{Command, CycleStatus, Measured, PathController};
+use crate::model::ModelStore;
 use crate::setup::{brake_for, build_controller, plan_for, world_force};
-use crate::task::{ControllerKind, Task};
+use crate::task::{ControllerKind, ModelSource, Task};
 use nalgebra::Vector3;
-use std::path::Path;
 
 /// Solve times kept for the status percentiles.
 const HISTORY: usize = 4096;
@@ -20,11 +20,8 @@ pub struct RobotSession {
     pub task: String,
     controller: Box<dyn PathController>,
     kind: ControllerKind,
-    n: usize,
-    arm_plane: Option<[Vector3<f64>; 2]>,
-    range: (f64, f64),
+    gate: StateGate,
     brake: f64,
-    last: Option<(u64, f64)>,
     cmd: Command,
     history: Vec<f64>,
     next: usize,
@@ -39,80 +36,26 @@ pub struct RobotSession {
     pub fallbacks: u64,
 }
 
-/// The controller a task asks for (`controller.kind`, default `mpc`).
-///
-/// # Errors
-/// A message for an unknown kind.
-pub fn controller_kind(task: &Task) -> Result<ControllerKind, String> {
-    match task.raw.controller.kind {
-        None => Ok(ControllerKind::Mpc),
-        Some(ControllerKind::Robust) => {
-            Err("controller.kind = \"robust\" is not served over Zenoh: its robot side runs computed torque \
-             with the gains of its offline design, which the wire contract does not carry \
-             (use `pathvel simulate --controller robust`)"
-                .into())
-        }
-        Some(k) => Ok(k),
-    }
+/// The checks every state passes before a controller sees it: dimensions, finiteness, σ̇ ≥ 0,
+/// σ on the path, and `seq` and `t` increasing past the last accepted state.
+#[derive(Debug, Clone)]
+pub struct StateGate {
+    n: usize,
+    arm_plane: Option<[Vector3<f64>; 2]>,
+    range: (f64, f64),
+    last: Option<(u64, f64)>,
 }
 
-impl RobotSession {
-    /// A session from a task's TOML text; relative paths in it resolve against `base`.
-    ///
-    /// # Errors
-    /// [`ErrorKind::InvalidTask`] with the task's own message.
-    pub fn from_toml(robot: &str, text: &str, base: &Path) -> Result<Self, WireError> {
-        let bad = |e: String| WireError::new(ErrorKind::InvalidTask, e, None);
-        let task = Task::from_toml(text, &format!("{robot}/task"), base).map_err(|e| bad(e.to_string()))?;
-        Self::new(robot, task).map_err(bad)
-    }
-
-    /// A session for `task`.
-    ///
-    /// # Errors
-    /// A message when the task cannot be run in closed loop.
-    pub fn new(robot: &str, task: Task) -> Result<Self, String> {
-        let kind = controller_kind(&task)?;
-        let plan = plan_for(&task)?;
-        let built = build_controller(&task, &plan, kind, None)?;
-        let brake = brake_for(&plan);
-        Ok(Self {
-            robot: robot.into(),
-            task: task.name.clone(),
-            n: task.model.n_dof(),
-            arm_plane: task.arm_plane,
-            range: task.path.range(),
-            brake,
-            controller: built.controller,
-            kind,
-            last: None,
-            cmd: Command::default(),
-            history: vec![0.0; HISTORY],
-            next: 0,
-            filled: 0,
-            states: 0,
-            commands: 0,
-            errors: 0,
-            fallbacks: 0,
-        })
-    }
-
-    /// Joints of the robot.
-    pub fn n_dof(&self) -> usize {
-        self.n
-    }
-
-    /// A planar task's arm-plane axes (the meaning of a two-entry force), `None` otherwise.
-    pub fn arm_plane(&self) -> Option<[Vector3<f64>; 2]> {
-        self.arm_plane
-    }
-
+impl StateGate {
     fn force_ok(&self, f: &[f64]) -> bool {
         world_force(self.arm_plane.as_ref(), f).is_some()
     }
 
-    /// The checks a state passes before the controller sees it.
-    fn check(&self, s: &StateMsg) -> Result<(), WireError> {
+    /// The state's rejection, if any.
+    ///
+    /// # Errors
+    /// The [`WireError`] naming what is wrong (with the state's `seq`).
+    pub fn check(&self, s: &StateMsg) -> Result<(), WireError> {
         let err = |k: ErrorKind, d: String| Err(WireError::new(k, d, Some(s.seq)));
         if s.q.len() != self.n || s.q_dot.len() != self.n {
             return err(
@@ -151,6 +94,93 @@ impl RobotSession {
         Ok(())
     }
 
+    /// Records an accepted state (the next must come after it).
+    pub fn accept(&mut self, s: &StateMsg) {
+        self.last = Some((s.seq, s.t));
+    }
+
+    /// Whether a rejected state gets a fallback command: numerically invalid (`not_finite`,
+    /// `negative_speed`, `out_of_range`), of the right dimensions, with a plan running.
+    pub fn wants_fallback(&self, s: &StateMsg, e: &WireError) -> bool {
+        matches!(e.kind, ErrorKind::NotFinite | ErrorKind::NegativeSpeed | ErrorKind::OutOfRange)
+            && self.last.is_some()
+            && s.q.len() == self.n
+            && s.q_dot.len() == self.n
+    }
+}
+
+/// The controller a task asks for (`controller.kind`, default `mpc`).
+///
+/// # Errors
+/// A message for an unknown kind.
+pub fn controller_kind(task: &Task) -> Result<ControllerKind, String> {
+    match task.raw.controller.kind {
+        None => Ok(ControllerKind::Mpc),
+        Some(ControllerKind::Robust) => {
+            Err("controller.kind = \"robust\" is not served over Zenoh: its robot side runs computed torque \
+             with the gains of its offline design, which the wire contract does not carry \
+             (use `pathvel simulate --controller robust`)"
+                .into())
+        }
+        Some(k) => Ok(k),
+    }
+}
+
+impl RobotSession {
+    /// A session from a task's TOML text from the network: its model is a name in `models`.
+    ///
+    /// # Errors
+    /// [`ErrorKind::InvalidTask`] with the task's own message.
+    pub fn from_toml(robot: &str, text: &str, models: &ModelStore) -> Result<Self, WireError> {
+        let bad = |e: String| WireError::new(ErrorKind::InvalidTask, e, None);
+        let task = Task::from_toml_in(text, &format!("{robot}/task"), &ModelSource::Store(models))
+            .map_err(|e| bad(e.to_string()))?;
+        Self::new(robot, task).map_err(bad)
+    }
+
+    /// A session for `task`.
+    ///
+    /// # Errors
+    /// A message when the task cannot be run in closed loop.
+    pub fn new(robot: &str, task: Task) -> Result<Self, String> {
+        let kind = controller_kind(&task)?;
+        let plan = plan_for(&task)?;
+        let built = build_controller(&task, &plan, kind, None)?;
+        let brake = brake_for(&plan);
+        Ok(Self {
+            robot: robot.into(),
+            task: task.name.clone(),
+            gate: StateGate { n: task.model.n_dof(), arm_plane: task.arm_plane, range: task.path.range(), last: None },
+            brake,
+            controller: built.controller,
+            kind,
+            cmd: Command::default(),
+            history: vec![0.0; HISTORY],
+            next: 0,
+            filled: 0,
+            states: 0,
+            commands: 0,
+            errors: 0,
+            fallbacks: 0,
+        })
+    }
+
+    /// Joints of the robot.
+    pub fn n_dof(&self) -> usize {
+        self.gate.n
+    }
+
+    /// A planar task's arm-plane axes (the meaning of a two-entry force), `None` otherwise.
+    pub fn arm_plane(&self) -> Option<[Vector3<f64>; 2]> {
+        self.gate.arm_plane
+    }
+
+    /// The checks of this robot's states, with no state accepted yet (what the service's Zenoh
+    /// edge runs before a state is handed to the controller).
+    pub fn gate(&self) -> StateGate {
+        StateGate { last: None, ..self.gate.clone() }
+    }
+
     fn measured<'a>(&self, s: &'a StateMsg) -> Measured<'a> {
         let f = &s.force;
         Measured {
@@ -158,7 +188,7 @@ impl RobotSession {
             sigma_d: s.sigma_dot,
             q: &s.q,
             qd: &s.q_dot,
-            force: world_force(self.arm_plane.as_ref(), f).unwrap_or_else(Vector3::zeros),
+            force: world_force(self.gate.arm_plane.as_ref(), f).unwrap_or_else(Vector3::zeros),
         }
     }
 
@@ -190,36 +220,48 @@ impl RobotSession {
     /// state is numerically invalid (NaN, σ̇ < 0, σ off the path) and a plan is running.
     pub fn handle(&mut self, s: &StateMsg) -> (Option<CommandMsg>, Option<WireError>) {
         self.states += 1;
-        if let Err(e) = self.check(s) {
-            self.errors += 1;
-            let numeric = matches!(e.kind, ErrorKind::NotFinite | ErrorKind::NegativeSpeed | ErrorKind::OutOfRange);
-            if !(numeric && self.last.is_some() && s.q.len() == self.n && s.q_dot.len() == self.n) {
-                return (None, Some(e));
+        match self.gate.check(s) {
+            Ok(()) => {
+                self.gate.accept(s);
+                (Some(self.step(s)), None)
             }
-            if self.kind == ControllerKind::Mpc && self.force_ok(&s.force) {
-                // The MPC's own chain: the shifted plan, else braking.
-                let m = self.measured(s);
-                let t = if s.t.is_finite() { s.t } else { 0.0 };
-                self.controller.step(t, &m, &mut self.cmd);
-            } else {
-                let v = if s.sigma_dot.is_finite() { s.sigma_dot } else { 1.0 };
-                self.cmd.sigma_dd = if v > 0.0 { -self.brake } else { 0.0 };
-                self.cmd.solve_us = 0.0;
+            Err(e) => {
+                self.errors += 1;
+                let fallback = self.gate.wants_fallback(s, &e).then(|| self.fallback(s));
+                (fallback, Some(e))
             }
-            if !self.cmd.sigma_dd.is_finite() {
-                self.cmd.sigma_dd = -self.brake;
-            }
-            self.cmd.status = CycleStatus::Fallback;
-            return (Some(self.command(s)), Some(e));
         }
+    }
+
+    /// The command for a state that passed [`StateGate::check`].
+    pub fn step(&mut self, s: &StateMsg) -> CommandMsg {
         let m = self.measured(s);
         self.controller.step(s.t, &m, &mut self.cmd);
         if !self.cmd.sigma_dd.is_finite() {
             self.cmd.sigma_dd = 0.0;
             self.cmd.status = CycleStatus::Fallback;
         }
-        self.last = Some((s.seq, s.t));
-        (Some(self.command(s)), None)
+        self.command(s)
+    }
+
+    /// The decelerating command for a numerically invalid state of a running robot (one that
+    /// [`StateGate::wants_fallback`]): the MPC's own chain (its shifted plan, else braking), or
+    /// braking.
+    pub fn fallback(&mut self, s: &StateMsg) -> CommandMsg {
+        if self.kind == ControllerKind::Mpc && self.gate.force_ok(&s.force) {
+            let m = self.measured(s);
+            let t = if s.t.is_finite() { s.t } else { 0.0 };
+            self.controller.step(t, &m, &mut self.cmd);
+        } else {
+            let v = if s.sigma_dot.is_finite() { s.sigma_dot } else { 1.0 };
+            self.cmd.sigma_dd = if v > 0.0 { -self.brake } else { 0.0 };
+            self.cmd.solve_us = 0.0;
+        }
+        if !self.cmd.sigma_dd.is_finite() {
+            self.cmd.sigma_dd = -self.brake;
+        }
+        self.cmd.status = CycleStatus::Fallback;
+        self.command(s)
     }
 
     /// The status reply.
@@ -239,7 +281,10 @@ impl RobotSession {
             solve_us_p50: pct(0.5),
             solve_us_p99: pct(0.99),
             solve_us_max: v.last().copied().unwrap_or(0.0),
-            force_axes: self.arm_plane.map(|[a, b]| [[a.x, a.y, a.z], [b.x, b.y, b.z]]),
+            force_axes: self.gate.arm_plane.map(|[a, b]| [[a.x, a.y, a.z], [b.x, b.y, b.z]]),
+            session: String::new(),
+            owned: false,
+            unauthorized: 0,
         }
     }
 }

@@ -4,8 +4,13 @@
 //! * `{prefix}/{robot}/state` — client → service: [`StateMsg`];
 //! * `{prefix}/{robot}/command` — service → client, one per accepted state: [`CommandMsg`];
 //! * `{prefix}/{robot}/error` — service → client, one per rejected message: [`ErrorMsg`];
-//! * `{prefix}/{robot}/task` — a put of a task (TOML text) creates or replaces the session;
-//! * `{prefix}/{robot}/status` — queryable: [`StatusMsg`]; liveliness `{prefix}/alive/{robot}`.
+//! * `{prefix}/{robot}/task` — a put of a task (TOML text) creates or replaces the session; a
+//!   query with the task as payload does the same and is answered by a [`SessionMsg`] (with
+//!   the secret of an owned session, see [`crate::transport::auth`]) or an [`ErrorMsg`];
+//! * `{prefix}/{robot}/rejected` — service → anyone: [`ErrorMsg`] for a message refused as
+//!   `unauthorized` (kept off `error`, so a third party cannot fill the owner's error stream);
+//! * `{prefix}/{robot}/status` — queryable: [`StatusMsg`]; liveliness `{prefix}/alive/{robot}`;
+//! * `{prefix}/service` — queryable: [`ServiceStatusMsg`].
 
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -94,6 +99,61 @@ pub struct StatusMsg {
     /// `[F·e1, F·e2]`; `null` for a spatial task (three world-frame entries only).
     #[serde(default)]
     pub force_axes: Option<[[f64; 3]; 2]>,
+    /// The session's id (a new one for every task put that creates or replaces it).
+    #[serde(default)]
+    pub session: String,
+    /// Whether the session is owned (created by a task query; its messages carry tags).
+    #[serde(default)]
+    pub owned: bool,
+    /// Messages for this robot refused as `unauthorized` (not counted in `states`).
+    #[serde(default)]
+    pub unauthorized: u64,
+}
+
+/// The reply to a task query on `{prefix}/{robot}/task`: the session it created or replaced.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SessionMsg {
+    /// Robot id.
+    pub robot: String,
+    /// The new session's id.
+    pub session: String,
+    /// Task name.
+    pub task: String,
+    /// Controller name.
+    pub controller: String,
+    /// The session's secret (64 hex digits): the key of every message's tag. Only in the reply
+    /// to the task query that created the session (Zenoh routes it to the querier alone).
+    #[serde(default)]
+    pub secret: Option<String>,
+}
+
+/// The service's own status (queryable `{prefix}/service`): its sessions and its bounds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ServiceStatusMsg {
+    /// Robots with a session.
+    pub sessions: usize,
+    /// Of them, owned.
+    pub owned: usize,
+    /// Most robots (`serve --max-robots`).
+    pub max_robots: usize,
+    /// Idle sessions expire after this long without a state \[s\] (`serve --session-timeout`).
+    pub session_timeout_s: f64,
+    /// Sessions expired so far.
+    pub expired: u64,
+    /// Planning workers (`serve --planners`).
+    pub planners: usize,
+    /// Task puts waiting for a planning worker, and the most that may wait.
+    pub plans_pending: usize,
+    /// The most task puts that may wait (`busy` beyond).
+    pub plan_queue: usize,
+    /// Whether a task put without the session secret is refused (`serve --require-owner`).
+    pub require_owner: bool,
+    /// Messages refused by kind, over every robot (including `unknown_robot`, `capacity`, `busy`).
+    pub errors: std::collections::BTreeMap<String, u64>,
+    /// The process's threads (Linux `/proc/self/status`; 0 elsewhere).
+    pub threads: u64,
+    /// The process's resident memory \[bytes\] (Linux; 0 elsewhere).
+    pub rss_bytes: u64,
 }
 
 /// Why a message was rejected (the `kind` of [`ErrorMsg`]).
@@ -117,6 +177,14 @@ pub enum ErrorKind {
     UnknownRobot,
     /// The task failed validation.
     InvalidTask,
+    /// The robot's session is owned and the message does not carry its secret's tag.
+    Unauthorized,
+    /// The service runs as many robots as `serve --max-robots` allows.
+    Capacity,
+    /// Every planning worker is busy and the queue of task puts is full: try again.
+    Busy,
+    /// The robot's controller failed (a bug): its session is closed; put the task again.
+    Internal,
 }
 
 impl ErrorKind {
@@ -132,6 +200,10 @@ impl ErrorKind {
             Self::NotIncreasing => "not_increasing",
             Self::UnknownRobot => "unknown_robot",
             Self::InvalidTask => "invalid_task",
+            Self::Unauthorized => "unauthorized",
+            Self::Capacity => "capacity",
+            Self::Busy => "busy",
+            Self::Internal => "internal",
         }
     }
 }
@@ -166,7 +238,11 @@ impl fmt::Display for WireError {
 }
 
 /// Parses a state payload (size and JSON shape only; [`crate::transport::session`] checks the
-/// values against the robot).
+/// values against the robot). Non-finite numbers are recognised by structure, not by text: the
+/// tokens `NaN`, `Infinity`, `-Infinity` (as Python's `json` writes them) and literals that
+/// overflow a double (`1e999`) in a number's place give a state with those entries NaN/±∞, so
+/// the session answers `not_finite` (with its fallback command); a string such as `"NaN"` is
+/// `malformed`.
 ///
 /// # Errors
 /// [`ErrorKind::Oversized`] or [`ErrorKind::Malformed`] (with the `seq` when it can be read).
@@ -178,23 +254,106 @@ pub fn parse_state(bytes: &[u8]) -> Result<StateMsg, WireError> {
             None,
         ));
     }
-    serde_json::from_slice::<StateMsg>(bytes).map_err(|e| {
-        // Recover the sequence number for the reply when the rest is wrong.
-        let seq = serde_json::from_slice::<serde_json::Value>(bytes).ok().and_then(|v| v.get("seq")?.as_u64());
-        let text = String::from_utf8_lossy(bytes);
-        // JSON has no NaN/Infinity; some encoders (Python's json) write them anyway.
-        if text.contains("NaN") || text.contains("Infinity") {
-            let seq = seq.or_else(|| seq_prefix(&text));
-            return WireError::new(ErrorKind::NotFinite, "NaN or Infinity in the state", seq);
-        }
-        WireError::new(ErrorKind::Malformed, e.to_string(), seq)
-    })
+    let strict = match serde_json::from_slice::<StateMsg>(bytes) {
+        Ok(s) => return Ok(s),
+        Err(e) => e,
+    };
+    if let Some(s) = parse_non_finite(bytes) {
+        return Ok(s);
+    }
+    // Recover the sequence number for the reply when the rest is wrong.
+    let seq = serde_json::from_slice::<serde_json::Value>(bytes).ok().and_then(|v| v.get("seq")?.as_u64());
+    Err(WireError::new(ErrorKind::Malformed, strict.to_string(), seq))
 }
 
-/// `"seq": N` read off the text when the JSON as a whole does not parse.
-fn seq_prefix(text: &str) -> Option<u64> {
-    let i = text.find("\"seq\"")?;
-    let rest = text[i + 5..].trim_start().strip_prefix(':')?.trim_start();
-    let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
-    digits.parse().ok()
+/// A state's fields with numbers that may be absent (`null` stands for a non-finite token).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LenientState {
+    seq: u64,
+    t: Option<f64>,
+    sigma: Option<f64>,
+    sigma_dot: Option<f64>,
+    q: Vec<Option<f64>>,
+    q_dot: Vec<Option<f64>>,
+    force: Vec<Option<f64>>,
+}
+
+/// The state when the payload is well formed but for non-finite number tokens.
+fn parse_non_finite(bytes: &[u8]) -> Option<StateMsg> {
+    let text = std::str::from_utf8(bytes).ok()?;
+    let mut out = String::with_capacity(text.len());
+    let mut values: Vec<f64> = Vec::new(); // the non-finite tokens replaced by `null`
+    let (mut in_string, mut escaped) = (false, false);
+    let mut chars = text.char_indices().peekable();
+    while let Some((i, c)) = chars.next() {
+        if in_string {
+            out.push(c);
+            match (escaped, c) {
+                (true, _) => escaped = false,
+                (false, '\\') => escaped = true,
+                (false, '"') => in_string = false,
+                _ => {}
+            }
+            continue;
+        }
+        if c == '"' {
+            in_string = true;
+            out.push(c);
+            continue;
+        }
+        if !(c.is_ascii_alphanumeric() || c == '-' || c == '+' || c == '.') {
+            out.push(c);
+            continue;
+        }
+        let mut end = i + c.len_utf8();
+        while let Some(&(j, d)) = chars.peek() {
+            if d.is_ascii_alphanumeric() || d == '-' || d == '+' || d == '.' {
+                end = j + d.len_utf8();
+                chars.next();
+            } else {
+                break;
+            }
+        }
+        let token = &text[i..end];
+        let value = match token {
+            "NaN" | "-NaN" => Some(f64::NAN),
+            "Infinity" | "+Infinity" => Some(f64::INFINITY),
+            "-Infinity" => Some(f64::NEG_INFINITY),
+            _ if token.starts_with(|d: char| d.is_ascii_digit() || d == '-') => {
+                token.parse::<f64>().ok().filter(|x| x.is_infinite())
+            }
+            _ => None,
+        };
+        match value {
+            Some(v) => {
+                values.push(v);
+                out.push_str("null");
+            }
+            None => out.push_str(token),
+        }
+    }
+    if values.is_empty() {
+        return None;
+    }
+    let l: LenientState = serde_json::from_str(&out).ok()?;
+    // Every `null` must be one of the substituted tokens (a `null` of the sender's is malformed);
+    // they become NaN (the session refuses the state whichever non-finite value it was).
+    let mut left = values.len();
+    let mut fill = |x: Option<f64>| {
+        x.or_else(|| {
+            left = left.checked_sub(1)?;
+            Some(f64::NAN)
+        })
+    };
+    let s = StateMsg {
+        seq: l.seq,
+        t: fill(l.t)?,
+        sigma: fill(l.sigma)?,
+        sigma_dot: fill(l.sigma_dot)?,
+        q: l.q.into_iter().map(&mut fill).collect::<Option<_>>()?,
+        q_dot: l.q_dot.into_iter().map(&mut fill).collect::<Option<_>>()?,
+        force: l.force.into_iter().map(&mut fill).collect::<Option<_>>()?,
+    };
+    (left == 0).then_some(s)
 }

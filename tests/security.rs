@@ -1,0 +1,383 @@
+//! Security and resource bounds of the service, over Zenoh: an intruder without the session
+//! secret cannot change an owned robot's run (task replacements, spoofed states, forged
+//! commands and errors); hostile messages are each answered by exactly one error and counted,
+//! while a neighbouring robot's run equals the in-process run; remote tasks cannot reach host
+//! files; robot ids beyond the cap are refused with bounded threads, and idle sessions expire.
+
+mod common;
+
+use pathvel::commands::client::{free_port, remote_task_text, sim_client_command, SimClientOptions};
+use pathvel::model::read_capped;
+use pathvel::setup::Scenario;
+use pathvel::task::{ControllerKind, Task};
+use pathvel::transport::service::{open, process_usage, Endpoints, Service, ServiceOptions};
+use pathvel::transport::wire::{CommandMsg, ErrorMsg, ServiceStatusMsg, StateMsg, StatusMsg, MAX_PAYLOAD};
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use zenoh::qos::CongestionControl;
+use zenoh::Wait;
+
+const WALL: &str = "models/tasks/wall_2link.toml";
+
+fn endpoint(port: u16) -> String {
+    format!("tcp/127.0.0.1:{port}")
+}
+
+/// Connecting to `port`: a service's listener (peer mode), or a router's (client mode).
+fn connecting(port: u16, router: bool) -> Endpoints {
+    Endpoints { mode: router.then(|| "client".to_string()), ..Endpoints::connect_to(&endpoint(port)) }
+}
+
+fn client(port: u16) -> zenoh::Session {
+    open(&connecting(port, false)).unwrap()
+}
+
+fn client_options(robot: &str, port: u16) -> SimClientOptions {
+    client_options_via(robot, port, false)
+}
+
+fn client_options_via(robot: &str, port: u16, router: bool) -> SimClientOptions {
+    SimClientOptions {
+        task: common::root().join(WALL),
+        robot: robot.into(),
+        prefix: "pathvel".into(),
+        endpoints: connecting(port, router),
+        out: None,
+        progress: false,
+        mode: "lockstep".into(),
+    }
+}
+
+/// The in-process summary of the wall run, as JSON without the timing fields.
+fn comparable(s: &pathvel::sim::summary::SimSummary) -> serde_json::Value {
+    let mut v = serde_json::to_value(s).unwrap();
+    // Timing, and the controller's internal estimate (which a remote client does not see).
+    for k in ["solve_us_p50", "solve_us_p99", "solve_us_max", "model_correction"] {
+        v.as_object_mut().unwrap().remove(k);
+    }
+    v
+}
+
+fn in_process() -> serde_json::Value {
+    let mut sc = Scenario::new(Task::from_file(common::root().join(WALL)).unwrap(), ControllerKind::Mpc, None).unwrap();
+    let log = sc.run(None);
+    comparable(&sc.summarize(&log))
+}
+
+fn state(seq: u64, t: f64) -> StateMsg {
+    StateMsg { seq, t, sigma: 0.0, sigma_dot: 0.0, q: vec![0.56, -1.77], q_dot: vec![0.0; 2], force: vec![0.0; 2] }
+}
+
+fn get_json<T: serde::de::DeserializeOwned>(z: &zenoh::Session, key: &str) -> Vec<T> {
+    let replies = z.get(key).timeout(Duration::from_secs(5)).wait().unwrap();
+    let mut v = Vec::new();
+    while let Ok(r) = replies.recv() {
+        if let Ok(s) = r.result() {
+            v.push(serde_json::from_slice(&s.payload().to_bytes()).unwrap());
+        }
+    }
+    v
+}
+
+fn put_blocking(z: &zenoh::Session, key: &str, payload: Vec<u8>) {
+    z.put(key, payload).congestion_control(CongestionControl::Block).wait().unwrap();
+}
+
+/// Counts the errors on `pathvel/*/error` (and `…/rejected`) by kind.
+fn count_errors(
+    z: &zenoh::Session,
+    suffix: &str,
+) -> (Arc<Mutex<BTreeMap<String, u64>>>, zenoh::pubsub::Subscriber<()>) {
+    let counts: Arc<Mutex<BTreeMap<String, u64>>> = Arc::default();
+    let c = counts.clone();
+    let sub = z
+        .declare_subscriber(format!("pathvel/*/{suffix}"))
+        .callback(move |s| {
+            let e: ErrorMsg = serde_json::from_slice(&s.payload().to_bytes()).unwrap();
+            *c.lock().unwrap().entry(e.kind).or_default() += 1;
+        })
+        .wait()
+        .unwrap();
+    (counts, sub)
+}
+
+fn total(c: &Mutex<BTreeMap<String, u64>>) -> u64 {
+    c.lock().unwrap().values().sum()
+}
+
+/// Waits until `f` holds (or the timeout passes) and returns whether it did.
+fn wait_until(timeout: Duration, f: impl Fn() -> bool) -> bool {
+    let start = Instant::now();
+    while !f() {
+        if start.elapsed() > timeout {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    true
+}
+
+/// An intruder without the secret replaces the task (put and query), spoofs states (huge `seq`,
+/// no tag or a wrong one), forges commands for every state it sees (the victim's own `seq`,
+/// σ̈ = 1000) and forges errors: the victim's lock-step run equals the in-process run — with
+/// the service as the peer everybody connects to, and through a Zenoh router (where the
+/// intruder's commands and errors do reach the victim, and its guard drops them).
+#[test]
+fn an_intruder_without_the_secret_cannot_change_an_owned_run() {
+    intrude(false);
+}
+
+#[test]
+fn an_intruder_through_a_router_cannot_change_an_owned_run() {
+    intrude(true);
+}
+
+fn intrude(via_router: bool) {
+    let port = free_port().unwrap();
+    let _router = via_router.then(|| {
+        let e = Endpoints { mode: Some("router".into()), ..Endpoints::listen_on(&endpoint(port)) };
+        open(&e).unwrap()
+    });
+    let service_side = if via_router { connecting(port, true) } else { Endpoints::listen_on(&endpoint(port)) };
+    let service = Service::start(open(&service_side).unwrap(), "pathvel").unwrap();
+    let z = open(&connecting(port, via_router)).unwrap();
+    let (rejected, _r) = count_errors(&z, "rejected");
+    let other =
+        remote_task_text(&read_capped(&common::root().join("models/tasks/inadmissible_2link.toml"), 1 << 20).unwrap())
+            .unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let forged = Arc::new(AtomicU64::new(0));
+    // Forged commands answering each of the victim's states as soon as it is seen.
+    let _spy = {
+        let (zc, forged) = (z.clone(), forged.clone());
+        z.declare_subscriber("pathvel/victim/state")
+            .callback(move |s| {
+                let Ok(st) = serde_json::from_slice::<StateMsg>(&s.payload().to_bytes()) else { return };
+                let c = CommandMsg {
+                    seq: st.seq,
+                    t: st.t,
+                    sigma_ddot: 1000.0,
+                    plan: vec![1000.0; 10],
+                    plan_dt: 0.01,
+                    bounds: [None, None],
+                    status: "ok".into(),
+                    predicted_inadmissible: 0,
+                    solve_us: 1.0,
+                };
+                let _ = zc
+                    .put("pathvel/victim/command", serde_json::to_vec(&c).unwrap())
+                    .attachment("00".repeat(32))
+                    .wait();
+                forged.fetch_add(1, Ordering::Relaxed);
+            })
+            .wait()
+            .unwrap()
+    };
+    // The victim claims its robot id first (the first task query owns it).
+    let victim = std::thread::spawn(move || sim_client_command(&client_options_via("victim", port, via_router)));
+    assert!(wait_until(Duration::from_secs(20), || service.robots().contains(&"victim".to_string())));
+    let attack = {
+        let (z, stop, other) = (z.clone(), stop.clone(), other.clone());
+        std::thread::spawn(move || {
+            let mut k = 0u64;
+            while !stop.load(Ordering::Relaxed) {
+                k += 1;
+                put_blocking(&z, "pathvel/victim/task", other.clone().into_bytes());
+                let _ = z.get("pathvel/victim/task").payload(other.clone()).callback(|_| {}).wait();
+                let spoof = serde_json::to_vec(&state(u64::MAX - k, 1e9)).unwrap();
+                put_blocking(&z, "pathvel/victim/state", spoof.clone());
+                let _ = z.put("pathvel/victim/state", spoof).attachment("ab".repeat(32)).wait();
+                let e = ErrorMsg { seq: Some(k), kind: "unknown_robot".into(), detail: "forged".into() };
+                put_blocking(&z, "pathvel/victim/error", serde_json::to_vec(&e).unwrap());
+                let e = ErrorMsg { seq: Some(k), kind: "not_increasing".into(), detail: "forged".into() };
+                put_blocking(&z, "pathvel/victim/error", serde_json::to_vec(&e).unwrap());
+                std::thread::sleep(Duration::from_millis(3));
+            }
+            k
+        })
+    };
+    let report = victim.join().unwrap().unwrap();
+    stop.store(true, Ordering::Relaxed);
+    let rounds = attack.join().unwrap();
+    assert!(rounds > 20, "the attack ran {rounds} rounds");
+    assert_eq!(comparable(&report.summary), in_process(), "the victim's run moved");
+    let l = &report.link;
+    if via_router {
+        // Through the router the forgeries arrive: every one is dropped by the client's guard.
+        assert!(l.forged >= forged.load(Ordering::Relaxed) / 2 && l.forged > 100, "{l:?}");
+        assert!(l.errors.keys().all(|k| k == "unknown_robot"), "only the untagged hint gets through: {l:?}");
+    }
+    assert_eq!(l.on_time, l.states, "{l:?}");
+    let st: Vec<StatusMsg> = get_json(&z, "pathvel/victim/status");
+    assert_eq!(st.len(), 1);
+    assert!(st[0].owned && st[0].errors == 0 && st[0].task == "wall_2link", "{:?}", st[0]);
+    assert!(st[0].unauthorized >= 2 * rounds - 2, "{} unauthorized states of {rounds} rounds", st[0].unauthorized);
+    // Per round: the task put and the two states on `rejected` (the query's refusal is its reply).
+    assert!(wait_until(Duration::from_secs(5), || total(&rejected) >= 3 * rounds - 3), "{rounds}: {rejected:?}");
+    assert!(rejected.lock().unwrap().keys().all(|k| k == "unauthorized"));
+    drop(service);
+}
+
+/// 10 000 hostile messages of ten kinds and a 2 000-message burst at robot "h" (and unknown
+/// robots): exactly one error per message, by kind, counted in the status — while robot "n"
+/// runs beside it and gets the in-process result.
+#[test]
+fn every_hostile_message_gets_exactly_one_error_and_the_neighbour_is_untouched() {
+    let port = free_port().unwrap();
+    let service = Service::start(open(&Endpoints::listen_on(&endpoint(port))).unwrap(), "pathvel").unwrap();
+    let z = client(port);
+    let (errors, _e) = count_errors(&z, "error");
+    std::thread::sleep(Duration::from_millis(300));
+    let wall = remote_task_text(&read_capped(&common::root().join(WALL), 1 << 20).unwrap()).unwrap();
+    put_blocking(&z, "pathvel/h/task", wall.into_bytes());
+    assert!(wait_until(Duration::from_secs(20), || service.robots().contains(&"h".to_string())));
+    put_blocking(&z, "pathvel/h/state", serde_json::to_vec(&state(1, 0.0)).unwrap());
+    let neighbour = std::thread::spawn(move || sim_client_command(&client_options("n", port)));
+
+    let nan = br#"{"seq": 7, "t": NaN, "sigma": 0, "sigma_dot": 0, "q": [0, 0], "q_dot": [0, 0], "force": [0, 0]}"#;
+    let big = vec![b' '; MAX_PAYLOAD + 1];
+    let mut expect: BTreeMap<&str, u64> = BTreeMap::new();
+    let mut task_errors = 0;
+    for i in 0..10_000u64 {
+        let (key, payload, kind): (String, Vec<u8>, &str) = match i % 10 {
+            0 => ("pathvel/h/state".into(), format!("{{\"seq\": {i}, garbage").into_bytes(), "malformed"),
+            1 => ("pathvel/h/state".into(), nan.to_vec(), "not_finite"),
+            2 => ("pathvel/h/state".into(), big.clone(), "oversized"),
+            3 => (
+                "pathvel/h/state".into(),
+                serde_json::to_vec(&StateMsg { q: vec![0.0; 3], ..state(i + 2, 1.0) }).unwrap(),
+                "dimension",
+            ),
+            4 => (
+                "pathvel/h/state".into(),
+                serde_json::to_vec(&StateMsg { sigma_dot: -1.0, ..state(i + 2, 1.0) }).unwrap(),
+                "negative_speed",
+            ),
+            5 => (
+                "pathvel/h/state".into(),
+                serde_json::to_vec(&StateMsg { sigma: 9.0, ..state(i + 2, 1.0) }).unwrap(),
+                "out_of_range",
+            ),
+            6 => ("pathvel/h/state".into(), serde_json::to_vec(&state(1, 0.0)).unwrap(), "not_increasing"),
+            7 => (format!("pathvel/ghost{i}/state"), serde_json::to_vec(&state(1, 0.0)).unwrap(), "unknown_robot"),
+            8 => ("pathvel/h/task".into(), b"[model\nurdf = ".to_vec(), "task"),
+            _ => ("pathvel/h/state".into(), br#"{"seq": 3, "t": "NaN"}"#.to_vec(), "malformed"),
+        };
+        if kind == "task" {
+            task_errors += 1;
+        } else {
+            *expect.entry(kind).or_default() += 1;
+        }
+        put_blocking(&z, &key, payload);
+        if i % 50 == 0 {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+    // The burst: back to back, no pause.
+    for i in 0..2_000u64 {
+        put_blocking(&z, "pathvel/h/state", format!("[{i}, burst").into_bytes());
+    }
+    *expect.entry("malformed").or_default() += 2_000;
+    let want: u64 = expect.values().sum::<u64>() + task_errors;
+    let arrived = wait_until(Duration::from_secs(60), || total(&errors) >= want);
+    std::thread::sleep(Duration::from_millis(500));
+    let got = errors.lock().unwrap().clone();
+    assert!(arrived && total(&errors) == want, "{} errors for {want} messages: {got:?}", total(&errors));
+    for (kind, n) in &expect {
+        assert_eq!(got.get(*kind).copied().unwrap_or(0), *n, "{kind}: {got:?}");
+    }
+    let tasks = got.get("invalid_task").copied().unwrap_or(0) + got.get("busy").copied().unwrap_or(0);
+    assert_eq!(tasks, task_errors, "{got:?}");
+    // Counted: robot h's status and the service's.
+    let st: Vec<StatusMsg> = get_json(&z, "pathvel/h/status");
+    let state_errors = want - task_errors - expect["unknown_robot"];
+    assert_eq!((st[0].states, st[0].errors), (state_errors + 1, state_errors), "{:?}", st[0]);
+    let sv: Vec<ServiceStatusMsg> = get_json(&z, "pathvel/service");
+    assert_eq!(sv[0].errors.values().sum::<u64>(), want, "{:?}", sv[0]);
+
+    let report = neighbour.join().unwrap().unwrap();
+    assert_eq!(comparable(&report.summary), in_process(), "the neighbour's run moved");
+    assert!(report.link.errors.is_empty() && report.link.on_time == report.link.states, "{:?}", report.link);
+}
+
+/// A task sent over the network names its model inside the service's model store: host paths
+/// are refused, and the refusal reads the same whether the file exists or not.
+#[test]
+fn remote_tasks_cannot_reach_host_files() {
+    let port = free_port().unwrap();
+    let _service = Service::start(open(&Endpoints::listen_on(&endpoint(port))).unwrap(), "pathvel").unwrap();
+    let z = client(port);
+    let wall = read_capped(&common::root().join(WALL), 1 << 20).unwrap();
+    let with = |urdf: &str| wall.replace("urdf = \"../two_link_planar.urdf\"", &format!("urdf = \"{urdf}\""));
+    assert_ne!(with("x"), wall);
+    let refusal = |urdf: &str| -> String {
+        let replies = z.get("pathvel/s/task").payload(with(urdf)).timeout(Duration::from_secs(20)).wait().unwrap();
+        let r = replies.recv().unwrap();
+        let e: ErrorMsg = serde_json::from_slice(&r.result().expect_err("refused").payload().to_bytes()).unwrap();
+        assert_eq!(e.kind, "invalid_task");
+        e.detail.split_once("\": ").map(|(_, why)| why.to_string()).unwrap_or(e.detail)
+    };
+    let missing = refusal("missing.urdf");
+    assert!(
+        missing.contains("available: panda.urdf, two_link_planar.urdf, two_link_vertical.urdf, ur5.urdf"),
+        "{missing}"
+    );
+    for host in ["/etc/passwd", "/dev/zero", "../two_link_planar.urdf", "../../../../etc/hostname", "tasks/../ur5.urdf"]
+    {
+        assert_eq!(refusal(host), missing, "{host}");
+    }
+    // The model by name works.
+    let replies =
+        z.get("pathvel/s/task").payload(with("two_link_planar.urdf")).timeout(Duration::from_secs(20)).wait().unwrap();
+    assert!(replies.recv().unwrap().result().is_ok());
+}
+
+/// 10 000 robot ids put in a loop: at most `max_robots` sessions, every other put answered
+/// `capacity` or `busy`, threads bounded; idle sessions expire.
+#[test]
+fn robot_ids_beyond_the_cap_are_refused_and_idle_sessions_expire() {
+    let port = free_port().unwrap();
+    let opts =
+        ServiceOptions { max_robots: 16, session_timeout: Duration::from_millis(1500), ..ServiceOptions::default() };
+    let service = Service::start_with(open(&Endpoints::listen_on(&endpoint(port))).unwrap(), "pathvel", opts).unwrap();
+    let z = client(port);
+    let (errors, _e) = count_errors(&z, "error");
+    std::thread::sleep(Duration::from_millis(300));
+    let (threads0, rss0) = process_usage();
+    let mut t: toml::Table =
+        toml::from_str(&remote_task_text(&read_capped(&common::root().join(WALL), 1 << 20).unwrap()).unwrap()).unwrap();
+    t.entry("controller")
+        .or_insert(toml::Value::Table(Default::default()))
+        .as_table_mut()
+        .unwrap()
+        .insert("kind".into(), "pvc".into());
+    let pvc = toml::to_string(&t).unwrap();
+    let n = 10_000u64;
+    let mut peak_threads = 0;
+    for i in 0..n {
+        put_blocking(&z, &format!("pathvel/r{i}/task"), pvc.clone().into_bytes());
+        if i % 500 == 0 {
+            peak_threads = peak_threads.max(process_usage().0);
+        }
+    }
+    let settled = wait_until(Duration::from_secs(60), || total(&errors) + service.robots().len() as u64 >= n);
+    let (threads1, rss1) = process_usage();
+    let got = errors.lock().unwrap().clone();
+    let sessions = service.robots().len() as u64;
+    eprintln!(
+        "{n} robot ids: {sessions} sessions, errors {got:?}, threads {threads0} → peak {peak_threads} → {threads1}, RSS {:.0} → {:.0} MiB",
+        rss0 as f64 / 1048576.0,
+        rss1 as f64 / 1048576.0
+    );
+    assert!(settled && sessions + total(&errors) == n, "{sessions} sessions + {got:?} for {n} puts");
+    assert!(sessions <= 16 && sessions > 0, "{sessions}");
+    assert!(got.keys().all(|k| k == "capacity" || k == "busy"), "{got:?}");
+    assert!(peak_threads.max(threads1) <= threads0 + 16 + 4, "threads {threads0} → {peak_threads} / {threads1}");
+    // Nobody sends states: every session expires, and their threads end.
+    assert!(wait_until(Duration::from_secs(10), || service.robots().is_empty()), "{:?}", service.robots());
+    let st = service.status();
+    assert_eq!((st.sessions, st.expired), (0, sessions), "{st:?}");
+    assert!(wait_until(Duration::from_secs(5), || process_usage().0 <= threads0 + 1), "{} threads", process_usage().0);
+}
