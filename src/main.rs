@@ -7,7 +7,7 @@ use pathvel::model::ModelStore;
 use pathvel::output::tables::{ClientReportText, Files, IdentTable, PlanLine, SummaryTable, SweepTable, TuneTable};
 use pathvel::plan::Method;
 use pathvel::task::ControllerKind;
-use pathvel::transport::service::{Endpoints, ServiceOptions};
+use pathvel::transport::service::{Endpoints, ServiceOptions, Tls};
 use serde::Serialize;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -68,6 +68,36 @@ struct ClientArgs {
     /// Key prefix.
     #[arg(long, default_value = "pathvel")]
     prefix: String,
+    /// Zenoh mode: peer (default; straight to the service) or client (through a router).
+    #[arg(long)]
+    zenoh_mode: Option<String>,
+    #[command(flatten)]
+    tls: TlsArgs,
+}
+
+/// TLS for `tls/…` endpoints (Zenoh's TLS link, rustls).
+#[derive(Args)]
+struct TlsArgs {
+    /// CA certificate (PEM) that the other side's certificate must chain to.
+    #[arg(long)]
+    tls_ca: Option<PathBuf>,
+    /// This side's certificate (PEM): the listener's, and the client's for mutual TLS.
+    #[arg(long, requires = "tls_key")]
+    tls_cert: Option<PathBuf>,
+    /// This side's private key (PEM).
+    #[arg(long, requires = "tls_cert")]
+    tls_key: Option<PathBuf>,
+    /// Mutual TLS: a listener accepts only peers whose certificate chains to --tls-ca, and a
+    /// connecting side presents its --tls-cert (set it on both sides).
+    #[arg(long, requires = "tls_ca")]
+    mtls: bool,
+}
+
+impl TlsArgs {
+    fn tls(self) -> Option<Tls> {
+        let ca = self.tls_ca?;
+        Some(Tls { ca, cert: self.tls_cert.zip(self.tls_key), mtls: self.mtls })
+    }
 }
 
 #[derive(Args)]
@@ -95,6 +125,11 @@ struct ServeArgs {
     /// Key prefix.
     #[arg(long, default_value = "pathvel")]
     prefix: String,
+    /// Zenoh mode: peer (default, the embedded case) or client (through a router).
+    #[arg(long)]
+    zenoh_mode: Option<String>,
+    #[command(flatten)]
+    tls: TlsArgs,
     /// Folder of the URDF models that tasks sent over Zenoh name (`model.urdf = "ur5.urdf"`);
     /// default: the shipped models, built into the binary.
     #[arg(long)]
@@ -290,7 +325,13 @@ fn identify_verb(a: IdentifyArgs) -> Result<(), String> {
 fn serve_verb(a: ServeArgs) -> Result<(), String> {
     let o = serve::ServeOptions {
         tasks: a.task,
-        endpoints: Endpoints { listen: a.listen.clone(), connect: a.connect, config_file: a.zenoh_config, mode: None },
+        endpoints: Endpoints {
+            listen: a.listen.clone(),
+            connect: a.connect,
+            config_file: a.zenoh_config,
+            mode: a.zenoh_mode,
+            tls: a.tls.tls(),
+        },
         prefix: a.prefix.clone(),
         service: ServiceOptions {
             models: match (a.models, a.task_base) {
@@ -343,7 +384,13 @@ fn sim_client_verb(a: SimClientArgs) -> Result<(), String> {
         task: a.task.task,
         robot: a.robot,
         prefix: a.client.prefix,
-        endpoints: Endpoints { listen: Vec::new(), connect: a.client.connect, config_file: None, mode: None },
+        endpoints: Endpoints {
+            listen: Vec::new(),
+            connect: a.client.connect,
+            config_file: None,
+            mode: a.client.zenoh_mode,
+            tls: a.client.tls.tls(),
+        },
         out: a.output.out,
         progress: progress(),
         mode: a.mode,

@@ -381,3 +381,168 @@ fn robot_ids_beyond_the_cap_are_refused_and_idle_sessions_expire() {
     assert_eq!((st.sessions, st.expired), (0, sessions), "{st:?}");
     assert!(wait_until(Duration::from_secs(5), || process_usage().0 <= threads0 + 1), "{} threads", process_usage().0);
 }
+
+/// PEM files of a test PKI in `dir`: a CA, and per name a certificate (SAN `localhost`, common
+/// name = the name) with its key, signed by the CA. Made at test time: nothing secret committed.
+fn pki(dir: &std::path::Path, names: &[&str]) -> (std::path::PathBuf, Vec<(std::path::PathBuf, std::path::PathBuf)>) {
+    use rcgen::{BasicConstraints, CertificateParams, DnType, IsCa, Issuer, KeyPair};
+    std::fs::create_dir_all(dir).unwrap();
+    let ca_key = KeyPair::generate().unwrap();
+    let mut ca = CertificateParams::new(Vec::<String>::new()).unwrap();
+    ca.is_ca = IsCa::Ca(BasicConstraints::Unconstrained);
+    ca.distinguished_name.push(DnType::CommonName, "pathvel test CA");
+    let ca_cert = ca.self_signed(&ca_key).unwrap();
+    let ca_file = dir.join("ca.pem");
+    std::fs::write(&ca_file, ca_cert.pem()).unwrap();
+    let issuer = Issuer::new(ca, ca_key);
+    let leaves = names
+        .iter()
+        .map(|name| {
+            let key = KeyPair::generate().unwrap();
+            let mut p = CertificateParams::new(vec!["localhost".to_string()]).unwrap();
+            p.distinguished_name.push(DnType::CommonName, *name);
+            let cert = p.signed_by(&key, &issuer).unwrap();
+            let (c, k) = (dir.join(format!("{name}.pem")), dir.join(format!("{name}.key")));
+            std::fs::write(&c, cert.pem()).unwrap();
+            std::fs::write(&k, key.serialize_pem()).unwrap();
+            (c, k)
+        })
+        .collect();
+    (ca_file, leaves)
+}
+
+/// A TLS endpoint with mutual TLS: the lock-step run equals the in-process one; a peer whose
+/// certificate does not chain to the service's CA (or that has none) gets no session.
+#[test]
+fn mutual_tls_carries_the_run_and_refuses_foreign_certificates() {
+    use pathvel::transport::service::Tls;
+    let dir = std::env::temp_dir().join(format!("pathvel-tls-{}", std::process::id()));
+    let (ca, leaves) = pki(&dir.join("ours"), &["pathvel-service", "robot-a"]);
+    let (other_ca, other) = pki(&dir.join("theirs"), &["intruder"]);
+    let port = free_port().unwrap();
+    let tls = |ca: &std::path::PathBuf, cert: Option<&(std::path::PathBuf, std::path::PathBuf)>| Tls {
+        ca: ca.clone(),
+        cert: cert.cloned(),
+        mtls: true,
+    };
+    let listen =
+        Endpoints { tls: Some(tls(&ca, Some(&leaves[0]))), ..Endpoints::listen_on(&format!("tls/localhost:{port}")) };
+    let _service = Service::start(open(&listen).unwrap(), "pathvel").unwrap();
+    let connect = |t: Tls| Endpoints { tls: Some(t), ..Endpoints::connect_to(&format!("tls/localhost:{port}")) };
+    let o = SimClientOptions { endpoints: connect(tls(&ca, Some(&leaves[1]))), ..client_options("tls", port) };
+    let report = sim_client_command(&o).unwrap();
+    assert_eq!(comparable(&report.summary), in_process());
+    // A foreign certificate, or none: the TLS handshake fails, nothing answers.
+    for foreign in [tls(&other_ca, Some(&other[0])), tls(&ca, None)] {
+        let answered = open(&connect(foreign.clone())).is_ok_and(|z| {
+            let replies = z.get("pathvel/service").timeout(Duration::from_millis(1500)).wait().unwrap();
+            replies.recv().is_ok()
+        });
+        assert!(!answered, "{foreign:?} got an answer");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The secured deployment of `models/deploy/router.json5` (its certificate paths and endpoint
+/// replaced by a test PKI and a free port): service and robots reach each other only through
+/// the router over mutual TLS, the run equals the in-process one, and an authenticated robot
+/// that forges commands for another is stopped at the router by its access control (the victim
+/// never even sees them).
+#[test]
+fn the_deployment_router_lets_only_the_service_publish_commands() {
+    assert_eq!(deployment_run(false), 0, "the router let forged commands through");
+    // The check can fail: with the service's rule granted to every robot, forgeries arrive.
+    assert!(deployment_run(true) > 100, "a permissive router passes forged commands");
+}
+
+/// The victim's forged-command count through the deployment router (`permissive`: with its
+/// service-only rule granted to every authenticated peer).
+fn deployment_run(permissive: bool) -> u64 {
+    use pathvel::transport::service::Tls;
+    let dir = std::env::temp_dir().join(format!("pathvel-deploy-{}-{permissive}", std::process::id()));
+    let (ca, leaves) = pki(&dir, &["router", "pathvel-service", "robot-a", "robot-b"]);
+    let port = free_port().unwrap();
+    let mut router = zenoh::Config::from_file(common::root().join("models/deploy/router.json5")).unwrap();
+    let set = |c: &mut zenoh::Config, k: &str, v: String| c.insert_json5(k, &v).unwrap();
+    let path = |p: &std::path::PathBuf| serde_json::json!(p.display().to_string()).to_string();
+    set(&mut router, "listen/endpoints", format!("[\"tls/localhost:{port}\"]"));
+    set(&mut router, "transport/link/tls/root_ca_certificate", path(&ca));
+    set(&mut router, "transport/link/tls/listen_certificate", path(&leaves[0].0));
+    set(&mut router, "transport/link/tls/listen_private_key", path(&leaves[0].1));
+    if permissive {
+        let all = r#"[{"rules": ["robots-publish", "everyone-asks", "everyone-subscribes", "service-output-delivered", "service-output-accepted"], "subjects": ["authenticated"]}]"#;
+        set(&mut router, "access_control/policies", all.to_string());
+    }
+    let _router = zenoh::open(router).wait().unwrap();
+    let via = |leaf: usize| Endpoints {
+        mode: Some("client".into()),
+        tls: Some(Tls { ca: ca.clone(), cert: Some(leaves[leaf].clone()), mtls: true }),
+        ..Endpoints::connect_to(&format!("tls/localhost:{port}"))
+    };
+    let _service = Service::start(open(&via(1)).unwrap(), "pathvel").unwrap();
+    let intruder = open(&via(3)).unwrap();
+    let forged = Arc::new(AtomicU64::new(0));
+    let _spy = {
+        let (zc, forged) = (intruder.clone(), forged.clone());
+        intruder
+            .declare_subscriber("pathvel/victim/state")
+            .callback(move |s| {
+                let Ok(st) = serde_json::from_slice::<StateMsg>(&s.payload().to_bytes()) else { return };
+                let c = CommandMsg {
+                    seq: st.seq,
+                    t: st.t,
+                    sigma_ddot: 1000.0,
+                    plan: Vec::new(),
+                    plan_dt: 0.01,
+                    bounds: [None, None],
+                    status: "ok".into(),
+                    predicted_inadmissible: 0,
+                    solve_us: 1.0,
+                };
+                let _ = zc.put("pathvel/victim/command", serde_json::to_vec(&c).unwrap()).wait();
+                forged.fetch_add(1, Ordering::Relaxed);
+            })
+            .wait()
+            .unwrap()
+    };
+    let o = SimClientOptions { endpoints: via(2), ..client_options("victim", port) };
+    let report = sim_client_command(&o).unwrap();
+    assert_eq!(comparable(&report.summary), in_process());
+    assert!(forged.load(Ordering::Relaxed) > 100, "the intruder saw {} states", forged.load(Ordering::Relaxed));
+    let _ = std::fs::remove_dir_all(&dir);
+    report.link.forged
+}
+
+/// Username/password authentication is compiled in and enforced: with a dictionary on the
+/// service's side, a peer with a wrong password gets no answer, the right one does.
+#[test]
+fn username_and_password_are_enforced() {
+    let dir = std::env::temp_dir().join(format!("pathvel-usrpwd-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let dict = dir.join("users.txt");
+    std::fs::write(&dict, "robot-a:correct horse\npathvel-service:service pw\n").unwrap();
+    let port = free_port().unwrap();
+    let with_user = |e: &Endpoints, user: &str, password: &str| {
+        let mut c = pathvel::transport::service::zenoh_config(e).unwrap();
+        c.insert_json5("transport/auth/usrpwd/user", &serde_json::json!(user).to_string()).unwrap();
+        c.insert_json5("transport/auth/usrpwd/password", &serde_json::json!(password).to_string()).unwrap();
+        c
+    };
+    let mut server = with_user(&Endpoints::listen_on(&endpoint(port)), "pathvel-service", "service pw");
+    server
+        .insert_json5(
+            "transport/auth/usrpwd/dictionary_file",
+            &serde_json::json!(dict.display().to_string()).to_string(),
+        )
+        .unwrap();
+    let _service = Service::start(zenoh::open(server).wait().unwrap(), "pathvel").unwrap();
+    let answers = |password: &str| {
+        zenoh::open(with_user(&Endpoints::connect_to(&endpoint(port)), "robot-a", password)).wait().is_ok_and(|z| {
+            let replies = z.get("pathvel/service").timeout(Duration::from_millis(1500)).wait().unwrap();
+            replies.recv().is_ok_and(|r| r.result().is_ok())
+        })
+    };
+    assert!(!answers("wrong"), "a wrong password got an answer");
+    assert!(answers("correct horse"), "the right password got no answer");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -36,23 +36,45 @@ pub struct Endpoints {
     pub config_file: Option<PathBuf>,
     /// Zenoh mode: `peer` (the embedded default), `client` (through a router) or `router`.
     pub mode: Option<String>,
+    /// Certificates for `tls/…` endpoints.
+    pub tls: Option<Tls>,
+}
+
+/// TLS for `tls/…` endpoints: the CA that the other side's certificate must chain to, this
+/// side's certificate and key (a listener's; a connecting side's for mutual TLS), and whether a
+/// listener requires client certificates.
+#[derive(Debug, Clone)]
+pub struct Tls {
+    /// CA certificate (PEM).
+    pub ca: PathBuf,
+    /// This side's certificate and private key (PEM).
+    pub cert: Option<(PathBuf, PathBuf)>,
+    /// Mutual TLS: listeners require client certificates, connecting sides present `cert`
+    /// (Zenoh's `enable_mtls`, on both sides).
+    pub mtls: bool,
 }
 
 impl Default for Endpoints {
     fn default() -> Self {
-        Self { listen: vec!["tcp/127.0.0.1:7447".into()], connect: Vec::new(), config_file: None, mode: None }
+        Self {
+            listen: vec!["tcp/127.0.0.1:7447".into()],
+            connect: Vec::new(),
+            config_file: None,
+            mode: None,
+            tls: None,
+        }
     }
 }
 
 impl Endpoints {
     /// Listening on one endpoint (the service's side).
     pub fn listen_on(endpoint: &str) -> Self {
-        Self { listen: vec![endpoint.into()], connect: Vec::new(), config_file: None, mode: None }
+        Self { listen: vec![endpoint.into()], connect: Vec::new(), config_file: None, mode: None, tls: None }
     }
 
     /// Connecting to one endpoint (a client's side).
     pub fn connect_to(endpoint: &str) -> Self {
-        Self { listen: Vec::new(), connect: vec![endpoint.into()], config_file: None, mode: None }
+        Self { listen: Vec::new(), connect: vec![endpoint.into()], config_file: None, mode: None, tls: None }
     }
 }
 
@@ -86,6 +108,17 @@ pub fn zenoh_config(e: &Endpoints) -> Result<zenoh::Config, String> {
             return Err(format!("zenoh mode \"{m}\": peer, client or router"));
         }
         set(&mut c, "mode", format!("\"{m}\""))?;
+    }
+    if let Some(t) = &e.tls {
+        let path = |p: &PathBuf| serde_json::json!(p.display().to_string()).to_string();
+        set(&mut c, "transport/link/tls/root_ca_certificate", path(&t.ca))?;
+        if let Some((cert, key)) = &t.cert {
+            for side in ["listen", "connect"] {
+                set(&mut c, &format!("transport/link/tls/{side}_certificate"), path(cert))?;
+                set(&mut c, &format!("transport/link/tls/{side}_private_key"), path(key))?;
+            }
+        }
+        set(&mut c, "transport/link/tls/enable_mtls", t.mtls.to_string())?;
     }
     if !e.listen.is_empty() {
         set(&mut c, "listen/endpoints", serde_json::json!(e.listen).to_string())?;
