@@ -1,10 +1,13 @@
 //! Round trips over loopback Zenoh at 1 kHz (`cargo bench --bench transport`): a raw Zenoh echo
-//! beside the pathvel service (PVC on `wall_2link`, so the solve is ~1 µs), in the same run; then
-//! 8 robots at 1 kHz at once. Prints p50/p99/max and the share of replies later than 1 ms.
+//! beside the pathvel service (PVC on `wall_2link`, so the solve is ~1 µs), in the same run; an
+//! owned session (tagged states and commands) over TCP and over mutual TLS, before and after
+//! 10 000 robot ids were put at the service; then 8 robots at 1 kHz at once. Prints
+//! p50/p99/max and the share of replies later than 1 ms.
 
-use pathvel::commands::client::free_port;
-use pathvel::transport::client::put_when_matched;
-use pathvel::transport::service::{open, Endpoints, Service};
+use pathvel::commands::client::{free_port, remote_task_text};
+use pathvel::transport::auth::Secret;
+use pathvel::transport::client::{put_when_matched, request_session};
+use pathvel::transport::service::{open, Endpoints, Service, Tls};
 use pathvel::transport::wire::{CommandMsg, StateMsg};
 use std::path::Path;
 use std::sync::mpsc::channel;
@@ -38,10 +41,10 @@ fn report(name: &str, v: &mut [f64]) {
     );
 }
 
-/// A wall_2link task served with PVC (the transport's cost, not the solver's).
+/// A wall_2link task served with PVC (the transport's cost, not the solver's), as sent.
 fn task_text(root: &Path) -> String {
     let t = std::fs::read_to_string(root.join("models/tasks/wall_2link.toml")).unwrap();
-    t.replace("[rates]", "[controller]\nkind = \"pvc\"\n\n[rates]")
+    remote_task_text(&t.replace("[rates]", "[controller]\nkind = \"pvc\"\n\n[rates]")).unwrap()
 }
 
 /// One robot's lock-step loop at 1 kHz: `cycles` states, the round trips and solve times. The
@@ -53,6 +56,7 @@ fn robot_loop(
     cycles: usize,
     barrier: &Barrier,
     mut echo: Option<&mut Echo>,
+    secret: Option<&Secret>,
 ) -> (Vec<f64>, Vec<f64>) {
     let (tx, rx) = channel();
     let _sub = z
@@ -85,7 +89,11 @@ fn robot_loop(
             force: vec![0.0, 0.0],
         };
         let sent = Instant::now();
-        states.put(serde_json::to_string(&msg).unwrap()).wait().unwrap();
+        let payload = serde_json::to_string(&msg).unwrap();
+        match secret {
+            Some(s) => states.put(payload.clone()).attachment(s.tag(payload.as_bytes())).wait().unwrap(),
+            None => states.put(payload).wait().unwrap(),
+        }
         while let Ok((at, c)) = rx.recv_timeout(Duration::from_millis(50)) {
             if c.seq == k as u64 {
                 rtt.push((at - sent).as_secs_f64() * 1e6);
@@ -117,6 +125,38 @@ fn put_task(z: &zenoh::Session, robot: &str, task: &str) {
         }
     }
     panic!("no session for {robot}");
+}
+
+/// Creates an owned session for `robot` (a task query) and returns its secret.
+fn own_task(z: &zenoh::Session, robot: &str, task: &str) -> Secret {
+    let s = request_session(z, &format!("pathvel/{robot}/task"), task, None, Duration::from_secs(20)).unwrap();
+    Secret::parse(&s.secret.unwrap()).unwrap()
+}
+
+/// Test certificates (a CA; `localhost` leaves for the service and a robot) in a temporary folder.
+fn tls_files() -> (std::path::PathBuf, Vec<(std::path::PathBuf, std::path::PathBuf)>) {
+    use rcgen::{BasicConstraints, CertificateParams, DnType, IsCa, Issuer, KeyPair};
+    let dir = std::env::temp_dir().join(format!("pathvel-bench-tls-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let ca_key = KeyPair::generate().unwrap();
+    let mut ca = CertificateParams::new(Vec::<String>::new()).unwrap();
+    ca.is_ca = IsCa::Ca(BasicConstraints::Unconstrained);
+    let ca_file = dir.join("ca.pem");
+    std::fs::write(&ca_file, ca.self_signed(&ca_key).unwrap().pem()).unwrap();
+    let issuer = Issuer::new(ca, ca_key);
+    let leaves = ["pathvel-service", "robot"]
+        .iter()
+        .map(|name| {
+            let key = KeyPair::generate().unwrap();
+            let mut p = CertificateParams::new(vec!["localhost".to_string()]).unwrap();
+            p.distinguished_name.push(DnType::CommonName, *name);
+            let (c, k) = (dir.join(format!("{name}.pem")), dir.join(format!("{name}.key")));
+            std::fs::write(&c, p.signed_by(&key, &issuer).unwrap().pem()).unwrap();
+            std::fs::write(&k, key.serialize_pem()).unwrap();
+            (c, k)
+        })
+        .collect();
+    (ca_file, leaves)
 }
 
 /// A raw Zenoh echo probed beside the service: same payload, same QoS, same pacing.
@@ -183,7 +223,7 @@ fn main() {
     // The service, one robot; each cycle's round trip is followed by a raw echo.
     let _service = Service::start(server.clone(), "pathvel").unwrap();
     put_task(&client, "r0", &task_text(root));
-    let (mut rtt, solve) = robot_loop(&client, "r0", cycles, &Barrier::new(1), Some(&mut echo));
+    let (mut rtt, solve) = robot_loop(&client, "r0", cycles, &Barrier::new(1), Some(&mut echo), None);
     let mut echo: Vec<f64> = echo.rtt.into_iter().filter(|x| x.is_finite()).collect();
     let mut overhead: Vec<f64> = rtt.iter().zip(&solve).map(|(r, s)| r - s).collect();
     println!("loopback tcp, 1 kHz, {cycles} round trips each");
@@ -194,6 +234,25 @@ fn main() {
         "service overhead beyond the raw echo, p50: {:.1} µs",
         pct(&mut overhead.clone(), 0.5) - pct(&mut echo.clone(), 0.5)
     );
+    // An owned session: tagged states and commands.
+    let secret = own_task(&client, "o0", &task_text(root));
+    let (mut owned, _) = robot_loop(&client, "o0", cycles, &Barrier::new(1), None, Some(&secret));
+    report("owned session (tcp), round trip", &mut owned);
+    // The same over mutual TLS, on its own service.
+    {
+        let (ca, leaves) = tls_files();
+        let tport = free_port().unwrap();
+        let tls = |leaf: usize| Some(Tls { ca: ca.clone(), cert: Some(leaves[leaf].clone()), mtls: true });
+        let server =
+            open(&Endpoints { tls: tls(0), ..Endpoints::listen_on(&format!("tls/localhost:{tport}")) }).unwrap();
+        let _tls_service = Service::start(server, "pathvel").unwrap();
+        let tclient =
+            open(&Endpoints { tls: tls(1), ..Endpoints::connect_to(&format!("tls/localhost:{tport}")) }).unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+        let secret = own_task(&tclient, "t0", &task_text(root));
+        let (mut tls_rtt, _) = robot_loop(&tclient, "t0", cycles, &Barrier::new(1), None, Some(&secret));
+        report("owned session (mutual tls), round trip", &mut tls_rtt);
+    }
     // 8 robots at once, each on its own client session.
     let n = 8;
     for r in 1..=n {
@@ -205,7 +264,7 @@ fn main() {
             let z = open(&endpoints(port, false)).unwrap();
             let b = barrier.clone();
             std::thread::spawn(move || {
-                let (rtt, _) = robot_loop(&z, &format!("r{r}"), 2000, &b, None);
+                let (rtt, _) = robot_loop(&z, &format!("r{r}"), 2000, &b, None, None);
                 rtt
             })
         })
@@ -233,7 +292,7 @@ fn main() {
             .map(|r| {
                 let z = open(&endpoints(port, false)).unwrap();
                 let b = barrier.clone();
-                std::thread::spawn(move || robot_loop(&z, &format!("i{round}{r}"), 3000, &b, None).0)
+                std::thread::spawn(move || robot_loop(&z, &format!("i{round}{r}"), 3000, &b, None, None).0)
             })
             .collect();
         barrier.wait();
@@ -259,4 +318,31 @@ fn main() {
         report(&format!("{m} robots, a client in {what} x10"), &mut all);
         println!("{m} robots: {lost} of {} states without a command within 50 ms", m * 3000);
     }
+    // 10 000 robot ids put at the service (all but the cap refused), then the active robot again.
+    let later = own_task(&client, "o1", &task_text(root));
+    let t = Instant::now();
+    let ids = 10_000;
+    for i in 0..ids {
+        let _ = client
+            .put(format!("pathvel/x{i}/task"), task_text(root))
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .wait();
+    }
+    std::thread::sleep(Duration::from_secs(3));
+    let st = _service.status();
+    println!(
+        "{ids} robot ids put in {:.1} s: {} sessions (max {}), refused {:?}, {} threads, RSS {:.0} MiB",
+        t.elapsed().as_secs_f64(),
+        st.sessions,
+        st.max_robots,
+        st.errors,
+        st.threads,
+        st.rss_bytes as f64 / 1048576.0
+    );
+    let (mut after, _) = robot_loop(&client, "o1", cycles, &Barrier::new(1), None, Some(&later));
+    report(&format!("owned session after {ids} ids, round trip"), &mut after);
+    println!(
+        "active robot after {ids} ids vs before, p50: {:+.1} %",
+        100.0 * (pct(&mut after.clone(), 0.5) / pct(&mut owned.clone(), 0.5) - 1.0)
+    );
 }

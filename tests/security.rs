@@ -334,18 +334,35 @@ fn remote_tasks_cannot_reach_host_files() {
     assert!(replies.recv().unwrap().result().is_ok());
 }
 
+/// This process's threads of robots `r<digits>` (the service names a robot's thread
+/// `pathvel-<robot>`; other tests in this process use other ids).
+fn robot_threads() -> usize {
+    std::fs::read_dir("/proc/self/task")
+        .map(|it| {
+            it.filter_map(Result::ok)
+                .filter_map(|t| std::fs::read_to_string(t.path().join("comm")).ok())
+                .filter(|name| {
+                    name.trim()
+                        .strip_prefix("pathvel-r")
+                        .is_some_and(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))
+                })
+                .count()
+        })
+        .unwrap_or(0)
+}
+
 /// 10 000 robot ids put in a loop: at most `max_robots` sessions, every other put answered
 /// `capacity` or `busy`, threads bounded; idle sessions expire.
 #[test]
 fn robot_ids_beyond_the_cap_are_refused_and_idle_sessions_expire() {
     let port = free_port().unwrap();
-    let opts =
-        ServiceOptions { max_robots: 16, session_timeout: Duration::from_millis(1500), ..ServiceOptions::default() };
+    let opts = ServiceOptions { max_robots: 16, session_timeout: Duration::from_secs(4), ..ServiceOptions::default() };
     let service = Service::start_with(open(&Endpoints::listen_on(&endpoint(port))).unwrap(), "pathvel", opts).unwrap();
     let z = client(port);
     let (errors, _e) = count_errors(&z, "error");
     std::thread::sleep(Duration::from_millis(300));
     let (threads0, rss0) = process_usage();
+    assert_eq!(robot_threads(), 0);
     let mut t: toml::Table =
         toml::from_str(&remote_task_text(&read_capped(&common::root().join(WALL), 1 << 20).unwrap()).unwrap()).unwrap();
     t.entry("controller")
@@ -359,7 +376,7 @@ fn robot_ids_beyond_the_cap_are_refused_and_idle_sessions_expire() {
     for i in 0..n {
         put_blocking(&z, &format!("pathvel/r{i}/task"), pvc.clone().into_bytes());
         if i % 500 == 0 {
-            peak_threads = peak_threads.max(process_usage().0);
+            peak_threads = peak_threads.max(robot_threads());
         }
     }
     let settled = wait_until(Duration::from_secs(60), || total(&errors) + service.robots().len() as u64 >= n);
@@ -367,19 +384,20 @@ fn robot_ids_beyond_the_cap_are_refused_and_idle_sessions_expire() {
     let got = errors.lock().unwrap().clone();
     let sessions = service.robots().len() as u64;
     eprintln!(
-        "{n} robot ids: {sessions} sessions, errors {got:?}, threads {threads0} → peak {peak_threads} → {threads1}, RSS {:.0} → {:.0} MiB",
+        "{n} robot ids: {sessions} sessions, errors {got:?}, robot threads peak {peak_threads}; process threads {threads0} → {threads1}, RSS {:.0} → {:.0} MiB (other tests share the process)",
         rss0 as f64 / 1048576.0,
         rss1 as f64 / 1048576.0
     );
     assert!(settled && sessions + total(&errors) == n, "{sessions} sessions + {got:?} for {n} puts");
+    assert_eq!(service.status().expired, 0, "none expired yet: the test is too slow for its timeout");
     assert!(sessions <= 16 && sessions > 0, "{sessions}");
     assert!(got.keys().all(|k| k == "capacity" || k == "busy"), "{got:?}");
-    assert!(peak_threads.max(threads1) <= threads0 + 16 + 4, "threads {threads0} → {peak_threads} / {threads1}");
+    assert!(peak_threads.max(robot_threads()) <= 16, "robot threads: peak {peak_threads}, now {}", robot_threads());
     // Nobody sends states: every session expires, and their threads end.
-    assert!(wait_until(Duration::from_secs(10), || service.robots().is_empty()), "{:?}", service.robots());
+    assert!(wait_until(Duration::from_secs(15), || service.robots().is_empty()), "{:?}", service.robots());
     let st = service.status();
     assert_eq!((st.sessions, st.expired), (0, sessions), "{st:?}");
-    assert!(wait_until(Duration::from_secs(5), || process_usage().0 <= threads0 + 1), "{} threads", process_usage().0);
+    assert!(wait_until(Duration::from_secs(5), || robot_threads() == 0), "{} robot threads left", robot_threads());
 }
 
 /// PEM files of a test PKI in `dir`: a CA, and per name a certificate (SAN `localhost`, common
@@ -545,4 +563,25 @@ fn username_and_password_are_enforced() {
     assert!(!answers("wrong"), "a wrong password got an answer");
     assert!(answers("correct horse"), "the right password got no answer");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `--require-owner`: a task put (which cannot return a secret) is refused `unauthorized` and
+/// creates nothing; the same task as a query creates an owned session.
+#[test]
+fn require_owner_refuses_puts_and_serves_queries() {
+    let port = free_port().unwrap();
+    let opts = ServiceOptions { require_owner: true, ..ServiceOptions::default() };
+    let service = Service::start_with(open(&Endpoints::listen_on(&endpoint(port))).unwrap(), "pathvel", opts).unwrap();
+    let z = client(port);
+    let (rejected, _r) = count_errors(&z, "rejected");
+    std::thread::sleep(Duration::from_millis(300));
+    let wall = remote_task_text(&read_capped(&common::root().join(WALL), 1 << 20).unwrap()).unwrap();
+    put_blocking(&z, "pathvel/p/task", wall.clone().into_bytes());
+    assert!(wait_until(Duration::from_secs(5), || total(&rejected) == 1), "{rejected:?}");
+    assert!(service.robots().is_empty());
+    let s = pathvel::transport::client::request_session(&z, "pathvel/p/task", &wall, None, Duration::from_secs(20))
+        .unwrap();
+    assert!(s.secret.as_ref().is_some_and(|x| x.len() == 64) && s.task == "wall_2link", "{s:?}");
+    assert_eq!(service.robots(), vec!["p".to_string()]);
+    assert!(service.status().require_owner && service.status().owned == 1);
 }

@@ -257,6 +257,8 @@ struct Job {
     tag: Option<Vec<u8>>,
     /// The query to answer (a task query), `None` for a put.
     query: Option<zenoh::query::Query>,
+    /// The operator's own (`serve --task`): allowed an open session under `--require-owner`.
+    local: bool,
 }
 
 struct Shared {
@@ -436,7 +438,7 @@ impl Shared {
                 ))
             }
             Some(_) => {}
-            None if self.opts.require_owner && job.query.is_none() => {
+            None if self.opts.require_owner && job.query.is_none() && !job.local => {
                 return Err(unauthorized(
                     "this service runs owned sessions only (serve --require-owner): send the task as a query",
                 ))
@@ -559,9 +561,9 @@ impl Shared {
                 .collect();
             ids.iter().filter_map(|id| map.remove(id)).collect()
         };
+        self.expired.fetch_add(idle.len() as u64, Ordering::Relaxed);
         for r in idle {
             r.stop();
-            self.expired.fetch_add(1, Ordering::Relaxed);
         }
     }
 
@@ -765,6 +767,7 @@ impl Service {
                         text: sample.payload().to_bytes().into_owned(),
                         tag: sample.attachment().map(|a| a.to_bytes().into_owned()),
                         query: None,
+                        local: false,
                     };
                     sh.on_task(job, &jobs);
                 })
@@ -784,6 +787,7 @@ impl Service {
                         text: query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default(),
                         tag: query.attachment().map(|a| a.to_bytes().into_owned()),
                         query: Some(query),
+                        local: false,
                     };
                     sh.on_task(job, &jobs);
                 })
@@ -849,7 +853,7 @@ impl Service {
             return Err(format!("robot id \"{robot}\": 1 to {MAX_ROBOT_ID} ASCII letters, digits, `_`, `-` or `.`"));
         }
         let s = RobotSession::new(robot, task)?;
-        let job = Job { robot: robot.into(), text: Vec::new(), tag: None, query: None };
+        let job = Job { robot: robot.into(), text: Vec::new(), tag: None, query: None, local: true };
         self.shared.install(&job, s).map(|_| ()).map_err(|e| e.to_string())
     }
 
