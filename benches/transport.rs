@@ -7,7 +7,7 @@
 use pathvel::commands::client::{free_port, remote_task_text};
 use pathvel::transport::auth::Secret;
 use pathvel::transport::client::{put_when_matched, request_session};
-use pathvel::transport::service::{open, Endpoints, Service, Tls};
+use pathvel::transport::service::{open, Endpoints, Service, ServiceOptions, Tls};
 use pathvel::transport::wire::{CommandMsg, StateMsg};
 use std::path::Path;
 use std::sync::mpsc::channel;
@@ -278,6 +278,32 @@ fn main() {
     }
     report(&format!("{n} robots at 1 kHz, round trip"), &mut all);
     println!("{n} robots: {lost} of {} states without a command within 50 ms", n * 2000);
+    // The same on a service whose robots share two controller threads.
+    {
+        let pport = free_port().unwrap();
+        let opts = ServiceOptions { controller_threads: 2, ..ServiceOptions::default() };
+        let _pooled = Service::start_with(open(&endpoints(pport, true)).unwrap(), "pathvel", opts).unwrap();
+        let pclient = open(&endpoints(pport, false)).unwrap();
+        for r in 1..=n {
+            put_task(&pclient, &format!("r{r}"), &task_text(root));
+        }
+        let barrier = Arc::new(Barrier::new(n));
+        let handles: Vec<_> = (1..=n)
+            .map(|r| {
+                let z = open(&endpoints(pport, false)).unwrap();
+                let b = barrier.clone();
+                std::thread::spawn(move || robot_loop(&z, &format!("r{r}"), 2000, &b, None, None).0)
+            })
+            .collect();
+        let (mut all, mut lost) = (Vec::new(), 0);
+        for h in handles {
+            let v = h.join().unwrap();
+            lost += 2000 - v.len();
+            all.extend(v);
+        }
+        report(&format!("{n} robots, 2 shared controller threads"), &mut all);
+        println!("{n} robots (shared threads): {lost} of {} states without a command within 50 ms", n * 2000);
+    }
 
     // Isolation: 2 robots at 1 kHz while another client opens a session, subscribes, sends a
     // garbage state and closes, ten times over — in this process (sharing Zenoh's runtime
@@ -321,7 +347,8 @@ fn main() {
     // 10 000 robot ids put at the service (all but the cap refused), then the active robot again.
     let later = own_task(&client, "o1", &task_text(root));
     let t = Instant::now();
-    let ids = 10_000;
+    // PATHVEL_BENCH_IDS: how many (default 10 000).
+    let ids: usize = std::env::var("PATHVEL_BENCH_IDS").ok().and_then(|v| v.parse().ok()).unwrap_or(10_000);
     for i in 0..ids {
         let _ = client
             .put(format!("pathvel/x{i}/task"), task_text(root))
@@ -339,7 +366,10 @@ fn main() {
         st.threads,
         st.rss_bytes as f64 / 1048576.0
     );
-    let (mut after, _) = robot_loop(&client, "o1", cycles, &Barrier::new(1), None, Some(&later));
+    // From a fresh client session (the putting one has 10 000 more keys in its own tables).
+    let fresh = open(&endpoints(port, false)).unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let (mut after, _) = robot_loop(&fresh, "o1", cycles, &Barrier::new(1), None, Some(&later));
     report(&format!("owned session after {ids} ids, round trip"), &mut after);
     println!(
         "active robot after {ids} ids vs before, p50: {:+.1} %",

@@ -152,6 +152,9 @@ struct ServeArgs {
     /// Run owned sessions only: tasks must come as queries (a put is refused `unauthorized`).
     #[arg(long)]
     require_owner: bool,
+    /// Controller threads shared by all robots; 0 (default): one thread per robot.
+    #[arg(long, default_value_t = 0)]
+    controller_threads: usize,
 }
 
 #[derive(Args)]
@@ -353,6 +356,7 @@ fn serve_verb(a: ServeArgs) -> Result<(), String> {
             planners: a.planners,
             plan_queue: a.plan_queue,
             require_owner: a.require_owner,
+            controller_threads: a.controller_threads,
         },
     };
     let service = serve::serve_command(&o)?;

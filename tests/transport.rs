@@ -291,3 +291,33 @@ fn lockstep_on_the_vertical_floor_task_equals_in_process() {
     assert_eq!(r.contact_force_mean_n, local.contact_force_mean_n);
     assert_eq!(r.max_path_error_mm, local.max_path_error_mm);
 }
+
+/// Shared controller threads (`serve --controller-threads 1`): three robots in lock-step at once
+/// on one controller thread each get the in-process result.
+#[test]
+fn robots_sharing_one_controller_thread_each_equal_in_process() {
+    use pathvel::transport::service::ServiceOptions;
+    let rel = "models/tasks/wall_2link.toml";
+    let port = free_port().unwrap();
+    let opts = ServiceOptions { controller_threads: 1, ..ServiceOptions::default() };
+    let _service = Service::start_with(open(&endpoints(port, true)).unwrap(), "pathvel", opts).unwrap();
+    let runs: Vec<_> = ["p1", "p2", "p3"]
+        .iter()
+        .map(|r| {
+            let o = client_options(rel, r, port, "lockstep");
+            std::thread::spawn(move || sim_client_command(&o).unwrap())
+        })
+        .collect();
+    let mut sc = Scenario::new(task(rel), ControllerKind::Mpc, None).unwrap();
+    let log = sc.run(None);
+    let local = sc.summarize(&log);
+    for h in runs {
+        let remote = h.join().unwrap();
+        let (r, l) = (&remote.summary, &remote.link);
+        assert!(l.errors.is_empty() && l.on_time == l.states, "{l:?}");
+        assert_eq!((r.cycles, r.duration_s), (local.cycles, local.duration_s));
+        assert_eq!(r.max_torque_violation_nm, local.max_torque_violation_nm);
+        assert_eq!(r.contact_force_mean_n, local.contact_force_mean_n);
+        assert_eq!(r.max_path_error_mm, local.max_path_error_mm);
+    }
+}

@@ -155,6 +155,9 @@ pub struct ServiceOptions {
     pub plan_queue: usize,
     /// Refuse sessions without an owner: tasks only as queries (`--require-owner`).
     pub require_owner: bool,
+    /// Controller threads shared by every robot (`--controller-threads`); 0: one thread per
+    /// robot (the default: a robot's slow solve never delays another's).
+    pub controller_threads: usize,
 }
 
 impl Default for ServiceOptions {
@@ -166,6 +169,7 @@ impl Default for ServiceOptions {
             planners: 2,
             plan_queue: 16,
             require_owner: false,
+            controller_threads: 0,
         }
     }
 }
@@ -191,6 +195,12 @@ impl ServiceOptions {
         check("max-robots", self.max_robots, MAX_ROBOTS)?;
         check("planners", self.planners, MAX_PLANNERS)?;
         check("plan-queue", self.plan_queue, MAX_PLAN_QUEUE)?;
+        if self.controller_threads > MAX_PLANNERS {
+            return Err(format!(
+                "--controller-threads must be at most {MAX_PLANNERS}, got {}",
+                self.controller_threads
+            ));
+        }
         if self.session_timeout > Duration::from_secs(7 * 24 * 3600) {
             return Err("--session-timeout must be at most a week".into());
         }
@@ -226,14 +236,160 @@ struct Counters {
     unauthorized: AtomicU64,
 }
 
+/// A robot's controller and its way back: what turns one piece of work into a command.
+struct Runner {
+    session: Arc<Mutex<RobotSession>>,
+    commands: zenoh::pubsub::Publisher<'static>,
+    errors: zenoh::pubsub::Publisher<'static>,
+    owner: Option<Secret>,
+    buf: Vec<u8>,
+    tag: [u8; super::auth::HEX_LEN],
+}
+
+impl Runner {
+    fn new(
+        z: &zenoh::Session,
+        key: &str,
+        owner: Option<Secret>,
+        session: Arc<Mutex<RobotSession>>,
+    ) -> Result<Self, String> {
+        // Declared publishers (the key is resolved once), express: a command is never held back
+        // to be batched with others; errors block rather than drop.
+        let declare = |suffix: &str| z.declare_publisher(format!("{key}/{suffix}")).express(true);
+        let commands = declare("command").wait().map_err(|e| format!("zenoh publisher: {e}"))?;
+        let errors = declare("error")
+            .congestion_control(CongestionControl::Block)
+            .wait()
+            .map_err(|e| format!("zenoh publisher: {e}"))?;
+        Ok(Self { session, commands, errors, owner, buf: Vec::with_capacity(1024), tag: [0; super::auth::HEX_LEN] })
+    }
+
+    fn send(&mut self, error: bool) {
+        let p = if error { &self.errors } else { &self.commands };
+        let put = p.put(self.buf.as_slice());
+        let _ = match &self.owner {
+            Some(o) => {
+                o.tag_into(&self.buf, &mut self.tag);
+                put.attachment(self.tag.to_vec()).wait()
+            }
+            None => put.wait(),
+        };
+    }
+
+    /// Answers one piece of work; `false` when the controller panicked (answered `internal`).
+    fn run(&mut self, work: &Work) -> bool {
+        let result = catch_unwind(AssertUnwindSafe(|| {
+            let mut s = lock(&self.session);
+            match work {
+                Work::Step(state) => s.step(state),
+                Work::Fallback(state) => s.fallback(state),
+            }
+        }));
+        self.buf.clear();
+        match result {
+            Ok(cmd) => {
+                if serde_json::to_writer(&mut self.buf, &cmd).is_ok() {
+                    self.send(false);
+                }
+                true
+            }
+            Err(_) => {
+                let (Work::Step(s) | Work::Fallback(s)) = work;
+                let e = WireError::new(
+                    ErrorKind::Internal,
+                    "the robot's controller failed (a bug); put the task again",
+                    Some(s.seq),
+                );
+                if serde_json::to_writer(&mut self.buf, &e.to_msg()).is_ok() {
+                    self.send(true);
+                }
+                false
+            }
+        }
+    }
+}
+
+/// What the edge and the controller thread of one robot share.
+struct Core {
+    slot: Slot,
+    runner: Mutex<Runner>,
+    failed: AtomicBool,
+    /// In the shared pool's queue or being run there (pool mode only).
+    scheduled: AtomicBool,
+}
+
+impl Core {
+    /// Runs the slot's work until it is empty (pool mode): `scheduled` is cleared only when no
+    /// work is left, so a state handed over meanwhile is never stranded.
+    fn drain(&self) {
+        loop {
+            let work = {
+                let mut g = lock(&self.slot.work);
+                if g.1 {
+                    return;
+                }
+                g.0.take()
+            };
+            match work {
+                Some(w) => {
+                    if !lock(&self.runner).run(&w) {
+                        self.failed.store(true, Ordering::Relaxed);
+                        return;
+                    }
+                }
+                None => {
+                    self.scheduled.store(false, Ordering::SeqCst);
+                    // Work handed over between the take and the store: keep it, unless the edge
+                    // has queued the robot again itself.
+                    let more = lock(&self.slot.work).0.is_some();
+                    if !more || self.scheduled.swap(true, Ordering::SeqCst) {
+                        return;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// A robot's own controller thread (thread-per-robot mode).
+fn robot_thread(core: Arc<Core>) {
+    loop {
+        let work = {
+            let mut g = lock(&core.slot.work);
+            while g.0.is_none() && !g.1 {
+                g = core.slot.ready.wait(g).unwrap_or_else(PoisonError::into_inner);
+            }
+            match (g.1, g.0.take()) {
+                (false, Some(w)) => w,
+                _ => return,
+            }
+        };
+        if !lock(&core.runner).run(&work) {
+            core.failed.store(true, Ordering::Relaxed);
+            return;
+        }
+    }
+}
+
+/// A shared controller thread (pool mode): runs whichever robot has work.
+fn pool_thread(shared: Arc<Shared>, ready: Arc<Mutex<Receiver<Arc<Core>>>>) {
+    while !shared.closing.load(Ordering::Relaxed) {
+        let core = match lock(&ready).recv_timeout(Duration::from_millis(100)) {
+            Ok(c) => c,
+            Err(RecvTimeoutError::Timeout) => continue,
+            Err(RecvTimeoutError::Disconnected) => return,
+        };
+        core.drain();
+    }
+}
+
 struct Robot {
     session_id: String,
     owner: Option<Secret>,
     session: Arc<Mutex<RobotSession>>,
     gate: Mutex<StateGate>,
-    slot: Arc<Slot>,
+    core: Arc<Core>,
     counters: Counters,
-    failed: Arc<AtomicBool>,
     /// Milliseconds since the service started, at the last message.
     last_active: AtomicU64,
     worker: Mutex<Option<JoinHandle<()>>>,
@@ -242,8 +398,8 @@ struct Robot {
 
 impl Robot {
     fn stop(&self) {
-        lock(&self.slot.work).1 = true;
-        self.slot.ready.notify_all();
+        lock(&self.core.slot.work).1 = true;
+        self.core.slot.ready.notify_all();
         if let Some(w) = lock(&self.worker).take() {
             let _ = w.join();
         }
@@ -271,6 +427,8 @@ struct Shared {
     pending: AtomicUsize,
     errors: Mutex<BTreeMap<&'static str, u64>>,
     closing: AtomicBool,
+    /// The shared controller threads' queue of robots with work (`None`: a thread per robot).
+    pool: Option<SyncSender<Arc<Core>>>,
 }
 
 /// The running service. Dropping it stops every robot's thread.
@@ -367,7 +525,7 @@ impl Shared {
             rb.counters.errors.fetch_add(1, Ordering::Relaxed);
             self.send_error(robot, owner, &e);
         };
-        if rb.failed.load(Ordering::Relaxed) {
+        if rb.core.failed.load(Ordering::Relaxed) {
             return reject(WireError::new(
                 ErrorKind::Internal,
                 "the robot's controller failed; put the task again",
@@ -395,8 +553,18 @@ impl Shared {
                 }
             }
         };
-        lock(&rb.slot.work).0 = Some(work);
-        rb.slot.ready.notify_one();
+        lock(&rb.core.slot.work).0 = Some(work);
+        match &self.pool {
+            None => rb.core.slot.ready.notify_one(),
+            Some(pool) => {
+                if !rb.core.scheduled.swap(true, Ordering::SeqCst) {
+                    // At most one entry per robot: the queue (one place per robot) is never full.
+                    if pool.try_send(rb.core.clone()).is_err() {
+                        rb.core.scheduled.store(false, Ordering::SeqCst);
+                    }
+                }
+            }
+        }
     }
 
     /// A task from the edge: refused at once when it cannot succeed, else queued for a planner.
@@ -508,33 +676,34 @@ impl Shared {
         };
         let gate = session.gate();
         let session = Arc::new(Mutex::new(session));
-        let slot = Arc::new(Slot::default());
-        let failed = Arc::new(AtomicBool::new(false));
-        let w = {
-            let ctx = WorkerCtx {
-                z: self.z.clone(),
-                prefix: self.prefix.clone(),
-                robot: robot.clone(),
-                owner: owner.clone(),
-                session: session.clone(),
-                slot: slot.clone(),
-                failed: failed.clone(),
-            };
-            std::thread::Builder::new()
-                .name(format!("pathvel-{robot}"))
-                .spawn(move || worker(ctx))
-                .map_err(|e| internal(format!("cannot start the robot's thread: {e}")))?
+        let runner = Runner::new(&self.z, &format!("{}/{robot}", self.prefix), owner.clone(), session.clone())
+            .map_err(internal)?;
+        let core = Arc::new(Core {
+            slot: Slot::default(),
+            runner: Mutex::new(runner),
+            failed: AtomicBool::new(false),
+            scheduled: AtomicBool::new(false),
+        });
+        let worker = match self.pool {
+            Some(_) => None,
+            None => {
+                let core = core.clone();
+                let t = std::thread::Builder::new()
+                    .name(format!("pathvel-{robot}"))
+                    .spawn(move || robot_thread(core))
+                    .map_err(|e| internal(format!("cannot start the robot's thread: {e}")))?;
+                Some(t)
+            }
         };
         let new = Arc::new(Robot {
             session_id,
             owner,
             session,
             gate: Mutex::new(gate),
-            slot,
+            core,
             counters: Counters::default(),
-            failed,
             last_active: AtomicU64::new(self.now_ms()),
-            worker: Mutex::new(Some(w)),
+            worker: Mutex::new(worker),
             _token: token,
         });
         let old = map.insert(robot, new);
@@ -602,85 +771,6 @@ pub fn process_usage() -> (u64, u64) {
     (field("Threads:"), field("VmRSS:") * 1024)
 }
 
-/// What a robot's controller thread needs.
-struct WorkerCtx {
-    z: zenoh::Session,
-    prefix: String,
-    robot: String,
-    owner: Option<Secret>,
-    session: Arc<Mutex<RobotSession>>,
-    slot: Arc<Slot>,
-    failed: Arc<AtomicBool>,
-}
-
-fn worker(c: WorkerCtx) {
-    // Declared publishers (the key is resolved once), express: a command is never held back
-    // to be batched with others; errors block rather than drop.
-    let declare = |suffix: &str| c.z.declare_publisher(format!("{}/{}/{suffix}", c.prefix, c.robot)).express(true);
-    let (Ok(commands), Ok(errors)) =
-        (declare("command").wait(), declare("error").congestion_control(CongestionControl::Block).wait())
-    else {
-        eprintln!("pathvel serve: robot {}: cannot declare its publishers; its session will not answer", c.robot);
-        c.failed.store(true, Ordering::Relaxed);
-        return;
-    };
-    let mut buf = Vec::with_capacity(1024);
-    let mut tag = [0u8; super::auth::HEX_LEN];
-    let send = |p: &zenoh::pubsub::Publisher<'_>, buf: &[u8], tag: &mut [u8; super::auth::HEX_LEN]| {
-        let put = p.put(buf);
-        let _ = match &c.owner {
-            Some(o) => {
-                o.tag_into(buf, tag);
-                put.attachment(tag.to_vec()).wait()
-            }
-            None => put.wait(),
-        };
-    };
-    loop {
-        let work = {
-            let mut g = lock(&c.slot.work);
-            while g.0.is_none() && !g.1 {
-                g = c.slot.ready.wait(g).unwrap_or_else(PoisonError::into_inner);
-            }
-            match (g.1, g.0.take()) {
-                (false, Some(w)) => w,
-                _ => return,
-            }
-        };
-        let result = catch_unwind(AssertUnwindSafe(|| {
-            let mut s = lock(&c.session);
-            match &work {
-                Work::Step(state) => s.step(state),
-                Work::Fallback(state) => s.fallback(state),
-            }
-        }));
-        match result {
-            Ok(cmd) => {
-                buf.clear();
-                if serde_json::to_writer(&mut buf, &cmd).is_ok() {
-                    send(&commands, &buf, &mut tag);
-                }
-            }
-            Err(_) => {
-                c.failed.store(true, Ordering::Relaxed);
-                let seq = match &work {
-                    Work::Step(s) | Work::Fallback(s) => s.seq,
-                };
-                let e = WireError::new(
-                    ErrorKind::Internal,
-                    "the robot's controller failed (a bug); put the task again",
-                    Some(seq),
-                );
-                buf.clear();
-                if serde_json::to_writer(&mut buf, &e.to_msg()).is_ok() {
-                    send(&errors, &buf, &mut tag);
-                }
-                return;
-            }
-        }
-    }
-}
-
 fn planner(shared: Arc<Shared>, jobs: Arc<Mutex<Receiver<Job>>>) {
     while !shared.closing.load(Ordering::Relaxed) {
         let job = match lock(&jobs).recv_timeout(Duration::from_millis(100)) {
@@ -709,6 +799,12 @@ impl Service {
     pub fn start_with(z: zenoh::Session, prefix: &str, opts: ServiceOptions) -> Result<Self, String> {
         opts.validate()?;
         let prefix = prefix.trim_end_matches('/').to_string();
+        let (pool_tx, pool_rx) = if opts.controller_threads > 0 {
+            let (tx, rx) = sync_channel::<Arc<Core>>(opts.max_robots + 1);
+            (Some(tx), Some(Arc::new(Mutex::new(rx))))
+        } else {
+            (None, None)
+        };
         let shared = Arc::new(Shared {
             z: z.clone(),
             prefix: prefix.clone(),
@@ -718,11 +814,22 @@ impl Service {
             pending: AtomicUsize::new(0),
             errors: Mutex::new(BTreeMap::new()),
             closing: AtomicBool::new(false),
+            pool: pool_tx,
             opts,
         });
         let (tx, rx) = sync_channel::<Job>(shared.opts.plan_queue);
         let rx = Arc::new(Mutex::new(rx));
         let mut threads = Vec::new();
+        if let Some(rx) = pool_rx {
+            for i in 0..shared.opts.controller_threads {
+                let (sh, rx) = (shared.clone(), rx.clone());
+                let t = std::thread::Builder::new()
+                    .name(format!("pathvel-ctrl-{i}"))
+                    .spawn(move || pool_thread(sh, rx))
+                    .map_err(|e| format!("cannot start a controller thread: {e}"))?;
+                threads.push(t);
+            }
+        }
         for i in 0..shared.opts.planners {
             let (sh, rx) = (shared.clone(), rx.clone());
             let t = std::thread::Builder::new()
