@@ -221,7 +221,13 @@ fn main() {
     let ping = client.declare_publisher("bench/ping").express(true).wait().unwrap();
     let mut echo = Echo { ping, rx, payload, rtt: Vec::new() };
     // The service, one robot; each cycle's round trip is followed by a raw echo.
-    let _service = Service::start(server.clone(), "pathvel").unwrap();
+    // PATHVEL_BENCH_CONTROLLER_THREADS: the main service's --controller-threads (default: the
+    // service's, one shared thread per core; 0 is a thread per robot).
+    let mut opts = ServiceOptions::default();
+    if let Some(n) = std::env::var("PATHVEL_BENCH_CONTROLLER_THREADS").ok().and_then(|v| v.parse().ok()) {
+        opts.controller_threads = n;
+    }
+    let _service = Service::start_with(server.clone(), "pathvel", opts).unwrap();
     put_task(&client, "r0", &task_text(root));
     let (mut rtt, solve) = robot_loop(&client, "r0", cycles, &Barrier::new(1), Some(&mut echo), None);
     let mut echo: Vec<f64> = echo.rtt.into_iter().filter(|x| x.is_finite()).collect();
@@ -253,7 +259,7 @@ fn main() {
         let (mut tls_rtt, _) = robot_loop(&tclient, "t0", cycles, &Barrier::new(1), None, Some(&secret));
         report("owned session (mutual tls), round trip", &mut tls_rtt);
     }
-    // 8 robots at once, each on its own client session.
+    // 8 robots at once, each on its own client session (shared controller threads).
     let n = 8;
     for r in 1..=n {
         put_task(&client, &format!("r{r}"), &task_text(root));
@@ -278,10 +284,10 @@ fn main() {
     }
     report(&format!("{n} robots at 1 kHz, round trip"), &mut all);
     println!("{n} robots: {lost} of {} states without a command within 50 ms", n * 2000);
-    // The same on a service whose robots share two controller threads.
+    // The same on a service with a thread per robot.
     {
         let pport = free_port().unwrap();
-        let opts = ServiceOptions { controller_threads: 2, ..ServiceOptions::default() };
+        let opts = ServiceOptions { controller_threads: 0, ..ServiceOptions::default() };
         let _pooled = Service::start_with(open(&endpoints(pport, true)).unwrap(), "pathvel", opts).unwrap();
         let pclient = open(&endpoints(pport, false)).unwrap();
         for r in 1..=n {
@@ -301,8 +307,8 @@ fn main() {
             lost += 2000 - v.len();
             all.extend(v);
         }
-        report(&format!("{n} robots, 2 shared controller threads"), &mut all);
-        println!("{n} robots (shared threads): {lost} of {} states without a command within 50 ms", n * 2000);
+        report(&format!("{n} robots, a controller thread each"), &mut all);
+        println!("{n} robots (a thread each): {lost} of {} states without a command within 50 ms", n * 2000);
     }
 
     // Isolation: 2 robots at 1 kHz while another client opens a session, subscribes, sends a

@@ -152,9 +152,9 @@ struct ServeArgs {
     /// Run owned sessions only: tasks must come as queries (a put is refused `unauthorized`).
     #[arg(long)]
     require_owner: bool,
-    /// Controller threads shared by all robots; 0 (default): one thread per robot.
-    #[arg(long, default_value_t = 0)]
-    controller_threads: usize,
+    /// Controller threads shared by all robots (default: one per core); 0: one thread per robot.
+    #[arg(long)]
+    controller_threads: Option<usize>,
 }
 
 #[derive(Args)]
@@ -356,7 +356,7 @@ fn serve_verb(a: ServeArgs) -> Result<(), String> {
             planners: a.planners,
             plan_queue: a.plan_queue,
             require_owner: a.require_owner,
-            controller_threads: a.controller_threads,
+            controller_threads: a.controller_threads.unwrap_or(ServiceOptions::default().controller_threads),
         },
     };
     let service = serve::serve_command(&o)?;

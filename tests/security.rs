@@ -356,7 +356,13 @@ fn robot_threads() -> usize {
 #[test]
 fn robot_ids_beyond_the_cap_are_refused_and_idle_sessions_expire() {
     let port = free_port().unwrap();
-    let opts = ServiceOptions { max_robots: 16, session_timeout: Duration::from_secs(4), ..ServiceOptions::default() };
+    // A thread per robot (with shared controller threads, the default, sessions cost none).
+    let opts = ServiceOptions {
+        max_robots: 16,
+        session_timeout: Duration::from_secs(4),
+        controller_threads: 0,
+        ..ServiceOptions::default()
+    };
     let service = Service::start_with(open(&Endpoints::listen_on(&endpoint(port))).unwrap(), "pathvel", opts).unwrap();
     let z = client(port);
     let (errors, _e) = count_errors(&z, "error");

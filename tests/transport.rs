@@ -292,14 +292,21 @@ fn lockstep_on_the_vertical_floor_task_equals_in_process() {
     assert_eq!(r.max_path_error_mm, local.max_path_error_mm);
 }
 
-/// Shared controller threads (`serve --controller-threads 1`): three robots in lock-step at once
-/// on one controller thread each get the in-process result.
+/// Shared controller threads (`serve --controller-threads 1`; the default is one per core, 0 a
+/// thread per robot): three robots in lock-step at once on one controller thread each get the
+/// in-process result — and so with a thread each.
 #[test]
 fn robots_sharing_one_controller_thread_each_equal_in_process() {
+    for threads in [1, 0] {
+        three_robots_at_once(threads);
+    }
+}
+
+fn three_robots_at_once(controller_threads: usize) {
     use pathvel::transport::service::ServiceOptions;
     let rel = "models/tasks/wall_2link.toml";
     let port = free_port().unwrap();
-    let opts = ServiceOptions { controller_threads: 1, ..ServiceOptions::default() };
+    let opts = ServiceOptions { controller_threads, ..ServiceOptions::default() };
     let _service = Service::start_with(open(&endpoints(port, true)).unwrap(), "pathvel", opts).unwrap();
     let runs: Vec<_> = ["p1", "p2", "p3"]
         .iter()

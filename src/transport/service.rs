@@ -4,8 +4,11 @@
 //! accepted states reach the robot's synchronous controller through a keep-latest slot (a newer
 //! state replaces an unprocessed older one). Task puts and queries go to a bounded pool of
 //! planning workers (`busy` when its queue is full); at most `max_robots` sessions exist, idle
-//! ones expire. Robots are isolated: one robot's bad input, slow solve or panicking controller
-//! never reaches another's thread, and no shared lock is left poisoned by a panic.
+//! ones expire. Controllers run on a few shared threads (one per core; a robot with work is
+//! queued once) or, with `controller_threads = 0`, on a thread per robot. Robots are isolated:
+//! one robot's bad input or panicking controller never reaches another's session, no shared lock
+//! is left poisoned by a panic; a long solve occupies one shared thread (with a thread per robot,
+//! none of the others').
 //!
 //! Zenoh's synchronous API (`Wait`) is used from plain threads; Zenoh runs its own
 //! multi-thread runtime underneath.
@@ -155,8 +158,8 @@ pub struct ServiceOptions {
     pub plan_queue: usize,
     /// Refuse sessions without an owner: tasks only as queries (`--require-owner`).
     pub require_owner: bool,
-    /// Controller threads shared by every robot (`--controller-threads`); 0: one thread per
-    /// robot (the default: a robot's slow solve never delays another's).
+    /// Controller threads shared by every robot (`--controller-threads`; default: one per core);
+    /// 0: one thread per robot.
     pub controller_threads: usize,
 }
 
@@ -169,7 +172,7 @@ impl Default for ServiceOptions {
             planners: 2,
             plan_queue: 16,
             require_owner: false,
-            controller_threads: 0,
+            controller_threads: std::thread::available_parallelism().map_or(2, |n| n.get().clamp(2, MAX_PLANNERS)),
         }
     }
 }
