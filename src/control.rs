@@ -383,6 +383,11 @@ pub trait PathController: Send {
     fn plan(&self) -> (&[f64], f64) {
         (&[], 0.0)
     }
+    /// When the plan's first step starts \[s\] (the time of the `step` that made it; `None`: the
+    /// last step's own time).
+    fn plan_t0(&self) -> Option<f64> {
+        None
+    }
     /// The controller's estimate of the robot's deviation from the model after the last step,
     /// if it makes one.
     fn model_estimate(&self) -> Option<ModelEstimate<'_>> {

@@ -161,6 +161,8 @@ fn intrude(via_router: bool) {
                     sigma_ddot: 1000.0,
                     plan: vec![1000.0; 10],
                     plan_dt: 0.01,
+                    plan_t0: st.t,
+                    plan_projected: false,
                     bounds: [None, None],
                     status: "ok".into(),
                     predicted_inadmissible: 0,
@@ -518,6 +520,8 @@ fn deployment_run(permissive: bool) -> u64 {
                     sigma_ddot: 1000.0,
                     plan: Vec::new(),
                     plan_dt: 0.01,
+                    plan_t0: st.t,
+                    plan_projected: false,
                     bounds: [None, None],
                     status: "ok".into(),
                     predicted_inadmissible: 0,
@@ -590,4 +594,49 @@ fn require_owner_refuses_puts_and_serves_queries() {
     assert!(s.secret.as_ref().is_some_and(|x| x.len() == 64) && s.task == "wall_2link", "{s:?}");
     assert_eq!(service.robots(), vec!["p".to_string()]);
     assert!(service.status().require_owner && service.status().owned == 1);
+}
+
+/// Shared controller threads (`serve --controller-threads 1`; the default is one per core, 0 a
+/// thread per robot): three robots in lock-step at once on one controller thread each get the
+/// in-process result — and so with a thread each.
+#[test]
+fn robots_sharing_one_controller_thread_each_equal_in_process() {
+    for threads in [1, 0] {
+        three_robots_at_once(threads);
+    }
+}
+
+fn three_robots_at_once(controller_threads: usize) {
+    let port = free_port().unwrap();
+    let opts = ServiceOptions { controller_threads, ..ServiceOptions::default() };
+    let _service = Service::start_with(open(&Endpoints::listen_on(&endpoint(port))).unwrap(), "pathvel", opts).unwrap();
+    let runs: Vec<_> = ["p1", "p2", "p3"]
+        .iter()
+        .map(|r| {
+            let o = client_options(r, port);
+            std::thread::spawn(move || sim_client_command(&o).unwrap())
+        })
+        .collect();
+    let local = in_process();
+    for h in runs {
+        let remote = h.join().unwrap();
+        let l = &remote.link;
+        assert!(l.errors.is_empty() && l.on_time == l.states, "{l:?}");
+        assert_eq!(comparable(&remote.summary), local, "controller_threads = {controller_threads}");
+    }
+}
+
+/// A robot preloaded with `serve --task FILE=ROBOT`: the simulator client's first run under
+/// that id gets the in-process result (its task query replaces the open preloaded session with
+/// its own; the first state is not refused `not_increasing`).
+#[test]
+fn a_preloaded_robot_gives_the_in_process_result_on_its_first_run() {
+    let port = free_port().unwrap();
+    let service = Service::start(open(&Endpoints::listen_on(&endpoint(port))).unwrap(), "pathvel").unwrap();
+    service.add("pre", Task::from_file(common::root().join(WALL)).unwrap()).unwrap();
+    let report = sim_client_command(&client_options("pre", port)).unwrap();
+    let l = &report.link;
+    assert!(l.errors.is_empty() && l.on_time == l.states, "{l:?}");
+    assert_eq!(comparable(&report.summary), in_process());
+    assert!(service.status().owned == 1, "the client owns the robot now");
 }

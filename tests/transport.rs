@@ -88,11 +88,18 @@ fn every_bad_state_gets_its_kind() {
             assert!(cmd.is_none());
         }
     }
-    // Good input is served again.
+    // Good input is served again; its plan starts at its own time.
     let (cmd, err) = s.handle(&state(9, 0.002, n, f));
-    assert!(err.is_none() && cmd.unwrap().status != "fallback");
+    let cmd = cmd.unwrap();
+    assert!(err.is_none() && cmd.status != "fallback");
+    assert_eq!((cmd.plan_t0, cmd.plan_projected, cmd.plan[0]), (0.002, false, cmd.sigma_ddot), "{cmd:?}");
+    // The path end: `finished`, σ̈ = 0 (σ at σ_f).
+    let end = task("models/tasks/wall_2link.toml").path.range().1;
+    let (cmd, err) = s.handle(&StateMsg { sigma: end, sigma_dot: 0.3, ..state(10, 0.003, n, f) });
+    let cmd = cmd.unwrap();
+    assert!(err.is_none() && cmd.status == "finished" && cmd.sigma_ddot == 0.0, "{cmd:?}");
     let st = s.status();
-    assert_eq!((st.states, st.errors), (10, 8));
+    assert_eq!((st.states, st.errors), (11, 8));
     assert!(
         RobotSession::from_toml("x", "name = 1", &ModelStore::Builtin).is_err_and(|e| e.kind == ErrorKind::InvalidTask)
     );
@@ -290,41 +297,4 @@ fn lockstep_on_the_vertical_floor_task_equals_in_process() {
     assert_eq!(r.max_torque_violation_nm, local.max_torque_violation_nm);
     assert_eq!(r.contact_force_mean_n, local.contact_force_mean_n);
     assert_eq!(r.max_path_error_mm, local.max_path_error_mm);
-}
-
-/// Shared controller threads (`serve --controller-threads 1`; the default is one per core, 0 a
-/// thread per robot): three robots in lock-step at once on one controller thread each get the
-/// in-process result — and so with a thread each.
-#[test]
-fn robots_sharing_one_controller_thread_each_equal_in_process() {
-    for threads in [1, 0] {
-        three_robots_at_once(threads);
-    }
-}
-
-fn three_robots_at_once(controller_threads: usize) {
-    use pathvel::transport::service::ServiceOptions;
-    let rel = "models/tasks/wall_2link.toml";
-    let port = free_port().unwrap();
-    let opts = ServiceOptions { controller_threads, ..ServiceOptions::default() };
-    let _service = Service::start_with(open(&endpoints(port, true)).unwrap(), "pathvel", opts).unwrap();
-    let runs: Vec<_> = ["p1", "p2", "p3"]
-        .iter()
-        .map(|r| {
-            let o = client_options(rel, r, port, "lockstep");
-            std::thread::spawn(move || sim_client_command(&o).unwrap())
-        })
-        .collect();
-    let mut sc = Scenario::new(task(rel), ControllerKind::Mpc, None).unwrap();
-    let log = sc.run(None);
-    let local = sc.summarize(&log);
-    for h in runs {
-        let remote = h.join().unwrap();
-        let (r, l) = (&remote.summary, &remote.link);
-        assert!(l.errors.is_empty() && l.on_time == l.states, "{l:?}");
-        assert_eq!((r.cycles, r.duration_s), (local.cycles, local.duration_s));
-        assert_eq!(r.max_torque_violation_nm, local.max_torque_violation_nm);
-        assert_eq!(r.contact_force_mean_n, local.contact_force_mean_n);
-        assert_eq!(r.max_path_error_mm, local.max_path_error_mm);
-    }
 }

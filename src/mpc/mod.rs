@@ -1097,6 +1097,10 @@ impl PathController for Mpc {
         (&self.plan_out, self.settings.step)
     }
 
+    fn plan_t0(&self) -> Option<f64> {
+        Some(self.plan_t)
+    }
+
     fn model_estimate(&self) -> Option<ModelEstimate<'_>> {
         self.settings.estimate.then(|| ModelEstimate {
             inertia_scale: self.estimator.correction.kappa,

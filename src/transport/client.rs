@@ -436,7 +436,8 @@ impl RemoteController {
     fn hold(&mut self, c: &CommandMsg) {
         if c.seq >= self.plan.seq {
             self.plan.seq = c.seq;
-            self.plan.t = c.t;
+            // `plan[0]` starts at `plan_t0` (a service without the field: the state's time).
+            self.plan.t = if c.plan_t0 > 0.0 || c.t == 0.0 { c.plan_t0 } else { c.t };
             self.plan.dt = c.plan_dt;
             self.plan.received = Some(Instant::now());
             self.plan.values.clear();

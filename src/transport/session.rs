@@ -3,7 +3,7 @@
 //! network-free (the Zenoh edge in [`crate::transport::service`] feeds it).
 
 use super::wire::{CommandMsg, ErrorKind, StateMsg, StatusMsg, WireError};
-use crate::control::{Command, CycleStatus, Measured, PathController};
+use crate::control::{Command, CycleStatus, Measured, PathController, PathEnd};
 use crate::model::ModelStore;
 use crate::setup::{brake_for, build_controller, plan_for, world_force};
 use crate::task::{ControllerKind, ModelSource, Task};
@@ -21,6 +21,7 @@ pub struct RobotSession {
     controller: Box<dyn PathController>,
     kind: ControllerKind,
     gate: StateGate,
+    path_end: PathEnd,
     brake: f64,
     cmd: Command,
     history: Vec<f64>,
@@ -151,6 +152,7 @@ impl RobotSession {
             robot: robot.into(),
             task: task.name.clone(),
             gate: StateGate { n: task.model.n_dof(), arm_plane: task.arm_plane, range: task.path.range(), last: None },
+            path_end: PathEnd::new(task.path.range().1),
             brake,
             controller: built.controller,
             kind,
@@ -202,6 +204,8 @@ impl RobotSession {
         self.next = (self.next + 1) % HISTORY;
         self.filled = (self.filled + 1).min(HISTORY);
         let (plan, dt) = self.controller.plan();
+        let plan_t0 =
+            self.controller.plan_t0().filter(|x| x.is_finite()).unwrap_or(if s.t.is_finite() { s.t } else { 0.0 });
         let fin = |x: f64| if x.is_finite() { Some(x) } else { None };
         CommandMsg {
             seq: s.seq,
@@ -209,6 +213,8 @@ impl RobotSession {
             sigma_ddot: self.cmd.sigma_dd,
             plan: plan.to_vec(),
             plan_dt: dt,
+            plan_t0,
+            plan_projected: false,
             bounds: [fin(self.cmd.bounds.lo), fin(self.cmd.bounds.hi)],
             status: self.cmd.status.as_str().into(),
             predicted_inadmissible: self.cmd.predicted_inadmissible,
@@ -233,14 +239,22 @@ impl RobotSession {
         }
     }
 
-    /// The command for a state that passed [`StateGate::check`].
+    /// The command for a state that passed [`StateGate::check`]: `finished` (σ̈ = 0) once the
+    /// reference has reached the path end (σ at σ_f, or at rest within the end tolerance after a
+    /// stopping command), the controller's command otherwise.
     pub fn step(&mut self, s: &StateMsg) -> CommandMsg {
         let m = self.measured(s);
-        self.controller.step(s.t, &m, &mut self.cmd);
-        if !self.cmd.sigma_dd.is_finite() {
-            self.cmd.sigma_dd = 0.0;
-            self.cmd.status = CycleStatus::Fallback;
+        if self.path_end.reached(&m) {
+            self.cmd.finish();
+            self.cmd.solve_us = 0.0;
+        } else {
+            self.controller.step(s.t, &m, &mut self.cmd);
+            if !self.cmd.sigma_dd.is_finite() {
+                self.cmd.sigma_dd = 0.0;
+                self.cmd.status = CycleStatus::Fallback;
+            }
         }
+        self.path_end.record(self.cmd.sigma_dd);
         self.command(s)
     }
 

@@ -51,6 +51,15 @@ pub struct CommandMsg {
     pub plan: Vec<f64>,
     /// Length of one plan step \[s\].
     pub plan_dt: f64,
+    /// When `plan[0]` starts \[s\]: `plan[i]` covers `[plan_t0 + i·plan_dt, plan_t0 + (i+1)·plan_dt)`
+    /// (the state's own `t`, or an earlier one while the service follows a shifted plan).
+    #[serde(default)]
+    pub plan_t0: f64,
+    /// Whether the plan's entries are projected onto the σ̈ bounds at the states they will meet;
+    /// `false`: they are the predicted inputs — a client that bridges with them projects each onto
+    /// the bounds its own law gives at the measured state.
+    #[serde(default)]
+    pub plan_projected: bool,
     /// Instantaneous bounds `[σ̈_min, σ̈_max]` (`null`: unbounded or unknown).
     pub bounds: [Option<f64>; 2],
     /// `ok` | `limited` | `inadmissible` | `fallback` | `finished`.
