@@ -87,6 +87,7 @@ fn robot_loop(
             q: vec![0.56, -1.77],
             q_dot: vec![0.0, 0.0],
             force: vec![0.0, 0.0],
+            session: None,
         };
         let sent = Instant::now();
         let payload = serde_json::to_string(&msg).unwrap();
@@ -216,6 +217,7 @@ fn main() {
         q: vec![0.56, -1.77],
         q_dot: vec![0.0, 0.0],
         force: vec![0.0, 0.0],
+        session: None,
     })
     .unwrap();
     let ping = client.declare_publisher("bench/ping").express(true).wait().unwrap();

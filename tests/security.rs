@@ -66,8 +66,35 @@ fn in_process() -> serde_json::Value {
     comparable(&sc.summarize(&log))
 }
 
+/// A forged command answering `st`: σ̈ = 1000 m/s², a plan of the same.
+fn forged_command(st: &StateMsg) -> CommandMsg {
+    CommandMsg {
+        seq: st.seq,
+        t: st.t,
+        session: String::new(),
+        sigma_ddot: 1000.0,
+        plan: vec![1000.0; 10],
+        plan_dt: 0.01,
+        plan_t0: st.t,
+        plan_projected: false,
+        bounds: [None, None],
+        status: "ok".into(),
+        predicted_inadmissible: 0,
+        solve_us: 1.0,
+    }
+}
+
 fn state(seq: u64, t: f64) -> StateMsg {
-    StateMsg { seq, t, sigma: 0.0, sigma_dot: 0.0, q: vec![0.56, -1.77], q_dot: vec![0.0; 2], force: vec![0.0; 2] }
+    StateMsg {
+        seq,
+        t,
+        sigma: 0.0,
+        sigma_dot: 0.0,
+        q: vec![0.56, -1.77],
+        q_dot: vec![0.0; 2],
+        force: vec![0.0; 2],
+        session: None,
+    }
 }
 
 fn get_json<T: serde::de::DeserializeOwned>(z: &zenoh::Session, key: &str) -> Vec<T> {
@@ -155,19 +182,7 @@ fn intrude(via_router: bool) {
         z.declare_subscriber("pathvel/victim/state")
             .callback(move |s| {
                 let Ok(st) = serde_json::from_slice::<StateMsg>(&s.payload().to_bytes()) else { return };
-                let c = CommandMsg {
-                    seq: st.seq,
-                    t: st.t,
-                    sigma_ddot: 1000.0,
-                    plan: vec![1000.0; 10],
-                    plan_dt: 0.01,
-                    plan_t0: st.t,
-                    plan_projected: false,
-                    bounds: [None, None],
-                    status: "ok".into(),
-                    predicted_inadmissible: 0,
-                    solve_us: 1.0,
-                };
+                let c = forged_command(&st);
                 let _ = zc
                     .put("pathvel/victim/command", serde_json::to_vec(&c).unwrap())
                     .attachment("00".repeat(32))
@@ -514,19 +529,7 @@ fn deployment_run(permissive: bool) -> u64 {
             .declare_subscriber("pathvel/victim/state")
             .callback(move |s| {
                 let Ok(st) = serde_json::from_slice::<StateMsg>(&s.payload().to_bytes()) else { return };
-                let c = CommandMsg {
-                    seq: st.seq,
-                    t: st.t,
-                    sigma_ddot: 1000.0,
-                    plan: Vec::new(),
-                    plan_dt: 0.01,
-                    plan_t0: st.t,
-                    plan_projected: false,
-                    bounds: [None, None],
-                    status: "ok".into(),
-                    predicted_inadmissible: 0,
-                    solve_us: 1.0,
-                };
+                let c = forged_command(&st);
                 let _ = zc.put("pathvel/victim/command", serde_json::to_vec(&c).unwrap()).wait();
                 forged.fetch_add(1, Ordering::Relaxed);
             })
@@ -639,4 +642,79 @@ fn a_preloaded_robot_gives_the_in_process_result_on_its_first_run() {
     assert!(l.errors.is_empty() && l.on_time == l.states, "{l:?}");
     assert_eq!(comparable(&report.summary), in_process());
     assert!(service.status().owned == 1, "the client owns the robot now");
+}
+
+/// Every session is announced on `pathvel/{robot}/session` with the robot side's law and start —
+/// the values of the task file and its URDF (read here independently) — and never the secret;
+/// commands carry the session id, and a state naming another session is refused `stale_session`.
+#[test]
+fn sessions_are_announced_with_the_robot_side_and_stale_states_are_refused() {
+    use pathvel::transport::wire::SessionMsg;
+    let port = free_port().unwrap();
+    let _service = Service::start(open(&Endpoints::listen_on(&endpoint(port))).unwrap(), "pathvel").unwrap();
+    let z = client(port);
+    let (tx, rx) = std::sync::mpsc::channel();
+    let _s = z
+        .declare_subscriber("pathvel/an/session")
+        .callback(move |s| {
+            let _ = tx.send(serde_json::from_slice::<SessionMsg>(&s.payload().to_bytes()).unwrap());
+        })
+        .wait()
+        .unwrap();
+    let (errors, _e) = count_errors(&z, "error");
+    let (ctx, crx) = std::sync::mpsc::channel();
+    let _c = z
+        .declare_subscriber("pathvel/an/command")
+        .callback(move |s| {
+            let _ = ctx.send(serde_json::from_slice::<CommandMsg>(&s.payload().to_bytes()).unwrap());
+        })
+        .wait()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let text = read_capped(&common::root().join(WALL), 1 << 20).unwrap();
+    put_blocking(&z, "pathvel/an/task", remote_task_text(&text).unwrap().into_bytes());
+    let m = rx.recv_timeout(Duration::from_secs(20)).expect("a session announcement");
+    // The task file's own numbers.
+    let toml: toml::Table = toml::from_str(&text).unwrap();
+    let num = |v: &toml::Value| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)).unwrap();
+    let nums = |v: &toml::Value| v.as_array().unwrap().iter().map(num).collect::<Vec<f64>>();
+    let r = &m.robot_side;
+    assert_eq!((m.robot.as_str(), m.task.as_str(), m.secret.as_deref()), ("an", "wall_2link", None));
+    assert_eq!(r.law, "impedance");
+    assert_eq!(r.control_hz, num(&toml["rates"]["control_hz"]));
+    assert_eq!(r.settle_s, num(&toml["rates"]["settle_s"]));
+    assert_eq!(r.stiffness, nums(&toml["impedance"]["stiffness"]));
+    assert_eq!(r.mass, nums(&toml["impedance"]["mass"]));
+    // Critical damping D = 2 √(K M) when the file gives none.
+    for ((d, k), m) in r.damping.iter().zip(&r.stiffness).zip(&r.mass) {
+        assert!((d - 2.0 * (k * m).sqrt()).abs() < 1e-12, "{d} {k} {m}");
+    }
+    let start = nums(&toml["path"]["start"]);
+    let end = nums(&toml["path"]["end"]);
+    let length = start.iter().zip(&end).map(|(a, b)| (b - a).powi(2)).sum::<f64>().sqrt();
+    assert!(r.path_range[0] == 0.0 && (r.path_range[1] - length).abs() < 1e-9, "{:?} vs {length}", r.path_range);
+    // The start joints reach the path start (planar forward kinematics of the 1 m + 1 m arm).
+    let (q1, q2) = (r.q_start[0], r.q_start[1]);
+    let tip = [q1.cos() + (q1 + q2).cos(), q1.sin() + (q1 + q2).sin()];
+    assert!((tip[0] - start[0]).abs() < 1e-6 && (tip[1] - start[1]).abs() < 1e-6, "{tip:?} vs {start:?}");
+    assert!(q2 < 0.0, "the q_init branch (elbow q2 < 0)");
+    assert_eq!(r.arm_plane, Some([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]));
+    // two_link_planar.urdf: `<dynamics damping="0" friction="0"/>`, effort 10 N m (the task sets no limits).
+    assert_eq!((r.friction_viscous.clone(), r.friction_coulomb.clone()), (vec![0.0; 2], vec![0.0; 2]));
+    assert_eq!(r.torque_limit, vec![10.0, 10.0]);
+    // Commands carry the session; a state for another session is refused.
+    put_blocking(
+        &z,
+        "pathvel/an/state",
+        serde_json::to_vec(&StateMsg { session: Some(m.session.clone()), ..state(1, 0.0) }).unwrap(),
+    );
+    let c = crx.recv_timeout(Duration::from_secs(5)).expect("a command");
+    assert_eq!(c.session, m.session);
+    put_blocking(
+        &z,
+        "pathvel/an/state",
+        serde_json::to_vec(&StateMsg { session: Some("old".into()), ..state(2, 0.001) }).unwrap(),
+    );
+    assert!(wait_until(Duration::from_secs(5), || total(&errors) == 1));
+    assert_eq!(errors.lock().unwrap().get("stale_session"), Some(&1));
 }

@@ -28,6 +28,7 @@ fn state(seq: u64, t: f64, n: usize, f: usize) -> StateMsg {
         q: (0..n).map(|i| [0.56, -1.77].get(i).copied().unwrap_or(0.0)).collect(),
         q_dot: vec![0.0; n],
         force: vec![0.0; f],
+        session: None,
     }
 }
 

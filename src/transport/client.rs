@@ -399,6 +399,7 @@ impl RemoteController {
                 q: Vec::new(),
                 q_dot: Vec::new(),
                 force: Vec::with_capacity(3),
+                session: None,
             },
             buf: Vec::with_capacity(1024),
             last_put: Instant::now(),

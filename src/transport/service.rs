@@ -537,6 +537,17 @@ impl Shared {
         }
         let work = match parse_state(bytes) {
             Err(e) => return reject(e),
+            Ok(s) if s.session.as_deref().is_some_and(|id| id != rb.session_id) => {
+                return reject(WireError::new(
+                    ErrorKind::StaleSession,
+                    format!(
+                        "state for session {:?}, the robot's session is {}: send the new session's id (or none)",
+                        s.session.as_deref().unwrap_or_default().chars().take(32).collect::<String>(),
+                        rb.session_id
+                    ),
+                    Some(s.seq),
+                ))
+            }
             Ok(s) => {
                 let mut gate = lock(&rb.gate);
                 match gate.check(&s) {
@@ -664,18 +675,22 @@ impl Shared {
             None => None,
         };
         let session_id = Secret::generate().map_err(internal)?.as_str()[..16].to_string();
+        let owner_tag = owner.clone();
         let token = self
             .z
             .liveliness()
             .declare_token(format!("{}/alive/{robot}", self.prefix))
             .wait()
             .map_err(|e| internal(format!("zenoh liveliness: {e}")))?;
+        let mut session = session;
+        session.session_id = session_id.clone();
         let reply = SessionMsg {
             robot: robot.clone(),
             session: session_id.clone(),
             task: session.task.clone(),
             controller: session.status().controller,
             secret: job.query.as_ref().and(owner.as_ref()).map(|o| o.as_str().to_string()),
+            robot_side: session.robot_side.clone(),
         };
         let gate = session.gate();
         let session = Arc::new(Mutex::new(session));
@@ -709,10 +724,20 @@ impl Shared {
             worker: Mutex::new(worker),
             _token: token,
         });
-        let old = map.insert(robot, new);
+        let old = map.insert(robot.clone(), new);
         drop(map);
         if let Some(old) = old {
             old.stop();
+        }
+        // Announced to everyone on `{robot}/session` (never with the secret).
+        let public = SessionMsg { secret: None, ..reply.clone() };
+        if let Ok(json) = serde_json::to_vec(&public) {
+            let put = self.z.put(format!("{}/{robot}/session", self.prefix), json.clone());
+            let put = put.congestion_control(CongestionControl::Block);
+            let _ = match &owner_tag {
+                Some(o) => put.attachment(o.tag(&json)).wait(),
+                None => put.wait(),
+            };
         }
         Ok(reply)
     }

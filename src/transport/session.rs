@@ -2,7 +2,7 @@
 //! passes before the controller sees it, counters and solve-time statistics. Synchronous and
 //! network-free (the Zenoh edge in [`crate::transport::service`] feeds it).
 
-use super::wire::{CommandMsg, ErrorKind, StateMsg, StatusMsg, WireError};
+use super::wire::{CommandMsg, ErrorKind, RobotSideMsg, StateMsg, StatusMsg, WireError};
 use crate::control::{Command, CycleStatus, Measured, PathController, PathEnd};
 use crate::model::ModelStore;
 use crate::setup::{brake_for, build_controller, plan_for, world_force};
@@ -35,6 +35,10 @@ pub struct RobotSession {
     pub errors: u64,
     /// Fallback commands sent.
     pub fallbacks: u64,
+    /// The session id its commands carry (set by the service).
+    pub session_id: String,
+    /// What the robot side runs.
+    pub robot_side: RobotSideMsg,
 }
 
 /// The checks every state passes before a controller sees it: dimensions, finiteness, σ̇ ≥ 0,
@@ -110,6 +114,30 @@ impl StateGate {
     }
 }
 
+/// The robot-side law and start of a task (what a plant must run; the task's own values).
+pub fn robot_side_of(task: &Task) -> RobotSideMsg {
+    let imp = crate::setup::impedance_settings(task);
+    let (a, b) = task.path.range();
+    RobotSideMsg {
+        law: "impedance".into(),
+        control_hz: task.raw.rates.control_hz,
+        settle_s: task.raw.rates.settle_s,
+        q_start: crate::setup::start_joints(task),
+        path_range: [a, b],
+        stiffness: imp.stiffness,
+        damping: imp.damping,
+        mass: imp.mass,
+        normal_offset: imp.normal_offset,
+        rotational_stiffness: imp.rotational_stiffness,
+        null_damping: imp.null_damping,
+        null_stiffness: imp.null_stiffness,
+        friction_viscous: task.model.joints.iter().map(|j| j.friction.viscous).collect(),
+        friction_coulomb: task.model.joints.iter().map(|j| j.friction.coulomb).collect(),
+        torque_limit: task.limits.torque.clone(),
+        arm_plane: task.arm_plane.map(|[e1, e2]| [[e1.x, e1.y, e1.z], [e2.x, e2.y, e2.z]]),
+    }
+}
+
 /// The controller a task asks for (`controller.kind`, default `mpc`).
 ///
 /// # Errors
@@ -148,6 +176,7 @@ impl RobotSession {
         let plan = plan_for(&task)?;
         let built = build_controller(&task, &plan, kind, None)?;
         let brake = brake_for(&plan);
+        let robot_side = robot_side_of(&task);
         Ok(Self {
             robot: robot.into(),
             task: task.name.clone(),
@@ -164,6 +193,8 @@ impl RobotSession {
             commands: 0,
             errors: 0,
             fallbacks: 0,
+            session_id: String::new(),
+            robot_side,
         })
     }
 
@@ -210,6 +241,7 @@ impl RobotSession {
         CommandMsg {
             seq: s.seq,
             t: s.t,
+            session: self.session_id.clone(),
             sigma_ddot: self.cmd.sigma_dd,
             plan: plan.to_vec(),
             plan_dt: dt,

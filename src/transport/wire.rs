@@ -36,6 +36,10 @@ pub struct StateMsg {
     pub q_dot: Vec<f64>,
     /// Force the environment applies to the tool, world frame \[N\] (2 entries planar, 3 otherwise).
     pub force: Vec<f64>,
+    /// The session the state is for (optional): a state for an older session is refused
+    /// `stale_session`, never answered by the new session's command.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub session: Option<String>,
 }
 
 /// The answer to an accepted state (service → client).
@@ -45,6 +49,9 @@ pub struct CommandMsg {
     pub seq: u64,
     /// The state's time \[s\].
     pub t: f64,
+    /// The session that answered.
+    #[serde(default)]
+    pub session: String,
     /// Commanded path acceleration σ̈ \[m/s²\].
     pub sigma_ddot: f64,
     /// The planned σ̈ for the next steps (empty for instantaneous controllers).
@@ -134,6 +141,47 @@ pub struct SessionMsg {
     /// to the task query that created the session (Zenoh routes it to the querier alone).
     #[serde(default)]
     pub secret: Option<String>,
+    /// What the robot side must run (the law the controller predicts).
+    pub robot_side: RobotSideMsg,
+}
+
+/// The robot side of a session: the law and the start that the controller's predictions assume.
+/// A plant runs this law at `control_hz` with the commanded σ̈ (docs/mathematics.md §4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobotSideMsg {
+    /// `impedance`: Cartesian impedance in the path frame (`computed_torque` is not served yet).
+    pub law: String,
+    /// Control rate \[Hz\].
+    pub control_hz: f64,
+    /// The robot holds the path start under the law for this long before σ moves \[s\].
+    pub settle_s: f64,
+    /// Joints at the path start (the inverse kinematics on `model.q_init`'s branch) \[rad\]:
+    /// where the robot must stand when the run begins.
+    pub q_start: Vec<f64>,
+    /// The path's range `[σ_0, σ_f]` \[m\].
+    pub path_range: [f64; 2],
+    /// `diag(K_v)` along the path frame's (tangent, normal\[, binormal\]) \[N/m\].
+    pub stiffness: Vec<f64>,
+    /// `diag(D_v)` \[N s/m\].
+    pub damping: Vec<f64>,
+    /// `diag(M_v)` \[kg\].
+    pub mass: Vec<f64>,
+    /// Reference offset along the path-frame normal \[m\].
+    pub normal_offset: f64,
+    /// Orientation stiffness (6+ joint arms on 3D paths) \[1/s²\].
+    pub rotational_stiffness: f64,
+    /// Null-space joint damping \[1/s\] and posture stiffness \[1/s²\] (redundant arms).
+    pub null_damping: f64,
+    /// See `null_damping`.
+    pub null_stiffness: f64,
+    /// The friction the law compensates, per joint: the model's viscous \[N m s/rad\] …
+    pub friction_viscous: Vec<f64>,
+    /// … and Coulomb \[N m\] terms (`τ += F_v q̇ + F_s sgn(q̇)`).
+    pub friction_coulomb: Vec<f64>,
+    /// Torque limits the controller keeps \[N m\].
+    pub torque_limit: Vec<f64>,
+    /// A planar task's arm-plane axes `[e1, e2]` (the two-entry force's meaning), else `null`.
+    pub arm_plane: Option<[[f64; 3]; 2]>,
 }
 
 /// The service's own status (queryable `{prefix}/service`): its sessions and its bounds.
@@ -186,6 +234,8 @@ pub enum ErrorKind {
     UnknownRobot,
     /// The task failed validation.
     InvalidTask,
+    /// The state names a session that is no longer the robot's.
+    StaleSession,
     /// The robot's session is owned and the message does not carry its secret's tag.
     Unauthorized,
     /// The service runs as many robots as `serve --max-robots` allows.
@@ -209,6 +259,7 @@ impl ErrorKind {
             Self::NotIncreasing => "not_increasing",
             Self::UnknownRobot => "unknown_robot",
             Self::InvalidTask => "invalid_task",
+            Self::StaleSession => "stale_session",
             Self::Unauthorized => "unauthorized",
             Self::Capacity => "capacity",
             Self::Busy => "busy",
@@ -286,6 +337,8 @@ struct LenientState {
     q: Vec<Option<f64>>,
     q_dot: Vec<Option<f64>>,
     force: Vec<Option<f64>>,
+    #[serde(default)]
+    session: Option<String>,
 }
 
 /// The state when the payload is well formed but for non-finite number tokens.
@@ -363,6 +416,7 @@ fn parse_non_finite(bytes: &[u8]) -> Option<StateMsg> {
         q: l.q.into_iter().map(&mut fill).collect::<Option<_>>()?,
         q_dot: l.q_dot.into_iter().map(&mut fill).collect::<Option<_>>()?,
         force: l.force.into_iter().map(&mut fill).collect::<Option<_>>()?,
+        session: l.session,
     };
     (left == 0).then_some(s)
 }
