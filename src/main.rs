@@ -113,8 +113,9 @@ struct ServeArgs {
     /// A task to serve from the start: FILE or FILE=ROBOT (robot id default: the task's name). Repeatable.
     #[arg(long)]
     task: Vec<String>,
-    /// Zenoh endpoint to listen on (repeatable).
-    #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+    /// Zenoh endpoint to listen on (repeatable; `none`: do not listen). Default
+    /// tcp/127.0.0.1:7447 unless --connect or --zenoh-config says where to be.
+    #[arg(long)]
     listen: Vec<String>,
     /// Zenoh endpoint to connect to (repeatable).
     #[arg(long)]
@@ -326,10 +327,19 @@ fn identify_verb(a: IdentifyArgs) -> Result<(), String> {
 }
 
 fn serve_verb(a: ServeArgs) -> Result<(), String> {
+    let listen: Vec<String> = if a.listen.is_empty() {
+        if a.connect.is_empty() && a.zenoh_config.is_none() {
+            vec!["tcp/127.0.0.1:7447".into()]
+        } else {
+            Vec::new()
+        }
+    } else {
+        a.listen.iter().filter(|e| e.as_str() != "none").cloned().collect()
+    };
     let o = serve::ServeOptions {
         tasks: a.task,
         endpoints: Endpoints {
-            listen: a.listen.clone(),
+            listen: listen.clone(),
             connect: a.connect,
             config_file: a.zenoh_config,
             mode: a.zenoh_mode,
@@ -363,7 +373,7 @@ fn serve_verb(a: ServeArgs) -> Result<(), String> {
     eprintln!(
         "pathvel serve: prefix {}, listening on {}, robots [{}] (put a task on {}/<robot>/task for more; Ctrl-C ends)",
         a.prefix,
-        a.listen.join(", "),
+        if listen.is_empty() { "nothing (connecting)".to_string() } else { listen.join(", ") },
         service.robots().join(", "),
         a.prefix
     );

@@ -86,25 +86,33 @@ impl Endpoints {
 /// # Errors
 /// A message for an unreadable file or a rejected setting.
 pub fn zenoh_config(e: &Endpoints) -> Result<zenoh::Config, String> {
-    let mut c = match &e.config_file {
-        Some(f) => zenoh::Config::from_file(f).map_err(|err| format!("{}: {err}", f.display()))?,
-        None => zenoh::Config::default(),
+    // The user's file, as JSON, to see which of the embedded defaults it sets itself.
+    let (mut c, given) = match &e.config_file {
+        Some(f) => {
+            let text = crate::model::read_capped(f, 1 << 20).map_err(|err| format!("{}: {err}", f.display()))?;
+            let given: serde_json::Value =
+                json5::from_str(&text).map_err(|err| format!("{}: not JSON5: {err}", f.display()))?;
+            (zenoh::Config::from_file(f).map_err(|err| format!("{}: {err}", f.display()))?, given)
+        }
+        None => (zenoh::Config::default(), serde_json::Value::Null),
     };
     let set = |c: &mut zenoh::Config, k: &str, v: String| {
         c.insert_json5(k, &v).map_err(|err| format!("zenoh config {k}: {err}"))
     };
-    if e.config_file.is_none() {
-        set(&mut c, "mode", "\"peer\"".into())?;
-        set(&mut c, "scouting/multicast/enabled", "false".into())?;
+    // The embedded defaults, merged under a user's file (a key the file sets wins).
+    let defaults: [(&str, &str); 4] = [
+        ("mode", "\"peer\""),
+        ("scouting/multicast/enabled", "false"),
         // A star (the service, its clients): no gossip, so a client that comes or goes does
         // not make every other client connect to it and re-route (a 43 ms stall measured).
-        set(&mut c, "scouting/gossip/enabled", "false".into())?;
+        ("scouting/gossip/enabled", "false"),
         // A client whose service restarts reconnects within ~0.1 s, not Zenoh's 1–4 s.
-        set(
-            &mut c,
-            "connect/retry",
-            r#"{"period_init_ms": 50, "period_max_ms": 500, "period_increase_factor": 1.5}"#.into(),
-        )?;
+        ("connect/retry", r#"{"period_init_ms": 50, "period_max_ms": 500, "period_increase_factor": 1.5}"#),
+    ];
+    for (key, value) in defaults {
+        if given.pointer(&format!("/{key}")).is_none() {
+            set(&mut c, key, value.into())?;
+        }
     }
     if let Some(m) = &e.mode {
         if !matches!(m.as_str(), "peer" | "client" | "router") {
@@ -1026,5 +1034,32 @@ impl Drop for Service {
         for r in robots {
             r.stop();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A user's `--zenoh-config` keeps what it sets; the embedded defaults fill the rest, and
+    /// `listen` comes from the file unless given.
+    #[test]
+    fn embedded_defaults_merge_under_a_users_file() {
+        let file = std::env::temp_dir().join(format!("pathvel-zenoh-{}.json5", std::process::id()));
+        std::fs::write(
+            &file,
+            "// a router deployment\n{ mode: 'client', scouting: { gossip: { enabled: true } }, listen: { endpoints: ['tcp/127.0.0.1:7999'] } }",
+        )
+        .unwrap();
+        let e = Endpoints { config_file: Some(file.clone()), listen: Vec::new(), ..Endpoints::default() };
+        let c = zenoh_config(&e).unwrap();
+        let get = |k: &str| c.get_json(k).unwrap();
+        assert_eq!(get("mode"), "\"client\"");
+        assert_eq!(get("scouting/gossip/enabled"), "true");
+        assert_eq!(get("scouting/multicast/enabled"), "false");
+        let retry: serde_json::Value = serde_json::from_str(&get("connect/retry")).unwrap();
+        assert_eq!(retry["period_init_ms"], 50, "{retry}");
+        assert!(get("listen/endpoints").contains("7999"), "{}", get("listen/endpoints"));
+        let _ = std::fs::remove_file(&file);
     }
 }
