@@ -244,6 +244,10 @@ fn realtime_client_stops_safely_and_resumes_after_a_service_restart() {
     assert!(start < stopped && stopped < end, "{o:?}");
     assert!(l.task_puts >= 2 && l.errors.contains_key("unknown_robot"), "{l:?}");
     assert!(l.on_time > l.states / 2 && l.braked > 100, "{l:?}");
+    eprintln!("real-time run with a 1.3 s outage: {l:?}");
+    // Braking cycles do not wait for the silent service: the loop keeps the clock (it waited
+    // 0.9 ms every braking cycle and overran ~1700 times per run).
+    assert!(l.overruns * 10 < l.states, "{} overruns in {} cycles", l.overruns, l.states);
     assert_eq!(service.robots(), vec!["rt".to_string()]);
 }
 

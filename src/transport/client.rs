@@ -305,6 +305,8 @@ pub struct RemoteController {
     rx: Receiver<Incoming>,
     secret: SharedSecret,
     tag: [u8; HEX_LEN],
+    /// A late command arrived since the last cycle (the service answers again).
+    heard: bool,
     _subs: Vec<zenoh::pubsub::Subscriber<()>>,
     force_dims: usize,
     mode: Mode,
@@ -385,6 +387,7 @@ impl RemoteController {
             rx,
             secret,
             tag: [0; HEX_LEN],
+            heard: false,
             _subs: vec![cmd, err],
             force_dims: link.force_dims,
             mode,
@@ -459,6 +462,7 @@ impl RemoteController {
                     }
                     if c.seq < self.msg.seq {
                         self.stats.late += 1;
+                        self.heard = true;
                     }
                 }
                 Ok(Incoming::Error(e)) => self.note_error(&e),
@@ -525,6 +529,13 @@ impl RemoteController {
             Mode::Lockstep { timeout } => (timeout, Duration::ZERO),
             Mode::Realtime { deadline, watchdog } => (deadline, watchdog),
         };
+        // Real time, during an outage (braking): a cycle does not wait for a service that has
+        // been silent — it takes what has arrived and brakes at once, so the loop keeps the
+        // clock. A (late) command for an earlier state shows the service is back: the next
+        // cycle waits again.
+        let silent =
+            matches!(self.mode, Mode::Realtime { .. }) && self.outage_open() && !std::mem::take(&mut self.heard);
+        let deadline = if silent { Duration::ZERO } else { deadline };
         if let Some(c) = self.wait_for(sent + deadline) {
             self.stats.on_time += 1;
             if let Some(o) = self.stats.outages.last_mut() {
