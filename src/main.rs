@@ -38,6 +38,18 @@ enum Command {
     Demo(DemoArgs),
     /// Identifies the dynamic model on the simulated robot (Cahill's experiments and fit).
     Identify(IdentifyArgs),
+    /// What a task asks of its robot: path length, start joints, peak speeds and torques against
+    /// the limits, warnings.
+    Check(CheckArgs),
+}
+
+#[derive(Args)]
+struct CheckArgs {
+    #[command(flatten)]
+    task: TaskArg,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
 }
 
 /// `--task FILE`.
@@ -464,6 +476,53 @@ fn simulate_verb(a: SimulateArgs) -> Result<(), String> {
     Ok(())
 }
 
+fn check_verb(a: CheckArgs) -> Result<(), String> {
+    let r = pathvel::commands::check::check_command(&a.task.task)?;
+    if a.json {
+        return print_json(&r);
+    }
+    println!(
+        "{}: {} joints, path length {:.4} ({}), plan {} in {:.4} s",
+        r.task,
+        r.joints,
+        r.path_length,
+        if r.cartesian { "Cartesian, m" } else { "joint space" },
+        r.plan_status,
+        r.plan_duration_s
+    );
+    let q: Vec<String> = r.q_start.iter().map(|x| format!("{x:.4}")).collect();
+    let how = if r.cartesian { "inverse kinematics on q_init's branch" } else { "the joint path at its start" };
+    println!("start joints ({how}): [{}]", q.join(", "));
+    if let Some(v) = r.peak_tool_speed_m_s {
+        let lim = r.tool_speed_limit_m_s.map_or("none".to_string(), |l| format!("{l}"));
+        println!("peak tool speed {v:.4} m/s (limit {lim})");
+    }
+    let opt = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.3}"));
+    println!(
+        "{:<22} {:>9} {:>20} {:>20} {:>9} {:>7} {:>7} {:>9} {:>7}",
+        "joint", "q_start", "q along path", "position limits", "peak q̇", "limit", "URDF", "peak τ", "limit"
+    );
+    for j in &r.joint {
+        let lims = j.position_limits.map_or("-".to_string(), |[a, b]| format!("[{a:.3}, {b:.3}]"));
+        println!(
+            "{:<22} {:>9.4} {:>20} {:>20} {:>9.3} {:>7} {:>7} {:>9.3} {:>7.2}",
+            j.name,
+            j.q_start,
+            format!("[{:.3}, {:.3}]", j.q_range[0], j.q_range[1]),
+            lims,
+            j.peak_speed,
+            opt(j.speed_limit),
+            opt(j.urdf_speed_limit),
+            j.peak_torque,
+            j.torque_limit
+        );
+    }
+    for w in &r.warnings {
+        println!("warning: {w}");
+    }
+    Ok(())
+}
+
 fn plan_verb(a: PlanArgs) -> Result<(), String> {
     let opts = plan::PlanOptions {
         task: a.task.task,
@@ -512,6 +571,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Dynamics(a) => dynamics_verb(a),
         Command::Plan(a) => plan_verb(a),
+        Command::Check(a) => check_verb(a),
         Command::Simulate(a) => simulate_verb(a),
         Command::TuneHorizon(a) => tune_verb(a),
         Command::Serve(a) => serve_verb(a),

@@ -373,3 +373,43 @@ fn plan_refuses_bad_sample_periods() {
     assert!(!dir.join("reference.csv").exists(), "nothing written");
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// `pathvel check`: the path length is the task file's segment length, the start joints reach
+/// the path start (planar forward kinematics of the 1 m + 1 m arm, computed here), every peak
+/// stays within the planner's limits; on `line_ur5` it warns of the URDF velocity limits the task
+/// leaves out, naming exactly the joints whose peak exceeds them.
+#[test]
+fn check_reports_the_task_against_its_limits() {
+    let out = pathvel(&["check", "--task", "models/tasks/wall_2link.toml", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!((r["path_length"].as_f64().unwrap() - 0.8).abs() < 1e-9, "{r}");
+    let q: Vec<f64> = r["q_start"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let tip = [q[0].cos() + (q[0] + q[1]).cos(), q[0].sin() + (q[0] + q[1]).sin()];
+    assert!((tip[0] - 1.2).abs() < 1e-6 && (tip[1] + 0.4).abs() < 1e-6, "{tip:?}");
+    for j in r["joint"].as_array().unwrap() {
+        assert!(j["peak_torque"].as_f64().unwrap() <= j["torque_limit"].as_f64().unwrap() * (1.0 + 1e-6), "{j}");
+    }
+    assert_eq!(r["warnings"].as_array().unwrap().len(), 0, "{r}");
+    let out = pathvel(&["check", "--task", "models/tasks/line_ur5.toml", "--json"]);
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let over: Vec<usize> = r["joint"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .enumerate()
+        .filter(|(_, j)| j["peak_speed"].as_f64().unwrap() > j["urdf_speed_limit"].as_f64().unwrap_or(f64::INFINITY))
+        .map(|(i, _)| i)
+        .collect();
+    let warned: Vec<usize> = r["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|w| w.as_str()?.strip_prefix("joint ")?.split_once(' ')?.0.parse().ok())
+        .collect();
+    assert!(!over.is_empty() && warned == over, "{over:?} vs {warned:?}: {r}");
+    let text =
+        String::from_utf8_lossy(&pathvel(&["check", "--task", "models/tasks/line_ur5.toml"]).stdout).into_owned();
+    assert!(text.contains("use_urdf_velocity") && text.contains("shoulder_pan_joint"), "{text}");
+    assert_fails_with(&["check", "--task", "models/tasks/missing.toml"], "cannot read");
+}

@@ -2,6 +2,7 @@
 //! the task, run, write the outputs ([`crate::output`]) and return the summaries the JSON
 //! output and the tables print.
 
+pub mod check;
 pub mod client;
 pub mod dynamics;
 pub mod identify;
