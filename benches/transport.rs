@@ -352,6 +352,20 @@ fn main() {
         report(&format!("{m} robots, a client in {what} x10"), &mut all);
         println!("{m} robots: {lost} of {} states without a command within 50 ms", m * 3000);
     }
+    // Through a Zenoh router (in this process), service and client in client mode.
+    {
+        let rport = free_port().unwrap();
+        let _router =
+            open(&Endpoints { mode: Some("router".into()), ..Endpoints::listen_on(&format!("tcp/127.0.0.1:{rport}")) })
+                .unwrap();
+        let via = Endpoints { mode: Some("client".into()), ..Endpoints::connect_to(&format!("tcp/127.0.0.1:{rport}")) };
+        let _routed = Service::start(open(&via).unwrap(), "pathvel").unwrap();
+        let rclient = open(&via).unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+        let secret = own_task(&rclient, "v0", &task_text(root));
+        let (mut routed, _) = robot_loop(&rclient, "v0", cycles, &Barrier::new(1), None, Some(&secret));
+        report("owned session through a router", &mut routed);
+    }
     // 10 000 robot ids put at the service (all but the cap refused), then the active robot again.
     let later = own_task(&client, "o1", &task_text(root));
     let t = Instant::now();

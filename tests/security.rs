@@ -718,3 +718,17 @@ fn sessions_are_announced_with_the_robot_side_and_stale_states_are_refused() {
     assert!(wait_until(Duration::from_secs(5), || total(&errors) == 1));
     assert_eq!(errors.lock().unwrap().get("stale_session"), Some(&1));
 }
+
+/// Through a Zenoh router (in-process, router mode) with the service and the simulator client
+/// connected only to it in client mode (`--zenoh-mode client`), the lock-step run equals the
+/// in-process one. (Peer mode through a router gets no answer in this Zenoh: see the README.)
+#[test]
+fn lockstep_through_a_router_equals_in_process() {
+    let port = free_port().unwrap();
+    let _router = open(&Endpoints { mode: Some("router".into()), ..Endpoints::listen_on(&endpoint(port)) }).unwrap();
+    let via = Endpoints { mode: Some("client".into()), ..Endpoints::connect_to(&endpoint(port)) };
+    let _service = Service::start(open(&via).unwrap(), "pathvel").unwrap();
+    let o = SimClientOptions { endpoints: via.clone(), ..client_options("via-router", port) };
+    let report = sim_client_command(&o).unwrap();
+    assert_eq!(comparable(&report.summary), in_process());
+}
