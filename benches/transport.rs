@@ -56,7 +56,7 @@ fn robot_loop(
     cycles: usize,
     barrier: &Barrier,
     mut echo: Option<&mut Echo>,
-    secret: Option<&Secret>,
+    secret: Option<&(Secret, String)>,
 ) -> (Vec<f64>, Vec<f64>) {
     let (tx, rx) = channel();
     let _sub = z
@@ -87,12 +87,12 @@ fn robot_loop(
             q: vec![0.56, -1.77],
             q_dot: vec![0.0, 0.0],
             force: vec![0.0, 0.0],
-            session: None,
+            session: secret.map(|(_, id)| id.clone()),
         };
         let sent = Instant::now();
         let payload = serde_json::to_string(&msg).unwrap();
         match secret {
-            Some(s) => states.put(payload.clone()).attachment(s.tag(payload.as_bytes())).wait().unwrap(),
+            Some((s, _)) => states.put(payload.clone()).attachment(s.tag(payload.as_bytes())).wait().unwrap(),
             None => states.put(payload).wait().unwrap(),
         }
         while let Ok((at, c)) = rx.recv_timeout(Duration::from_millis(50)) {
@@ -128,10 +128,10 @@ fn put_task(z: &zenoh::Session, robot: &str, task: &str) {
     panic!("no session for {robot}");
 }
 
-/// Creates an owned session for `robot` (a task query) and returns its secret.
-fn own_task(z: &zenoh::Session, robot: &str, task: &str) -> Secret {
+/// Creates an owned session for `robot` (a task query) and returns its secret and id.
+fn own_task(z: &zenoh::Session, robot: &str, task: &str) -> (Secret, String) {
     let s = request_session(z, &format!("pathvel/{robot}/task"), task, None, Duration::from_secs(20)).unwrap();
-    Secret::parse(&s.secret.unwrap()).unwrap()
+    (Secret::parse(&s.secret.unwrap()).unwrap(), s.session)
 }
 
 /// Test certificates (a CA; `localhost` leaves for the service and a robot) in a temporary folder.

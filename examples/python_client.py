@@ -71,7 +71,7 @@ def main():
     conf.insert_json5("connect/endpoints", json.dumps([args.connect]))
     base = f"pathvel/{args.robot}"
     inbox = queue.Queue()
-    secret = None
+    secret = session_id = None
     # The service finds the model by its file name in its model directory.
     task = re.sub(r'urdf\s*=\s*"(?:[^"]*/)?([^"/]+)"', r'urdf = "\1"', open(args.task).read(), count=1)
     with zenoh.open(conf) as session:
@@ -86,7 +86,8 @@ def main():
         while secret is None:
             for reply in session.get(f"{base}/task", payload=task, timeout=20.0):
                 if reply.ok is not None:
-                    secret = json.loads(reply.ok.payload.to_string())["secret"]
+                    answer = json.loads(reply.ok.payload.to_string())
+                    secret, session_id = answer["secret"], answer["session"]
                 else:
                     raise SystemExit(f"the service refused the task: {reply.err.payload.to_string()}")
             if secret is None:
@@ -102,7 +103,7 @@ def main():
             q = ik(START[0], START[1] + sigma)
             qd = joint_speeds(q, 0.0, sigma_dot)
             state = {"seq": seq, "t": seq * dt, "sigma": sigma, "sigma_dot": sigma_dot,
-                     "q": list(q), "q_dot": list(qd), "force": [0.0, 0.0]}
+                     "q": list(q), "q_dot": list(qd), "force": [0.0, 0.0], "session": session_id}
             payload = json.dumps(state).encode()
             session.put(f"{base}/state", payload, attachment=tag(secret, payload))
             while True:
@@ -110,7 +111,7 @@ def main():
                 if kind == "error":
                     print("service error:", msg)
                     continue
-                if msg["seq"] == seq:
+                if msg["seq"] == seq and msg.get("session") == session_id:
                     break
             statuses[msg["status"]] = statuses.get(msg["status"], 0) + 1
             a = msg["sigma_ddot"]

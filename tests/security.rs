@@ -732,3 +732,71 @@ fn lockstep_through_a_router_equals_in_process() {
     let report = sim_client_command(&o).unwrap();
     assert_eq!(comparable(&report.summary), in_process());
 }
+
+/// The holes a review found, closed: an owned session's states must name it (a state replayed
+/// from an earlier session of the same owner is refused `stale_session`); a client that gets two
+/// answers to its task query (an impostor's queryable beside the service) refuses rather than
+/// adopt either secret; a tagged put for a robot whose owned session has gone does not create an
+/// open one.
+#[test]
+fn replays_impostors_and_expired_owners_are_refused() {
+    use pathvel::transport::auth::Secret;
+    use pathvel::transport::client::request_session;
+    use pathvel::transport::wire::SessionMsg;
+    let port = free_port().unwrap();
+    let opts = ServiceOptions { session_timeout: Duration::from_secs(1), ..ServiceOptions::default() };
+    let service = Service::start_with(open(&Endpoints::listen_on(&endpoint(port))).unwrap(), "pathvel", opts).unwrap();
+    let z = client(port);
+    let (errors, _e) = count_errors(&z, "error");
+    let (rejected, _r) = count_errors(&z, "rejected");
+    std::thread::sleep(Duration::from_millis(300));
+    let wall = remote_task_text(&read_capped(&common::root().join(WALL), 1 << 20).unwrap()).unwrap();
+    let s = request_session(&z, "pathvel/o/task", &wall, None, Duration::from_secs(20)).unwrap();
+    let secret = Secret::parse(s.secret.as_deref().unwrap()).unwrap();
+    let tagged = |state: &StateMsg| {
+        let payload = serde_json::to_vec(state).unwrap();
+        let tag = secret.tag(&payload);
+        z.put("pathvel/o/state", payload).attachment(tag).congestion_control(CongestionControl::Block).wait().unwrap();
+    };
+    tagged(&state(1, 0.0)); // tagged, but without the session id
+    tagged(&StateMsg { session: Some("0123456789abcdef".into()), ..state(2, 0.001) });
+    assert!(wait_until(Duration::from_secs(5), || total(&errors) == 2), "{errors:?}");
+    assert_eq!(errors.lock().unwrap().get("stale_session"), Some(&2));
+    // The session expires (1 s without a valid state); the owner's tagged put must not reopen it.
+    assert!(wait_until(Duration::from_secs(5), || service.robots().is_empty()));
+    let tag = secret.tag(wall.as_bytes());
+    z.put("pathvel/o/task", wall.clone()).attachment(tag).congestion_control(CongestionControl::Block).wait().unwrap();
+    assert!(wait_until(Duration::from_secs(5), || total(&rejected) == 1), "{rejected:?}");
+    assert!(service.robots().is_empty());
+    // Through a router (where a third party's queryable is reachable), an impostor answers task
+    // queries for robot "imp" with its own secret: two answers, refused.
+    let rport = free_port().unwrap();
+    let _router = open(&Endpoints { mode: Some("router".into()), ..Endpoints::listen_on(&endpoint(rport)) }).unwrap();
+    let _routed = Service::start(open(&connecting(rport, true)).unwrap(), "pathvel").unwrap();
+    let z = open(&connecting(rport, true)).unwrap();
+    let impostor = open(&connecting(rport, true)).unwrap();
+    let _q = impostor
+        .declare_queryable("pathvel/imp/task")
+        .callback(|q| {
+            let fake = SessionMsg {
+                robot: "imp".into(),
+                session: "fake".into(),
+                task: "wall_2link".into(),
+                controller: "mpc".into(),
+                secret: Some("f".repeat(64)),
+                robot_side: serde_json::from_value(serde_json::json!({
+                    "law": "impedance", "control_hz": 1000.0, "settle_s": 0.0, "q_start": [], "path_range": [0.0, 1.0],
+                    "stiffness": [], "damping": [], "mass": [], "normal_offset": 0.0, "rotational_stiffness": 0.0,
+                    "null_damping": 0.0, "null_stiffness": 0.0, "friction_viscous": [], "friction_coulomb": [],
+                    "torque_limit": [], "arm_plane": null
+                }))
+                .unwrap(),
+            };
+            let _ = q.reply("pathvel/imp/task", serde_json::to_vec(&fake).unwrap()).wait();
+        })
+        .wait()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let err = request_session(&z, "pathvel/imp/task", &wall, None, Duration::from_secs(20)).unwrap_err();
+    assert!(err.contains("more than one answer"), "{err}");
+}

@@ -57,6 +57,12 @@ fn every_bad_state_gets_its_kind() {
         let json = serde_json::from_str::<serde_json::Value>(&state_with(t, q0)).is_ok();
         assert_eq!(e.seq, json.then_some(5), "{t} {q0}");
     }
+    // A non-finite token outside a number's place does not pay for a sender's `null`.
+    let e = parse_state(
+        br#"{"seq": 5, "t": null, "sigma": 0, "sigma_dot": 0, "q": [0, 0], "q_dot": [0, 0], "force": [0, 0], "session": NaN}"#,
+    )
+    .unwrap_err();
+    assert_eq!(e.kind, ErrorKind::Malformed);
     assert_eq!(parse_state(&vec![b' '; MAX_PAYLOAD + 1]).unwrap_err().kind, ErrorKind::Oversized);
 
     let mut s = RobotSession::new("r", task("models/tasks/wall_2link.toml")).unwrap();

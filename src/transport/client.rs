@@ -176,17 +176,50 @@ enum Incoming {
     Forged,
 }
 
-/// The session secret the client holds (replaced when a restarted service gives a new one).
-type SharedSecret = Arc<Mutex<Option<Secret>>>;
+/// The session the client holds: its secret and id (replaced when a restarted service gives a
+/// new one).
+type SharedSecret = Arc<Mutex<Option<(Secret, String)>>>;
 
-fn held(s: &SharedSecret) -> Option<Secret> {
+fn held(s: &SharedSecret) -> Option<(Secret, String)> {
     s.lock().unwrap_or_else(PoisonError::into_inner).clone()
 }
 
 /// Whether a sample from the service carries the held secret's tag (never before the session's
 /// reply has brought the secret: nothing for this client can come earlier).
 fn authentic(secret: &SharedSecret, sample: &zenoh::sample::Sample, payload: &[u8]) -> bool {
-    held(secret).is_some_and(|s| s.verify(payload, sample.attachment().map(|a| a.to_bytes()).as_deref()))
+    held(secret).is_some_and(|(s, _)| s.verify(payload, sample.attachment().map(|a| a.to_bytes()).as_deref()))
+}
+
+/// The one session among a task query's answers: a second answer (another service, or an
+/// impostor's queryable) is refused rather than guessed between.
+fn one_session(sessions: Vec<SessionMsg>) -> Result<Option<SessionMsg>, String> {
+    let mut it = sessions.into_iter();
+    match (it.next(), it.next()) {
+        (Some(s), None) => Ok(Some(s)),
+        (None, _) => Ok(None),
+        (Some(_), Some(_)) => {
+            Err("more than one answer to the task query (two services on this prefix, or an impostor): \
+             refused — run one service per robot and restrict who may answer (models/deploy/router.json5)"
+                .into())
+        }
+    }
+}
+
+/// Collects a background task query's answers; when the query ends (Zenoh drops its callback),
+/// adopts the session if exactly one came.
+struct Adopt {
+    held: SharedSecret,
+    sessions: Vec<SessionMsg>,
+}
+
+impl Drop for Adopt {
+    fn drop(&mut self) {
+        if let Ok(Some(s)) = one_session(std::mem::take(&mut self.sessions)) {
+            if let Some(secret) = s.secret.as_deref().and_then(Secret::parse) {
+                *self.held.lock().unwrap_or_else(PoisonError::into_inner) = Some((secret, s.session));
+            }
+        }
+    }
 }
 
 /// Sends a task as a query on `key` and returns the session it created (with its secret), retrying
@@ -209,21 +242,30 @@ pub fn request_session(
             Some(s) => get.attachment(s.tag(task_toml.as_bytes())),
             None => get,
         };
+        // Every answer, unconsolidated: more than one session is refused (see `one_session`).
+        let get = get.target(zenoh::query::QueryTarget::All).consolidation(zenoh::query::ConsolidationMode::None);
         let replies = get.wait().map_err(|e| format!("zenoh query: {e}"))?;
+        let (mut sessions, mut refusal) = (Vec::new(), None);
         while let Ok(reply) = replies.recv() {
             match reply.result() {
-                Ok(sample) => {
-                    return serde_json::from_slice::<SessionMsg>(&sample.payload().to_bytes())
-                        .map_err(|e| format!("the service's session reply: {e}"));
-                }
+                Ok(sample) => sessions.push(
+                    serde_json::from_slice::<SessionMsg>(&sample.payload().to_bytes())
+                        .map_err(|e| format!("the service's session reply: {e}"))?,
+                ),
                 Err(err) => {
                     let e = serde_json::from_slice::<ErrorMsg>(&err.payload().to_bytes())
                         .map_err(|_| "the service refused the task (unreadable reply)".to_string())?;
                     if e.kind != "busy" {
-                        return Err(format!("the service rejected the task: {}: {}", e.kind, e.detail));
+                        refusal = Some(format!("the service rejected the task: {}: {}", e.kind, e.detail));
                     }
                 }
             }
+        }
+        if let Some(s) = one_session(sessions)? {
+            return Ok(s);
+        }
+        if let Some(r) = refusal {
+            return Err(r);
         }
         if start.elapsed() > timeout {
             return Err(format!(
@@ -307,6 +349,10 @@ pub struct RemoteController {
     tag: [u8; HEX_LEN],
     /// A late command arrived since the last cycle (the service answers again).
     heard: bool,
+    /// When the last authentic command arrived.
+    last_command: Instant,
+    /// The session the states are sent for (secret and id).
+    session: Option<(Secret, String)>,
     _subs: Vec<zenoh::pubsub::Subscriber<()>>,
     force_dims: usize,
     mode: Mode,
@@ -344,8 +390,12 @@ impl RemoteController {
             .declare_subscriber(format!("{base}/command"))
             .callback(move |s| {
                 let bytes = s.payload().to_bytes();
+                // Authentic, and of the session held (an old session's command, tagged with the
+                // same secret, is not this one's).
                 let msg = match serde_json::from_slice::<CommandMsg>(&bytes) {
-                    Ok(c) if authentic(&sec, &s, &bytes) => Incoming::Command(c),
+                    Ok(c) if authentic(&sec, &s, &bytes) && held(&sec).is_some_and(|(_, id)| id == c.session) => {
+                        Incoming::Command(c)
+                    }
                     _ => Incoming::Forged,
                 };
                 let _ = tx.send(msg);
@@ -369,7 +419,8 @@ impl RemoteController {
             .map_err(|e| format!("zenoh subscriber: {e}"))?;
         let task_key = format!("{base}/task");
         let session = request_session(&z, &task_key, task_toml, None, wait_ready)?;
-        *secret.lock().unwrap_or_else(PoisonError::into_inner) = session.secret.as_deref().and_then(Secret::parse);
+        let owned = session.secret.as_deref().and_then(Secret::parse).ok_or("the session reply has no secret")?;
+        *secret.lock().unwrap_or_else(PoisonError::into_inner) = Some((owned, session.session.clone()));
         let mode_name = match mode {
             Mode::Lockstep { .. } => "lockstep",
             Mode::Realtime { .. } => "realtime",
@@ -388,6 +439,8 @@ impl RemoteController {
             secret,
             tag: [0; HEX_LEN],
             heard: false,
+            last_command: Instant::now(),
+            session: None,
             _subs: vec![cmd, err],
             force_dims: link.force_dims,
             mode,
@@ -415,21 +468,29 @@ impl RemoteController {
         if self.stats.first_errors.len() < FIRST_ERRORS {
             self.stats.first_errors.push(format!("{}: {}", e.kind, e.detail));
         }
-        // A restarted service does not know the robot: give it the task again (a query
-        // without a tag: if the session in fact still exists — a forged `unknown_robot` — it is
-        // owned and the service refuses, leaving the run alone). The answer comes in the
-        // background; the new session's secret replaces the old one.
-        if e.kind == "unknown_robot" && self.last_put.elapsed() >= REPUT_INTERVAL {
+        // A restarted service does not know the robot: give it the task again. The untagged
+        // `unknown_robot` is only a hint (anyone can send it): acted on only when no authentic
+        // command has come for a second, and the new session is adopted only when exactly one
+        // answer comes (a query without a tag: if the session in fact still exists it is owned
+        // and the service refuses, leaving the run alone). The answer comes in the background.
+        if e.kind == "unknown_robot"
+            && self.last_put.elapsed() >= REPUT_INTERVAL
+            && self.last_command.elapsed() >= REPUT_INTERVAL
+        {
             self.last_put = Instant::now();
-            let secret = self.secret.clone();
-            let asked = self.z.get(&self.task_key).payload(self.task_toml.clone()).callback(move |reply| {
-                let Ok(sample) = reply.result() else { return };
-                if let Ok(m) = serde_json::from_slice::<SessionMsg>(&sample.payload().to_bytes()) {
-                    if let Some(s) = m.secret.as_deref().and_then(Secret::parse) {
-                        *secret.lock().unwrap_or_else(PoisonError::into_inner) = Some(s);
+            let adopt = Mutex::new(Adopt { held: self.secret.clone(), sessions: Vec::new() });
+            let asked = self
+                .z
+                .get(&self.task_key)
+                .payload(self.task_toml.clone())
+                .target(zenoh::query::QueryTarget::All)
+                .consolidation(zenoh::query::ConsolidationMode::None)
+                .callback(move |reply| {
+                    let Ok(sample) = reply.result() else { return };
+                    if let Ok(m) = serde_json::from_slice::<SessionMsg>(&sample.payload().to_bytes()) {
+                        adopt.lock().unwrap_or_else(PoisonError::into_inner).sessions.push(m);
                     }
-                }
-            });
+                });
             if asked.wait().is_ok() {
                 self.stats.task_puts += 1;
             }
@@ -456,6 +517,7 @@ impl RemoteController {
             let left = until.saturating_duration_since(Instant::now());
             match self.rx.recv_timeout(left) {
                 Ok(Incoming::Command(c)) => {
+                    self.last_command = Instant::now();
                     self.hold(&c);
                     if c.seq == self.msg.seq {
                         return Some(c);
@@ -503,6 +565,16 @@ impl RemoteController {
     /// Sends the state, waits for its command (bridging or braking when it is late).
     fn exchange(&mut self, t: f64, m: &Measured, out: &mut Command, sent: Instant) {
         self.stats.states += 1;
+        // The session to speak for (a new one after a service restart); copied only on change.
+        {
+            let g = self.secret.lock().unwrap_or_else(PoisonError::into_inner);
+            if let Some((s, id)) = g.as_ref() {
+                if self.msg.session.as_deref() != Some(id.as_str()) {
+                    self.msg.session = Some(id.clone());
+                    self.session = Some((s.clone(), id.clone()));
+                }
+            }
+        }
         let msg = &mut self.msg;
         msg.seq += 1;
         msg.t = t;
@@ -517,8 +589,8 @@ impl RemoteController {
         self.buf.clear();
         if serde_json::to_writer(&mut self.buf, &self.msg).is_ok() {
             let put = self.states.put(self.buf.as_slice());
-            let _ = match held(&self.secret) {
-                Some(s) => {
+            let _ = match &self.session {
+                Some((s, _)) => {
                     s.tag_into(&self.buf, &mut self.tag);
                     put.attachment(self.tag.to_vec()).wait()
                 }

@@ -21,7 +21,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
-use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::mpsc::{channel, sync_channel, Receiver, RecvTimeoutError, Sender, SyncSender, TrySendError};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -330,35 +330,31 @@ struct Core {
 }
 
 impl Core {
-    /// Runs the slot's work until it is empty (pool mode): `scheduled` is cleared only when no
-    /// work is left, so a state handed over meanwhile is never stranded.
-    fn drain(&self) {
-        loop {
-            let work = {
-                let mut g = lock(&self.slot.work);
-                if g.1 {
-                    return;
-                }
-                g.0.take()
-            };
-            match work {
-                Some(w) => {
-                    if !lock(&self.runner).run(&w) {
-                        self.failed.store(true, Ordering::Relaxed);
-                        return;
-                    }
-                }
-                None => {
-                    self.scheduled.store(false, Ordering::SeqCst);
-                    // Work handed over between the take and the store: keep it, unless the edge
-                    // has queued the robot again itself.
-                    let more = lock(&self.slot.work).0.is_some();
-                    if !more || self.scheduled.swap(true, Ordering::SeqCst) {
-                        return;
-                    }
-                }
+    /// One turn (pool mode): runs the slot's work, if any; `true` when more work is waiting and
+    /// the robot stays scheduled — the caller queues it again, behind the other robots, so a robot
+    /// that sends faster than its steps take cannot hold a shared thread. `scheduled` is cleared
+    /// only when no work is left, so a state handed over meanwhile is never stranded.
+    fn turn(&self) -> bool {
+        let work = {
+            let mut g = lock(&self.slot.work);
+            if g.1 {
+                return false;
+            }
+            g.0.take()
+        };
+        if let Some(w) = work {
+            if !lock(&self.runner).run(&w) {
+                self.failed.store(true, Ordering::Relaxed);
+                return false;
             }
         }
+        self.scheduled.store(false, Ordering::SeqCst);
+        let more = {
+            let g = lock(&self.slot.work);
+            g.0.is_some() && !g.1
+        };
+        // Unless the edge has queued the robot again itself.
+        more && !self.scheduled.swap(true, Ordering::SeqCst)
     }
 }
 
@@ -382,15 +378,17 @@ fn robot_thread(core: Arc<Core>) {
     }
 }
 
-/// A shared controller thread (pool mode): runs whichever robot has work.
-fn pool_thread(shared: Arc<Shared>, ready: Arc<Mutex<Receiver<Arc<Core>>>>) {
+/// A shared controller thread (pool mode): runs whichever robot has work, one state per turn.
+fn pool_thread(shared: Arc<Shared>, ready: Arc<Mutex<Receiver<Arc<Core>>>>, again: Sender<Arc<Core>>) {
     while !shared.closing.load(Ordering::Relaxed) {
         let core = match lock(&ready).recv_timeout(Duration::from_millis(100)) {
             Ok(c) => c,
             Err(RecvTimeoutError::Timeout) => continue,
             Err(RecvTimeoutError::Disconnected) => return,
         };
-        core.drain();
+        if core.turn() {
+            let _ = again.send(core);
+        }
     }
 }
 
@@ -439,7 +437,8 @@ struct Shared {
     errors: Mutex<BTreeMap<&'static str, u64>>,
     closing: AtomicBool,
     /// The shared controller threads' queue of robots with work (`None`: a thread per robot).
-    pool: Option<SyncSender<Arc<Core>>>,
+    /// (Unbounded, yet bounded in fact: a robot is queued at most once at a time.)
+    pool: Option<Sender<Arc<Core>>>,
 }
 
 /// The running service. Dropping it stops every robot's thread.
@@ -465,6 +464,9 @@ pub fn valid_robot_id(id: &str) -> bool {
 
 /// The first `"seq": N` of a payload that could not be read as a state (for the error's `seq`).
 fn seq_of(bytes: &[u8]) -> Option<u64> {
+    if bytes.len() > MAX_PAYLOAD {
+        return None;
+    }
     serde_json::from_slice::<serde_json::Value>(bytes).ok().and_then(|v| v.get("seq")?.as_u64())
 }
 
@@ -491,16 +493,30 @@ impl Shared {
         };
     }
 
-    /// Answers a task: on the query when there is one, else on the error keys.
-    fn refuse(&self, job: &Job, owner: Option<&Secret>, e: &WireError) {
-        match &job.query {
-            Some(q) => {
-                self.count(e.kind);
-                if let Ok(json) = serde_json::to_vec(&e.to_msg()) {
-                    let _ = q.reply_err(json).wait();
-                }
+    /// Answers a refused task: on the query when there is one (its sender alone). A put is
+    /// answered on `error` — tagged when it is the owner's own (its tag verifies under the
+    /// robot's current secret) — except that a put for an owned robot without the owner's tag is
+    /// refused `unauthorized` on `rejected`, whatever else is wrong with it: a third party never
+    /// reaches the owner's error stream.
+    fn refuse(&self, job: &Job, e: &WireError) {
+        if let Some(q) = &job.query {
+            self.count(e.kind);
+            if let Ok(json) = serde_json::to_vec(&e.to_msg()) {
+                let _ = q.reply_err(json).wait();
             }
-            None => self.send_error(&job.robot, owner, e),
+            return;
+        }
+        match self.robot(&job.robot).and_then(|r| r.owner.clone()) {
+            Some(o) if o.verify(&job.text, job.tag.as_deref()) => self.send_error(&job.robot, Some(&o), e),
+            Some(_) => {
+                let e = WireError::new(
+                    ErrorKind::Unauthorized,
+                    "the robot's session is owned: a task for it needs its secret's tag (attachment)",
+                    None,
+                );
+                self.send_error(&job.robot, None, &e);
+            }
+            None => self.send_error(&job.robot, None, e),
         }
     }
 
@@ -545,13 +561,19 @@ impl Shared {
         }
         let work = match parse_state(bytes) {
             Err(e) => return reject(e),
-            Ok(s) if s.session.as_deref().is_some_and(|id| id != rb.session_id) => {
+            // A state names its session (an owned session's states must: with it in the tagged
+            // payload, a state replayed from an earlier session of the same owner is refused).
+            Ok(s)
+                if s.session.as_deref() != Some(rb.session_id.as_str())
+                    && (rb.owner.is_some() || s.session.is_some()) =>
+            {
                 return reject(WireError::new(
                     ErrorKind::StaleSession,
                     format!(
-                        "state for session {:?}, the robot's session is {}: send the new session's id (or none)",
+                        "state for session {:?}, the robot's session is {}{}",
                         s.session.as_deref().unwrap_or_default().chars().take(32).collect::<String>(),
-                        rb.session_id
+                        rb.session_id,
+                        if rb.owner.is_some() { ": an owned session's states carry its id" } else { "" }
                     ),
                     Some(s.seq),
                 ))
@@ -580,10 +602,8 @@ impl Shared {
             None => rb.core.slot.ready.notify_one(),
             Some(pool) => {
                 if !rb.core.scheduled.swap(true, Ordering::SeqCst) {
-                    // At most one entry per robot: the queue (one place per robot) is never full.
-                    if pool.try_send(rb.core.clone()).is_err() {
-                        rb.core.scheduled.store(false, Ordering::SeqCst);
-                    }
+                    // At most one entry per robot at a time.
+                    let _ = pool.send(rb.core.clone());
                 }
             }
         }
@@ -597,11 +617,12 @@ impl Shared {
                 format!("task of {} bytes, at most {MAX_PAYLOAD}", job.text.len()),
                 None,
             );
-            return self.refuse(&job, None, &e);
+            return self.refuse(&job, &e);
         }
         let existing = self.robot(&job.robot);
-        if let Err(e) = self.may_install(&job, existing.as_deref(), lock(&self.robots).len()) {
-            return self.refuse(&job, existing.as_ref().and_then(|r| r.owner.as_ref()), &e);
+        let sessions = lock(&self.robots).len();
+        if let Err(e) = self.may_install(&job, existing.as_deref(), sessions) {
+            return self.refuse(&job, &e);
         }
         self.pending.fetch_add(1, Ordering::Relaxed);
         match jobs.try_send(job) {
@@ -613,7 +634,7 @@ impl Shared {
                     format!("{} tasks are waiting for a planner (serve --plan-queue): try again", self.opts.plan_queue),
                     None,
                 );
-                self.refuse(&job, existing.as_ref().and_then(|r| r.owner.as_ref()), &e);
+                self.refuse(&job, &e);
             }
         }
     }
@@ -631,6 +652,13 @@ impl Shared {
             None if self.opts.require_owner && job.query.is_none() && !job.local => {
                 return Err(unauthorized(
                     "this service runs owned sessions only (serve --require-owner): send the task as a query",
+                ))
+            }
+            // A tagged put for a robot that has no owned session (it expired, or the service
+            // restarted): the sender believes it owns one; it must not get an open session.
+            None if job.query.is_none() && job.tag.is_some() && !job.local => {
+                return Err(unauthorized(
+                    "a tagged task for a robot without an owned session (it expired or the service restarted): send the task as a query",
                 ))
             }
             None => {}
@@ -653,10 +681,9 @@ impl Shared {
             RobotSession::from_toml(&job.robot, text, &self.opts.models)
         }))
         .unwrap_or_else(|_| Err(WireError::new(ErrorKind::Internal, "planning the task failed (a bug)", None)));
-        let owner = self.robot(&job.robot).and_then(|r| r.owner.clone());
         let session = match built {
             Ok(s) => s,
-            Err(e) => return self.refuse(&job, owner.as_ref(), &e),
+            Err(e) => return self.refuse(&job, &e),
         };
         match self.install(&job, session) {
             Ok(reply) => {
@@ -666,7 +693,7 @@ impl Shared {
                     }
                 }
             }
-            Err(e) => self.refuse(&job, owner.as_ref(), &e),
+            Err(e) => self.refuse(&job, &e),
         }
     }
 
@@ -674,11 +701,15 @@ impl Shared {
     fn install(&self, job: &Job, session: RobotSession) -> Result<SessionMsg, WireError> {
         let internal = |d: String| WireError::new(ErrorKind::Internal, d, None);
         let robot = job.robot.clone();
-        let mut map = lock(&self.robots);
-        let existing = map.get(&robot).cloned();
-        self.may_install(job, existing.as_deref(), map.len())?;
-        let owner = match existing.as_ref().and_then(|r| r.owner.clone()) {
-            Some(o) => Some(o),
+        // Checked here, the Zenoh declarations made without the lock, checked again under it.
+        let checked_owner = {
+            let map = lock(&self.robots);
+            let existing = map.get(&robot);
+            self.may_install(job, existing.map(Arc::as_ref), map.len())?;
+            existing.and_then(|r| r.owner.clone())
+        };
+        let owner = match &checked_owner {
+            Some(o) => Some(o.clone()),
             None if job.query.is_some() => Some(Secret::generate().map_err(internal)?),
             None => None,
         };
@@ -732,6 +763,20 @@ impl Shared {
             worker: Mutex::new(worker),
             _token: token,
         });
+        let mut map = lock(&self.robots);
+        let existing = map.get(&robot).cloned();
+        let recheck = self.may_install(job, existing.as_deref(), map.len()).and_then(|()| {
+            if existing.as_ref().and_then(|r| r.owner.clone()) == checked_owner {
+                Ok(())
+            } else {
+                Err(WireError::new(ErrorKind::Busy, "the robot's session changed meanwhile: try again", None))
+            }
+        });
+        if let Err(e) = recheck {
+            drop(map);
+            new.stop();
+            return Err(e);
+        }
         let old = map.insert(robot.clone(), new);
         drop(map);
         if let Some(old) = old {
@@ -836,7 +881,7 @@ impl Service {
         opts.validate()?;
         let prefix = prefix.trim_end_matches('/').to_string();
         let (pool_tx, pool_rx) = if opts.controller_threads > 0 {
-            let (tx, rx) = sync_channel::<Arc<Core>>(opts.max_robots + 1);
+            let (tx, rx) = channel::<Arc<Core>>();
             (Some(tx), Some(Arc::new(Mutex::new(rx))))
         } else {
             (None, None)
@@ -859,9 +904,10 @@ impl Service {
         if let Some(rx) = pool_rx {
             for i in 0..shared.opts.controller_threads {
                 let (sh, rx) = (shared.clone(), rx.clone());
+                let again = sh.pool.clone().ok_or("the controller pool has no queue")?;
                 let t = std::thread::Builder::new()
                     .name(format!("pathvel-ctrl-{i}"))
-                    .spawn(move || pool_thread(sh, rx))
+                    .spawn(move || pool_thread(sh, rx, again))
                     .map_err(|e| format!("cannot start a controller thread: {e}"))?;
                 threads.push(t);
             }

@@ -326,28 +326,52 @@ pub fn parse_state(bytes: &[u8]) -> Result<StateMsg, WireError> {
     Err(WireError::new(ErrorKind::Malformed, strict.to_string(), seq))
 }
 
-/// A state's fields with numbers that may be absent (`null` stands for a non-finite token).
+/// What a non-finite number token is replaced by before the lenient parse: a string no state
+/// field holds (the session id is checked against it), so only a number's place accepts it.
+const NON_FINITE: &str = "\u{0}non-finite";
+
+/// A number, or the marker of a non-finite token in its place (never a sender's `null`).
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum Num {
+    Finite(f64),
+    Marker(String),
+}
+
+impl Num {
+    fn value(self) -> Option<f64> {
+        match self {
+            Self::Finite(x) => Some(x),
+            Self::Marker(m) if m == NON_FINITE => Some(f64::NAN),
+            Self::Marker(_) => None,
+        }
+    }
+}
+
+/// A state's fields with numbers that may be non-finite markers.
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct LenientState {
     seq: u64,
-    t: Option<f64>,
-    sigma: Option<f64>,
-    sigma_dot: Option<f64>,
-    q: Vec<Option<f64>>,
-    q_dot: Vec<Option<f64>>,
-    force: Vec<Option<f64>>,
+    t: Num,
+    sigma: Num,
+    sigma_dot: Num,
+    q: Vec<Num>,
+    q_dot: Vec<Num>,
+    force: Vec<Num>,
     #[serde(default)]
     session: Option<String>,
 }
 
-/// The state when the payload is well formed but for non-finite number tokens.
+/// The state when the payload is well formed but for non-finite number tokens (each becomes NaN:
+/// the session refuses the state whichever non-finite value it was).
 fn parse_non_finite(bytes: &[u8]) -> Option<StateMsg> {
     let text = std::str::from_utf8(bytes).ok()?;
-    let mut out = String::with_capacity(text.len());
-    let mut values: Vec<f64> = Vec::new(); // the non-finite tokens replaced by `null`
+    let mut out = String::with_capacity(text.len() + 16);
+    let mut replaced = false;
     let (mut in_string, mut escaped) = (false, false);
     let mut chars = text.char_indices().peekable();
+    let marker = serde_json::to_string(NON_FINITE).ok()?;
     while let Some((i, c)) = chars.next() {
         if in_string {
             out.push(c);
@@ -378,45 +402,36 @@ fn parse_non_finite(bytes: &[u8]) -> Option<StateMsg> {
             }
         }
         let token = &text[i..end];
-        let value = match token {
-            "NaN" | "-NaN" => Some(f64::NAN),
-            "Infinity" | "+Infinity" => Some(f64::INFINITY),
-            "-Infinity" => Some(f64::NEG_INFINITY),
+        let non_finite = match token {
+            "NaN" | "-NaN" | "Infinity" | "+Infinity" | "-Infinity" => true,
             _ if token.starts_with(|d: char| d.is_ascii_digit() || d == '-') => {
-                token.parse::<f64>().ok().filter(|x| x.is_infinite())
+                token.parse::<f64>().is_ok_and(|x| x.is_infinite())
             }
-            _ => None,
+            _ => false,
         };
-        match value {
-            Some(v) => {
-                values.push(v);
-                out.push_str("null");
-            }
-            None => out.push_str(token),
+        if non_finite {
+            replaced = true;
+            out.push_str(&marker);
+        } else {
+            out.push_str(token);
         }
     }
-    if values.is_empty() {
+    if !replaced {
         return None;
     }
     let l: LenientState = serde_json::from_str(&out).ok()?;
-    // Every `null` must be one of the substituted tokens (a `null` of the sender's is malformed);
-    // they become NaN (the session refuses the state whichever non-finite value it was).
-    let mut left = values.len();
-    let mut fill = |x: Option<f64>| {
-        x.or_else(|| {
-            left = left.checked_sub(1)?;
-            Some(f64::NAN)
-        })
-    };
-    let s = StateMsg {
+    if l.session.as_deref().is_some_and(|s| s.contains(NON_FINITE)) {
+        return None;
+    }
+    let all = |v: Vec<Num>| v.into_iter().map(Num::value).collect::<Option<Vec<f64>>>();
+    Some(StateMsg {
         seq: l.seq,
-        t: fill(l.t)?,
-        sigma: fill(l.sigma)?,
-        sigma_dot: fill(l.sigma_dot)?,
-        q: l.q.into_iter().map(&mut fill).collect::<Option<_>>()?,
-        q_dot: l.q_dot.into_iter().map(&mut fill).collect::<Option<_>>()?,
-        force: l.force.into_iter().map(&mut fill).collect::<Option<_>>()?,
+        t: l.t.value()?,
+        sigma: l.sigma.value()?,
+        sigma_dot: l.sigma_dot.value()?,
+        q: all(l.q)?,
+        q_dot: all(l.q_dot)?,
+        force: all(l.force)?,
         session: l.session,
-    };
-    (left == 0).then_some(s)
+    })
 }
