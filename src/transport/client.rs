@@ -428,8 +428,16 @@ impl RemoteController {
         let states = z
             .declare_publisher(format!("{base}/state"))
             .express(true)
+            .congestion_control(zenoh::qos::CongestionControl::Block)
             .wait()
             .map_err(|e| format!("zenoh publisher: {e}"))?;
+        // Through a router a new publisher learns its subscribers a moment later, and a state put
+        // before that is dropped at the source: wait (briefly) until the service's subscription
+        // is known, so the first state is not lost.
+        let start = Instant::now();
+        while !states.matching_status().wait().is_ok_and(|m| m.matching()) && start.elapsed() < wait_ready {
+            std::thread::sleep(Duration::from_millis(5));
+        }
         Ok(Self {
             z,
             states,

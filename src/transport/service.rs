@@ -265,9 +265,13 @@ impl Runner {
         session: Arc<Mutex<RobotSession>>,
     ) -> Result<Self, String> {
         // Declared publishers (the key is resolved once), express: a command is never held back
-        // to be batched with others; errors block rather than drop.
+        // to be batched with others; commands and errors block rather than drop when a queue
+        // is full (a lock-step client waits for every command; a router under load dropped one).
         let declare = |suffix: &str| z.declare_publisher(format!("{key}/{suffix}")).express(true);
-        let commands = declare("command").wait().map_err(|e| format!("zenoh publisher: {e}"))?;
+        let commands = declare("command")
+            .congestion_control(CongestionControl::Block)
+            .wait()
+            .map_err(|e| format!("zenoh publisher: {e}"))?;
         let errors = declare("error")
             .congestion_control(CongestionControl::Block)
             .wait()
