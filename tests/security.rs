@@ -415,7 +415,10 @@ fn robot_ids_beyond_the_cap_are_refused_and_idle_sessions_expire() {
     assert_eq!(service.status().expired, 0, "none expired yet: the test is too slow for its timeout");
     assert!(sessions <= 16 && sessions > 0, "{sessions}");
     assert!(got.keys().all(|k| k == "capacity" || k == "busy"), "{got:?}");
-    assert!(peak_threads.max(robot_threads()) <= 16, "robot threads: peak {peak_threads}, now {}", robot_threads());
+    // At most the cap, plus one being started per planner (refused at the final check).
+    let planners = ServiceOptions::default().planners;
+    assert!(robot_threads() <= 16, "robot threads now {}", robot_threads());
+    assert!(peak_threads <= 16 + planners, "robot threads: peak {peak_threads}");
     // Nobody sends states: every session expires, and their threads end.
     assert!(wait_until(Duration::from_secs(15), || service.robots().is_empty()), "{:?}", service.robots());
     let st = service.status();
@@ -468,7 +471,7 @@ fn mutual_tls_carries_the_run_and_refuses_foreign_certificates() {
     };
     let listen =
         Endpoints { tls: Some(tls(&ca, Some(&leaves[0]))), ..Endpoints::listen_on(&format!("tls/localhost:{port}")) };
-    let _service = Service::start(open(&listen).unwrap(), "pathvel").unwrap();
+    let service = Service::start(open(&listen).unwrap(), "pathvel").unwrap();
     let connect = |t: Tls| Endpoints { tls: Some(t), ..Endpoints::connect_to(&format!("tls/localhost:{port}")) };
     let o = SimClientOptions { endpoints: connect(tls(&ca, Some(&leaves[1]))), ..client_options("tls", port) };
     let report = sim_client_command(&o).unwrap();
@@ -481,6 +484,7 @@ fn mutual_tls_carries_the_run_and_refuses_foreign_certificates() {
         });
         assert!(!answered, "{foreign:?} got an answer");
     }
+    service.close();
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -514,13 +518,13 @@ fn deployment_run(permissive: bool) -> u64 {
         let all = r#"[{"rules": ["robots-publish", "everyone-asks", "everyone-subscribes", "service-output-delivered", "service-output-accepted"], "subjects": ["authenticated"]}]"#;
         set(&mut router, "access_control/policies", all.to_string());
     }
-    let _router = zenoh::open(router).wait().unwrap();
+    let router = zenoh::open(router).wait().unwrap();
     let via = |leaf: usize| Endpoints {
         mode: Some("client".into()),
         tls: Some(Tls { ca: ca.clone(), cert: Some(leaves[leaf].clone()), mtls: true }),
         ..Endpoints::connect_to(&format!("tls/localhost:{port}"))
     };
-    let _service = Service::start(open(&via(1)).unwrap(), "pathvel").unwrap();
+    let service = Service::start(open(&via(1)).unwrap(), "pathvel").unwrap();
     let intruder = open(&via(3)).unwrap();
     let forged = Arc::new(AtomicU64::new(0));
     let _spy = {
@@ -544,6 +548,12 @@ fn deployment_run(permissive: bool) -> u64 {
         assert_eq!(comparable(&report.summary), in_process(), "{:?}", report.link);
     }
     assert!(forged.load(Ordering::Relaxed) > 100, "the intruder saw {} states", forged.load(Ordering::Relaxed));
+    // Close in order, the edges first (Zenoh 1.10's TLS link can crash when links close while
+    // traffic races on them: see the README).
+    drop(_spy);
+    let _ = intruder.close().wait();
+    service.close();
+    let _ = router.close().wait();
     let _ = std::fs::remove_dir_all(&dir);
     report.link.forged
 }
