@@ -134,30 +134,37 @@ fn own_task(z: &zenoh::Session, robot: &str, task: &str) -> (Secret, String) {
     (Secret::parse(&s.secret.unwrap()).unwrap(), s.session)
 }
 
+#[path = "../tests/common/pki.rs"]
+mod pki;
+
 /// Test certificates (a CA; `localhost` leaves for the service and a robot) in a temporary folder.
 fn tls_files() -> (std::path::PathBuf, Vec<(std::path::PathBuf, std::path::PathBuf)>) {
-    use rcgen::{BasicConstraints, CertificateParams, DnType, IsCa, Issuer, KeyPair};
     let dir = std::env::temp_dir().join(format!("pathvel-bench-tls-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let ca_key = KeyPair::generate().unwrap();
-    let mut ca = CertificateParams::new(Vec::<String>::new()).unwrap();
-    ca.is_ca = IsCa::Ca(BasicConstraints::Unconstrained);
-    let ca_file = dir.join("ca.pem");
-    std::fs::write(&ca_file, ca.self_signed(&ca_key).unwrap().pem()).unwrap();
-    let issuer = Issuer::new(ca, ca_key);
-    let leaves = ["pathvel-service", "robot"]
-        .iter()
-        .map(|name| {
-            let key = KeyPair::generate().unwrap();
-            let mut p = CertificateParams::new(vec!["localhost".to_string()]).unwrap();
-            p.distinguished_name.push(DnType::CommonName, *name);
-            let (c, k) = (dir.join(format!("{name}.pem")), dir.join(format!("{name}.key")));
-            std::fs::write(&c, p.signed_by(&key, &issuer).unwrap().pem()).unwrap();
-            std::fs::write(&k, key.serialize_pem()).unwrap();
-            (c, k)
+    pki::pki(&dir, &["pathvel-service", "robot"])
+}
+
+/// `n` robots at 1 kHz at once on the service at `port` (tasks put through `client`), each on its
+/// own client session, 2000 cycles each: the round trips and how many states went unanswered.
+fn robots_at_once(client: &zenoh::Session, port: u16, n: usize, what: &str, root: &Path) {
+    for r in 1..=n {
+        put_task(client, &format!("r{r}"), &task_text(root));
+    }
+    let barrier = Arc::new(Barrier::new(n));
+    let handles: Vec<_> = (1..=n)
+        .map(|r| {
+            let z = open(&endpoints(port, false)).unwrap();
+            let b = barrier.clone();
+            std::thread::spawn(move || robot_loop(&z, &format!("r{r}"), 2000, &b, None, None).0)
         })
         .collect();
-    (ca_file, leaves)
+    let (mut all, mut lost) = (Vec::new(), 0);
+    for h in handles {
+        let v = h.join().unwrap();
+        lost += 2000 - v.len();
+        all.extend(v);
+    }
+    report(&format!("{n} {what}"), &mut all);
+    println!("{n} {what}: {lost} of {} states without a command within 50 ms", n * 2000);
 }
 
 /// A raw Zenoh echo probed beside the service: same payload, same QoS, same pacing.
@@ -261,56 +268,16 @@ fn main() {
         let (mut tls_rtt, _) = robot_loop(&tclient, "t0", cycles, &Barrier::new(1), None, Some(&secret));
         report("owned session (mutual tls), round trip", &mut tls_rtt);
     }
-    // 8 robots at once, each on its own client session (shared controller threads).
+    // 8 robots at once, each on its own client session: shared controller threads (the
+    // default), then a service with a thread per robot.
     let n = 8;
-    for r in 1..=n {
-        put_task(&client, &format!("r{r}"), &task_text(root));
-    }
-    let barrier = Arc::new(Barrier::new(n));
-    let handles: Vec<_> = (1..=n)
-        .map(|r| {
-            let z = open(&endpoints(port, false)).unwrap();
-            let b = barrier.clone();
-            std::thread::spawn(move || {
-                let (rtt, _) = robot_loop(&z, &format!("r{r}"), 2000, &b, None, None);
-                rtt
-            })
-        })
-        .collect();
-    let mut all = Vec::new();
-    let mut lost = 0;
-    for h in handles {
-        let v = h.join().unwrap();
-        lost += 2000 - v.len();
-        all.extend(v);
-    }
-    report(&format!("{n} robots at 1 kHz, round trip"), &mut all);
-    println!("{n} robots: {lost} of {} states without a command within 50 ms", n * 2000);
-    // The same on a service with a thread per robot.
+    robots_at_once(&client, port, n, "robots at 1 kHz, round trip", root);
     {
         let pport = free_port().unwrap();
         let opts = ServiceOptions { controller_threads: 0, ..ServiceOptions::default() };
         let _pooled = Service::start_with(open(&endpoints(pport, true)).unwrap(), "pathvel", opts).unwrap();
         let pclient = open(&endpoints(pport, false)).unwrap();
-        for r in 1..=n {
-            put_task(&pclient, &format!("r{r}"), &task_text(root));
-        }
-        let barrier = Arc::new(Barrier::new(n));
-        let handles: Vec<_> = (1..=n)
-            .map(|r| {
-                let z = open(&endpoints(pport, false)).unwrap();
-                let b = barrier.clone();
-                std::thread::spawn(move || robot_loop(&z, &format!("r{r}"), 2000, &b, None, None).0)
-            })
-            .collect();
-        let (mut all, mut lost) = (Vec::new(), 0);
-        for h in handles {
-            let v = h.join().unwrap();
-            lost += 2000 - v.len();
-            all.extend(v);
-        }
-        report(&format!("{n} robots, a controller thread each"), &mut all);
-        println!("{n} robots (a thread each): {lost} of {} states without a command within 50 ms", n * 2000);
+        robots_at_once(&pclient, pport, n, "robots, a controller thread each", root);
     }
 
     // Isolation: 2 robots at 1 kHz while another client opens a session, subscribes, sends a

@@ -5,6 +5,8 @@
 //! files; robot ids beyond the cap are refused with bounded threads, and idle sessions expire.
 
 mod common;
+#[path = "common/pki.rs"]
+mod pki;
 
 use pathvel::commands::client::{free_port, remote_task_text, sim_client_command, SimClientOptions};
 use pathvel::model::read_capped;
@@ -110,6 +112,22 @@ fn get_json<T: serde::de::DeserializeOwned>(z: &zenoh::Session, key: &str) -> Ve
 
 fn put_blocking(z: &zenoh::Session, key: &str, payload: Vec<u8>) {
     z.put(key, payload).congestion_control(CongestionControl::Block).wait().unwrap();
+}
+
+/// The messages of type `T` on `key`, as they arrive.
+fn receive<T: serde::de::DeserializeOwned + Send + 'static>(
+    z: &zenoh::Session,
+    key: &str,
+) -> (std::sync::mpsc::Receiver<T>, zenoh::pubsub::Subscriber<()>) {
+    let (tx, rx) = std::sync::mpsc::channel();
+    let sub = z
+        .declare_subscriber(key.to_string())
+        .callback(move |s| {
+            let _ = tx.send(serde_json::from_slice::<T>(&s.payload().to_bytes()).unwrap());
+        })
+        .wait()
+        .unwrap();
+    (rx, sub)
 }
 
 /// Counts the errors on `pathvel/*/error` (and `…/rejected`) by kind.
@@ -426,43 +444,14 @@ fn robot_ids_beyond_the_cap_are_refused_and_idle_sessions_expire() {
     assert!(wait_until(Duration::from_secs(5), || robot_threads() == 0), "{} robot threads left", robot_threads());
 }
 
-/// PEM files of a test PKI in `dir`: a CA, and per name a certificate (SAN `localhost`, common
-/// name = the name) with its key, signed by the CA. Made at test time: nothing secret committed.
-fn pki(dir: &std::path::Path, names: &[&str]) -> (std::path::PathBuf, Vec<(std::path::PathBuf, std::path::PathBuf)>) {
-    use rcgen::{BasicConstraints, CertificateParams, DnType, IsCa, Issuer, KeyPair};
-    std::fs::create_dir_all(dir).unwrap();
-    let ca_key = KeyPair::generate().unwrap();
-    let mut ca = CertificateParams::new(Vec::<String>::new()).unwrap();
-    ca.is_ca = IsCa::Ca(BasicConstraints::Unconstrained);
-    ca.distinguished_name.push(DnType::CommonName, "pathvel test CA");
-    let ca_cert = ca.self_signed(&ca_key).unwrap();
-    let ca_file = dir.join("ca.pem");
-    std::fs::write(&ca_file, ca_cert.pem()).unwrap();
-    let issuer = Issuer::new(ca, ca_key);
-    let leaves = names
-        .iter()
-        .map(|name| {
-            let key = KeyPair::generate().unwrap();
-            let mut p = CertificateParams::new(vec!["localhost".to_string()]).unwrap();
-            p.distinguished_name.push(DnType::CommonName, *name);
-            let cert = p.signed_by(&key, &issuer).unwrap();
-            let (c, k) = (dir.join(format!("{name}.pem")), dir.join(format!("{name}.key")));
-            std::fs::write(&c, cert.pem()).unwrap();
-            std::fs::write(&k, key.serialize_pem()).unwrap();
-            (c, k)
-        })
-        .collect();
-    (ca_file, leaves)
-}
-
 /// A TLS endpoint with mutual TLS: the lock-step run equals the in-process one; a peer whose
 /// certificate does not chain to the service's CA (or that has none) gets no session.
 #[test]
 fn mutual_tls_carries_the_run_and_refuses_foreign_certificates() {
     use pathvel::transport::service::Tls;
     let dir = std::env::temp_dir().join(format!("pathvel-tls-{}", std::process::id()));
-    let (ca, leaves) = pki(&dir.join("ours"), &["pathvel-service", "robot-a"]);
-    let (other_ca, other) = pki(&dir.join("theirs"), &["intruder"]);
+    let (ca, leaves) = pki::pki(&dir.join("ours"), &["pathvel-service", "robot-a"]);
+    let (other_ca, other) = pki::pki(&dir.join("theirs"), &["intruder"]);
     let port = free_port().unwrap();
     let tls = |ca: &std::path::PathBuf, cert: Option<&(std::path::PathBuf, std::path::PathBuf)>| Tls {
         ca: ca.clone(),
@@ -505,7 +494,7 @@ fn the_deployment_router_lets_only_the_service_publish_commands() {
 fn deployment_run(permissive: bool) -> u64 {
     use pathvel::transport::service::Tls;
     let dir = std::env::temp_dir().join(format!("pathvel-deploy-{}-{permissive}", std::process::id()));
-    let (ca, leaves) = pki(&dir, &["router", "pathvel-service", "robot-a", "robot-b"]);
+    let (ca, leaves) = pki::pki(&dir, &["router", "pathvel-service", "robot-a", "robot-b"]);
     let port = free_port().unwrap();
     let mut router = zenoh::Config::from_file(common::root().join("models/deploy/router.json5")).unwrap();
     let set = |c: &mut zenoh::Config, k: &str, v: String| c.insert_json5(k, &v).unwrap();
@@ -667,23 +656,9 @@ fn sessions_are_announced_with_the_robot_side_and_stale_states_are_refused() {
     let port = free_port().unwrap();
     let _service = Service::start(open(&Endpoints::listen_on(&endpoint(port))).unwrap(), "pathvel").unwrap();
     let z = client(port);
-    let (tx, rx) = std::sync::mpsc::channel();
-    let _s = z
-        .declare_subscriber("pathvel/an/session")
-        .callback(move |s| {
-            let _ = tx.send(serde_json::from_slice::<SessionMsg>(&s.payload().to_bytes()).unwrap());
-        })
-        .wait()
-        .unwrap();
+    let (rx, _s) = receive::<SessionMsg>(&z, "pathvel/an/session");
     let (errors, _e) = count_errors(&z, "error");
-    let (ctx, crx) = std::sync::mpsc::channel();
-    let _c = z
-        .declare_subscriber("pathvel/an/command")
-        .callback(move |s| {
-            let _ = ctx.send(serde_json::from_slice::<CommandMsg>(&s.payload().to_bytes()).unwrap());
-        })
-        .wait()
-        .unwrap();
+    let (crx, _c) = receive::<CommandMsg>(&z, "pathvel/an/command");
     std::thread::sleep(Duration::from_millis(300));
     let text = read_capped(&common::root().join(WALL), 1 << 20).unwrap();
     put_blocking(&z, "pathvel/an/task", remote_task_text(&text).unwrap().into_bytes());

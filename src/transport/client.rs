@@ -392,8 +392,9 @@ impl RemoteController {
                 let bytes = s.payload().to_bytes();
                 // Authentic, and of the session held (an old session's command, tagged with the
                 // same secret, is not this one's).
-                let msg = match serde_json::from_slice::<CommandMsg>(&bytes) {
-                    Ok(c) if authentic(&sec, &s, &bytes) && held(&sec).is_some_and(|(_, id)| id == c.session) => {
+                let tag = s.attachment().map(|a| a.to_bytes());
+                let msg = match (serde_json::from_slice::<CommandMsg>(&bytes), held(&sec)) {
+                    (Ok(c), Some((secret, id))) if id == c.session && secret.verify(&bytes, tag.as_deref()) => {
                         Incoming::Command(c)
                     }
                     _ => Incoming::Forged,

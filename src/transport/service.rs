@@ -15,7 +15,7 @@
 
 use super::auth::Secret;
 use super::session::{RobotSession, StateGate};
-use super::wire::{parse_state, ErrorKind, ServiceStatusMsg, SessionMsg, StateMsg, WireError, MAX_PAYLOAD};
+use super::wire::{parse_state, seq_of, ErrorKind, ServiceStatusMsg, SessionMsg, StateMsg, WireError, MAX_PAYLOAD};
 use crate::model::ModelStore;
 use std::collections::{BTreeMap, HashMap};
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -464,14 +464,6 @@ pub fn valid_robot_id(id: &str) -> bool {
     !id.is_empty()
         && id.len() <= MAX_ROBOT_ID
         && id.bytes().all(|b| b.is_ascii_alphanumeric() || matches!(b, b'_' | b'-' | b'.'))
-}
-
-/// The first `"seq": N` of a payload that could not be read as a state (for the error's `seq`).
-fn seq_of(bytes: &[u8]) -> Option<u64> {
-    if bytes.len() > MAX_PAYLOAD {
-        return None;
-    }
-    serde_json::from_slice::<serde_json::Value>(bytes).ok().and_then(|v| v.get("seq")?.as_u64())
 }
 
 impl Shared {

@@ -322,8 +322,16 @@ pub fn parse_state(bytes: &[u8]) -> Result<StateMsg, WireError> {
         return Ok(s);
     }
     // Recover the sequence number for the reply when the rest is wrong.
-    let seq = serde_json::from_slice::<serde_json::Value>(bytes).ok().and_then(|v| v.get("seq")?.as_u64());
-    Err(WireError::new(ErrorKind::Malformed, strict.to_string(), seq))
+    Err(WireError::new(ErrorKind::Malformed, strict.to_string(), seq_of(bytes)))
+}
+
+/// The `"seq"` of a payload that is JSON but not a valid state (for an error's `seq`); `None`
+/// beyond [`MAX_PAYLOAD`] (never parsed).
+pub fn seq_of(bytes: &[u8]) -> Option<u64> {
+    if bytes.len() > MAX_PAYLOAD {
+        return None;
+    }
+    serde_json::from_slice::<serde_json::Value>(bytes).ok().and_then(|v| v.get("seq")?.as_u64())
 }
 
 /// What a non-finite number token is replaced by before the lenient parse: a string no state
