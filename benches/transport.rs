@@ -88,6 +88,7 @@ fn robot_loop(
             q_dot: vec![0.0, 0.0],
             force: vec![0.0, 0.0],
             session: secret.map(|(_, id)| id.clone()),
+            sigma_ddot_applied: None,
         };
         let sent = Instant::now();
         let payload = serde_json::to_string(&msg).unwrap();
@@ -225,6 +226,7 @@ fn main() {
         q_dot: vec![0.0, 0.0],
         force: vec![0.0, 0.0],
         session: None,
+        sigma_ddot_applied: None,
     })
     .unwrap();
     let ping = client.declare_publisher("bench/ping").express(true).wait().unwrap();

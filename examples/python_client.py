@@ -96,6 +96,7 @@ def main():
                 time.sleep(0.05)
 
         sigma, sigma_dot, dt, seq = 0.0, 0.0, 1e-3, 0
+        applied = None  # the sigma_ddot this side applied in the last cycle (reported back)
         t0 = time.perf_counter()
         statuses = {}
         while True:
@@ -104,6 +105,8 @@ def main():
             qd = joint_speeds(q, 0.0, sigma_dot)
             state = {"seq": seq, "t": seq * dt, "sigma": sigma, "sigma_dot": sigma_dot,
                      "q": list(q), "q_dot": list(qd), "force": [0.0, 0.0], "session": session_id}
+            if applied is not None:
+                state["sigma_ddot_applied"] = applied
             payload = json.dumps(state).encode()
             session.put(f"{base}/state", payload, attachment=tag(secret, payload))
             while True:
@@ -114,7 +117,7 @@ def main():
                 if msg["seq"] == seq and msg.get("session") == session_id:
                     break
             statuses[msg["status"]] = statuses.get(msg["status"], 0) + 1
-            a = msg["sigma_ddot"]
+            a = applied = msg["sigma_ddot"]
             v1 = max(0.0, sigma_dot + a * dt)
             sigma, sigma_dot = sigma + 0.5 * (sigma_dot + v1) * dt, v1
             if sigma >= LENGTH - 1e-4 or (msg["status"] == "finished"):

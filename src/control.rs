@@ -388,6 +388,20 @@ pub trait PathController: Send {
     fn plan_t0(&self) -> Option<f64> {
         None
     }
+    /// The plan at the controller's own stages: σ̈ per stage and the stages' lengths \[s\],
+    /// from [`PathController::plan_t0`] on (predictive controllers whose first stages are finer
+    /// than [`PathController::plan`]'s uniform steps; empty otherwise).
+    fn stage_plan(&self) -> (&[f64], &[f64]) {
+        (&[], &[])
+    }
+    /// What the robot applied since the last `step`, as its next state reports it:
+    /// `last` — the σ̈ \[m/s²\] of the cycle that ended at the new state (its own bridging or
+    /// braking when the command came late; `None`: not reported); `missed` — states in between
+    /// never reached the controller, so what was applied over the whole interval is not known.
+    /// Called before the next `step` only when either is the case (no call: the last command
+    /// was applied). A controller that remembers its command — the MPC's model correction and
+    /// its input-rate state — takes it; the default ignores it. Allocation-free.
+    fn applied(&mut self, _last: Option<f64>, _missed: bool) {}
     /// The controller's estimate of the robot's deviation from the model after the last step,
     /// if it makes one.
     fn model_estimate(&self) -> Option<ModelEstimate<'_>> {

@@ -79,6 +79,8 @@ fn forged_command(st: &StateMsg) -> CommandMsg {
         plan_dt: 0.01,
         plan_t0: st.t,
         plan_projected: false,
+        stage_plan: Vec::new(),
+        stage_s: Vec::new(),
         bounds: [None, None],
         status: "ok".into(),
         predicted_inadmissible: 0,
@@ -96,6 +98,7 @@ fn state(seq: u64, t: f64) -> StateMsg {
         q_dot: vec![0.0; 2],
         force: vec![0.0; 2],
         session: None,
+        sigma_ddot_applied: None,
     }
 }
 

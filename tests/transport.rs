@@ -29,6 +29,7 @@ fn state(seq: u64, t: f64, n: usize, f: usize) -> StateMsg {
         q_dot: vec![0.0; n],
         force: vec![0.0; f],
         session: None,
+        sigma_ddot_applied: None,
     }
 }
 
@@ -49,6 +50,14 @@ fn every_bad_state_gets_its_kind() {
         assert_eq!(s.seq, 5);
         assert!(!(s.t.is_finite() && s.q[0].is_finite()), "{t} {q0}: {s:?}");
     }
+    let applied = |a: &str| {
+        format!(
+            r#"{{"seq": 5, "t": 0.1, "sigma": 0, "sigma_dot": 0, "q": [0, 0], "q_dot": [0, 0], "force": [0, 0], "sigma_ddot_applied": {a}}}"#
+        )
+    };
+    assert_eq!(parse_state(applied("-0.5").as_bytes()).unwrap().sigma_ddot_applied, Some(-0.5));
+    assert!(parse_state(applied("NaN").as_bytes()).unwrap().sigma_ddot_applied.is_some_and(f64::is_nan));
+    assert_eq!(parse_state(applied("\"NaN\"").as_bytes()).unwrap_err().kind, ErrorKind::Malformed);
     // Strings and the sender's own nulls are not numbers: malformed, whatever they spell.
     for (t, q0) in [("\"NaN\"", "0"), ("null", "0"), ("NaN", "null"), ("\"Infinity\"", "NaN"), ("NaNa", "0")] {
         let e = parse_state(state_with(t, q0).as_bytes()).unwrap_err();
@@ -78,6 +87,7 @@ fn every_bad_state_gets_its_kind() {
         (StateMsg { sigma_dot: -0.1, ..state(2, 0.001, n, f) }, ErrorKind::NegativeSpeed),
         (StateMsg { sigma: 5.0, ..state(2, 0.001, n, f) }, ErrorKind::OutOfRange),
         (StateMsg { q_dot: vec![f64::INFINITY, 0.0], ..state(2, 0.001, n, f) }, ErrorKind::NotFinite),
+        (StateMsg { sigma_ddot_applied: Some(f64::NAN), ..state(2, 0.001, n, f) }, ErrorKind::NotFinite),
         (state(1, 0.001, n, f), ErrorKind::NotIncreasing),
         (state(2, 0.0, n, f), ErrorKind::NotIncreasing),
     ];
@@ -100,13 +110,18 @@ fn every_bad_state_gets_its_kind() {
     let cmd = cmd.unwrap();
     assert!(err.is_none() && cmd.status != "fallback");
     assert_eq!((cmd.plan_t0, cmd.plan_projected, cmd.plan[0]), (0.002, false, cmd.sigma_ddot), "{cmd:?}");
+    // The plan at the MPC's own stages: the first is one control period, the stages sum to the
+    // horizon, `stage_plan[0]` is the command.
+    assert_eq!(cmd.stage_plan.len(), cmd.stage_s.len());
+    assert_eq!((cmd.stage_plan[0], cmd.stage_s[0]), (cmd.sigma_ddot, 0.001), "{cmd:?}");
+    assert!(cmd.stage_s.windows(2).all(|w| w[0] <= w[1]) && cmd.stage_s.iter().sum::<f64>() > 0.1, "{cmd:?}");
     // The path end: `finished`, σ̈ = 0 (σ at σ_f).
     let end = task("models/tasks/wall_2link.toml").path.range().1;
     let (cmd, err) = s.handle(&StateMsg { sigma: end, sigma_dot: 0.3, ..state(10, 0.003, n, f) });
     let cmd = cmd.unwrap();
     assert!(err.is_none() && cmd.status == "finished" && cmd.sigma_ddot == 0.0, "{cmd:?}");
     let st = s.status();
-    assert_eq!((st.states, st.errors), (11, 8));
+    assert_eq!((st.states, st.errors), (12, 9));
     assert!(
         RobotSession::from_toml("x", "name = 1", &ModelStore::Builtin).is_err_and(|e| e.kind == ErrorKind::InvalidTask)
     );
@@ -249,7 +264,8 @@ fn realtime_client_stops_safely_and_resumes_after_a_service_restart() {
         (o.start_s, o.stopped_s.unwrap_or_else(|| panic!("stood still: {l:?}")), o.end_s.unwrap());
     assert!(start < stopped && stopped < end, "{o:?}");
     assert!(l.task_puts >= 2 && l.errors.contains_key("unknown_robot"), "{l:?}");
-    assert!(l.on_time > l.states / 2 && l.braked > 100, "{l:?}");
+    // Outside the outage most commands are on time (a loaded machine bridges many cycles).
+    assert!(2 * l.on_time > l.states - l.braked && l.braked > 100, "{l:?}");
     eprintln!("real-time run with a 1.3 s outage: {l:?}");
     // Braking cycles do not wait for the silent service: the loop keeps the clock (it waited
     // 0.9 ms every braking cycle and overran ~1700 times per run).
@@ -308,4 +324,181 @@ fn lockstep_on_the_vertical_floor_task_equals_in_process() {
     assert_eq!(r.max_torque_violation_nm, local.max_torque_violation_nm);
     assert_eq!(r.contact_force_mean_n, local.contact_force_mean_n);
     assert_eq!(r.max_path_error_mm, local.max_path_error_mm);
+}
+
+/// The robot side of a lossy link, as the README's bridging rule tells a client to be: the states
+/// the link loses never reach the service (network loss, or a newer state replacing them in the
+/// keep-latest slot); for them the robot bridges with the last command's `stage_plan` projected
+/// onto its own bounds, and every state reports the σ̈ applied in the cycle before it. During an
+/// outage the robot brakes and the service restarts (a new session).
+struct LossyLink {
+    task: Task,
+    session: RobotSession,
+    guard: pathvel::transport::client::Guard,
+    held: Option<pathvel::transport::wire::CommandMsg>,
+    seq: u64,
+    rng: u64,
+    loss: f64,
+    outage: Option<(f64, f64)>,
+    restarted: bool,
+    applied: Option<f64>,
+    report: bool,
+    lost: usize,
+}
+
+impl LossyLink {
+    fn new(rel: &str, loss: f64, seed: u64, outage: Option<(f64, f64)>, report: bool) -> Self {
+        let task = task(rel);
+        let plan = pathvel::setup::plan_for(&task).unwrap();
+        let (impedance, _) = pathvel::setup::impedance_for(&task).unwrap();
+        let guard = pathvel::transport::client::Guard::new(
+            Box::new(impedance),
+            &task.limits.torque,
+            pathvel::setup::brake_for(&plan),
+            task.period(),
+        );
+        let session = RobotSession::new("lossy", task.clone()).unwrap();
+        let rng = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+        Self {
+            task,
+            session,
+            guard,
+            held: None,
+            seq: 0,
+            rng,
+            loss,
+            outage,
+            restarted: false,
+            applied: None,
+            report,
+            lost: 0,
+        }
+    }
+
+    fn lose(&mut self) -> bool {
+        // xorshift64*
+        self.rng ^= self.rng >> 12;
+        self.rng ^= self.rng << 25;
+        self.rng ^= self.rng >> 27;
+        (self.rng.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64 <= self.loss
+    }
+
+    /// The held command's stage plan at `t` (the README's bridging rule).
+    fn bridge(&self, t: f64) -> Option<f64> {
+        let c = self.held.as_ref()?;
+        let mut end = c.plan_t0;
+        for (u, h) in c.stage_plan.iter().zip(&c.stage_s) {
+            end += h;
+            if t < end - 1e-9 {
+                return Some(*u);
+            }
+        }
+        None
+    }
+}
+
+impl pathvel::control::PathController for LossyLink {
+    fn name(&self) -> &str {
+        "lossy"
+    }
+
+    fn step(&mut self, t: f64, m: &pathvel::control::Measured, out: &mut pathvel::control::Command) {
+        use pathvel::control::{Bounds, Command, CycleStatus};
+        self.seq += 1;
+        let down = self.outage.is_some_and(|(a, b)| t >= a && t < b);
+        if !down && self.outage.is_some_and(|(_, b)| t >= b) && !self.restarted {
+            self.session = RobotSession::new("lossy", self.task.clone()).unwrap();
+            self.held = None;
+            self.restarted = true;
+        }
+        let reached = !down && !self.lose();
+        let command = if reached {
+            let st = StateMsg {
+                seq: self.seq,
+                t,
+                sigma: m.sigma,
+                sigma_dot: m.sigma_d,
+                q: m.q.to_vec(),
+                q_dot: m.qd.to_vec(),
+                force: m.force.as_slice().to_vec(),
+                session: None,
+                sigma_ddot_applied: self.applied.filter(|_| self.report),
+            };
+            let (cmd, err) = self.session.handle(&st);
+            assert!(err.is_none(), "{err:?}");
+            cmd
+        } else {
+            self.lost += usize::from(!down);
+            None
+        };
+        *out = match command {
+            Some(c) => {
+                let finished = c.status == "finished";
+                let bounds = Bounds {
+                    lo: c.bounds[0].unwrap_or(f64::NEG_INFINITY),
+                    hi: c.bounds[1].unwrap_or(f64::INFINITY),
+                    admissible: c.status != "inadmissible",
+                };
+                let cmd =
+                    Command { sigma_dd: c.sigma_ddot, nominal: c.sigma_ddot, bounds, finished, ..Command::default() };
+                self.held = Some(c);
+                cmd
+            }
+            None => {
+                let (a, bounds) = match self.bridge(t).filter(|_| !down) {
+                    Some(u) => {
+                        let (a, b, _) = self.guard.project(m, u);
+                        (a, b)
+                    }
+                    None => self.guard.stop(m),
+                };
+                Command { sigma_dd: a, nominal: a, bounds, status: CycleStatus::Fallback, ..Command::default() }
+            }
+        };
+        if out.finished {
+            out.finish();
+        }
+        self.applied = Some(out.sigma_dd);
+    }
+}
+
+/// A lossy link does not cost the limits: with 40 % of the states lost (and a service restart
+/// mid-path), whether the robot reports `sigma_ddot_applied` or not, the MPC still stops at the
+/// path end within the true robot's torque limits, and without a restart it stays as fast as
+/// over a perfect link. (Before the service took lost states into account, a robot that did not
+/// report ran the reference into the path end at 0.08 m/s with 40 % loss: 87 N m over the limit
+/// on the last cycle — the model correction read the bridged cycles as a disturbance.)
+#[test]
+fn a_lossy_link_keeps_the_torque_limits_and_the_speed() {
+    use pathvel::sim::closed_loop::{self, SimulatedClock};
+    let rel = "models/tasks/wall_2link.toml";
+    let t = task(rel);
+    let plan = pathvel::setup::plan_for(&t).unwrap();
+    let oracle = pathvel::setup::oracle_for(&t).unwrap();
+    let run = |loss: f64, seed: u64, outage: Option<(f64, f64)>, report: bool| {
+        let mut link = LossyLink::new(rel, loss, seed, outage, report);
+        let (impedance, q0) = pathvel::setup::impedance_for(&t).unwrap();
+        let mut robot = pathvel::setup::robot_side(&t, &impedance, Box::new(impedance.clone()));
+        let mut plant = pathvel::setup::plant_for(&t, &q0);
+        let settings = pathvel::setup::loop_settings(&t);
+        let log = closed_loop::run(&mut link, &mut plant, &mut robot, &settings, &mut SimulatedClock, None);
+        let s = pathvel::setup::summary(&t, ControllerKind::Mpc, &plan, Some(&oracle), &log);
+        (s, link.lost, link.seq)
+    };
+    let (perfect, _, _) = run(0.0, 0, None, true);
+    assert!(perfect.finished && perfect.max_torque_violation_nm <= 1e-6, "{perfect:?}");
+    let mut gaps = Vec::new();
+    for seed in 1..=3 {
+        for report in [false, true] {
+            let (s, lost, states) = run(0.4, seed, None, report);
+            assert!((lost as f64) > 0.3 * states as f64, "{lost} of {states} lost");
+            assert!(s.finished && s.max_torque_violation_nm <= 1e-6, "seed {seed}, report {report}: {s:?}");
+            gaps.push(s.optimality_gap.unwrap());
+            let (r, _, _) = run(0.4, seed, Some((0.6 + 0.05 * seed as f64, 2.3)), report);
+            assert!(r.finished && r.max_torque_violation_nm <= 1e-6, "restart, seed {seed}, report {report}: {r:?}");
+        }
+    }
+    let perfect_gap = perfect.optimality_gap.unwrap();
+    eprintln!("optimality gap: perfect link {perfect_gap:.4}, 40 % lost (unreported, reported) {gaps:.4?}");
+    assert!(gaps.iter().all(|g| (g - perfect_gap).abs() < 0.01), "{gaps:?} vs {perfect_gap}");
 }

@@ -6,7 +6,8 @@
 //! inertias `κ` × the model's (one scale, shared by all bodies), a per-joint torque `w` and a
 //! per-joint viscous friction `B = diag(b_i)` the model lacks. Each control period gives one
 //! equation per joint from the applied torque `τ` (the law's, at the previous measured state,
-//! saturated as the drives saturate it) and the measured mean acceleration
+//! under the σ̈ the robot applied, saturated as the drives saturate it; none when it is not known:
+//! [`Estimator::forget_torque`]) and the measured mean acceleration
 //! `a = (q̇_k − q̇_{k−1})/Δt`:
 //!
 //! ```text
@@ -166,6 +167,12 @@ impl Estimator {
     pub fn record_torque(&mut self, tau: &[f64]) {
         self.prev_tau.as_mut_slice().copy_from_slice(tau);
         self.have_torque = true;
+    }
+
+    /// The torque since the last state is not known (states were missed): the next
+    /// [`Estimator::update`] takes its state without a regression sample.
+    pub fn forget_torque(&mut self) {
+        self.have_torque = false;
     }
 
     fn solve(&mut self) {

@@ -385,6 +385,11 @@ pub struct Mpc {
     cap: Vec<f64>,
     tight: Vec<(f64, usize, f64)>,
     tau_rec: Vec<f64>,
+    /// The law's affine form `τ = β₁ σ̈ + β₂` behind `tau_rec` (for [`PathController::applied`]).
+    rec_beta1: Vec<f64>,
+    rec_beta2: Vec<f64>,
+    /// `tau_rec` was recorded this cycle.
+    have_record: bool,
     u_scale: f64,
     end: f64,
     brake: f64,
@@ -498,6 +503,9 @@ impl Mpc {
             cap: vec![0.0; k + 1],
             tight: Vec::with_capacity(2 * n),
             tau_rec: vec![0.0; n],
+            rec_beta1: vec![0.0; n],
+            rec_beta2: vec![0.0; n],
+            have_record: false,
             report: MpcReport::default(),
         })
     }
@@ -855,8 +863,11 @@ impl Mpc {
         };
         for i in 0..n {
             self.tau_rec[i] = (b1[i] * u + b2[i]).clamp(-self.tau_max[i], self.tau_max[i]);
+            self.rec_beta1[i] = b1[i];
+            self.rec_beta2[i] = b2[i];
         }
-        if self.tau_rec.iter().all(|x| x.is_finite()) {
+        self.have_record = self.tau_rec.iter().all(|x| x.is_finite());
+        if self.have_record {
             self.estimator.record_torque(&self.tau_rec);
         }
     }
@@ -865,6 +876,7 @@ impl Mpc {
     fn cycle(&mut self, t: f64, m: &Measured, out: &mut Command, start: Instant) {
         let budget = self.settings.time_budget_us.map(|us| Duration::from_secs_f64(us * 1e-6));
         self.report = MpcReport::default();
+        self.have_record = false;
         let nominal = self.nominal.accel(m.sigma, m.sigma_d, self.steps[0]);
         if !self.input_ok(m) {
             let (u, fb) = self.fallback(t, m, None);
@@ -1099,6 +1111,32 @@ impl PathController for Mpc {
 
     fn plan_t0(&self) -> Option<f64> {
         Some(self.plan_t)
+    }
+
+    fn stage_plan(&self) -> (&[f64], &[f64]) {
+        (&self.plan, &self.steps)
+    }
+
+    fn applied(&mut self, last: Option<f64>, missed: bool) {
+        let last = last.filter(|a| a.is_finite());
+        if let Some(a) = last {
+            self.u_applied = a;
+        }
+        if missed {
+            // The torques over the gap are not known: no regression across it (a sample from
+            // the last command's torque alone reads the robot's bridging as a disturbance).
+            self.estimator.forget_torque();
+            return;
+        }
+        let Some(a) = last else { return };
+        // The torque the drives applied: the law's affine form at the last measured state under
+        // the applied σ̈ (saturated as the drives saturate it).
+        for i in 0..self.rec_beta1.len() {
+            self.tau_rec[i] = (self.rec_beta1[i] * a + self.rec_beta2[i]).clamp(-self.tau_max[i], self.tau_max[i]);
+        }
+        if self.have_record && self.tau_rec.iter().all(|x| x.is_finite()) {
+            self.estimator.record_torque(&self.tau_rec);
+        }
     }
 
     fn model_estimate(&self) -> Option<ModelEstimate<'_>> {

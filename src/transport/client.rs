@@ -15,7 +15,7 @@
 //!   returns (a restart answers `unknown_robot`), the task is put again and the run resumes.
 
 use super::auth::{Secret, HEX_LEN};
-use super::wire::{CommandMsg, ErrorMsg, SessionMsg, StateMsg};
+use super::wire::{CommandMsg, ErrorMsg, SessionMsg, StateMsg, MAX_PAYLOAD};
 use crate::control::{
     bounds_at, inadmissible_command, AffineLaw, Bounds, Command, CycleStatus, Fallback, InadmissiblePolicy, Measured,
     PathController, PathEnd,
@@ -284,13 +284,30 @@ struct HeldPlan {
     t: f64,
     dt: f64,
     values: Vec<f64>,
+    /// The plan at the controller's own stages (used when present) and their lengths \[s\].
+    stages: Vec<f64>,
+    stage_s: Vec<f64>,
     /// When it arrived (a late command's plan is as fresh as its arrival).
     received: Option<Instant>,
 }
 
 impl HeldPlan {
     fn at(&self, t: f64) -> Option<f64> {
-        if self.values.is_empty() || self.dt <= 0.0 || t < self.t {
+        if t < self.t {
+            return None;
+        }
+        if !self.stages.is_empty() {
+            // The stage containing `t` (its start at or before `t`, to 1 ns).
+            let mut end = self.t;
+            for (u, h) in self.stages.iter().zip(&self.stage_s) {
+                end += h;
+                if t < end - 1e-9 {
+                    return Some(*u);
+                }
+            }
+            return None;
+        }
+        if self.values.is_empty() || self.dt <= 0.0 {
             return None;
         }
         let i = ((t - self.t) / self.dt + 1e-9).floor() as usize;
@@ -393,8 +410,10 @@ impl RemoteController {
                 // Authentic, and of the session held (an old session's command, tagged with the
                 // same secret, is not this one's).
                 let tag = s.attachment().map(|a| a.to_bytes());
-                let msg = match (serde_json::from_slice::<CommandMsg>(&bytes), held(&sec)) {
-                    (Ok(c), Some((secret, id))) if id == c.session && secret.verify(&bytes, tag.as_deref()) => {
+                let parsed =
+                    if bytes.len() <= MAX_PAYLOAD { serde_json::from_slice::<CommandMsg>(&bytes).ok() } else { None };
+                let msg = match (parsed, held(&sec)) {
+                    (Some(c), Some((secret, id))) if id == c.session && secret.verify(&bytes, tag.as_deref()) => {
                         Incoming::Command(c)
                     }
                     _ => Incoming::Forged,
@@ -465,6 +484,7 @@ impl RemoteController {
                 q_dot: Vec::new(),
                 force: Vec::with_capacity(3),
                 session: None,
+                sigma_ddot_applied: None,
             },
             buf: Vec::with_capacity(1024),
             last_put: Instant::now(),
@@ -516,6 +536,16 @@ impl RemoteController {
             self.plan.received = Some(Instant::now());
             self.plan.values.clear();
             self.plan.values.extend_from_slice(&c.plan);
+            self.plan.stages.clear();
+            self.plan.stage_s.clear();
+            // Stages only when they are consistent (finite, positive lengths, one per value).
+            let ok = c.stage_plan.len() == c.stage_s.len()
+                && c.stage_s.iter().all(|h| h.is_finite() && *h > 0.0)
+                && c.stage_plan.iter().all(|u| u.is_finite());
+            if ok {
+                self.plan.stages.extend_from_slice(&c.stage_plan);
+                self.plan.stage_s.extend_from_slice(&c.stage_s);
+            }
         }
     }
 
@@ -562,6 +592,9 @@ impl PathController for RemoteController {
         }
         self.exchange(t, m, out, sent);
         self.path_end.record(out.sigma_dd);
+        // The next state reports what this cycle applied (the service's command or this side's
+        // bridging or braking).
+        self.msg.sigma_ddot_applied = Some(out.sigma_dd).filter(|a| a.is_finite());
         out.solve_us = sent.elapsed().as_secs_f64() * 1e6;
     }
 
@@ -687,7 +720,7 @@ mod tests {
 
     #[test]
     fn held_plan_indexes_by_stage() {
-        let p = HeldPlan { seq: 3, t: 1.0, dt: 0.01, values: vec![1.0, 2.0, 3.0], received: None };
+        let p = HeldPlan { seq: 3, t: 1.0, dt: 0.01, values: vec![1.0, 2.0, 3.0], ..HeldPlan::default() };
         assert_eq!(p.at(0.99), None);
         assert_eq!(p.at(1.0), Some(1.0));
         assert_eq!(p.at(1.0099), Some(1.0));
@@ -695,6 +728,26 @@ mod tests {
         assert_eq!(p.at(1.025), Some(3.0));
         assert_eq!(p.at(1.03), None);
         assert_eq!(HeldPlan::default().at(1.0), None);
+    }
+
+    #[test]
+    fn held_plan_prefers_the_controllers_own_stages() {
+        // Stages of 1, 2 and 4 ms from t = 3.3 s (times that are not exact in binary).
+        let p = HeldPlan {
+            t: 3.3,
+            dt: 0.01,
+            values: vec![1.0; 3],
+            stages: vec![-1.0, -2.0, -3.0],
+            stage_s: vec![0.001, 0.002, 0.004],
+            ..HeldPlan::default()
+        };
+        assert_eq!(p.at(3.299), None);
+        assert_eq!(p.at(3.3), Some(-1.0));
+        assert_eq!(p.at(3.301), Some(-2.0), "the next control cycle is the second stage");
+        assert_eq!(p.at(3.302), Some(-2.0));
+        assert_eq!(p.at(3.303), Some(-3.0));
+        assert_eq!(p.at(3.3069), Some(-3.0));
+        assert_eq!(p.at(3.307), None, "past the stages: no bridging from the coarse plan");
     }
 
     #[test]

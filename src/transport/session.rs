@@ -39,6 +39,8 @@ pub struct RobotSession {
     pub session_id: String,
     /// What the robot side runs.
     pub robot_side: RobotSideMsg,
+    /// The sequence number of the last state the controller stepped on.
+    stepped: Option<u64>,
 }
 
 /// The checks every state passes before a controller sees it: dimensions, finiteness, σ̇ ≥ 0,
@@ -76,8 +78,13 @@ impl StateGate {
             };
             return err(ErrorKind::Dimension, format!("force needs {want} entries, got {}", s.force.len()));
         }
-        let finite =
-            [s.t, s.sigma, s.sigma_dot].iter().chain(&s.q).chain(&s.q_dot).chain(&s.force).all(|x| x.is_finite());
+        let finite = [s.t, s.sigma, s.sigma_dot]
+            .iter()
+            .chain(&s.q)
+            .chain(&s.q_dot)
+            .chain(&s.force)
+            .chain(&s.sigma_ddot_applied)
+            .all(|x| x.is_finite());
         if !finite {
             return err(ErrorKind::NotFinite, "NaN or infinity in the state".into());
         }
@@ -195,6 +202,7 @@ impl RobotSession {
             fallbacks: 0,
             session_id: String::new(),
             robot_side,
+            stepped: None,
         })
     }
 
@@ -235,6 +243,7 @@ impl RobotSession {
         self.next = (self.next + 1) % HISTORY;
         self.filled = (self.filled + 1).min(HISTORY);
         let (plan, dt) = self.controller.plan();
+        let (stages, stage_s) = self.controller.stage_plan();
         let plan_t0 =
             self.controller.plan_t0().filter(|x| x.is_finite()).unwrap_or(if s.t.is_finite() { s.t } else { 0.0 });
         let fin = |x: f64| if x.is_finite() { Some(x) } else { None };
@@ -247,6 +256,8 @@ impl RobotSession {
             plan_dt: dt,
             plan_t0,
             plan_projected: false,
+            stage_plan: stages.to_vec(),
+            stage_s: stage_s.to_vec(),
             bounds: [fin(self.cmd.bounds.lo), fin(self.cmd.bounds.hi)],
             status: self.cmd.status.as_str().into(),
             predicted_inadmissible: self.cmd.predicted_inadmissible,
@@ -275,6 +286,7 @@ impl RobotSession {
     /// reference has reached the path end (σ at σ_f, or at rest within the end tolerance after a
     /// stopping command), the controller's command otherwise.
     pub fn step(&mut self, s: &StateMsg) -> CommandMsg {
+        self.take_applied(s);
         let m = self.measured(s);
         if self.path_end.reached(&m) {
             self.cmd.finish();
@@ -290,11 +302,26 @@ impl RobotSession {
         self.command(s)
     }
 
+    /// Tells the controller what the robot applied since the last state this session stepped
+    /// on: the σ̈ the state reports, and whether states in between were missed (refused, or
+    /// never handed over by the keep-latest slot).
+    fn take_applied(&mut self, s: &StateMsg) {
+        if let Some(prev) = self.stepped {
+            let missed = s.seq != prev.wrapping_add(1);
+            let last = s.sigma_ddot_applied.filter(|a| a.is_finite());
+            if missed || last.is_some() {
+                self.controller.applied(last, missed);
+            }
+        }
+        self.stepped = Some(s.seq);
+    }
+
     /// The decelerating command for a numerically invalid state of a running robot (one that
     /// [`StateGate::wants_fallback`]): the MPC's own chain (its shifted plan, else braking), or
     /// braking.
     pub fn fallback(&mut self, s: &StateMsg) -> CommandMsg {
         if self.kind == ControllerKind::Mpc && self.gate.force_ok(&s.force) {
+            self.take_applied(s);
             let m = self.measured(s);
             let t = if s.t.is_finite() { s.t } else { 0.0 };
             self.controller.step(t, &m, &mut self.cmd);

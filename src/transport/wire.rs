@@ -40,6 +40,12 @@ pub struct StateMsg {
     /// `stale_session`, never answered by the new session's command.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub session: Option<String>,
+    /// The σ̈ the robot applied in the cycle that ended at this state \[m/s²\] (optional): its
+    /// own bridging or braking when the command for the previous state came late, else that
+    /// command. The service's model correction and its input-rate state take it; absent, the
+    /// service assumes its own command for the previous state was applied.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma_ddot_applied: Option<f64>,
 }
 
 /// The answer to an accepted state (service → client).
@@ -67,6 +73,15 @@ pub struct CommandMsg {
     /// the bounds its own law gives at the measured state.
     #[serde(default)]
     pub plan_projected: bool,
+    /// The plan at the controller's own stages (optional; empty for instantaneous
+    /// controllers): `stage_plan[i]` covers `[plan_t0 + Σ_{j<i} stage_s[j], plan_t0 + Σ_{j≤i}
+    /// stage_s[j])`. The predictive controller's first stages are one control period long, finer
+    /// than `plan_dt`: a client that bridges uses these when present.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub stage_plan: Vec<f64>,
+    /// The stages' lengths \[s\] (as many as `stage_plan`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub stage_s: Vec<f64>,
     /// Instantaneous bounds `[σ̈_min, σ̈_max]` (`null`: unbounded or unknown).
     pub bounds: [Option<f64>; 2],
     /// `ok` | `limited` | `inadmissible` | `fallback` | `finished`.
@@ -369,6 +384,8 @@ struct LenientState {
     force: Vec<Num>,
     #[serde(default)]
     session: Option<String>,
+    #[serde(default)]
+    sigma_ddot_applied: Option<Num>,
 }
 
 /// The state when the payload is well formed but for non-finite number tokens (each becomes NaN:
@@ -441,5 +458,9 @@ fn parse_non_finite(bytes: &[u8]) -> Option<StateMsg> {
         q_dot: all(l.q_dot)?,
         force: all(l.force)?,
         session: l.session,
+        sigma_ddot_applied: match l.sigma_ddot_applied {
+            Some(a) => Some(a.value()?),
+            None => None,
+        },
     })
 }
