@@ -268,8 +268,9 @@ fn realtime_client_stops_safely_and_resumes_after_a_service_restart() {
     assert!(2 * l.on_time > l.states - l.braked && l.braked > 100, "{l:?}");
     eprintln!("real-time run with a 1.3 s outage: {l:?}");
     // Braking cycles do not wait for the silent service: the loop keeps the clock (it waited
-    // 0.9 ms every braking cycle and overran ~1700 times per run).
-    assert!(l.overruns * 10 < l.states, "{} overruns in {} cycles", l.overruns, l.states);
+    // 0.9 ms every braking cycle and overran on nearly every one, ~1700 per run; the overruns of
+    // a loaded machine are any cycle's, so the waits are counted).
+    assert!(l.braked_waiting * 10 < l.braked, "{} of {} braking cycles waited", l.braked_waiting, l.braked);
     assert_eq!(service.robots(), vec!["rt".to_string()]);
 }
 

@@ -141,6 +141,10 @@ pub struct LinkStats {
     /// Cycles that braked: in real time when no fresh plan covered the cycle (the watchdog,
     /// a plan run out, an outage not yet over); in lock-step when no answer came.
     pub braked: u64,
+    /// Braking cycles that first waited for a command until the deadline (in real time the
+    /// first of an outage, and the first after a late command shows the service is back; the
+    /// others brake at once and keep the clock).
+    pub braked_waiting: u64,
     /// Real time: cycles that started later than one period behind the clock (the loop's
     /// [`crate::sim::closed_loop::WallClock`] counts them).
     pub overruns: u64,
@@ -685,6 +689,7 @@ impl RemoteController {
         }
         let (a, bounds) = self.guard.stop(m);
         self.stats.braked += 1;
+        self.stats.braked_waiting += u64::from(!deadline.is_zero());
         if !self.outage_open() {
             self.stats.outages.push(Outage { start_s: t, stopped_s: None, end_s: None });
         }
