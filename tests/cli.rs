@@ -391,7 +391,27 @@ fn check_reports_the_task_against_its_limits() {
         assert!(j["peak_torque"].as_f64().unwrap() <= j["torque_limit"].as_f64().unwrap() * (1.0 + 1e-6), "{j}");
     }
     assert_eq!(r["warnings"].as_array().unwrap().len(), 0, "{r}");
+    // The URDF's joint speed limits apply by default: line_ur5 plans within them (to 0.5 %: speeds
+    // are constrained at the grid points) and warns of nothing.
     let out = pathvel(&["check", "--task", "models/tasks/line_ur5.toml", "--json"]);
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for j in r["joint"].as_array().unwrap() {
+        let (peak, urdf) = (j["peak_speed"].as_f64().unwrap(), j["urdf_speed_limit"].as_f64().unwrap());
+        assert_eq!(j["speed_limit"].as_f64(), Some(urdf), "{j}");
+        assert!(peak <= urdf * 1.005, "{j}");
+    }
+    assert_eq!(r["warnings"].as_array().unwrap().len(), 0, "{r}");
+    // Opted out by name, the plan is faster than the URDF allows, and `check` says which joints.
+    let dir = tmp_dir("check");
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(common::root().join("models/tasks/line_ur5.toml")).unwrap();
+    let urdf = common::root().join("models/ur5.urdf");
+    let text = text.replace("urdf = \"../ur5.urdf\"", &format!("urdf = {:?}", urdf.display().to_string()))
+        + "\n[limits]\nuse_urdf_velocity = false\n";
+    let file = dir.join("line_ur5_fast.toml");
+    std::fs::write(&file, text).unwrap();
+    let file = file.display().to_string();
+    let out = pathvel(&["check", "--task", &file, "--json"]);
     let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let over: Vec<usize> = r["joint"]
         .as_array()
@@ -408,8 +428,7 @@ fn check_reports_the_task_against_its_limits() {
         .filter_map(|w| w.as_str()?.strip_prefix("joint ")?.split_once(' ')?.0.parse().ok())
         .collect();
     assert!(!over.is_empty() && warned == over, "{over:?} vs {warned:?}: {r}");
-    let text =
-        String::from_utf8_lossy(&pathvel(&["check", "--task", "models/tasks/line_ur5.toml"]).stdout).into_owned();
-    assert!(text.contains("use_urdf_velocity") && text.contains("shoulder_pan_joint"), "{text}");
+    let text = String::from_utf8_lossy(&pathvel(&["check", "--task", &file]).stdout).into_owned();
+    assert!(text.contains("use_urdf_velocity = false") && text.contains("shoulder_pan_joint"), "{text}");
     assert_fails_with(&["check", "--task", "models/tasks/missing.toml"], "cannot read");
 }

@@ -483,13 +483,18 @@ fn mpc_runs_survive_a_perturbation() {
 /// later torque across its limit unseen.
 #[test]
 fn zero_order_rows_miss_what_the_first_order_rows_see() {
+    // Torque limits only (the URDF's speed limits keep the polyline's corners slow enough for
+    // either linearisation).
     let rel = "models/tasks/polyline_xyz_ur5.toml";
-    let mut t = task(rel);
-    t.raw.controller.linearization = Some(pathvel::mpc::Linearization::ZeroOrder);
-    let mut sc = Scenario::new(t, ControllerKind::Mpc, None).unwrap();
-    let log = sc.run(None);
-    let zero = sc.summarize(&log);
-    let first = summary(rel, ControllerKind::Mpc, None);
+    let run = |linearization| {
+        let mut t = common::torque_limited(rel);
+        t.raw.controller.linearization = Some(linearization);
+        let mut sc = Scenario::new(t, ControllerKind::Mpc, None).unwrap();
+        let log = sc.run(None);
+        sc.summarize(&log)
+    };
+    let zero = run(pathvel::mpc::Linearization::ZeroOrder);
+    let first = run(pathvel::mpc::Linearization::FirstOrder);
     assert!(first.max_torque_violation_nm <= 1e-3, "{first:?}");
     assert!(zero.max_torque_violation_nm > 1.0 && zero.inadmissible_cycles > 0, "{zero:?}");
 }

@@ -209,7 +209,8 @@ fn torque_rate_penalty_removes_jitter() {
 
 #[test]
 fn energy_weight_trades_time_for_thermal_energy() {
-    let t = pathvel::task::Task::from_file(root().join("models/tasks/spline_ur5.toml")).unwrap();
+    // Verscheure et al.'s trade-off is between time and the torques' energy: torque limits only.
+    let t = common::torque_limited("models/tasks/spline_ur5.toml");
     let samples = PathSamples::new(&t.model, t.path.as_ref(), &t.limits, 400).unwrap();
     let base = plan::solve(&samples, &settings(Method::Socp, 400)).unwrap();
     // The trade-off curve (T/T0, E/E0) over γ1, interpolated at T/T0 = 1.10.

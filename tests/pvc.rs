@@ -203,7 +203,8 @@ fn inadmissible_policies_do_what_they_say() {
     let mut summaries = Vec::new();
     let mut commands = Vec::new();
     for policy in [InadmissiblePolicy::LeastViolation, InadmissiblePolicy::Decelerate] {
-        let mut sc = Scenario::new(task(rel), ControllerKind::Pvc, Some(policy)).unwrap();
+        // Torque limits only: the crossed bounds are where the torque limits meet.
+        let mut sc = Scenario::new(common::torque_limited(rel), ControllerKind::Pvc, Some(policy)).unwrap();
         let log = sc.run(None);
         let mut crossed = 0;
         for k in 0..log.cycles() {

@@ -113,7 +113,7 @@ pub fn check_command(file: &Path) -> Result<CheckReport, String> {
             if let (None, Some(v)) = (speed_limit, urdf_speed_limit) {
                 if speed[i] > v {
                     warnings.push(format!(
-                        "joint {} ({}): the plan reaches {:.3} rad/s, beyond the URDF's velocity limit {v:.3} that the task does not apply (set limits.use_urdf_velocity = true)",
+                        "joint {} ({}): the plan reaches {:.3} rad/s, beyond the URDF's velocity limit {v:.3}, which the task does not apply (limits.use_urdf_velocity = false; remove it to apply the URDF's limits)",
                         i, j.name, speed[i]
                     ));
                 }

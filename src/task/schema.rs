@@ -147,12 +147,14 @@ pub struct LimitsSection {
     /// Factor on the torque limits (default 1).
     #[serde(default)]
     pub torque_scale: Option<f64>,
-    /// Joint speed limits \[rad/s\] (default: none; `true` in `use_urdf_velocity` takes the URDF's).
+    /// Joint speed limits \[rad/s\] (default: the URDF's `<limit velocity>`, unless
+    /// `use_urdf_velocity = false`).
     #[serde(default)]
     pub joint_velocity: Option<Vec<f64>>,
-    /// Use the URDF `<limit velocity>` values as joint speed limits.
+    /// Whether the URDF `<limit velocity>` values are the joint speed limits when
+    /// `joint_velocity` is not given (default `true`; `false`: no joint speed limits).
     #[serde(default)]
-    pub use_urdf_velocity: bool,
+    pub use_urdf_velocity: Option<bool>,
     /// Factor on the joint speed limits (default 1).
     #[serde(default)]
     pub velocity_scale: Option<f64>,

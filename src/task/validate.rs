@@ -101,8 +101,8 @@ pub(super) fn resolve_limits(l: &LimitsSection, model: &RobotModel) -> Result<Li
             positive_vec("limits.joint_velocity", v, n)?;
             v.clone()
         }
-        (None, true) => model.velocity_limits(),
-        (None, false) => vec![f64::INFINITY; n],
+        (None, None | Some(true)) => model.velocity_limits(),
+        (None, Some(false)) => vec![f64::INFINITY; n],
     };
     let vs = positive_scale("limits.velocity_scale", l.velocity_scale)?;
     vel.iter_mut().for_each(|v| *v *= vs);

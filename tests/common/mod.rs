@@ -75,3 +75,12 @@ impl Stepper {
         self.cl.cycle(sc.controller.as_mut(), &mut sc.plant, &mut sc.robot, clock)
     }
 }
+
+/// A shipped task with only its torque (and acceleration, tool-speed) limits: the URDF's joint
+/// speed limits off, as `limits.use_urdf_velocity = false` would have it — for tests of what the
+/// torque limits alone do.
+pub fn torque_limited(rel: &str) -> pathvel::task::Task {
+    let mut t = pathvel::task::Task::from_file(root().join(rel)).expect("task loads");
+    t.limits.joint_velocity.fill(f64::INFINITY);
+    t
+}
