@@ -231,6 +231,42 @@ fn energy_weight_trades_time_for_thermal_energy() {
     assert!(best_saving >= 0.30, "+10 % duration buys only {:.1} % less energy", 100.0 * best_saving);
 }
 
+/// A path outside the URDF's joint position limits is refused, naming the joint, the limit and
+/// where — at a waypoint, and where a spline overshoots between in-range waypoints.
+#[test]
+fn paths_beyond_the_joint_position_limits_are_refused() {
+    let task = |waypoints: &str| {
+        let text = format!(
+            "[model]\nurdf = \"models/two_link_vertical.urdf\"\n[path]\nkind = \"joint_spline\"\nwaypoints = {waypoints}\n"
+        );
+        pathvel::task::Task::from_toml(&text, "limits.toml", &root()).unwrap()
+    };
+    let pi = std::f64::consts::PI;
+    // A waypoint at 3.5 rad, beyond the elbow's ±π.
+    let t = task("[[0.0, 0.0], [0.5, 1.5], [0.6, 3.5]]");
+    let err = plan::plan(&t.model, t.path.as_ref(), &t.limits, &settings(Method::Socp, 200)).unwrap_err().to_string();
+    assert!(err.contains("joint 2 (joint2)") && err.contains("[-3.1416, 3.1416]"), "{err}");
+    // In-range waypoints whose spline overshoots π between them (checked independently here).
+    let t = task("[[0.0, 0.0], [0.0, 3.0], [0.0, 3.12], [0.0, 0.0]]");
+    let mut pt = pathvel::path::JointPoint::zeros(2);
+    let peak = (0..=1000)
+        .map(|k| {
+            t.path.eval(k as f64 / 1000.0, &mut pt);
+            pt.q[1]
+        })
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(peak > pi + 1e-3, "the spline peaks at {peak}");
+    for method in [Method::Reach, Method::Socp, Method::Shoot] {
+        let err = plan::plan(&t.model, t.path.as_ref(), &t.limits, &settings(method, 200)).unwrap_err().to_string();
+        let s: f64 = err.split("at s = ").nth(1).and_then(|r| r.split(':').next()).unwrap().parse().unwrap();
+        t.path.eval(s, &mut pt);
+        assert!(err.contains("joint 2") && pt.q[1] > pi, "{method}: {err}");
+    }
+    // Within the limits, the same arm plans.
+    let t = task("[[0.0, 0.0], [0.0, 2.0], [0.0, 3.0]]");
+    assert!(plan::plan(&t.model, t.path.as_ref(), &t.limits, &settings(Method::Socp, 200)).is_ok());
+}
+
 #[test]
 fn infeasible_and_degenerate_tasks_are_named() {
     let t = pathvel::task::Task::from_file(root().join("tests/data/tasks/infeasible_vertical.toml")).unwrap();
@@ -240,6 +276,10 @@ fn infeasible_and_degenerate_tasks_are_named() {
             other => panic!("{method}: expected infeasible, got {other:?}"),
         }
     }
+    // The message names the joint and the limit: the shoulder's gravity load where the arm
+    // stretches out is m g (l/2 + l + l/2)… beyond its 12 N m.
+    let err = plan::plan(&t.model, t.path.as_ref(), &t.limits, &settings(Method::Reach, 200)).unwrap_err().to_string();
+    assert!(err.contains("joint 1") && err.contains("beyond its limit 12.000 N m"), "{err}");
     let m = model("two_link_planar");
     let still = JointLinear::new(&[0.0, 0.5, 1.0], &[vec![0.0, 0.0], vec![0.5, 0.5], vec![0.5, 0.5]]).unwrap();
     match plan::plan(&m, &still, &Limits::torque_only(&m), &settings(Method::Reach, 100)) {

@@ -103,7 +103,7 @@ pub fn check_command(file: &Path) -> Result<CheckReport, String> {
             if let Some([a, b]) = position_limits {
                 if lo[i] < a || hi[i] > b {
                     warnings.push(format!(
-                        "joint {} ({}) travels [{:.4}, {:.4}] beyond its URDF limits [{a:.4}, {b:.4}] (the planner does not enforce position limits)",
+                        "joint {} ({}) travels [{:.4}, {:.4}] beyond its URDF limits [{a:.4}, {b:.4}] (the planners refuse the path)",
                         i, j.name, lo[i], hi[i]
                     ));
                 } else if (q_start[i] - a).abs() < 1e-3 || (b - q_start[i]).abs() < 1e-3 {

@@ -115,8 +115,38 @@ pub fn max_velocity_curve(samples: &PathSamples) -> Vec<Option<f64>> {
 pub fn first_infeasible(samples: &PathSamples) -> Option<(f64, String)> {
     max_velocity_curve(samples).iter().enumerate().find(|(_, v)| v.is_none()).map(|(k, _)| {
         let s = 0.5 * (samples.s[k] + samples.s[k + 1]);
-        (s, "no path speed keeps every torque within its limits (e.g. the gravity load exceeds them)".into())
+        (s, infeasible_detail(samples, k))
     })
+}
+
+/// Why interval `k` admits no speed: the joint whose static load there is beyond its bounds,
+/// else the generic reason.
+fn infeasible_detail(samples: &PathSamples, k: usize) -> String {
+    match static_overload(samples, k) {
+        Some(why) => format!("{why}, and no path speed or acceleration brings every torque within its limits"),
+        None => "no path speed keeps every torque (and acceleration) within its limits".into(),
+    }
+}
+
+/// The joint whose static load at interval `k` (gravity and Coulomb friction: what a joint
+/// holds at rest) lies furthest beyond its torque bounds, said with the numbers; `None` when
+/// every static load is within its bounds.
+fn static_overload(samples: &PathSamples, k: usize) -> Option<String> {
+    let n = samples.n_dof;
+    let (i, g, excess) = (0..n)
+        .map(|i| {
+            let j = k * n + i;
+            let g = samples.g[j];
+            (i, g, (g - samples.tau_hi[j]).max(samples.tau_lo[j] - g))
+        })
+        .filter(|(_, _, excess)| *excess > 0.0)
+        .max_by(|a, b| a.2.total_cmp(&b.2))?;
+    let j = k * n + i;
+    let limit = if g > 0.0 { samples.tau_hi[j] } else { samples.tau_lo[j] };
+    Some(format!(
+        "the gravity (and friction) torque of joint {} is {g:.3} N m at rest, beyond its limit {limit:.3} N m by {excess:.3} N m",
+        i + 1
+    ))
 }
 
 /// The controllable sets `K_k = [lo_k, hi_k]` of `b = ṡ²` at the nodes (N + 1 each): the `b`
@@ -150,10 +180,13 @@ pub fn controllable_sets(samples: &PathSamples, b_end: f64) -> Result<(Vec<f64>,
                 hi[k] = b;
             }
             None => {
-                return Err(PlanError::Infeasible {
-                    s: samples.s[k],
-                    detail: "the end of the path is not reachable from here (controllable set empty)".into(),
-                })
+                // At rest at the end, a static load beyond a limit is the reason.
+                let why = (b_end == 0.0).then(|| static_overload(samples, n - 1)).flatten();
+                let detail = match why {
+                    Some(why) => format!("the path cannot end at rest: at its end {why}"),
+                    None => "the end of the path is not reachable from here (controllable set empty)".into(),
+                };
+                return Err(PlanError::Infeasible { s: samples.s[k], detail });
             }
         }
     }

@@ -54,6 +54,26 @@ pub struct PathSamples {
     pub qdd_max: Vec<f64>,
 }
 
+/// Tolerance of the joint position limits \[rad or m\] (rounding of a path that starts or ends
+/// exactly at a limit).
+const POSITION_TOLERANCE: f64 = 1e-9;
+
+/// `q` (the path at `s`) within the URDF's joint position limits, or the error naming the
+/// joint, the limit and where.
+fn within_position_limits(model: &RobotModel, s: f64, q: &[f64]) -> Result<(), PlanError> {
+    for (i, (j, &qi)) in model.joints.iter().zip(q).enumerate() {
+        let (a, b) = (j.limits.lower, j.limits.upper);
+        if qi < a - POSITION_TOLERANCE || qi > b + POSITION_TOLERANCE {
+            return Err(PlanError::Invalid(format!(
+                "joint {} ({}) leaves its URDF position limits [{a:.4}, {b:.4}] at s = {s:.6}: q = {qi:.4}",
+                i + 1,
+                j.name
+            )));
+        }
+    }
+    Ok(())
+}
+
 impl PathSamples {
     /// Samples `path` for `model` on `grid` intervals.
     ///
@@ -141,6 +161,7 @@ impl PathSamples {
         for k in 0..grid {
             let sm = 0.5 * (me.s[k] + me.s[k + 1]);
             path.eval(sm, &mut pt);
+            within_position_limits(model, sm, pt.q.as_slice())?;
             if pt.dq.amax() <= 1e-9 * scale {
                 return Err(PlanError::Degenerate { s: sm });
             }
@@ -159,6 +180,7 @@ impl PathSamples {
         }
         for k in 0..=grid {
             path.eval(me.s[k], &mut pt);
+            within_position_limits(model, me.s[k], pt.q.as_slice())?;
             let mut bmax = f64::INFINITY;
             for i in 0..n {
                 let v = limits.joint_velocity[i];
