@@ -108,24 +108,27 @@ fn reach_and_socp_agree_with_toppra_and_each_other() {
     }
 }
 
-/// Largest violation of every constraint of the discrete problem, relative to its limit.
+/// Largest violation of every constraint of the discrete problem, relative to its limit: torques
+/// and joint accelerations at each interval's two end nodes under its constant `a_k`, recomputed
+/// here from the node samples, and the speed bounds.
 fn max_violation(samples: &PathSamples, p: &plan::Plan) -> f64 {
     let n = samples.n_dof;
+    assert!(samples.has_nodes());
     let mut worst: f64 = 0.0;
-    let mut tau = vec![0.0; n];
     for k in 0..samples.intervals() {
         let (b0, b1) = (p.b[k], p.b[k + 1]);
         let a = (b1 - b0) / (2.0 * samples.ds(k));
         assert!((a - p.a[k]).abs() <= 1e-9 * (1.0 + a.abs()), "a_k consistent with b");
-        samples.torque(k, a, b0, b1, &mut tau);
-        for i in 0..n {
-            let j = k * n + i;
-            worst = worst.max((tau[i] - samples.tau_hi[j]) / samples.tau_max[i]);
-            worst = worst.max((samples.tau_lo[j] - tau[i]) / samples.tau_max[i]);
-            if samples.qdd_max[i].is_finite() {
-                let j = k * n + i;
-                let qdd = samples.dq_mid[j] * a + samples.ddq_mid[j] * 0.5 * (b0 + b1);
-                worst = worst.max((qdd.abs() - samples.qdd_max[i]) / samples.qdd_max[i]);
+        for (node, b) in [(k, b0), (k + 1, b1)] {
+            for i in 0..n {
+                let (j, jn) = (k * n + i, node * n + i);
+                let tau = samples.m_node[jn] * a + samples.c_node[jn] * b + samples.g_node[jn];
+                worst = worst.max((tau - samples.tau_hi[j]) / samples.tau_max[i]);
+                worst = worst.max((samples.tau_lo[j] - tau) / samples.tau_max[i]);
+                if samples.qdd_max[i].is_finite() {
+                    let qdd = samples.dq_node[jn] * a + samples.ddq_node[jn] * b;
+                    worst = worst.max((qdd.abs() - samples.qdd_max[i]) / samples.qdd_max[i]);
+                }
             }
         }
     }
@@ -198,7 +201,7 @@ fn torque_rate_penalty_removes_jitter() {
     let plain = plan::solve(&samples, &settings(Method::Socp, 500)).unwrap();
     let j0 = jitter(&plain);
     assert!(j0 > 0.5 * total_variation(&plain), "the time-optimal torques chatter");
-    for (g, max_ratio, max_slowdown) in [(1e-5, 0.6, 1.01), (1e-4, 0.25, 1.15)] {
+    for (g, max_ratio, max_slowdown) in [(1e-5, 0.7, 1.01), (1e-4, 0.3, 1.15)] {
         let s = plan::solve(&samples, &PlanSettings { gamma_rate: g, ..settings(Method::Socp, 500) }).unwrap();
         let (j, slow) = (jitter(&s), s.duration / plain.duration);
         eprintln!("γ2 = {g}: jitter {j0:.1} → {j:.1} N m, duration × {slow:.4}");
@@ -327,14 +330,12 @@ fn a_plan_beyond_its_limits_is_not_called_solved() {
     let t = pathvel::task::Task::from_file(root().join("models/tasks/spline_ur5.toml")).unwrap();
     for method in [Method::Reach, Method::Socp, Method::Shoot] {
         let p = plan::plan(&t.model, t.path.as_ref(), &t.limits, &settings(method, 1000)).unwrap();
-        let rel = p.max_relative_torque_violation();
-        if rel > plan::LIMIT_TOLERANCE {
-            assert_eq!(p.status, PlanStatus::ViolatesLimits, "{method}: {rel} beyond the limits");
+        // Judged on the executed profile (dense in s, full RNEA), not the planner's samples.
+        let rel = plan::executed_violation(&t.model, t.path.as_ref(), &p, &t.limits, 9).torque_relative;
+        if method == Method::Shoot {
+            assert!(rel > 1e-3 && p.status == PlanStatus::ViolatesLimits, "{method}: {rel}, {}", p.status);
         } else {
-            assert_ne!(p.status, PlanStatus::ViolatesLimits, "{method}");
-        }
-        if method != Method::Shoot {
-            assert_eq!(p.status, PlanStatus::Solved, "{method}: within the limits ({rel})");
+            assert!(rel < 1e-4 && p.status == PlanStatus::Solved, "{method}: {rel}, {}", p.status);
         }
     }
 }

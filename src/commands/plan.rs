@@ -48,6 +48,9 @@ fn settings_for(task: &Task, o: &PlanOptions) -> PlanSettings {
     s
 }
 
+/// Points per interval (both nodes included) at which the executed profile is checked.
+pub const EXECUTED_POINTS: usize = 9;
+
 /// Runs `pathvel plan`.
 ///
 /// # Errors
@@ -57,14 +60,14 @@ pub fn plan_command(o: &PlanOptions) -> Result<(PlanSummary, Plan), String> {
     let settings = settings_for(&task, o);
     settings.validate().map_err(|e| e.to_string())?;
     let t0 = std::time::Instant::now();
-    let samples = if o.plant {
-        PathSamples::new(&task.plant_model(), task.path.as_ref(), &task.limits, settings.grid)
-    } else {
-        PathSamples::new(&task.model, task.path.as_ref(), &task.plan_limits(), settings.grid)
-    }
-    .map_err(|e| e.to_string())?;
+    let (model, limits) =
+        if o.plant { (task.plant_model(), task.limits.clone()) } else { ((*task.model).clone(), task.plan_limits()) };
+    let samples =
+        PathSamples::with_breakpoints(&model, task.path.as_ref(), &limits, settings.grid).map_err(|e| e.to_string())?;
     let sample_ms = t0.elapsed().as_secs_f64() * 1e3;
     let p = plan::solve(&samples, &settings).map_err(|e| e.to_string())?;
+    // The profile as the reference executes it, checked densely with the full dynamics.
+    let executed = plan::executed_violation(&model, task.path.as_ref(), &p, &limits, EXECUTED_POINTS);
     let mut files = Vec::new();
     if let Some(dir) = &o.out {
         let period = o.sample_period.unwrap_or(1.0 / task.raw.rates.control_hz);
@@ -89,7 +92,8 @@ pub fn plan_command(o: &PlanOptions) -> Result<(PlanSummary, Plan), String> {
             solve_ms: p.solve_time.as_secs_f64() * 1e3,
             energy: p.energy,
             sample_ms,
-            max_torque_violation_nm: p.max_torque_violation(),
+            max_torque_violation_nm: executed.torque_nm,
+            executed,
             path_range: [s0, sf],
             robot: if o.plant { "plant" } else { "model" }.into(),
             files,
@@ -111,7 +115,7 @@ pub fn sweep_energy_command(o: &PlanOptions) -> Result<(Vec<SweepPoint>, Vec<Str
     let mut settings = settings_for(&task, o);
     settings.method = Method::Socp;
     settings.gamma_rate = o.gamma_rate.unwrap_or(task.raw.planner.gamma_rate);
-    let samples = PathSamples::new(&task.model, task.path.as_ref(), &task.plan_limits(), settings.grid)
+    let samples = PathSamples::with_breakpoints(&task.model, task.path.as_ref(), &task.plan_limits(), settings.grid)
         .map_err(|e| e.to_string())?;
     let mut points: Vec<SweepPoint> = Vec::new();
     for &g in &SWEEP_GAMMAS {

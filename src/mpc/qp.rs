@@ -245,11 +245,15 @@ pub fn reference_solve(qp: &Ocp) -> Result<(Vec<Vx>, Vec<f64>), String> {
     let m = qp.max_rows();
     let u0 = vec![0.0; qp.horizon()];
     // ADMM stalls on some of these exact-penalty QPs at one setting and converges at another:
-    // several tolerances and ρ-adaptation intervals, each polished; the best objective among
-    // the solutions that hold the hard rows.
-    let mut best: Option<(f64, Vec<Vx>, Vec<f64>)> = None;
+    // several tolerances and ρ-adaptation intervals, each polished. The best objective among
+    // the solutions that hold the hard rows to 1e-6; when none does, the least violating one (a
+    // lower objective bought with a violation is not the better reference: with large
+    // multipliers a 1e-5 violation moves the inputs by percent).
+    // (holds the hard rows to 1e-6, objective, violation, states, inputs)
+    type Candidate = (bool, f64, f64, Vec<Vx>, Vec<f64>);
+    let mut best: Option<Candidate> = None;
     let mut last = String::from("no setting tried");
-    for (eps, rho_interval) in [(1e-6, 1000), (1e-6, 100), (1e-5, 25), (1e-5, 100)] {
+    for (eps, rho_interval) in [(1e-8, 1000), (1e-6, 1000), (1e-6, 100), (1e-5, 25), (1e-5, 100)] {
         let settings = QpSettings {
             eps_abs: eps,
             eps_rel: eps,
@@ -262,22 +266,31 @@ pub fn reference_solve(qp: &Ocp) -> Result<(Vec<Vx>, Vec<f64>), String> {
         // Judged on the states its inputs give (ADMM leaves a residual in the dynamics rows).
         let mut x = vec![Vx::zeros(); qp.horizon() + 1];
         match s.solve(qp, &u0) {
-            Ok(())
-                if {
-                    qp.simulate(&s.inputs, &mut x);
-                    qp.max_violation(&x, &s.inputs, false) <= 1e-4
-                } =>
-            {
-                let f = qp.objective(&x, &s.inputs);
-                if best.as_ref().is_none_or(|b| f < b.0) {
-                    best = Some((f, x, s.inputs.clone()));
+            Ok(()) => {
+                qp.simulate(&s.inputs, &mut x);
+                let v = qp.max_violation(&x, &s.inputs, false);
+                if v > 1e-4 {
+                    last = format!("OSQP at {eps:e}: hard rows violated by {v:e}");
+                    continue;
+                }
+                let (held, f) = (v <= 1e-6, qp.objective(&x, &s.inputs));
+                let better = match &best {
+                    None => true,
+                    Some((bh, bf, bv, _, _)) => match (held, *bh) {
+                        (true, false) => true,
+                        (false, true) => false,
+                        (true, true) => f < *bf,
+                        (false, false) => v < *bv,
+                    },
+                };
+                if better {
+                    best = Some((held, f, v, x, s.inputs.clone()));
                 }
             }
-            Ok(()) => last = format!("OSQP at {eps:e}: hard rows violated"),
             Err(e) => last = format!("OSQP at {eps:e}: {e:?}"),
         }
     }
-    best.map(|(_, x, u)| (x, u)).ok_or(last)
+    best.map(|(_, _, _, x, u)| (x, u)).ok_or(last)
 }
 
 /// The triplets of `P` (upper triangle) and `A`, the linear cost and the bounds, always in the

@@ -29,8 +29,12 @@ pub struct PlanSummary {
     pub energy: f64,
     /// Time to sample the path dynamics \[ms\].
     pub sample_ms: f64,
-    /// Largest torque beyond its limit at any grid interval \[N m\].
+    /// Largest torque beyond its limit along the executed profile (constant σ̈ per interval,
+    /// checked at 9 points per interval with the full dynamics) \[N m\].
     pub max_torque_violation_nm: f64,
+    /// The executed profile's excesses: torque (N m and relative), joint acceleration and speed
+    /// (relative to their limits).
+    pub executed: crate::plan::ExecutedViolation,
     /// Path range `[s0, sf]`.
     pub path_range: [f64; 2],
     /// Whose dynamics were planned: `model` (the controller's) or `plant` (the simulated robot,

@@ -242,6 +242,69 @@ pub struct RefPoint {
     pub sigma_ddot: f64,
 }
 
+/// How far a plan, executed as the reference executes it (constant σ̈ per interval, `b = σ̇²`
+/// linear in `s` within it), goes beyond the limits it was planned for — checked densely in `s`
+/// with the full inverse dynamics (RNEA and the joints' friction), not at the planner's samples.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct ExecutedViolation {
+    /// Largest torque beyond its limit \[N m\] (0 when none).
+    pub torque_nm: f64,
+    /// The largest torque excess as a fraction of its limit.
+    pub torque_relative: f64,
+    /// The largest joint acceleration excess as a fraction of its limit (0 without limits).
+    pub acceleration_relative: f64,
+    /// The largest joint speed excess as a fraction of its limit (0 without limits).
+    pub speed_relative: f64,
+}
+
+/// Checks `plan` on `path` for `model` at `per_interval` points per interval (both nodes
+/// included) against `limits`.
+pub fn executed_violation(
+    model: &RobotModel,
+    path: &dyn JointPath,
+    plan: &Plan,
+    limits: &Limits,
+    per_interval: usize,
+) -> ExecutedViolation {
+    let n = model.n_dof();
+    let mut ws = crate::dynamics::Workspace::new(model);
+    let mut pt = crate::path::JointPoint::zeros(n);
+    let (mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n]);
+    let mut out = ExecutedViolation::default();
+    let m = per_interval.max(2);
+    for k in 0..plan.a.len() {
+        let (s0, s1, a) = (plan.s[k], plan.s[k + 1], plan.a[k]);
+        for p in 0..m {
+            let u = p as f64 / (m - 1) as f64;
+            let s = s0 + u * (s1 - s0);
+            let b = (plan.b[k] + 2.0 * a * (s - s0)).max(0.0);
+            path.eval(s, &mut pt);
+            let v = b.sqrt();
+            for i in 0..n {
+                qd[i] = pt.dq[i] * v;
+                qdd[i] = pt.dq[i] * a + pt.ddq[i] * b;
+            }
+            let tau = crate::dynamics::rnea(model, &mut ws, pt.q.as_slice(), &qd, &qdd, None);
+            for i in 0..n {
+                let f = model.joints[i].friction;
+                let sign = pt.dq[i].signum() * f64::from(pt.dq[i] != 0.0);
+                let t = tau[i] + f.coulomb * sign + f.viscous * qd[i];
+                let lim = limits.torque[i];
+                out.torque_nm = out.torque_nm.max(t.abs() - lim);
+                out.torque_relative = out.torque_relative.max((t.abs() - lim) / lim);
+                let (am, vm) = (limits.joint_acceleration[i], limits.joint_velocity[i]);
+                if am.is_finite() {
+                    out.acceleration_relative = out.acceleration_relative.max((qdd[i].abs() - am) / am);
+                }
+                if vm.is_finite() {
+                    out.speed_relative = out.speed_relative.max((qd[i].abs() - vm) / vm);
+                }
+            }
+        }
+    }
+    out
+}
+
 /// Plans on a path: samples the dynamics, then solves.
 ///
 /// # Errors
@@ -254,7 +317,7 @@ pub fn plan(
     settings: &PlanSettings,
 ) -> Result<Plan, PlanError> {
     settings.validate()?;
-    let samples = PathSamples::new(model, path, limits, settings.grid)?;
+    let samples = PathSamples::with_breakpoints(model, path, limits, settings.grid)?;
     solve(&samples, settings)
 }
 
@@ -284,7 +347,11 @@ pub fn solve(samples: &PathSamples, settings: &PlanSettings) -> Result<Plan, Pla
     };
     let solve_time = start.elapsed();
     let mut plan = Plan::from_profile(samples, settings.method, status, b, solve_time);
-    if plan.status == PlanStatus::Solved && plan.max_relative_torque_violation() > LIMIT_TOLERANCE {
+    // Judged where the method was asked to hold the limits (the sample points).
+    let excess = (0..samples.intervals())
+        .map(|k| samples.relative_excess(k, plan.a[k], plan.b[k], plan.b[k + 1]))
+        .fold(0.0, f64::max);
+    if plan.status == PlanStatus::Solved && excess > LIMIT_TOLERANCE {
         plan.status = PlanStatus::ViolatesLimits;
     }
     Ok(plan)

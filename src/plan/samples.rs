@@ -41,6 +41,19 @@ pub struct PathSamples {
     pub dq_mid: Vec<f64>,
     /// Per interval and joint: `q_i''(s_{k+½})`.
     pub ddq_mid: Vec<f64>,
+    /// Per node and joint: `m_i(s_k)`, `c_i(s_k)`, `g_i(s_k)`, `q_i'(s_k)`, `q_i''(s_k)`
+    /// (`k * n + i`; empty: the intervals' constraints at their midpoints only). With them every
+    /// interval's torque and acceleration constraints also hold at its two end nodes under its
+    /// constant `a_k` — the executed profile, not just the midpoint sample.
+    pub m_node: Vec<f64>,
+    /// See `m_node`.
+    pub c_node: Vec<f64>,
+    /// See `m_node`.
+    pub g_node: Vec<f64>,
+    /// See `m_node`.
+    pub dq_node: Vec<f64>,
+    /// See `m_node`.
+    pub ddq_node: Vec<f64>,
     /// Per node: the speed bound `b_max,k` (∞ when none).
     pub b_max: Vec<f64>,
     /// Nominal symmetric torque limits (the energy term's normalisation).
@@ -151,6 +164,11 @@ impl PathSamples {
             g: vec![0.0; grid * n],
             dq_mid: vec![0.0; grid * n],
             ddq_mid: vec![0.0; grid * n],
+            m_node: vec![0.0; (grid + 1) * n],
+            c_node: vec![0.0; (grid + 1) * n],
+            g_node: vec![0.0; (grid + 1) * n],
+            dq_node: vec![0.0; (grid + 1) * n],
+            ddq_node: vec![0.0; (grid + 1) * n],
             b_max: vec![f64::INFINITY; grid + 1],
             tau_max: limits.torque.clone(),
             tau_lo: (0..grid * n).map(|j| -limits.torque[j % n]).collect(),
@@ -181,6 +199,20 @@ impl PathSamples {
         for k in 0..=grid {
             path.eval(me.s[k], &mut pt);
             within_position_limits(model, me.s[k], pt.q.as_slice())?;
+            {
+                let (q, dq, ddq) = (pt.q.as_slice(), pt.dq.as_slice(), pt.ddq.as_slice());
+                let mm = dynamics::velocity_product(model, &mut ws, q, &zeros, dq).clone();
+                let cc = dynamics::velocity_product(model, &mut ws, q, dq, ddq).clone();
+                let gg = dynamics::gravity(model, &mut ws, q).clone();
+                for i in 0..n {
+                    let j = k * n + i;
+                    me.m_node[j] = mm[i];
+                    me.c_node[j] = cc[i];
+                    me.g_node[j] = gg[i] + model.joints[i].friction.coulomb * dq[i].signum() * f64::from(dq[i] != 0.0);
+                    me.dq_node[j] = dq[i];
+                    me.ddq_node[j] = ddq[i];
+                }
+            }
             let mut bmax = f64::INFINITY;
             for i in 0..n {
                 let v = limits.joint_velocity[i];
@@ -238,27 +270,78 @@ impl PathSamples {
         self.s[k + 1] - self.s[k]
     }
 
-    /// The linear rows of interval `k` (torque, then joint acceleration), written into `out`.
+    /// Whether the end nodes' samples are there (see `m_node`).
+    pub fn has_nodes(&self) -> bool {
+        self.m_node.len() == self.s.len() * self.n_dof
+    }
+
+    /// The linear rows of interval `k` in `(a_k, b_k)` (torque, then joint acceleration), written
+    /// into `out`: at the interval's two end nodes under its constant `a_k` when the node samples
+    /// are there (what the executed profile meets: between them the torque is smooth, within
+    /// ~1e-5 of the limit at N = 1000), else at its midpoint.
     pub fn rows(&self, k: usize, out: &mut Vec<Row>) {
         out.clear();
         let n = self.n_dof;
         let d = self.ds(k);
-        for i in 0..n {
-            let j = k * n + i;
-            let (m, c, g) = (self.m[j], self.c[j], self.g[j]);
-            // tau = (m + c Δ) a + c b + g ∈ [lo, hi]
-            out.push(Row { l: m + c * d, k: c, h: self.tau_hi[j] - g });
-            out.push(Row { l: -(m + c * d), k: -c, h: g - self.tau_lo[j] });
-        }
-        for i in 0..n {
-            let a = self.qdd_max[i];
-            if a.is_finite() {
+        // At a point where b = b_k + w a (w = Δ, 0, 2Δ: the midpoint, the start node, the end
+        // node): τ = (m + c w) a + c b_k + g, q̈ = (q' + q'' w) a + q'' b_k.
+        let nodes = self.has_nodes();
+        let points = [(0usize, d, false), (k, 0.0, true), (k + 1, 2.0 * d, true)];
+        for &(at, w, node) in points.iter().filter(|p| p.2 == nodes) {
+            for i in 0..n {
                 let j = k * n + i;
-                let (dq, ddq) = (self.dq_mid[j], self.ddq_mid[j]);
-                out.push(Row { l: dq + ddq * d, k: ddq, h: a });
-                out.push(Row { l: -(dq + ddq * d), k: -ddq, h: a });
+                let (m, c, g) = if node {
+                    let jn = at * n + i;
+                    (self.m_node[jn], self.c_node[jn], self.g_node[jn])
+                } else {
+                    (self.m[j], self.c[j], self.g[j])
+                };
+                out.push(Row { l: m + c * w, k: c, h: self.tau_hi[j] - g });
+                out.push(Row { l: -(m + c * w), k: -c, h: g - self.tau_lo[j] });
             }
         }
+        for &(at, w, node) in points.iter().filter(|p| p.2 == nodes) {
+            for i in 0..n {
+                let a = self.qdd_max[i];
+                if a.is_finite() {
+                    let (dq, ddq) = if node {
+                        let jn = at * n + i;
+                        (self.dq_node[jn], self.ddq_node[jn])
+                    } else {
+                        let j = k * n + i;
+                        (self.dq_mid[j], self.ddq_mid[j])
+                    };
+                    out.push(Row { l: dq + ddq * w, k: ddq, h: a });
+                    out.push(Row { l: -(dq + ddq * w), k: -ddq, h: a });
+                }
+            }
+        }
+    }
+
+    /// The largest torque excess over the constrained points of interval `k` at `(a_k, b_k,
+    /// b_{k+1})`, relative to the nominal limits (the end nodes with node samples, else the
+    /// midpoint).
+    pub fn relative_excess(&self, k: usize, a: f64, b0: f64, b1: f64) -> f64 {
+        let n = self.n_dof;
+        let mut worst = f64::NEG_INFINITY;
+        for i in 0..n {
+            let j = k * n + i;
+            let taus = if self.has_nodes() {
+                let (j0, j1) = (k * n + i, (k + 1) * n + i);
+                [
+                    self.m_node[j0] * a + self.c_node[j0] * b0 + self.g_node[j0],
+                    self.m_node[j1] * a + self.c_node[j1] * b1 + self.g_node[j1],
+                ]
+            } else {
+                let t = self.m[j] * a + self.c[j] * 0.5 * (b0 + b1) + self.g[j];
+                [t, t]
+            };
+            for t in taus {
+                let e = (t - self.tau_hi[j]).max(self.tau_lo[j] - t) / self.tau_max[i];
+                worst = worst.max(e);
+            }
+        }
+        worst
     }
 
     /// Torques of interval `k` at `(a_k, b_k, b_{k+1})`, into `out`.

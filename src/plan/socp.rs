@@ -166,16 +166,44 @@ fn solve_scaled(
             let j = k * nj + i;
             let g = samples.g[j];
             let r = tau_row(k, i);
-            bld.row(&r, samples.tau_hi[j] - g);
-            bld.row(&r.map(|(c, v)| (c, -v)), g - samples.tau_lo[j]);
             let amax = samples.qdd_max[i];
-            if amax.is_finite() {
+            // The constraints at the midpoint, or (with node samples) at the two end nodes —
+            // the same scheme as `PathSamples::rows`.
+            if !samples.has_nodes() {
+                bld.row(&r, samples.tau_hi[j] - g);
+                bld.row(&r.map(|(c, v)| (c, -v)), g - samples.tau_lo[j]);
+            }
+            if amax.is_finite() && !samples.has_nodes() {
                 let j = k * nj + i;
                 let (dq, ddq) = (samples.dq_mid[j], samples.ddq_mid[j]);
                 let [(c1, v1), (c0, v0)] = a_terms(k, dq);
                 let r = [(c1, v1 + 0.5 * ddq), (c0, v0 + 0.5 * ddq)];
                 bld.row(&r, amax);
                 bld.row(&r.map(|(c, v)| (c, -v)), amax);
+            }
+            if samples.has_nodes() {
+                // The same constraints at the interval's end nodes under its constant a_k:
+                // τ = m(s) a_k + c(s) b(s) + g(s) at s_k (b_k) and s_{k+1} (b_{k+1}).
+                for (node, second) in [(k, false), (k + 1, true)] {
+                    let jn = node * nj + i;
+                    let at_b = |v: [(usize, f64); 2], w: f64| {
+                        let [(c1, v1), (c0, v0)] = v;
+                        if second {
+                            [(c1, v1 + w), (c0, v0)]
+                        } else {
+                            [(c1, v1), (c0, v0 + w)]
+                        }
+                    };
+                    let r = at_b(a_terms(k, samples.m_node[jn]), samples.c_node[jn]);
+                    let g = samples.g_node[jn];
+                    bld.row(&r, samples.tau_hi[j] - g);
+                    bld.row(&r.map(|(c, v)| (c, -v)), g - samples.tau_lo[j]);
+                    if amax.is_finite() {
+                        let r = at_b(a_terms(k, samples.dq_node[jn]), samples.ddq_node[jn]);
+                        bld.row(&r, amax);
+                        bld.row(&r.map(|(c, v)| (c, -v)), amax);
+                    }
+                }
             }
         }
     }

@@ -333,6 +333,9 @@ impl RobotSession {
         if !self.cmd.sigma_dd.is_finite() {
             self.cmd.sigma_dd = -self.brake;
         }
+        // A state that cannot be trusted never gets an accelerating command (the shifted plan
+        // may accelerate, or round to +1e-16 at rest).
+        self.cmd.sigma_dd = self.cmd.sigma_dd.min(0.0);
         self.cmd.status = CycleStatus::Fallback;
         self.command(s)
     }
