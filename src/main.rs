@@ -457,11 +457,15 @@ fn simulate_verb(a: SimulateArgs) -> Result<(), String> {
         perturb: a.perturb.map(|e| (e, a.seed)),
     };
     if let Some(kinds) = &a.compare {
-        let (rows, files) = simulate::compare_command(&opts, kinds)?;
-        if a.output.json {
-            return print_json(&rows);
+        let c = simulate::compare_command(&opts, kinds)?;
+        // The controllers that could not run the task are named on stderr; the others' results stand.
+        for f in &c.failed {
+            eprintln!("not run: {f}");
         }
-        print!("{}{}", SummaryTable(&rows), Files(&files));
+        if a.output.json {
+            return print_json(&c.rows);
+        }
+        print!("{}{}", SummaryTable(&c.rows), Files(&c.files));
         return Ok(());
     }
     let (summary, files, robust) = simulate::simulate_run(&opts)?;

@@ -71,25 +71,41 @@ pub fn simulate_run(o: &SimulateOptions) -> Result<(SimSummary, Vec<String>, Opt
     Ok((summary, files, sc.robust.take()))
 }
 
+/// What `pathvel simulate --compare` produced: one summary per controller that ran, the files,
+/// and why the others could not run (`"<controller>: <reason>"`).
+#[derive(Debug, Clone, Default)]
+pub struct Comparison {
+    /// The summaries, in the order asked.
+    pub rows: Vec<SimSummary>,
+    /// Files written.
+    pub files: Vec<String>,
+    /// The controllers that could not run the task, with the reason.
+    pub failed: Vec<String>,
+}
+
 /// `pathvel simulate --compare a,b,…`: the same task under each controller, one summary per
-/// controller (outputs in `out/<controller>/`).
+/// controller (outputs in `out/<controller>/`). A controller that cannot run the task (e.g.
+/// `robust` on a contact task) is reported in `failed`; the others still run.
 ///
 /// # Errors
-/// As [`simulate_command`], naming the controller that failed.
-pub fn compare_command(
-    o: &SimulateOptions,
-    kinds: &[ControllerKind],
-) -> Result<(Vec<SimSummary>, Vec<String>), String> {
-    let mut rows = Vec::new();
-    let mut files = Vec::new();
+/// When no controller could run the task (every reason, named by controller).
+pub fn compare_command(o: &SimulateOptions, kinds: &[ControllerKind]) -> Result<Comparison, String> {
+    let mut c = Comparison::default();
     for (i, k) in kinds.iter().enumerate() {
         if o.progress {
             eprintln!("compare: {k} ({} of {})", i + 1, kinds.len());
         }
         let one = SimulateOptions { controller: *k, out: o.out.as_ref().map(|d| d.join(k.to_string())), ..o.clone() };
-        let (s, f) = simulate_command(&one).map_err(|e| format!("{k}: {e}"))?;
-        rows.push(s);
-        files.extend(f);
+        match simulate_command(&one) {
+            Ok((s, f)) => {
+                c.rows.push(s);
+                c.files.extend(f);
+            }
+            Err(e) => c.failed.push(format!("{k}: {e}")),
+        }
     }
-    Ok((rows, files))
+    if c.rows.is_empty() {
+        return Err(c.failed.join("; "));
+    }
+    Ok(c)
 }
