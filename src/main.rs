@@ -463,9 +463,13 @@ fn simulate_verb(a: SimulateArgs) -> Result<(), String> {
             eprintln!("not run: {f}");
         }
         if a.output.json {
-            return print_json(&c.rows);
+            print_json(&c.rows)?;
+        } else {
+            print!("{}{}", SummaryTable(&c.rows), Files(&c.files));
         }
-        print!("{}{}", SummaryTable(&c.rows), Files(&c.files));
+        if !c.failed.is_empty() {
+            return Err(format!("{} of {} controllers did not run (above)", c.failed.len(), kinds.len()));
+        }
         return Ok(());
     }
     let (summary, files, robust) = simulate::simulate_run(&opts)?;

@@ -328,9 +328,10 @@ fn identify_and_compare_from_the_cli() {
     assert!(cmp.join("pvc/sim.csv").exists() && !cmp.join("pvc/sim_phase.png").exists());
     assert_fails_with(&["simulate", "--task", "models/tasks/wall_2link.toml", "--controller", "robust"], "walls");
     assert_fails_with(&["simulate", "--task", "models/tasks/wall_2link.toml", "--compare", "pvc,fast"], "fast");
-    // A controller that cannot run the task is named; the others' results stand.
+    // A controller that cannot run the task is named and the exit status says so; the others'
+    // results stand.
     let out = pathvel(&["simulate", "--task", "models/tasks/wall_2link.toml", "--compare", "nominal,robust", "--json"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(!out.status.success());
     let rows: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).expect("JSON");
     assert_eq!(rows.len(), 1, "only nominal ran");
     assert_eq!(rows[0]["controller"], "nominal");

@@ -101,6 +101,7 @@ fn every_bad_state_gets_its_kind() {
             let c = cmd.expect("fallback command");
             assert_eq!(c.status, "fallback");
             assert!(c.sigma_ddot.is_finite() && c.sigma_ddot <= 0.0, "{c:?}");
+            assert!(c.plan.iter().chain(&c.stage_plan).all(|x| *x <= 0.0), "nothing to accelerate with: {c:?}");
         } else {
             assert!(cmd.is_none());
         }

@@ -84,8 +84,9 @@ pub struct Comparison {
 }
 
 /// `pathvel simulate --compare a,b,…`: the same task under each controller, one summary per
-/// controller (outputs in `out/<controller>/`). A controller that cannot run the task (e.g.
-/// `robust` on a contact task) is reported in `failed`; the others still run.
+/// controller (outputs in `out/<controller>/`). A controller that fails (e.g. `robust` on a
+/// contact task) is reported in `failed`; the others still run (the CLI prints them and exits
+/// non-zero).
 ///
 /// # Errors
 /// When no controller could run the task (every reason, named by controller).

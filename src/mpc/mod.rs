@@ -879,6 +879,8 @@ impl Mpc {
         self.have_record = false;
         let nominal = self.nominal.accel(m.sigma, m.sigma_d, self.steps[0]);
         if !self.input_ok(m) {
+            // The estimator does not see this state: no sample may span it.
+            self.estimator.forget_torque();
             let (u, fb) = self.fallback(t, m, None);
             self.finish_fallback(t, u, fb, nominal, Bounds::UNKNOWN, out, start);
             return;
@@ -1097,6 +1099,8 @@ impl PathController for Mpc {
         let start = Instant::now();
         if self.input_ok(m) && self.path_end.reached(m) {
             self.report = MpcReport::default();
+            self.estimator.forget_torque();
+            self.have_record = false;
             out.finish();
             out.solve_us = start.elapsed().as_secs_f64() * 1e6;
         } else {
@@ -1122,9 +1126,10 @@ impl PathController for Mpc {
         if let Some(a) = last {
             self.u_applied = a;
         }
-        if missed {
-            // The torques over the gap are not known: no regression across it (a sample from
-            // the last command's torque alone reads the robot's bridging as a disturbance).
+        if missed || !self.have_record {
+            // The torques over the gap are not known (states missed, or the last one was not a
+            // cycle that recorded its torque): no regression across it (a sample from the last
+            // command's torque alone reads the robot's bridging as a disturbance).
             self.estimator.forget_torque();
             return;
         }

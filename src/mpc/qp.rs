@@ -269,7 +269,7 @@ pub fn reference_solve(qp: &Ocp) -> Result<(Vec<Vx>, Vec<f64>), String> {
             Ok(()) => {
                 qp.simulate(&s.inputs, &mut x);
                 let v = qp.max_violation(&x, &s.inputs, false);
-                if v > 1e-4 {
+                if !(v <= 1e-4) {
                     last = format!("OSQP at {eps:e}: hard rows violated by {v:e}");
                     continue;
                 }

@@ -11,6 +11,8 @@ use nalgebra::Vector3;
 
 /// Solve times kept for the status percentiles.
 const HISTORY: usize = 4096;
+/// The largest |`sigma_ddot_applied`| taken from a state \[m/s²\]; beyond it the report is ignored.
+pub const MAX_APPLIED: f64 = 1e4;
 
 /// A robot's session.
 pub struct RobotSession {
@@ -286,12 +288,13 @@ impl RobotSession {
     /// reference has reached the path end (σ at σ_f, or at rest within the end tolerance after a
     /// stopping command), the controller's command otherwise.
     pub fn step(&mut self, s: &StateMsg) -> CommandMsg {
-        self.take_applied(s);
         let m = self.measured(s);
         if self.path_end.reached(&m) {
             self.cmd.finish();
             self.cmd.solve_us = 0.0;
         } else {
+            // (Only states the controller steps on count: a state answered without it is a gap.)
+            self.take_applied(s);
             self.controller.step(s.t, &m, &mut self.cmd);
             if !self.cmd.sigma_dd.is_finite() {
                 self.cmd.sigma_dd = 0.0;
@@ -308,7 +311,8 @@ impl RobotSession {
     fn take_applied(&mut self, s: &StateMsg) {
         if let Some(prev) = self.stepped {
             let missed = s.seq != prev.wrapping_add(1);
-            let last = s.sigma_ddot_applied.filter(|a| a.is_finite());
+            // An implausible report (beyond ±MAX_APPLIED) is taken as none.
+            let last = s.sigma_ddot_applied.filter(|a| a.is_finite() && a.abs() <= MAX_APPLIED);
             if missed || last.is_some() {
                 self.controller.applied(last, missed);
             }
@@ -334,10 +338,19 @@ impl RobotSession {
             self.cmd.sigma_dd = -self.brake;
         }
         // A state that cannot be trusted never gets an accelerating command (the shifted plan
-        // may accelerate, or round to +1e-16 at rest).
-        self.cmd.sigma_dd = self.cmd.sigma_dd.min(0.0);
+        // may accelerate, or round to +1e-16 at rest), nor an accelerating plan to bridge with;
+        // the controller is told what was sent.
+        let sent = self.cmd.sigma_dd.min(0.0);
+        if sent != self.cmd.sigma_dd {
+            self.cmd.sigma_dd = sent;
+            self.controller.applied(Some(sent), false);
+        }
         self.cmd.status = CycleStatus::Fallback;
-        self.command(s)
+        let mut msg = self.command(s);
+        for x in msg.plan.iter_mut().chain(msg.stage_plan.iter_mut()) {
+            *x = x.min(0.0);
+        }
+        msg
     }
 
     /// The status reply.
