@@ -339,3 +339,27 @@ fn a_plan_beyond_its_limits_is_not_called_solved() {
         }
     }
 }
+
+/// The goal for the executed profile (constant σ̈ per interval, checked densely with the
+/// full RNEA and friction, independently of the planner's samples): torque excess ≤ 0.5 % of a
+/// limit at N = 1000 and ≤ 0.1 % at N = 4000 — on a blended polyline (corners), the Panda polyline
+/// whose joint 2 reverses under Coulomb friction, and the UR5 spline.
+#[test]
+fn executed_profiles_hold_the_limits_between_grid_points() {
+    for (rel, method) in [
+        ("models/tasks/inadmissible_2link.toml", Method::Reach),
+        ("models/tasks/polyline_xyz_panda.toml", Method::Reach),
+        ("models/tasks/spline_ur5.toml", Method::Socp),
+    ] {
+        let t = pathvel::task::Task::from_file(root().join(rel)).unwrap();
+        let limits = t.plan_limits();
+        for (grid, goal) in [(1000, 5e-3), (4000, 1e-3)] {
+            let s = PlanSettings { grid, method, ..t.plan_settings() };
+            let p = plan::plan(&t.model, t.path.as_ref(), &limits, &s).unwrap();
+            let e = plan::executed_violation(&t.model, t.path.as_ref(), &p, &limits, 9);
+            eprintln!("{rel} {method} N = {grid}: {e:?}");
+            assert!(e.torque_relative <= goal && e.acceleration_relative <= goal, "{rel} N = {grid}: {e:?}");
+            assert!(p.status == PlanStatus::Solved, "{rel}: {}", p.status);
+        }
+    }
+}

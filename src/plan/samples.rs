@@ -87,6 +87,42 @@ fn within_position_limits(model: &RobotModel, s: f64, q: &[f64]) -> Result<(), P
     Ok(())
 }
 
+/// Where a joint with Coulomb friction reverses along the path (`q_i'` changes sign between two
+/// of `nodes`; the root by bisection): its friction torque jumps there by twice its Coulomb
+/// torque, a breakpoint of the path dynamics as much as a corner is.
+fn friction_reversals(model: &RobotModel, path: &dyn JointPath, nodes: &[f64]) -> Vec<f64> {
+    let n = model.n_dof();
+    let joints: Vec<usize> = (0..n).filter(|&i| model.joints[i].friction.coulomb != 0.0).collect();
+    let mut out = Vec::new();
+    if joints.is_empty() || nodes.len() < 2 {
+        return out;
+    }
+    let mut pt = JointPoint::zeros(n);
+    let mut dq = |s: f64, i: usize| {
+        path.eval(s, &mut pt);
+        pt.dq[i]
+    };
+    for w in nodes.windows(2) {
+        for &i in &joints {
+            let (mut a, mut b) = (w[0], w[1]);
+            let (fa, fb) = (dq(a, i), dq(b, i));
+            if !(fa * fb < 0.0) {
+                continue;
+            }
+            for _ in 0..60 {
+                let m = 0.5 * (a + b);
+                if dq(m, i) * fa > 0.0 {
+                    a = m;
+                } else {
+                    b = m;
+                }
+            }
+            out.push(0.5 * (a + b));
+        }
+    }
+    out
+}
+
 impl PathSamples {
     /// Samples `path` for `model` on `grid` intervals.
     ///
@@ -106,8 +142,9 @@ impl PathSamples {
     }
 
     /// As [`PathSamples::new`] on `grid` uniform intervals plus a sliver on each side of every
-    /// breakpoint of the path (where `q''` jumps): the dynamics just before and just after each
-    /// jump get an interval of their own, so what changes at a corner is not averaged away.
+    /// breakpoint of the path (where `q''` jumps) and of every reversal of a joint with Coulomb
+    /// friction: the dynamics just before and just after each jump get an interval of their own,
+    /// so what changes at a corner is not averaged away.
     ///
     /// # Errors
     /// As [`PathSamples::new`].
@@ -126,7 +163,9 @@ impl PathSamples {
         }
         let eps = 1e-6 * (sf - s0);
         let mut s: Vec<f64> = (0..=grid).map(|k| s0 + (sf - s0) * k as f64 / grid as f64).collect();
-        for b in path.breakpoints() {
+        let mut breaks = path.breakpoints();
+        breaks.extend(friction_reversals(model, path, &s));
+        for b in breaks {
             if b > s0 + 2.0 * eps && b < sf - 2.0 * eps {
                 s.retain(|x| (x - b).abs() > 2.0 * eps);
                 s.extend([b - eps, b, b + eps]);
