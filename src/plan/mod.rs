@@ -286,9 +286,7 @@ pub fn executed_violation(
             }
             let tau = crate::dynamics::rnea(model, &mut ws, pt.q.as_slice(), &qd, &qdd, None);
             for i in 0..n {
-                let f = model.joints[i].friction;
-                let sign = pt.dq[i].signum() * f64::from(pt.dq[i] != 0.0);
-                let t = tau[i] + f.coulomb * sign + f.viscous * qd[i];
+                let t = tau[i] + samples::coulomb_torque(model, i, pt.dq[i]) + model.joints[i].friction.viscous * qd[i];
                 let lim = limits.torque[i];
                 out.torque_nm = out.torque_nm.max(t.abs() - lim);
                 out.torque_relative = out.torque_relative.max((t.abs() - lim) / lim);

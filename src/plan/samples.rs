@@ -87,6 +87,34 @@ fn within_position_limits(model: &RobotModel, s: f64, q: &[f64]) -> Result<(), P
     Ok(())
 }
 
+/// The Coulomb friction torque of joint `i` moving with `q_i' = dq` along the path (none at rest).
+pub(crate) fn coulomb_torque(model: &RobotModel, i: usize, dq: f64) -> f64 {
+    model.joints[i].friction.coulomb * dq.signum() * f64::from(dq != 0.0)
+}
+
+/// The path dynamics at `pt` — `m = M q'`, `c = M q'' + C(q, q') q'`, `g` (gravity and Coulomb
+/// friction), `q'`, `q''` — into entries `at..at + n` of `out`'s five slices in that order.
+fn path_dynamics(
+    model: &RobotModel,
+    ws: &mut Workspace,
+    pt: &JointPoint,
+    zeros: &[f64],
+    out: [&mut [f64]; 5],
+    at: usize,
+) {
+    let (q, dq, ddq) = (pt.q.as_slice(), pt.dq.as_slice(), pt.ddq.as_slice());
+    let [m, c, g, dq_out, ddq_out] = out;
+    let n = model.n_dof();
+    m[at..at + n].copy_from_slice(dynamics::velocity_product(model, ws, q, zeros, dq).as_slice());
+    c[at..at + n].copy_from_slice(dynamics::velocity_product(model, ws, q, dq, ddq).as_slice());
+    g[at..at + n].copy_from_slice(dynamics::gravity(model, ws, q).as_slice());
+    for i in 0..n {
+        g[at + i] += coulomb_torque(model, i, dq[i]);
+    }
+    dq_out[at..at + n].copy_from_slice(dq);
+    ddq_out[at..at + n].copy_from_slice(ddq);
+}
+
 /// Where a joint with Coulomb friction reverses along the path (`q_i'` changes sign between two
 /// of `nodes`; the root by bisection): its friction torque jumps there by twice its Coulomb
 /// torque, a breakpoint of the path dynamics as much as a corner is.
@@ -222,36 +250,15 @@ impl PathSamples {
             if pt.dq.amax() <= 1e-9 * scale {
                 return Err(PlanError::Degenerate { s: sm });
             }
-            let (q, dq, ddq) = (pt.q.as_slice(), pt.dq.as_slice(), pt.ddq.as_slice());
-            let mm = dynamics::velocity_product(model, &mut ws, q, &zeros, dq).clone();
-            let cc = dynamics::velocity_product(model, &mut ws, q, dq, ddq).clone();
-            let gg = dynamics::gravity(model, &mut ws, q).clone();
-            for i in 0..n {
-                let j = k * n + i;
-                me.m[j] = mm[i];
-                me.c[j] = cc[i];
-                me.g[j] = gg[i] + model.joints[i].friction.coulomb * dq[i].signum() * f64::from(dq[i] != 0.0);
-                me.dq_mid[j] = dq[i];
-                me.ddq_mid[j] = ddq[i];
-            }
+            let out = [&mut me.m[..], &mut me.c[..], &mut me.g[..], &mut me.dq_mid[..], &mut me.ddq_mid[..]];
+            path_dynamics(model, &mut ws, &pt, &zeros, out, k * n);
         }
         for k in 0..=grid {
             path.eval(me.s[k], &mut pt);
             within_position_limits(model, me.s[k], pt.q.as_slice())?;
-            {
-                let (q, dq, ddq) = (pt.q.as_slice(), pt.dq.as_slice(), pt.ddq.as_slice());
-                let mm = dynamics::velocity_product(model, &mut ws, q, &zeros, dq).clone();
-                let cc = dynamics::velocity_product(model, &mut ws, q, dq, ddq).clone();
-                let gg = dynamics::gravity(model, &mut ws, q).clone();
-                for i in 0..n {
-                    let j = k * n + i;
-                    me.m_node[j] = mm[i];
-                    me.c_node[j] = cc[i];
-                    me.g_node[j] = gg[i] + model.joints[i].friction.coulomb * dq[i].signum() * f64::from(dq[i] != 0.0);
-                    me.dq_node[j] = dq[i];
-                    me.ddq_node[j] = ddq[i];
-                }
-            }
+            let out =
+                [&mut me.m_node[..], &mut me.c_node[..], &mut me.g_node[..], &mut me.dq_node[..], &mut me.ddq_node[..]];
+            path_dynamics(model, &mut ws, &pt, &zeros, out, k * n);
             let mut bmax = f64::INFINITY;
             for i in 0..n {
                 let v = limits.joint_velocity[i];
