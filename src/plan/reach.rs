@@ -58,7 +58,103 @@ impl StageBounds {
     }
 
     /// The feasible `x` interval, or `None`.
+    ///
+    /// `f(x) = min_j U_j(x) − max_i L_i(x)` is concave and piecewise linear; the interval is
+    /// `{x ∈ [x_lo, x_hi] : f(x) ≥ 0}`. Each end is found by Newton steps from the outside: at a
+    /// point where `f < 0` the active pieces' line lies above `f`, so its root is a safe step
+    /// towards the interval and each step activates a new piece (exact after a few steps;
+    /// `O(rows)` each instead of a pass over all pairs of rows).
     pub(crate) fn x_interval(&self) -> Option<(f64, f64)> {
+        if self.x_lo > self.x_hi + 1e-12 * self.x_hi.abs().max(1.0) {
+            return None;
+        }
+        let hi = self.end_from(self.x_hi, -1.0)?;
+        let lo = self.end_from(self.x_lo, 1.0)?;
+        let tol = 1e-12 * hi.abs().max(1.0);
+        (lo <= hi + tol).then(|| (lo, hi.max(lo)))
+    }
+
+    /// `f(x)`, the active pieces' line `f̂(y) = c + m y` (`f ≤ f̂` everywhere, equal at `x`) as
+    /// `(c, m)`, and the magnitude of the bounds at `x` (for the tolerance).
+    fn gap(&self, x: f64) -> (f64, (f64, f64), f64) {
+        let (mut up, mut up_line) = (f64::INFINITY, (f64::INFINITY, 0.0));
+        for &(g, d) in &self.upper {
+            let v = g + d * x;
+            if v < up {
+                (up, up_line) = (v, (g, d));
+            }
+        }
+        let (mut low, mut low_line) = (f64::NEG_INFINITY, (f64::NEG_INFINITY, 0.0));
+        for &(a, b) in &self.lower {
+            let v = a + b * x;
+            if v > low {
+                (low, low_line) = (v, (a, b));
+            }
+        }
+        let scale = up.abs().max(low.abs()).max(1.0);
+        (up - low, (up_line.0 - low_line.0, up_line.1 - low_line.1), scale)
+    }
+
+    /// The end of the feasible interval met walking from `start` in direction `dir` (−1: down
+    /// from `x_hi`, +1: up from `x_lo`), or `None` when no `x` in range is feasible.
+    fn end_from(&self, start: f64, dir: f64) -> Option<f64> {
+        if self.lower.is_empty() || self.upper.is_empty() {
+            return Some(start);
+        }
+        let stop = if dir < 0.0 { self.x_lo } else { self.x_hi };
+        let mut x = start;
+        if x.is_infinite() {
+            // From infinity: f's asymptotic line there (the flattest upper and steepest lower
+            // bound in the direction of travel).
+            let pick = |v: &[(f64, f64)], better: &dyn Fn(f64, f64) -> bool| {
+                v.iter()
+                    .copied()
+                    .reduce(|p, q| if better(q.1, p.1) || (q.1 == p.1 && better(q.0, p.0)) { q } else { p })
+            };
+            let far = -dir;
+            let up = pick(&self.upper, &|a, b| a * far < b * far)?;
+            let low = pick(&self.lower, &|a, b| a * far > b * far)?;
+            let (intercept, slope) = (up.0 - low.0, up.1 - low.1);
+            if slope * far > 0.0 || (slope == 0.0 && intercept >= 0.0) {
+                return Some(x);
+            }
+            if slope == 0.0 {
+                return None;
+            }
+            x = -intercept / slope;
+            if (x - stop) * dir > 0.0 {
+                let (f_stop, _, scale) = self.gap(stop);
+                return (f_stop >= -1e-12 * scale).then_some(stop);
+            }
+        }
+        for _ in 0..(self.lower.len() + self.upper.len() + 8) {
+            let (f, (intercept, slope), scale) = self.gap(x);
+            if f >= -1e-12 * scale {
+                return Some(x);
+            }
+            // Moving in `dir` changes f by slope · dir per unit: no increase, no feasible point.
+            if slope * dir <= 0.0 {
+                return None;
+            }
+            // The root of the active line, from its coefficients (not x − f/slope, which
+            // cancels when x is far out).
+            let next = -intercept / slope;
+            if (next - stop) * dir > 0.0 {
+                // The root lies beyond the other end: feasible only if f ≥ 0 there.
+                let (f_stop, _, scale) = self.gap(stop);
+                return (f_stop >= -1e-12 * scale).then_some(stop);
+            }
+            if (next - x) * dir <= 0.0 {
+                return self.x_interval_pairs().map(|(lo, hi)| if dir < 0.0 { hi } else { lo });
+            }
+            x = next;
+        }
+        self.x_interval_pairs().map(|(lo, hi)| if dir < 0.0 { hi } else { lo })
+    }
+
+    /// The same interval from every pair of a lower and an upper bound (`O(rows²)`; the
+    /// fallback should the Newton steps not settle).
+    fn x_interval_pairs(&self) -> Option<(f64, f64)> {
         let (mut lo, mut hi) = (self.x_lo, self.x_hi);
         for &(a, b) in &self.lower {
             for &(g, d) in &self.upper {
@@ -83,6 +179,14 @@ impl StageBounds {
         } else {
             None
         }
+    }
+
+    /// Bounds on every admissible `u` for `x ∈ [xa, xb]`: each line's extreme over the
+    /// interval, the tightest of them (a superset of the exact range, from the same rows).
+    pub(crate) fn u_extremes(&self, xa: f64, xb: f64) -> (f64, f64) {
+        let lo = self.lower.iter().map(|&(a, b)| (a + b * xa).min(a + b * xb)).fold(f64::NEG_INFINITY, f64::max);
+        let hi = self.upper.iter().map(|&(g, d)| (g + d * xa).max(g + d * xb)).fold(f64::INFINITY, f64::min);
+        (lo, hi)
     }
 
     /// `[u_min(x), u_max(x)]` at a given `x`.
@@ -149,6 +253,38 @@ fn static_overload(samples: &PathSamples, k: usize) -> Option<String> {
     ))
 }
 
+/// Every stage's affine bounds on `u` (without the next set), kept from the backward pass for
+/// the forward one.
+#[derive(Debug, Default)]
+struct StageCache {
+    lower: Vec<(f64, f64)>,
+    upper: Vec<(f64, f64)>,
+    /// Stage `k`'s entries: `lower[lo_at[k]..lo_at[k + 1]]`, likewise `upper`.
+    lo_at: Vec<usize>,
+    up_at: Vec<usize>,
+}
+
+impl StageCache {
+    fn with_stages(stages: usize, rows: usize) -> Self {
+        Self {
+            lower: Vec::with_capacity(stages * rows / 2 + 1),
+            upper: Vec::with_capacity(stages * rows / 2 + 1),
+            lo_at: vec![0; stages + 1],
+            up_at: vec![0; stages + 1],
+        }
+    }
+
+    /// `[u_min(x), u_max(x)]` of stage `k` at `x`, with the next set `lo ≤ x + 2Δ u ≤ hi`.
+    fn u_range(&self, k: usize, x: f64, next: (f64, f64, f64)) -> (f64, f64) {
+        let (lo, hi, two_ds) = next;
+        let lower = &self.lower[self.lo_at[k]..self.lo_at[k + 1]];
+        let upper = &self.upper[self.up_at[k]..self.up_at[k + 1]];
+        let u_lo = lower.iter().fold((lo - x) / two_ds, |m, &(a, b)| m.max(a + b * x));
+        let u_hi = upper.iter().fold((hi - x) / two_ds, |m, &(g, d)| m.min(g + d * x));
+        (u_lo, u_hi)
+    }
+}
+
 /// The controllable sets `K_k = [lo_k, hi_k]` of `b = ṡ²` at the nodes (N + 1 each): the `b`
 /// from which the path end is reachable at `b_end` within every limit. `hi` is the braking
 /// curve of every later slow-down (and the maximum-velocity curve where nothing is ahead).
@@ -157,13 +293,23 @@ fn static_overload(samples: &PathSamples, k: usize) -> Option<String> {
 /// [`PlanError::Infeasible`] naming the first position where no speed is feasible, or where
 /// the end is not reachable.
 pub fn controllable_sets(samples: &PathSamples, b_end: f64) -> Result<(Vec<f64>, Vec<f64>), PlanError> {
-    if let Some((s, detail)) = first_infeasible(samples) {
-        return Err(PlanError::Infeasible { s, detail });
-    }
+    backward(samples, b_end, None)
+}
+
+/// The backward pass; with `cache`, every stage's bounds are kept in it (stages stored from
+/// the end: the forward pass reads stage `k` at `N − 1 − k`).
+fn backward(
+    samples: &PathSamples,
+    b_end: f64,
+    mut cache: Option<&mut StageCache>,
+) -> Result<(Vec<f64>, Vec<f64>), PlanError> {
     let n = samples.intervals();
     let mut lo = vec![0.0; n + 1];
     let mut hi = vec![0.0; n + 1];
     if b_end > samples.b_max[n] * (1.0 + 1e-9) {
+        if let Some((s, detail)) = first_infeasible(samples) {
+            return Err(PlanError::Infeasible { s, detail });
+        }
         return Err(PlanError::Infeasible { s: samples.s[n], detail: "the end speed exceeds the speed limits".into() });
     }
     lo[n] = b_end;
@@ -178,9 +324,20 @@ pub fn controllable_sets(samples: &PathSamples, b_end: f64) -> Result<(Vec<f64>,
             Some((a, b)) => {
                 lo[k] = a;
                 hi[k] = b;
+                if let Some(c) = cache.as_deref_mut() {
+                    // Without the next set (the last entry of each list).
+                    c.lower.extend_from_slice(&st.lower[..st.lower.len() - 1]);
+                    c.upper.extend_from_slice(&st.upper[..st.upper.len() - 1]);
+                    c.lo_at[n - k] = c.lower.len();
+                    c.up_at[n - k] = c.upper.len();
+                }
             }
             None => {
-                // At rest at the end, a static load beyond a limit is the reason.
+                // A position where no speed at all is feasible is the first reason; then a
+                // static load beyond a limit at the end, when the path must end at rest.
+                if let Some((s, detail)) = first_infeasible(samples) {
+                    return Err(PlanError::Infeasible { s, detail });
+                }
                 let why = (b_end == 0.0).then(|| static_overload(samples, n - 1)).flatten();
                 let detail = match why {
                     Some(why) => format!("the path cannot end at rest: at its end {why}"),
@@ -193,16 +350,22 @@ pub fn controllable_sets(samples: &PathSamples, b_end: f64) -> Result<(Vec<f64>,
     Ok((lo, hi))
 }
 
-/// Time-optimal `b` on the grid (N + 1 values) from `b_start` to `b_end`.
+/// Time-optimal `b` on the grid (N + 1 values) from `b_start` to `b_end`: the controllable
+/// sets backward, then forward the largest admissible `u` that stays controllable (TOPP-RA's
+/// greedy pass).
+///
+/// Where the one-step map `x ↦ x + 2Δ u_max(x)` decreases (near a zero-inertia point, where
+/// a row's slope `−k/l` is below `−1/(2Δ)`), no profile is largest at every node: a lower
+/// `b_k` admits a higher `b_{k+1}`, and the greedy pass keeps the higher `b_k`. The time lost
+/// is of the order of 1e-7 of the duration (against the SOCP on the same rows).
 ///
 /// # Errors
 /// [`PlanError::Infeasible`] naming the first position where no speed is feasible, or
 /// where the boundary speeds cannot be met.
 pub fn solve(samples: &PathSamples, b_start: f64, b_end: f64) -> Result<Vec<f64>, PlanError> {
-    let (lo, hi) = controllable_sets(samples, b_end)?;
     let n = samples.intervals();
-    let mut rows = Vec::with_capacity(4 * samples.n_dof + 2);
-    let mut st = StageBounds::default();
+    let mut cache = StageCache::with_stages(n, 4 * samples.n_dof);
+    let (lo, hi) = backward(samples, b_end, Some(&mut cache))?;
     let tol = 1e-9 * hi[0].abs().max(1.0);
     if b_start < lo[0] - tol || b_start > hi[0] + tol {
         return Err(PlanError::Infeasible {
@@ -213,13 +376,62 @@ pub fn solve(samples: &PathSamples, b_start: f64, b_end: f64) -> Result<Vec<f64>
     let mut b = vec![0.0; n + 1];
     b[0] = b_start.clamp(lo[0], hi[0]);
     for k in 0..n {
-        samples.rows(k, &mut rows);
         let two_ds = 2.0 * samples.ds(k);
-        st.build(&rows, f64::INFINITY, Some((lo[k + 1], hi[k + 1], two_ds)));
-        let (u_lo, u_hi) = st.u_range(b[k]);
+        let (u_lo, u_hi) = cache.u_range(n - 1 - k, b[k], (lo[k + 1], hi[k + 1], two_ds));
         let u = if u_hi.is_finite() { u_hi.max(u_lo.min(u_hi)) } else { u_lo };
         b[k + 1] = (b[k] + two_ds * u).clamp(lo[k + 1], hi[k + 1]).max(0.0);
     }
     b[n] = b_end;
     Ok(b)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::StageBounds;
+
+    /// The Newton projection against the all-pairs one on random stages (including parallel
+    /// bounds, an infinite or a huge speed bound, rows with huge intercepts — a row whose `u`
+    /// coefficient nearly vanishes — and empty sets).
+    #[test]
+    fn newton_projection_equals_the_pairwise_one() {
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut rnd = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let (mut feasible, mut empty) = (0, 0);
+        for case in 0..20_000 {
+            let mut st = StageBounds {
+                x_lo: 0.0,
+                x_hi: if case % 3 == 0 { f64::INFINITY } else { 10.0 * rnd().abs() },
+                ..StageBounds::default()
+            };
+            let rows = 1 + case % 13;
+            for r in 0..rows {
+                let slope = if r % 5 == 4 { 0.0 } else { 3.0 * rnd() };
+                st.lower.push((-5.0 * rnd().abs() + rnd(), slope));
+                st.upper.push((5.0 * rnd().abs() + rnd(), if r % 7 == 6 { slope } else { 3.0 * rnd() }));
+            }
+            if case % 4 == 1 {
+                // Rows with a vanishing u coefficient: huge intercepts, a huge speed bound.
+                st.x_hi = 1e55;
+                st.lower.push((-1e21 * (1.0 + rnd().abs()), 4.0 * rnd().abs()));
+                st.upper.push((1e21 * (1.0 + rnd().abs()), 0.0));
+                st.upper.push((50.0 * rnd().abs(), -1000.0));
+            }
+            let (newton, pairs) = (st.x_interval(), st.x_interval_pairs());
+            match (newton, pairs) {
+                (Some((a, b)), Some((c, d))) => {
+                    let close = |x: f64, y: f64| x == y || (x - y).abs() <= 1e-9 * x.abs().max(1.0);
+                    assert!(close(a, c) && close(b, d), "case {case}: Newton {newton:?} vs pairs {pairs:?}");
+                    feasible += 1;
+                }
+                (None, None) => empty += 1,
+                _ => panic!("case {case}: Newton {newton:?} vs pairs {pairs:?}"),
+            }
+        }
+        assert!(feasible > 2000 && empty > 2000, "both outcomes exercised: {feasible} / {empty}");
+    }
 }

@@ -22,8 +22,10 @@
 //!            ‖(2τ_k/τ_max, e_k − c_k − c_{k+1})‖ ≤ e_k + c_k + c_{k+1}
 //! ```
 //!
-//! The sparsity pattern depends only on N, the number of joints and which terms are
-//! enabled. The outcome is reported as a [`PlanStatus`]: `AlmostSolved` is not `Solved`.
+//! Presolve: the reachability analysis bounds every feasible `b_k` (the top of its
+//! controllable set); the program gets that box, and the torque and acceleration rows that
+//! hold everywhere in it are left out — the same feasible set, a fraction of the rows.
+//! The outcome is reported as a [`PlanStatus`]: `AlmostSolved` is not `Solved`.
 
 use super::samples::PathSamples;
 use super::{PlanError, PlanStatus};
@@ -61,6 +63,13 @@ struct Builder {
 }
 
 impl Builder {
+    /// A row on `(b_k, b_{k+1})` of interval `k` only if it can bind in the box.
+    fn row_in_box(&mut self, k: usize, entries: &[(usize, f64); 2], rhs: f64, boxed: &SpeedBox, two_ds: f64) {
+        if boxed.may_bind(k, entries, rhs, two_ds) {
+            self.row(entries, rhs);
+        }
+    }
+
     fn row(&mut self, entries: &[(usize, f64)], rhs: f64) {
         for &(col, val) in entries {
             if val != 0.0 {
@@ -82,9 +91,10 @@ pub fn solve(samples: &PathSamples, b_start: f64, b_end: f64, w: Weights) -> Res
     // Clarabel's progress on this program is sensitive to the objective's scale (the dual
     // is highly degenerate where torque rows never bind). Try a few scales; the first full
     // solution wins, else the best reduced-accuracy one. The status says which it was.
+    let boxed = SpeedBox::new(samples, b_end)?;
     let mut best: Option<SocpSolution> = None;
-    for scale in OBJECTIVE_SCALES {
-        let sol = solve_scaled(samples, b_start, b_end, w, scale)?;
+    for (attempt, scale) in OBJECTIVE_SCALES.into_iter().enumerate() {
+        let sol = solve_scaled(samples, b_start, b_end, w, Attempt { scale, refine: attempt > 0 }, &boxed)?;
         if sol.status == PlanStatus::Solved {
             return Ok(sol);
         }
@@ -103,15 +113,83 @@ pub fn solve(samples: &PathSamples, b_start: f64, b_end: f64, w: Weights) -> Res
 }
 
 /// Objective scales tried in turn (the minimiser does not depend on them).
-const OBJECTIVE_SCALES: [f64; 3] = [1000.0, 10.0, 100.0];
+const OBJECTIVE_SCALES: [f64; 3] = [100.0, 10.0, 1000.0];
+
+/// One attempt's settings: the objective's scale, and whether Clarabel refines each KKT
+/// solution iteratively (off at first: it costs a third of the solve time and every shipped
+/// task converges without it — the durations agree to 1e-6; on in the retries).
+#[derive(Debug, Clone, Copy)]
+struct Attempt {
+    scale: f64,
+    refine: bool,
+}
+
+/// A box around every feasible point of the program: `lo_k ≤ b_k ≤ hi_k` (the controllable
+/// sets, exact, from the reachability analysis; capped by the speed limits) and per interval
+/// `a_min,k ≤ a_k ≤ a_max,k` (each row's extreme over the controllable set, the tightest),
+/// all widened by 1e-7. The program gets the box as rows, and a torque or acceleration row
+/// that holds everywhere in the box can never bind: it is left out (presolve) — the same
+/// feasible set with a fraction of the rows.
+struct SpeedBox {
+    b_lo: Vec<f64>,
+    b_hi: Vec<f64>,
+    a_lo: Vec<f64>,
+    a_hi: Vec<f64>,
+}
+
+impl SpeedBox {
+    /// # Errors
+    /// [`PlanError::Infeasible`] from the reachability analysis.
+    fn new(samples: &PathSamples, b_end: f64) -> Result<Self, PlanError> {
+        let (lo, hi) = super::reach::controllable_sets(samples, b_end)?;
+        let widen = |x: f64| x * (1.0 + WIDEN) + 1e-12;
+        let b_hi: Vec<f64> = hi.iter().zip(&samples.b_max).map(|(&h, &m)| widen(h).min(m)).collect();
+        let b_lo: Vec<f64> = lo.iter().map(|&l| (l * (1.0 - WIDEN) - 1e-12).max(0.0)).collect();
+        let nn = samples.intervals();
+        let (mut a_lo, mut a_hi) = (vec![f64::NEG_INFINITY; nn], vec![f64::INFINITY; nn]);
+        let mut rows = Vec::new();
+        let mut st = super::reach::StageBounds::default();
+        for k in 0..nn {
+            samples.rows(k, &mut rows);
+            if st.build(&rows, f64::INFINITY, Some((lo[k + 1], hi[k + 1], 2.0 * samples.ds(k)))) {
+                let (u0, u1) = st.u_extremes(lo[k], hi[k]);
+                let pad = WIDEN * u0.abs().max(u1.abs()) + 1e-12;
+                (a_lo[k], a_hi[k]) = (u0 - pad, u1 + pad);
+            }
+        }
+        Ok(Self { b_lo, b_hi, a_lo, a_hi })
+    }
+
+    /// Whether `Σ v b_col ≤ rhs` (a row on `b_k`, `b_{k+1}` of interval `k`) may bind in the
+    /// box: its largest value there, over the corners of `b_k × a_k`, exceeds `rhs`.
+    fn may_bind(&self, k: usize, entries: &[(usize, f64); 2], rhs: f64, two_ds: f64) -> bool {
+        // Σ v b = α b_k + β b_{k+1} = (α + β) b_k + 2Δ β a_k.
+        let (mut alpha, mut beta) = (0.0, 0.0);
+        for &(col, v) in entries {
+            if col == k {
+                alpha += v;
+            } else {
+                beta += v;
+            }
+        }
+        let (cx, ca) = (alpha + beta, two_ds * beta);
+        let top = (cx * self.b_lo[k]).max(cx * self.b_hi[k]) + (ca * self.a_lo[k]).max(ca * self.a_hi[k]);
+        !(top <= rhs)
+    }
+}
+
+/// Relative widening of the presolve box.
+const WIDEN: f64 = 1e-7;
 
 fn solve_scaled(
     samples: &PathSamples,
     b_start: f64,
     b_end: f64,
     w: Weights,
-    scale: f64,
+    attempt: Attempt,
+    boxed: &SpeedBox,
 ) -> Result<SocpSolution, PlanError> {
+    let scale = attempt.scale;
     let nn = samples.intervals();
     let nj = samples.n_dof;
     let ib = |k: usize| k;
@@ -170,16 +248,16 @@ fn solve_scaled(
             // The constraints at the midpoint, or (with node samples) at the two end nodes —
             // the same scheme as `PathSamples::rows`.
             if !samples.has_nodes() {
-                bld.row(&r, samples.tau_hi[j] - g);
-                bld.row(&r.map(|(c, v)| (c, -v)), g - samples.tau_lo[j]);
+                bld.row_in_box(k, &r, samples.tau_hi[j] - g, boxed, 2.0 * samples.ds(k));
+                bld.row_in_box(k, &r.map(|(c, v)| (c, -v)), g - samples.tau_lo[j], boxed, 2.0 * samples.ds(k));
             }
             if amax.is_finite() && !samples.has_nodes() {
                 let j = k * nj + i;
                 let (dq, ddq) = (samples.dq_mid[j], samples.ddq_mid[j]);
                 let [(c1, v1), (c0, v0)] = a_terms(k, dq);
                 let r = [(c1, v1 + 0.5 * ddq), (c0, v0 + 0.5 * ddq)];
-                bld.row(&r, amax);
-                bld.row(&r.map(|(c, v)| (c, -v)), amax);
+                bld.row_in_box(k, &r, amax, boxed, 2.0 * samples.ds(k));
+                bld.row_in_box(k, &r.map(|(c, v)| (c, -v)), amax, boxed, 2.0 * samples.ds(k));
             }
             if samples.has_nodes() {
                 // The same constraints at the interval's end nodes under its constant a_k:
@@ -196,12 +274,12 @@ fn solve_scaled(
                     };
                     let r = at_b(a_terms(k, samples.m_node[jn]), samples.c_node[jn]);
                     let g = samples.g_node[jn];
-                    bld.row(&r, samples.tau_hi[j] - g);
-                    bld.row(&r.map(|(c, v)| (c, -v)), g - samples.tau_lo[j]);
+                    bld.row_in_box(k, &r, samples.tau_hi[j] - g, boxed, 2.0 * samples.ds(k));
+                    bld.row_in_box(k, &r.map(|(c, v)| (c, -v)), g - samples.tau_lo[j], boxed, 2.0 * samples.ds(k));
                     if amax.is_finite() {
                         let r = at_b(a_terms(k, samples.dq_node[jn]), samples.ddq_node[jn]);
-                        bld.row(&r, amax);
-                        bld.row(&r.map(|(c, v)| (c, -v)), amax);
+                        bld.row_in_box(k, &r, amax, boxed, 2.0 * samples.ds(k));
+                        bld.row_in_box(k, &r.map(|(c, v)| (c, -v)), amax, boxed, 2.0 * samples.ds(k));
                     }
                 }
             }
@@ -211,9 +289,23 @@ fn solve_scaled(
     for k in 1..nn {
         bld.row(&[(ic(k), -1.0)], 0.0);
     }
+    // The box (it holds the speed limits too): b_k ≤ b_hi,k, b_k ≥ b_lo,k where positive,
+    // a_lo,k ≤ a_k ≤ a_hi,k.
     for k in 0..=nn {
-        if samples.b_max[k].is_finite() {
-            bld.row(&[(ib(k), 1.0)], samples.b_max[k]);
+        if boxed.b_hi[k].is_finite() {
+            bld.row(&[(ib(k), 1.0)], boxed.b_hi[k]);
+        }
+        if boxed.b_lo[k] > 0.0 {
+            bld.row(&[(ib(k), -1.0)], -boxed.b_lo[k]);
+        }
+    }
+    for k in 0..nn {
+        let [(c1, v1), (c0, v0)] = a_terms(k, 1.0);
+        if boxed.a_hi[k].is_finite() {
+            bld.row(&[(c1, v1), (c0, v0)], boxed.a_hi[k]);
+        }
+        if boxed.a_lo[k].is_finite() {
+            bld.row(&[(c1, -v1), (c0, -v0)], -boxed.a_lo[k]);
         }
     }
     for k in 0..n_rate / nj.max(1) {
@@ -263,7 +355,8 @@ fn solve_scaled(
     let p = CscMatrix::zeros((nvar, nvar));
     // PATHVEL_SOCP_VERBOSE=1 prints Clarabel's iteration log (diagnosis of hard cases).
     let verbose = std::env::var_os("PATHVEL_SOCP_VERBOSE").is_some();
-    let settings = DefaultSettings::<f64> { verbose, ..DefaultSettings::default() };
+    let settings =
+        DefaultSettings::<f64> { verbose, iterative_refinement_enable: attempt.refine, ..DefaultSettings::default() };
     let mut solver = DefaultSolver::new(&p, &q, &a, &bld.rhs, &cones, settings)
         .map_err(|e| PlanError::Solver(format!("Clarabel rejected the problem: {e}")))?;
     solver.solve();
