@@ -504,3 +504,80 @@ fn a_lossy_link_keeps_the_torque_limits_and_the_speed() {
     eprintln!("optimality gap: perfect link {perfect_gap:.4}, 40 % lost (unreported, reported) {gaps:.4?}");
     assert!(gaps.iter().all(|g| (g - perfect_gap).abs() < 0.01), "{gaps:?} vs {perfect_gap}");
 }
+
+/// Polls `f` every 20 ms for up to 10 s.
+fn eventually(mut f: impl FnMut() -> bool) -> bool {
+    let end = std::time::Instant::now() + Duration::from_secs(10);
+    while std::time::Instant::now() < end {
+        if f() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    false
+}
+
+/// One service per robot on a prefix: a second service refuses a robot the first one claims,
+/// naming it, and stays silent on that robot's states (the lock-step run through both equals the
+/// in-process one); it takes the robot once the first service is gone; two services taking a
+/// robot at once end with exactly one — the one with the smaller id.
+#[test]
+fn a_robot_is_served_by_one_service() {
+    let rel = "models/tasks/wall_2link.toml";
+    let port = free_port().unwrap();
+    let a = Service::start(open(&endpoints(port, true)).unwrap(), "pathvel").unwrap();
+    // b listens too (c reaches it when a is gone).
+    let port_b = free_port().unwrap();
+    let mut eb = endpoints(port_b, true);
+    eb.connect = endpoints(port, false).connect;
+    let b = Service::start(open(&eb).unwrap(), "pathvel").unwrap();
+    let (id_a, id_b) = (a.status().service_id, b.status().service_id);
+    assert!(!id_a.is_empty() && id_a != id_b);
+    a.add("r1", task(rel)).unwrap();
+    assert!(eventually(|| b.owner_of("r1").as_deref() == Some(id_a.as_str())), "b never heard a's claim");
+    let err = b.add("r1", task(rel)).unwrap_err();
+    assert!(err.contains("claimed") && err.contains(&id_a) && err.contains("one service per robot"), "{err}");
+    assert!(b.robots().is_empty());
+
+    // The robot's run goes through a alone: b refuses the task (`claimed`), is silent on the
+    // states (no `unknown_robot`), and the result is the in-process one.
+    // The robot side reaches both services (peers do not route for each other).
+    let mut o = client_options(rel, "r1", port, "lockstep");
+    o.endpoints.connect.extend(endpoints(port_b, false).connect);
+    let remote = sim_client_command(&o).unwrap();
+    assert!(remote.link.errors.is_empty(), "{:?}", remote.link);
+    let refused = b.status().errors;
+    assert!(
+        refused.get("claimed") == Some(&1) && refused.len() == 1,
+        "b refused the task once, nothing else: {refused:?}"
+    );
+    let mut sc = Scenario::new(task(rel), ControllerKind::Mpc, None).unwrap();
+    let log = sc.run(None);
+    let local = sc.summarize(&log);
+    assert!(remote.summary.finished);
+    assert_eq!((remote.summary.cycles, remote.summary.duration_s), (local.cycles, local.duration_s));
+
+    // a goes away: its claim ends, and b may take the robot.
+    let c = Service::start(open(&endpoints(port_b, false)).unwrap(), "pathvel").unwrap();
+    a.close();
+    assert!(eventually(|| b.owner_of("r1").is_none()), "a's claim outlived it");
+    b.add("r1", task(rel)).unwrap();
+    assert!(eventually(|| c.owner_of("r1").as_deref() == Some(id_b.as_str())), "c never heard b's claim");
+
+    // b and c take r2 at the same moment: one keeps it, the smaller id if both took it.
+    let id_c = c.status().service_id;
+    let (took_b, took_c) = std::thread::scope(|s| {
+        let tb = s.spawn(|| b.add("r2", task(rel)).is_ok());
+        let tc = s.spawn(|| c.add("r2", task(rel)).is_ok());
+        (tb.join().unwrap(), tc.join().unwrap())
+    });
+    assert!(took_b || took_c);
+    let serving = || [&b, &c].iter().filter(|s| s.robots().contains(&"r2".to_string())).count();
+    assert!(eventually(|| serving() == 1), "r2 ends with {} services", serving());
+    if took_b && took_c {
+        let keeper = if b.robots().contains(&"r2".to_string()) { &id_b } else { &id_c };
+        assert_eq!(keeper, id_b.as_str().min(id_c.as_str()), "the smaller id keeps the robot");
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    assert_eq!(serving(), 1, "still one service for r2");
+}

@@ -17,7 +17,7 @@ use super::auth::Secret;
 use super::session::{RobotSession, StateGate};
 use super::wire::{parse_state, seq_of, ErrorKind, ServiceStatusMsg, SessionMsg, StateMsg, WireError, MAX_PAYLOAD};
 use crate::model::ModelStore;
-use std::collections::{BTreeMap, HashMap};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
@@ -407,6 +407,8 @@ struct Robot {
     last_active: AtomicU64,
     worker: Mutex<Option<JoinHandle<()>>>,
     _token: zenoh::liveliness::LivelinessToken,
+    /// `{prefix}/claim/{robot}/{service}`: this service owns the robot on the prefix.
+    _claim: zenoh::liveliness::LivelinessToken,
 }
 
 impl Robot {
@@ -443,7 +445,19 @@ struct Shared {
     /// The shared controller threads' queue of robots with work (`None`: a thread per robot).
     /// (Unbounded, yet bounded in fact: a robot is queued at most once at a time.)
     pool: Option<Sender<Arc<Core>>>,
+    /// This service's id on the prefix (its Zenoh session id).
+    service_id: String,
+    /// Robots claimed by other services on the prefix (liveliness `{prefix}/claim/{robot}/{id}`):
+    /// robot → their service ids. Bounded: [`MAX_CLAIMS`] entries.
+    claims: Mutex<HashMap<String, BTreeSet<String>>>,
+    /// Robots this service serves that a service with a smaller id claims too: handed over by
+    /// the expiry thread.
+    contested: Mutex<Vec<String>>,
 }
+
+/// The most claims by other services kept (robot, service pairs); beyond, a claim is not
+/// recorded (a peer flooding tokens cannot grow the service's memory).
+const MAX_CLAIMS: usize = 4096;
 
 /// The running service. Dropping it stops every robot's thread.
 pub struct Service {
@@ -523,6 +537,10 @@ impl Shared {
     /// One state payload from the edge.
     fn on_state(&self, robot: &str, bytes: &[u8], tag: Option<&[u8]>) {
         let Some(rb) = self.robot(robot) else {
+            if self.claimed_by(robot).is_some() {
+                // Another service on the prefix runs this robot: its states are not ours.
+                return;
+            }
             let e = WireError::new(
                 ErrorKind::UnknownRobot,
                 format!("no session for \"{robot}\": put a task on {}/{robot}/task", self.prefix),
@@ -659,6 +677,18 @@ impl Shared {
             }
             None => {}
         }
+        if existing.is_none() {
+            if let Some(other) = self.claimed_by(&job.robot) {
+                return Err(WireError::new(
+                    ErrorKind::Claimed,
+                    format!(
+                        "robot \"{}\" is served by service {other} on {} (one service per robot; this is {})",
+                        job.robot, self.prefix, self.service_id
+                    ),
+                    None,
+                ));
+            }
+        }
         if existing.is_none() && sessions >= self.opts.max_robots {
             return Err(WireError::new(
                 ErrorKind::Capacity,
@@ -717,6 +747,12 @@ impl Shared {
             .declare_token(format!("{}/alive/{robot}", self.prefix))
             .wait()
             .map_err(|e| internal(format!("zenoh liveliness: {e}")))?;
+        let claim = self
+            .z
+            .liveliness()
+            .declare_token(format!("{}/claim/{robot}/{}", self.prefix, self.service_id))
+            .wait()
+            .map_err(|e| internal(format!("zenoh liveliness: {e}")))?;
         let mut session = session;
         session.session_id = session_id.clone();
         let reply = SessionMsg {
@@ -758,6 +794,7 @@ impl Shared {
             last_active: AtomicU64::new(self.now_ms()),
             worker: Mutex::new(worker),
             _token: token,
+            _claim: claim,
         });
         let mut map = lock(&self.robots);
         let existing = map.get(&robot).cloned();
@@ -792,6 +829,60 @@ impl Shared {
     }
 
     /// Closes the sessions idle for longer than the timeout.
+    /// The smallest id of another service claiming `robot`, if any.
+    fn claimed_by(&self, robot: &str) -> Option<String> {
+        lock(&self.claims).get(robot).and_then(|ids| ids.iter().next().cloned())
+    }
+
+    /// A claim token of another service appeared (`alive`) or ended.
+    fn on_claim(&self, key: &str, alive: bool) {
+        let Some(rest) = key.strip_prefix(&self.prefix).and_then(|k| k.strip_prefix("/claim/")) else { return };
+        let Some((robot, id)) = rest.split_once('/') else { return };
+        if id == self.service_id || !valid_robot_id(robot) || id.is_empty() || id.len() > 64 || id.contains('/') {
+            return;
+        }
+        let mut claims = lock(&self.claims);
+        if alive {
+            let total: usize = claims.values().map(BTreeSet::len).sum();
+            if total >= MAX_CLAIMS {
+                return;
+            }
+            claims.entry(robot.to_string()).or_default().insert(id.to_string());
+            drop(claims);
+            // Both took the robot at once: the smaller service id keeps it.
+            if id < self.service_id.as_str() && self.robot(robot).is_some() {
+                lock(&self.contested).push(robot.to_string());
+            }
+        } else if let Some(ids) = claims.get_mut(robot) {
+            ids.remove(id);
+            if ids.is_empty() {
+                claims.remove(robot);
+            }
+        }
+    }
+
+    /// Hands over every contested robot: its session ends here, with a `claimed` error naming
+    /// the service that keeps it.
+    fn resolve_claims(&self) {
+        let contested: Vec<String> = std::mem::take(&mut *lock(&self.contested));
+        for robot in contested {
+            let Some(other) = self.claimed_by(&robot).filter(|o| o.as_str() < self.service_id.as_str()) else {
+                continue;
+            };
+            let Some(rb) = lock(&self.robots).remove(&robot) else { continue };
+            rb.stop();
+            let e = WireError::new(
+                ErrorKind::Claimed,
+                format!(
+                    "robot \"{robot}\" was taken by two services at once; service {other} keeps it, this one ({}) ended its session {}",
+                    self.service_id, rb.session_id
+                ),
+                None,
+            );
+            self.send_error(&robot, rb.owner.as_ref(), &e);
+        }
+    }
+
     fn expire(&self) {
         let limit = self.opts.session_timeout.as_millis() as u64;
         if limit == 0 {
@@ -829,6 +920,7 @@ impl Shared {
             plans_pending: self.pending.load(Ordering::Relaxed),
             plan_queue: self.opts.plan_queue,
             require_owner: self.opts.require_owner,
+            service_id: self.service_id.clone(),
             errors: lock(&self.errors).iter().map(|(k, v)| ((*k).to_string(), *v)).collect(),
             threads,
             rss_bytes,
@@ -892,6 +984,9 @@ impl Service {
             errors: Mutex::new(BTreeMap::new()),
             closing: AtomicBool::new(false),
             pool: pool_tx,
+            service_id: z.zid().to_string(),
+            claims: Mutex::new(HashMap::new()),
+            contested: Mutex::new(Vec::new()),
             opts,
         });
         let (tx, rx) = sync_channel::<Job>(shared.opts.plan_queue);
@@ -924,6 +1019,7 @@ impl Service {
                 .spawn(move || {
                     while !sh.closing.load(Ordering::Relaxed) {
                         std::thread::park_timeout(every);
+                        sh.resolve_claims();
                         sh.expire();
                     }
                 })
@@ -941,6 +1037,17 @@ impl Service {
                 })
                 .wait()
                 .map_err(|e| format!("zenoh subscriber: {e}"))?
+        };
+        let claims = {
+            let sh = shared.clone();
+            z.liveliness()
+                .declare_subscriber(format!("{prefix}/claim/*/*"))
+                .history(true)
+                .callback(move |sample| {
+                    sh.on_claim(sample.key_expr().as_str(), sample.kind() == zenoh::sample::SampleKind::Put);
+                })
+                .wait()
+                .map_err(|e| format!("zenoh liveliness subscriber: {e}"))?
         };
         let tasks = {
             let (sh, jobs) = (shared.clone(), tx.clone());
@@ -1023,7 +1130,7 @@ impl Service {
             shared,
             jobs: Some(tx),
             threads,
-            _subscribers: vec![states, tasks],
+            _subscribers: vec![states, tasks, claims],
             _queryables: vec![task_queries, status, service_status],
         })
     }
@@ -1040,6 +1147,12 @@ impl Service {
         let s = RobotSession::new(robot, task)?;
         let job = Job { robot: robot.into(), text: Vec::new(), tag: None, query: None, local: true };
         self.shared.install(&job, s).map(|_| ()).map_err(|e| e.to_string())
+    }
+
+    /// The id of another service on the prefix that claims `robot` (the smallest, should two),
+    /// as far as this service has heard (liveliness); `None` when no other service does.
+    pub fn owner_of(&self, robot: &str) -> Option<String> {
+        self.shared.claimed_by(robot)
     }
 
     /// Robot ids with a session.

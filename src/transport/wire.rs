@@ -9,7 +9,8 @@
 //!   the secret of an owned session, see [`crate::transport::auth`]) or an [`ErrorMsg`];
 //! * `{prefix}/{robot}/rejected` — service → anyone: [`ErrorMsg`] for a message refused as
 //!   `unauthorized` (kept off `error`, so a third party cannot fill the owner's error stream);
-//! * `{prefix}/{robot}/status` — queryable: [`StatusMsg`]; liveliness `{prefix}/alive/{robot}`;
+//! * `{prefix}/{robot}/status` — queryable: [`StatusMsg`]; liveliness `{prefix}/alive/{robot}`
+//!   and `{prefix}/claim/{robot}/{service_id}` (one service per robot);
 //! * `{prefix}/service` — queryable: [`ServiceStatusMsg`].
 
 use serde::{Deserialize, Serialize};
@@ -220,6 +221,8 @@ pub struct ServiceStatusMsg {
     pub plan_queue: usize,
     /// Whether a task put without the session secret is refused (`serve --require-owner`).
     pub require_owner: bool,
+    /// This service's id (its Zenoh session id): what a `claimed` error names.
+    pub service_id: String,
     /// Messages refused by kind, over every robot (including `unknown_robot`, `capacity`, `busy`).
     pub errors: std::collections::BTreeMap<String, u64>,
     /// The process's threads (Linux `/proc/self/status`; 0 elsewhere).
@@ -257,6 +260,9 @@ pub enum ErrorKind {
     Capacity,
     /// Every planning worker is busy and the queue of task puts is full: try again.
     Busy,
+    /// The robot is served by another service on the prefix (one service per robot); the
+    /// message names it.
+    Claimed,
     /// The robot's controller failed (a bug): its session is closed; put the task again.
     Internal,
 }
@@ -273,6 +279,7 @@ impl ErrorKind {
             Self::OutOfRange => "out_of_range",
             Self::NotIncreasing => "not_increasing",
             Self::UnknownRobot => "unknown_robot",
+            Self::Claimed => "claimed",
             Self::InvalidTask => "invalid_task",
             Self::StaleSession => "stale_session",
             Self::Unauthorized => "unauthorized",
