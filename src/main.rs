@@ -168,6 +168,14 @@ struct ServeArgs {
     /// Controller threads shared by all robots (default: one per core); 0: one thread per robot.
     #[arg(long)]
     controller_threads: Option<usize>,
+    /// Hot standby: plan the tasks of robots other services on the prefix own, and take a robot
+    /// over (same session id) when its owner's liveliness ends.
+    #[arg(long)]
+    standby: bool,
+    /// A file holding 64 hex digits: owned sessions' secrets are derived from it, so services
+    /// sharing it can take over each other's owned sessions (`--standby`).
+    #[arg(long, value_name = "FILE")]
+    cluster_key: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -379,6 +387,11 @@ fn serve_verb(a: ServeArgs) -> Result<(), String> {
             plan_queue: a.plan_queue,
             require_owner: a.require_owner,
             controller_threads: a.controller_threads.unwrap_or(ServiceOptions::default().controller_threads),
+            standby: a.standby,
+            cluster_key: match &a.cluster_key {
+                None => None,
+                Some(f) => Some(read_cluster_key(f)?),
+            },
         },
     };
     let service = serve::serve_command(&o)?;
@@ -594,4 +607,17 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// The `--cluster-key` file: 64 hex digits (surrounding whitespace allowed), at most 1 KiB.
+fn read_cluster_key(file: &std::path::Path) -> Result<pathvel::transport::auth::Secret, String> {
+    let meta = std::fs::metadata(file).map_err(|e| format!("--cluster-key {}: cannot read: {e}", file.display()))?;
+    if meta.len() > 1024 {
+        return Err(format!("--cluster-key {}: {} bytes, expected 64 hex digits", file.display(), meta.len()));
+    }
+    let text =
+        std::fs::read_to_string(file).map_err(|e| format!("--cluster-key {}: cannot read: {e}", file.display()))?;
+    pathvel::transport::auth::Secret::parse(text.trim()).ok_or_else(|| {
+        format!("--cluster-key {}: expected 64 hex digits (e.g. `openssl rand -hex 32`)", file.display())
+    })
 }

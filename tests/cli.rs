@@ -442,3 +442,20 @@ fn check_reports_the_task_against_its_limits() {
     assert!(text.contains("use_urdf_velocity = false") && text.contains("shoulder_pan_joint"), "{text}");
     assert_fails_with(&["check", "--task", "models/tasks/missing.toml"], "cannot read");
 }
+
+/// `serve --cluster-key`: a missing or malformed key file is refused by name before anything
+/// starts.
+#[test]
+fn serve_refuses_a_bad_cluster_key() {
+    assert_fails_with(
+        &["serve", "--cluster-key", "models/tasks/missing.key"],
+        "--cluster-key models/tasks/missing.key: cannot read",
+    );
+    let dir = std::env::temp_dir().join(format!("pathvel-key-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.key");
+    std::fs::write(&bad, "not hex\n").unwrap();
+    let bad = bad.to_string_lossy().into_owned();
+    assert_fails_with(&["serve", "--cluster-key", &bad], "expected 64 hex digits");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -581,3 +581,42 @@ fn a_robot_is_served_by_one_service() {
     std::thread::sleep(Duration::from_millis(500));
     assert_eq!(serving(), 1, "still one service for r2");
 }
+
+/// A hot standby: the owner of a real-time robot ends mid-run; the standby (sharing the cluster
+/// key, so it derives the owned session's secret) takes the robot over with the same session —
+/// the client never puts its task again, gets tagged commands from the standby and finishes within
+/// its torque limits.
+#[test]
+fn a_standby_takes_a_robot_over_when_its_owner_ends() {
+    use pathvel::transport::auth::Secret;
+    use pathvel::transport::service::ServiceOptions;
+    let rel = "models/tasks/wall_2link.toml";
+    let key = Secret::generate().unwrap();
+    let opts = |standby| ServiceOptions { standby, cluster_key: Some(key.clone()), ..ServiceOptions::default() };
+    let (port, port_b) = (free_port().unwrap(), free_port().unwrap());
+    let a = Service::start_with(open(&endpoints(port, true)).unwrap(), "pathvel", opts(false)).unwrap();
+    let mut eb = endpoints(port_b, true);
+    eb.connect = endpoints(port, false).connect;
+    let b = Service::start_with(open(&eb).unwrap(), "pathvel", opts(true)).unwrap();
+    let mut o = client_options(rel, "rt", port, "realtime");
+    o.endpoints.connect.extend(endpoints(port_b, false).connect);
+    let client = std::thread::spawn(move || sim_client_command(&o));
+    assert!(eventually(|| a.robots() == vec!["rt".to_string()]));
+    assert!(eventually(|| b.owner_of("rt").is_some()), "the standby never heard the owner's claim");
+    // The wall run takes ~2 s of wall clock: the owner ends at ~0.7 s.
+    std::thread::sleep(Duration::from_millis(700));
+    a.close();
+    let r = client.join().unwrap().unwrap();
+    let (s, l) = (&r.summary, &r.link);
+    eprintln!("standby takeover: {l:?}");
+    assert!(s.finished, "{s:?} {l:?}");
+    assert!(s.max_torque_violation_nm <= 1e-6, "{} N m: {l:?}", s.max_torque_violation_nm);
+    assert_eq!(b.robots(), vec!["rt".to_string()], "the standby runs the robot");
+    assert_eq!(l.task_puts, 1, "taken over, not put again: {l:?}");
+    assert!(
+        l.forged == 0 && !l.errors.contains_key("unknown_robot") && !l.errors.contains_key("stale_session"),
+        "{l:?}"
+    );
+    let st = b.status();
+    assert!(st.owned == 1, "the owned session continues: {st:?}");
+}

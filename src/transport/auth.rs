@@ -78,6 +78,22 @@ impl Secret {
         Some(Self(s))
     }
 
+    /// The secret of session `session` of robot `robot` derived from a cluster key (this
+    /// secret as the key): `hex(HMAC-SHA256(key, "pathvel-session\0" robot "\0" session))`.
+    /// Services started with the same `--cluster-key` derive the same secret for an owned
+    /// session, so a standby can take it over; without the key it is as unguessable as a random
+    /// one.
+    pub fn derive(&self, robot: &str, session: &str) -> Self {
+        let mut m = self.mac();
+        m.update(b"pathvel-session\0");
+        m.update(robot.as_bytes());
+        m.update(b"\0");
+        m.update(session.as_bytes());
+        let mut s = [0u8; HEX_LEN];
+        hex_into(&m.finalize().into_bytes(), &mut s);
+        Self(s)
+    }
+
     /// The 64 hex digits.
     pub fn as_str(&self) -> &str {
         std::str::from_utf8(&self.0).unwrap_or_default()

@@ -169,6 +169,12 @@ pub struct ServiceOptions {
     /// Controller threads shared by every robot (`--controller-threads`; default: one per core);
     /// 0: one thread per robot.
     pub controller_threads: usize,
+    /// Hot standby (`--standby`): plan the tasks of robots other services own, and take a robot
+    /// over when its owner's claim ends.
+    pub standby: bool,
+    /// The key owned sessions' secrets are derived from (`--cluster-key FILE`: 64 hex digits);
+    /// `None`: random secrets (a standby then takes over open sessions only).
+    pub cluster_key: Option<Secret>,
 }
 
 impl Default for ServiceOptions {
@@ -181,6 +187,8 @@ impl Default for ServiceOptions {
             plan_queue: 16,
             require_owner: false,
             controller_threads: std::thread::available_parallelism().map_or(2, |n| n.get().clamp(2, MAX_PLANNERS)),
+            standby: false,
+            cluster_key: None,
         }
     }
 }
@@ -430,6 +438,8 @@ struct Job {
     query: Option<zenoh::query::Query>,
     /// The operator's own (`serve --task`): allowed an open session under `--require-owner`.
     local: bool,
+    /// A standby's takeover: the session id to keep and whether the session is owned.
+    takeover: Option<(String, bool)>,
 }
 
 struct Shared {
@@ -453,6 +463,25 @@ struct Shared {
     /// Robots this service serves that a service with a smaller id claims too: handed over by
     /// the expiry thread.
     contested: Mutex<Vec<String>>,
+    /// Standby: the robots other services own, each with its session planned here and the
+    /// owner's session id; at most `max_robots`.
+    shadows: Mutex<HashMap<String, Shadow>>,
+    /// Standby: robots whose owner's claim ended, to be taken over by the expiry thread.
+    takeovers: Mutex<Vec<String>>,
+    /// The expiry thread (woken for a takeover).
+    expiry: std::sync::OnceLock<std::thread::Thread>,
+}
+
+/// A robot a standby service is ready to take over.
+#[derive(Default)]
+struct Shadow {
+    /// The session planned from the robot's last task seen here.
+    session: Option<RobotSession>,
+    /// The owner's session id and whether it is owned (from its announcement).
+    session_id: Option<String>,
+    owned: bool,
+    /// Being installed (its states are still not answered `unknown_robot`).
+    taking_over: bool,
 }
 
 /// The most claims by other services kept (robot, service pairs); beyond, a claim is not
@@ -537,8 +566,11 @@ impl Shared {
     /// One state payload from the edge.
     fn on_state(&self, robot: &str, bytes: &[u8], tag: Option<&[u8]>) {
         let Some(rb) = self.robot(robot) else {
-            if self.claimed_by(robot).is_some() {
-                // Another service on the prefix runs this robot: its states are not ours.
+            if self.claimed_by(robot).is_some()
+                || lock(&self.shadows).get(robot).is_some_and(|s| s.session.is_some() || s.taking_over)
+            {
+                // Another service on the prefix runs this robot (or this standby is taking it
+                // over): its states are not ours.
                 return;
             }
             let e = WireError::new(
@@ -635,8 +667,11 @@ impl Shared {
         }
         let existing = self.robot(&job.robot);
         let sessions = lock(&self.robots).len();
-        if let Err(e) = self.may_install(&job, existing.as_deref(), sessions) {
-            return self.refuse(&job, &e);
+        let shadowed = self.opts.standby && existing.is_none();
+        if !shadowed {
+            if let Err(e) = self.may_install(&job, existing.as_deref(), sessions) {
+                return self.refuse(&job, &e);
+            }
         }
         self.pending.fetch_add(1, Ordering::Relaxed);
         match jobs.try_send(job) {
@@ -711,6 +746,23 @@ impl Shared {
             Ok(s) => s,
             Err(e) => return self.refuse(&job, &e),
         };
+        if self.opts.standby && self.robot(&job.robot).is_none() {
+            // A standby never takes a robot by itself: it is ready to take it over, and refuses
+            // it (`claimed`) when it knows the owner — else it stays silent.
+            self.shadow(&job.robot, |sh| sh.session = Some(session));
+            if let Some(other) = self.claimed_by(&job.robot) {
+                let e = WireError::new(
+                    ErrorKind::Claimed,
+                    format!(
+                        "robot \"{}\" is served by service {other} on {} (one service per robot; this standby, {}, takes it over should that service end)",
+                        job.robot, self.prefix, self.service_id
+                    ),
+                    None,
+                );
+                self.refuse(&job, &e);
+            }
+            return;
+        }
         match self.install(&job, session) {
             Ok(reply) => {
                 if let Some(q) = &job.query {
@@ -734,12 +786,17 @@ impl Shared {
             self.may_install(job, existing.map(Arc::as_ref), map.len())?;
             existing.and_then(|r| r.owner.clone())
         };
-        let owner = match &checked_owner {
-            Some(o) => Some(o.clone()),
-            None if job.query.is_some() => Some(Secret::generate().map_err(internal)?),
-            None => None,
+        let session_id = match &job.takeover {
+            Some((id, _)) => id.clone(),
+            None => Secret::generate().map_err(internal)?.as_str()[..16].to_string(),
         };
-        let session_id = Secret::generate().map_err(internal)?.as_str()[..16].to_string();
+        let owned = job.query.is_some() || job.takeover.as_ref().is_some_and(|t| t.1);
+        let owner = match (&checked_owner, &self.opts.cluster_key) {
+            (Some(o), _) => Some(o.clone()),
+            (None, Some(key)) if owned => Some(key.derive(&robot, &session_id)),
+            (None, None) if owned => Some(Secret::generate().map_err(internal)?),
+            (None, _) => None,
+        };
         let owner_tag = owner.clone();
         let token = self
             .z
@@ -857,7 +914,81 @@ impl Shared {
             ids.remove(id);
             if ids.is_empty() {
                 claims.remove(robot);
+                drop(claims);
+                if self.opts.standby && lock(&self.shadows).get(robot).is_some_and(|s| s.session.is_some()) {
+                    lock(&self.takeovers).push(robot.to_string());
+                    if let Some(t) = self.expiry.get() {
+                        t.unpark();
+                    }
+                }
             }
+        }
+    }
+
+    /// Updates (or starts, within `max_robots`) the standby's shadow of `robot`.
+    fn shadow(&self, robot: &str, f: impl FnOnce(&mut Shadow)) {
+        let mut shadows = lock(&self.shadows);
+        if !shadows.contains_key(robot) && shadows.len() >= self.opts.max_robots {
+            return;
+        }
+        f(shadows.entry(robot.to_string()).or_default());
+    }
+
+    /// A session announcement of another service (standby): the session id a takeover keeps.
+    /// An owned session's announcement counts only with a tag that verifies under the secret
+    /// the cluster key derives (no one else can make a standby adopt a session id).
+    fn on_session(&self, robot: &str, bytes: &[u8], tag: Option<&[u8]>) {
+        if bytes.len() > MAX_PAYLOAD || self.robot(robot).is_some() {
+            return;
+        }
+        let Ok(msg) = serde_json::from_slice::<SessionMsg>(bytes) else { return };
+        if msg.robot != robot || msg.session.is_empty() || msg.session.len() > 64 {
+            return;
+        }
+        let owned = tag.is_some();
+        if owned && !self.opts.cluster_key.as_ref().is_some_and(|k| k.derive(robot, &msg.session).verify(bytes, tag)) {
+            // Owned, and not derivable here: a takeover could not tag its commands.
+            self.shadow(robot, |sh| {
+                sh.session_id = None;
+                sh.owned = true;
+            });
+            return;
+        }
+        self.shadow(robot, |sh| {
+            sh.session_id = Some(msg.session.clone());
+            sh.owned = owned;
+        });
+    }
+
+    /// Standby: takes over each robot whose owner is gone — the session planned from its task,
+    /// with the owner's session id (and, for an owned session, the secret the cluster key
+    /// derives), so the robot side's next state gets a command.
+    fn take_over(&self) {
+        let robots: Vec<String> = std::mem::take(&mut *lock(&self.takeovers));
+        for robot in robots {
+            if self.claimed_by(&robot).is_some() || self.robot(&robot).is_some() {
+                continue;
+            }
+            let taken = {
+                let mut shadows = lock(&self.shadows);
+                let Some(sh) = shadows.get_mut(&robot) else { continue };
+                sh.taking_over = true;
+                (sh.session.take(), sh.session_id.clone(), sh.owned)
+            };
+            if let (Some(session), Some(id), owned) = taken {
+                let job = Job {
+                    robot: robot.clone(),
+                    text: Vec::new(),
+                    tag: None,
+                    query: None,
+                    local: true,
+                    takeover: Some((id, owned)),
+                };
+                if let Err(e) = self.install(&job, session) {
+                    self.count(e.kind);
+                }
+            }
+            lock(&self.shadows).remove(&robot);
         }
     }
 
@@ -987,6 +1118,9 @@ impl Service {
             service_id: z.zid().to_string(),
             claims: Mutex::new(HashMap::new()),
             contested: Mutex::new(Vec::new()),
+            shadows: Mutex::new(HashMap::new()),
+            takeovers: Mutex::new(Vec::new()),
+            expiry: std::sync::OnceLock::new(),
             opts,
         });
         let (tx, rx) = sync_channel::<Job>(shared.opts.plan_queue);
@@ -1017,8 +1151,10 @@ impl Service {
             let t = std::thread::Builder::new()
                 .name("pathvel-expiry".into())
                 .spawn(move || {
+                    let _ = sh.expiry.set(std::thread::current());
                     while !sh.closing.load(Ordering::Relaxed) {
                         std::thread::park_timeout(every);
+                        sh.take_over();
                         sh.resolve_claims();
                         sh.expire();
                     }
@@ -1034,6 +1170,21 @@ impl Service {
                     let bytes = sample.payload().to_bytes();
                     let tag = sample.attachment().map(|a| a.to_bytes());
                     sh.on_state(robot, &bytes, tag.as_deref());
+                })
+                .wait()
+                .map_err(|e| format!("zenoh subscriber: {e}"))?
+        };
+        let sessions = {
+            let sh = shared.clone();
+            z.declare_subscriber(format!("{prefix}/*/session"))
+                .callback(move |sample| {
+                    if !sh.opts.standby {
+                        return;
+                    }
+                    let Some(robot) = robot_of(sample.key_expr().as_str(), &sh.prefix, "session") else { return };
+                    let bytes = sample.payload().to_bytes();
+                    let tag = sample.attachment().map(|a| a.to_bytes());
+                    sh.on_session(robot, &bytes, tag.as_deref());
                 })
                 .wait()
                 .map_err(|e| format!("zenoh subscriber: {e}"))?
@@ -1060,6 +1211,7 @@ impl Service {
                         tag: sample.attachment().map(|a| a.to_bytes().into_owned()),
                         query: None,
                         local: false,
+                        takeover: None,
                     };
                     sh.on_task(job, &jobs);
                 })
@@ -1080,6 +1232,7 @@ impl Service {
                         tag: query.attachment().map(|a| a.to_bytes().into_owned()),
                         query: Some(query),
                         local: false,
+                        takeover: None,
                     };
                     sh.on_task(job, &jobs);
                 })
@@ -1130,7 +1283,7 @@ impl Service {
             shared,
             jobs: Some(tx),
             threads,
-            _subscribers: vec![states, tasks, claims],
+            _subscribers: vec![states, tasks, claims, sessions],
             _queryables: vec![task_queries, status, service_status],
         })
     }
@@ -1145,7 +1298,7 @@ impl Service {
             return Err(format!("robot id \"{robot}\": 1 to {MAX_ROBOT_ID} ASCII letters, digits, `_`, `-` or `.`"));
         }
         let s = RobotSession::new(robot, task)?;
-        let job = Job { robot: robot.into(), text: Vec::new(), tag: None, query: None, local: true };
+        let job = Job { robot: robot.into(), text: Vec::new(), tag: None, query: None, local: true, takeover: None };
         self.shared.install(&job, s).map(|_| ()).map_err(|e| e.to_string())
     }
 
