@@ -150,13 +150,45 @@ fn endpoints(port: u16, listen: bool) -> Endpoints {
     }
 }
 
-/// A task whose controller the wire cannot serve is refused with the reason.
+/// The robust controller through the service: the session announces computed torque with the
+/// design's gains (Cahill's design run by the service), the simulator client runs that law, and the
+/// lock-step run equals the in-process `simulate --controller robust`.
 #[test]
-fn a_robust_task_is_refused_by_the_service_with_its_reason() {
-    let mut t = task("models/tasks/inadmissible_2link.toml");
-    t.raw.controller.kind = Some(ControllerKind::Robust);
-    let err = RobotSession::new("r", t).err().expect("refused");
-    assert!(err.contains("not served over Zenoh"), "{err}");
+fn robust_is_served_and_lockstep_equals_in_process() {
+    let rel = "models/tasks/inadmissible_2link.toml";
+    let mut table: toml::Table = toml::from_str(&std::fs::read_to_string(common::root().join(rel)).unwrap()).unwrap();
+    let urdf = common::root().join("models/two_link_vertical.urdf");
+    table["model"].as_table_mut().unwrap().insert("urdf".into(), urdf.to_string_lossy().into_owned().into());
+    let controller = table.entry("controller").or_insert(toml::Value::Table(toml::Table::new()));
+    controller.as_table_mut().unwrap().insert("kind".into(), "robust".into());
+    let dir = std::env::temp_dir().join(format!("pathvel-robust-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("robust.toml");
+    std::fs::write(&file, toml::to_string(&table).unwrap()).unwrap();
+
+    let session = RobotSession::new("r", Task::from_file(&file).unwrap()).unwrap();
+    assert_eq!(session.robot_side.law, "computed_torque");
+    let (kp, kv) = (session.robot_side.kp.clone().unwrap(), session.robot_side.kv.clone().unwrap());
+    assert_eq!(kp.len(), 2);
+    for (p, v) in kp.iter().zip(&kv) {
+        assert!((v - 2.0 * p.sqrt()).abs() < 1e-12 * v, "critically damped: kv = 2 √kp");
+    }
+
+    let port = free_port().unwrap();
+    let _service = Service::start(open(&endpoints(port, true)).unwrap(), "pathvel").unwrap();
+    let o = SimClientOptions { task: file.clone(), ..client_options(rel, "rb", port, "lockstep") };
+    let remote = sim_client_command(&o).unwrap();
+    assert!(remote.link.errors.is_empty(), "{:?}", remote.link);
+    let mut sc = Scenario::new(Task::from_file(&file).unwrap(), ControllerKind::Robust, None).unwrap();
+    let log = sc.run(None);
+    let local = sc.summarize(&log);
+    let r = &remote.summary;
+    assert!(r.finished && local.finished);
+    assert_eq!(r.controller, "robust");
+    assert_eq!((r.cycles, r.duration_s), (local.cycles, local.duration_s));
+    assert_eq!(r.max_torque_violation_nm, local.max_torque_violation_nm);
+    assert_eq!(r.max_joint_error_rad, local.max_joint_error_rad);
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// Lock-step over Zenoh equals the in-process run, while another robot floods the service with

@@ -56,6 +56,19 @@ pub fn sim_client_command(o: &SimClientOptions) -> Result<crate::transport::clie
     let wait = std::time::Duration::from_secs(10);
     let link = Link { prefix: o.prefix.clone(), robot: o.robot.clone(), force_dims, mode, end: task.path.range().1 };
     let mut remote = RemoteController::connect(z, &link, &remote_task_text(&text)?, guard, wait)?;
+    // The law the session asks for: the task's impedance, or computed torque with the gains
+    // the service's robust design chose.
+    match remote.robot_side().law.as_str() {
+        "impedance" => {}
+        "computed_torque" => {
+            let law = computed_torque_law(&task, remote.robot_side())?;
+            robot.law = Box::new(law.clone());
+            remote.set_guard_law(Box::new(law));
+        }
+        other => {
+            return Err(format!("the session asks for robot-side law \"{other}\", which this client does not run"))
+        }
+    }
     let mut clock: Box<dyn Clock> =
         if matches!(mode, Mode::Realtime { .. }) { Box::new(WallClock::new(period)) } else { Box::new(SimulatedClock) };
     let max = settings.max_time;
@@ -74,6 +87,27 @@ pub fn sim_client_command(o: &SimClientOptions) -> Result<crate::transport::clie
     let mut link = remote.stats.clone();
     link.overruns = clock.overruns();
     Ok(SimClientReport { summary, files, link })
+}
+
+/// The computed-torque law of a `robust` session: along the task's joint path (tabulated as the
+/// service's controller tabulates it) with the session's gains.
+///
+/// # Errors
+/// Gains missing, of the wrong length or not finite and positive.
+fn computed_torque_law(
+    task: &Task,
+    side: &crate::transport::wire::RobotSideMsg,
+) -> Result<crate::robust::law::JointTracking, String> {
+    use crate::robust::law::{JointTracking, LawKind};
+    let n = task.model.n_dof();
+    let gains = |g: &Option<Vec<f64>>, name: &str| match g {
+        Some(v) if v.len() == n && v.iter().all(|x| x.is_finite() && *x > 0.0) => Ok(v.clone()),
+        _ => Err(format!("the session's computed-torque `{name}` must be {n} positive numbers, got {g:?}")),
+    };
+    let (kp, kv) = (gains(&side.kp, "kp")?, gains(&side.kv, "kv")?);
+    let path: std::sync::Arc<dyn crate::path::JointPath> =
+        std::sync::Arc::new(crate::path::TabulatedPath::new(task.path.as_ref(), crate::robust::PATH_SEGMENTS));
+    Ok(JointTracking::new(task.model.clone(), path, LawKind::ComputedTorque, kp, kv))
 }
 
 /// A task's text as it is sent to a service: `model.urdf` reduced to its file name (a service

@@ -383,6 +383,8 @@ pub struct RemoteController {
     msg: StateMsg,
     buf: Vec<u8>,
     last_put: Instant,
+    /// What the session asks the robot side to run (from the task query's answer).
+    robot_side: super::wire::RobotSideMsg,
     /// The link's counters.
     pub stats: LinkStats,
 }
@@ -492,8 +494,20 @@ impl RemoteController {
             },
             buf: Vec::with_capacity(1024),
             last_put: Instant::now(),
+            robot_side: session.robot_side,
             stats: LinkStats { mode: mode_name.into(), task_puts: 1, ..LinkStats::default() },
         })
+    }
+
+    /// What the session asks the robot side to run (its law and gains, start, rate).
+    pub fn robot_side(&self) -> &super::wire::RobotSideMsg {
+        &self.robot_side
+    }
+
+    /// Replaces the law the guard evaluates for its torque-limited bridging and braking (the
+    /// robot side's own law, when the session's differs from the one the guard was built on).
+    pub fn set_guard_law(&mut self, law: Box<dyn AffineLaw>) {
+        self.guard.law = law;
     }
 
     fn note_error(&mut self, e: &ErrorMsg) {

@@ -144,6 +144,8 @@ pub fn robot_side_of(task: &Task) -> RobotSideMsg {
         friction_coulomb: task.model.joints.iter().map(|j| j.friction.coulomb).collect(),
         torque_limit: task.limits.torque.clone(),
         arm_plane: task.arm_plane.map(|[e1, e2]| [[e1.x, e1.y, e1.z], [e2.x, e2.y, e2.z]]),
+        kp: None,
+        kv: None,
     }
 }
 
@@ -152,16 +154,7 @@ pub fn robot_side_of(task: &Task) -> RobotSideMsg {
 /// # Errors
 /// A message for an unknown kind.
 pub fn controller_kind(task: &Task) -> Result<ControllerKind, String> {
-    match task.raw.controller.kind {
-        None => Ok(ControllerKind::Mpc),
-        Some(ControllerKind::Robust) => {
-            Err("controller.kind = \"robust\" is not served over Zenoh: its robot side runs computed torque \
-             with the gains of its offline design, which the wire contract does not carry \
-             (use `pathvel simulate --controller robust`)"
-                .into())
-        }
-        Some(k) => Ok(k),
-    }
+    Ok(task.raw.controller.kind.unwrap_or(ControllerKind::Mpc))
 }
 
 impl RobotSession {
@@ -185,7 +178,13 @@ impl RobotSession {
         let plan = plan_for(&task)?;
         let built = build_controller(&task, &plan, kind, None)?;
         let brake = brake_for(&plan);
-        let robot_side = robot_side_of(&task);
+        let mut robot_side = robot_side_of(&task);
+        if let Some(design) = &built.robust {
+            // The robust controller's robot side: computed torque with its design's gains.
+            robot_side.law = "computed_torque".into();
+            robot_side.kv = Some(crate::robust::law::JointTracking::critically_damped(&design.kp));
+            robot_side.kp = Some(design.kp.clone());
+        }
         Ok(Self {
             robot: robot.into(),
             task: task.name.clone(),

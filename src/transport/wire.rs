@@ -165,7 +165,9 @@ pub struct SessionMsg {
 /// A plant runs this law at `control_hz` with the commanded σ̈ (docs/mathematics.md §4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RobotSideMsg {
-    /// `impedance`: Cartesian impedance in the path frame (`computed_torque` is not served yet).
+    /// `impedance`: Cartesian impedance in the path frame; `computed_torque` (controller
+    /// `robust`): joint-space computed torque along the task's joint path with [`Self::kp`],
+    /// [`Self::kv`].
     pub law: String,
     /// Control rate \[Hz\].
     pub control_hz: f64,
@@ -198,6 +200,12 @@ pub struct RobotSideMsg {
     pub torque_limit: Vec<f64>,
     /// A planar task's arm-plane axes `[e1, e2]` (the two-entry force's meaning), else `null`.
     pub arm_plane: Option<[[f64; 3]; 2]>,
+    /// Computed torque's position gains per joint \[1/s²\] (`law = "computed_torque"` only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kp: Option<Vec<f64>>,
+    /// Computed torque's velocity gains per joint \[1/s\] (`law = "computed_torque"` only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kv: Option<Vec<f64>>,
 }
 
 /// The service's own status (queryable `{prefix}/service`): its sessions and its bounds.
