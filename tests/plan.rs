@@ -435,8 +435,9 @@ fn pinocchio_excess(c: &RandomCase, p: &plan::Plan) -> (f64, f64) {
 /// the zero-inertia joint active): the executed profile's torque and acceleration excess, checked
 /// with Pinocchio's dynamics at the generator's check points, ≤ 0.5 % at N = 1000 and ≤ 0.1 % at
 /// N = 4000; reachability = SOCP within 1e-4 and no zig-zag (σ̈'s total variation as the SOCP's),
-/// no interior σ̇ = 0; each duration equal to toppra's on the same grid (the same scheme: the
-/// constraints at both ends of each interval) within 1e-4; N = 4000 within 1e-3 of toppra's
+/// no interior σ̇ = 0; each duration equal to toppra's on the same uniform grid within 1e-4 (the
+/// same scheme: the constraints at both ends of each interval; ours adds nodes beside the knots
+/// and the friction reversals); N = 4000 within 1e-3 of toppra's
 /// extrapolated value; the N = 500 → 2000 change no larger than toppra's own.
 #[test]
 fn random_joint_splines_meet_the_planner_goals() {
@@ -461,12 +462,16 @@ fn random_joint_splines_meet_the_planner_goals() {
             for p in [&reach, &socp] {
                 let (tau, acc) = pinocchio_excess(&c, p);
                 eprintln!("   {}: torque excess {tau:+.1e}, acceleration excess {acc:+.1e}", p.method);
-                let goal = match grid {
-                    1000 => 5e-3,
-                    4000 => 1e-3,
-                    _ => 1e-2,
+                // The goal (0.5 % at N = 1000, 0.1 % at 4000), and what this scheme does
+                // (measured ≤ 5.9e-5 / 1.4e-5 / 3.5e-6 / 8.5e-7 at N = 500…4000: second order).
+                let (goal, expected) = match grid {
+                    500 => (1e-2, 2e-4),
+                    1000 => (5e-3, 5e-5),
+                    2000 => (2e-3, 1.2e-5),
+                    _ => (1e-3, 3e-6),
                 };
                 assert!(tau <= goal && acc <= goal, "{name} {}: executed excess τ {tau:e}, q̈ {acc:e}", p.method);
+                assert!(tau <= expected && acc <= expected, "{name} {}: excess τ {tau:e}, q̈ {acc:e}", p.method);
                 assert!(p.b[1..p.b.len() - 1].iter().all(|&b| b > 0.0), "{name} {}: σ̇ = 0 inside", p.method);
             }
             assert!(

@@ -776,6 +776,8 @@ fn replays_impostors_and_expired_owners_are_refused() {
                 task: "wall_2link".into(),
                 controller: "mpc".into(),
                 secret: Some("f".repeat(64)),
+                key_session: None,
+                task_sha256: None,
                 robot_side: serde_json::from_value(serde_json::json!({
                     "law": "impedance", "control_hz": 1000.0, "settle_s": 0.0, "q_start": [], "path_range": [0.0, 1.0],
                     "stiffness": [], "damping": [], "mass": [], "normal_offset": 0.0, "rotational_stiffness": 0.0,

@@ -589,6 +589,20 @@ fn a_robot_is_served_by_one_service() {
     assert!(remote.summary.finished);
     assert_eq!((remote.summary.cycles, remote.summary.duration_s), (local.cycles, local.duration_s));
 
+    // A claim heard long after a took the robot — here a forged one, from a peer, with the
+    // earliest possible time — never ends a's running session (it only keeps others off).
+    let mut ez = endpoints(port, false);
+    ez.connect.extend(endpoints(port_b, false).connect);
+    let z = open(&ez).unwrap();
+    // (Later than the claim window after a's session for r1 began with the client's task.)
+    std::thread::sleep(Duration::from_millis(1200));
+    let forged = z.liveliness().declare_token("pathvel/claim/r1/0/1").wait().unwrap();
+    assert!(eventually(|| b.owner_of("r1").as_deref() == Some("0")), "b hears the forged claim");
+    std::thread::sleep(Duration::from_millis(1500));
+    assert_eq!(a.robots(), vec!["r1".to_string()], "a keeps its robot");
+    drop(forged);
+    assert!(eventually(|| b.owner_of("r1").as_deref() == Some(id_a.as_str())));
+
     // a goes away: its claim ends, and b may take the robot.
     let c = Service::start(open(&endpoints(port_b, false)).unwrap(), "pathvel").unwrap();
     a.close();
@@ -635,6 +649,18 @@ fn a_standby_takes_a_robot_over_when_its_owner_ends() {
     let client = std::thread::spawn(move || sim_client_command(&o));
     assert!(eventually(|| a.robots() == vec!["rt".to_string()]));
     assert!(eventually(|| b.owner_of("rt").is_some()), "the standby never heard the owner's claim");
+    assert!(b.robots().is_empty(), "a standby never takes a robot by itself");
+    // A forged, untagged announcement of another session (and task) is ignored: the standby
+    // continues the owner's verified one.
+    let mut ez = endpoints(port, false);
+    ez.connect.extend(endpoints(port_b, false).connect);
+    let z = open(&ez).unwrap();
+    let forged = serde_json::json!({
+        "robot": "rt", "session": "forged0000000000", "task": "x", "controller": "mpc", "secret": null,
+        "robot_side": serde_json::to_value(&RobotSession::new("x", task(rel)).unwrap().robot_side).unwrap(),
+        "task_sha256": "0".repeat(64),
+    });
+    z.put("pathvel/rt/session", forged.to_string()).wait().unwrap();
     // The wall run takes ~2 s of wall clock: the owner ends at ~0.7 s.
     std::thread::sleep(Duration::from_millis(700));
     a.close();

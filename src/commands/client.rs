@@ -101,8 +101,8 @@ fn computed_torque_law(
     use crate::robust::law::{JointTracking, LawKind};
     let n = task.model.n_dof();
     let gains = |g: &Option<Vec<f64>>, name: &str| match g {
-        Some(v) if v.len() == n && v.iter().all(|x| x.is_finite() && *x > 0.0) => Ok(v.clone()),
-        _ => Err(format!("the session's computed-torque `{name}` must be {n} positive numbers, got {g:?}")),
+        Some(v) if v.len() == n && v.iter().all(|x| x.is_finite() && *x > 0.0 && *x <= 1e6) => Ok(v.clone()),
+        _ => Err(format!("the session's computed-torque `{name}` must be {n} numbers in (0, 1e6], got {g:?}")),
     };
     let (kp, kv) = (gains(&side.kp, "kp")?, gains(&side.kv, "kv")?);
     let path: std::sync::Arc<dyn crate::path::JointPath> =

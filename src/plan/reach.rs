@@ -139,16 +139,26 @@ impl StageBounds {
             // The root of the active line, from its coefficients (not x − f/slope, which
             // cancels when x is far out).
             let next = -intercept / slope;
+            if !next.is_finite() {
+                return self.fallback(dir);
+            }
             if (next - stop) * dir > 0.0 {
                 // The root lies beyond the other end: feasible only if f ≥ 0 there.
                 let (f_stop, _, scale) = self.gap(stop);
                 return (f_stop >= -1e-12 * scale).then_some(stop);
             }
             if (next - x) * dir <= 0.0 {
-                return self.x_interval_pairs().map(|(lo, hi)| if dir < 0.0 { hi } else { lo });
+                return self.fallback(dir);
             }
             x = next;
         }
+        self.fallback(dir)
+    }
+
+    /// The all-pairs answer for the end walked towards (counted in tests).
+    fn fallback(&self, dir: f64) -> Option<f64> {
+        #[cfg(test)]
+        tests::FALLBACKS.with(|c| c.set(c.get() + 1));
         self.x_interval_pairs().map(|(lo, hi)| if dir < 0.0 { hi } else { lo })
     }
 
@@ -389,6 +399,11 @@ pub fn solve(samples: &PathSamples, b_start: f64, b_end: f64) -> Result<Vec<f64>
 mod tests {
     use super::StageBounds;
 
+    thread_local! {
+        /// How often the Newton walk fell back to the all-pairs projection.
+        pub(super) static FALLBACKS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+    }
+
     /// The Newton projection against the all-pairs one on random stages (including parallel
     /// bounds, an infinite or a huge speed bound, rows with huge intercepts — a row whose `u`
     /// coefficient nearly vanishes — and empty sets).
@@ -433,5 +448,7 @@ mod tests {
             }
         }
         assert!(feasible > 2000 && empty > 2000, "both outcomes exercised: {feasible} / {empty}");
+        let fallbacks = FALLBACKS.with(std::cell::Cell::get);
+        assert!(fallbacks * 100 < 20_000, "the Newton walk settles by itself: {fallbacks} fallbacks");
     }
 }

@@ -415,8 +415,14 @@ struct Robot {
     last_active: AtomicU64,
     worker: Mutex<Option<JoinHandle<()>>>,
     _token: zenoh::liveliness::LivelinessToken,
-    /// `{prefix}/claim/{robot}/{service}`: this service owns the robot on the prefix.
+    /// `{prefix}/claim/{robot}/{service}/{t_ms}`: this service owns the robot on the prefix.
     _claim: zenoh::liveliness::LivelinessToken,
+    /// The claim's time (ms since the Unix epoch) and when it was made (ms since the service
+    /// started).
+    claimed_at: u64,
+    installed_ms: u64,
+    /// The session id the owned session's secret derives from (`--cluster-key`).
+    key_session: Option<String>,
 }
 
 impl Robot {
@@ -438,8 +444,8 @@ struct Job {
     query: Option<zenoh::query::Query>,
     /// The operator's own (`serve --task`): allowed an open session under `--require-owner`.
     local: bool,
-    /// A standby's takeover: the session id to keep and whether the session is owned.
-    takeover: Option<(String, bool)>,
+    /// A standby's takeover: the owner's announcement to continue.
+    takeover: Option<Announced>,
 }
 
 struct Shared {
@@ -457,9 +463,10 @@ struct Shared {
     pool: Option<Sender<Arc<Core>>>,
     /// This service's id on the prefix (its Zenoh session id).
     service_id: String,
-    /// Robots claimed by other services on the prefix (liveliness `{prefix}/claim/{robot}/{id}`):
-    /// robot → their service ids. Bounded: [`MAX_CLAIMS`] entries.
-    claims: Mutex<HashMap<String, BTreeSet<String>>>,
+    /// Robots claimed by other services on the prefix (liveliness
+    /// `{prefix}/claim/{robot}/{id}/{t_ms}`): robot → their service ids → claim times.
+    /// Bounded: [`MAX_CLAIMS`] entries.
+    claims: Mutex<HashMap<String, BTreeSet<(String, u64)>>>,
     /// Robots this service serves that a service with a smaller id claims too: handed over by
     /// the expiry thread.
     contested: Mutex<Vec<String>>,
@@ -475,18 +482,68 @@ struct Shared {
 /// A robot a standby service is ready to take over.
 #[derive(Default)]
 struct Shadow {
-    /// The session planned from the robot's last task seen here.
-    session: Option<RobotSession>,
-    /// The owner's session id and whether it is owned (from its announcement).
-    session_id: Option<String>,
-    owned: bool,
+    /// Sessions planned from the robot's recent tasks, by the hash of the task text (at most
+    /// [`SHADOW_PLANS`]; the oldest goes first).
+    plans: Vec<(String, RobotSession)>,
+    /// The owner's latest announcement: session id, the id its secret derives from (owned),
+    /// the task's hash. Once an owned announcement verified, an open one never replaces it.
+    announced: Option<Announced>,
+    /// When the robot's last state arrived, and when the shadow was last touched (ms since the
+    /// service started).
+    last_state_ms: u64,
+    touched_ms: u64,
     /// Being installed (its states are still not answered `unknown_robot`).
     taking_over: bool,
 }
 
+/// An owner's session announcement as a standby keeps it.
+#[derive(Clone)]
+struct Announced {
+    session: String,
+    key_session: Option<String>,
+    task_sha256: String,
+}
+
+/// Planned sessions kept per shadowed robot.
+const SHADOW_PLANS: usize = 3;
+
 /// The most claims by other services kept (robot, service pairs); beyond, a claim is not
 /// recorded (a peer flooding tokens cannot grow the service's memory).
 const MAX_CLAIMS: usize = 4096;
+
+/// Two claims of one robot whose times differ by less than this are simultaneous (the smaller
+/// service id keeps the robot); otherwise the earlier claim does. A claim heard more than this
+/// after this service took the robot never ends its session \[ms\].
+const CLAIM_WINDOW_MS: u64 = 1000;
+
+/// A standby takes a robot over only if one of its states arrived this recently \[ms\] (an
+/// owner that ended an idle session on purpose is not revived).
+const TAKEOVER_ACTIVE_MS: u64 = 2000;
+
+/// Whether claim `a` = (time, id) keeps the robot against claim `b`.
+fn claim_wins(a: (u64, &str), b: (u64, &str)) -> bool {
+    if a.0.abs_diff(b.0) < CLAIM_WINDOW_MS {
+        a.1 < b.1
+    } else {
+        a.0 < b.0
+    }
+}
+
+/// Milliseconds since the Unix epoch (claim times).
+fn wall_ms() -> u64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_millis() as u64)
+}
+
+/// A service id as Zenoh writes it: 1–32 lowercase hex digits.
+fn valid_service_id(id: &str) -> bool {
+    (1..=32).contains(&id.len()) && id.bytes().all(|c| c.is_ascii_digit() || (b'a'..=b'f').contains(&c))
+}
+
+/// Hex SHA-256 of a task's text (what binds a standby's planned session to an announcement).
+fn task_hash(text: &[u8]) -> String {
+    use sha2::Digest;
+    sha2::Sha256::digest(text).iter().map(|b| format!("{b:02x}")).collect()
+}
 
 /// The running service. Dropping it stops every robot's thread.
 pub struct Service {
@@ -523,7 +580,8 @@ impl Shared {
     fn send_error(&self, robot: &str, owner: Option<&Secret>, e: &WireError) {
         self.count(e.kind);
         let Ok(json) = serde_json::to_vec(&e.to_msg()) else { return };
-        let suffix = if e.kind == ErrorKind::Unauthorized { "rejected" } else { "error" };
+        // Refusals a third party can provoke go to `rejected`, off the owner's error stream.
+        let suffix = if matches!(e.kind, ErrorKind::Unauthorized | ErrorKind::Claimed) { "rejected" } else { "error" };
         let put = self.z.put(format!("{}/{robot}/{suffix}", self.prefix), json.clone());
         let put = put.congestion_control(CongestionControl::Block);
         let _ = match owner.filter(|_| e.kind != ErrorKind::Unauthorized) {
@@ -566,9 +624,17 @@ impl Shared {
     /// One state payload from the edge.
     fn on_state(&self, robot: &str, bytes: &[u8], tag: Option<&[u8]>) {
         let Some(rb) = self.robot(robot) else {
-            if self.claimed_by(robot).is_some()
-                || lock(&self.shadows).get(robot).is_some_and(|s| s.session.is_some() || s.taking_over)
-            {
+            let shadowed = self.opts.standby && {
+                let mut shadows = lock(&self.shadows);
+                match shadows.get_mut(robot) {
+                    Some(sh) => {
+                        sh.last_state_ms = self.now_ms();
+                        !sh.plans.is_empty() || sh.taking_over
+                    }
+                    None => false,
+                }
+            };
+            if shadowed || self.claimed_by(robot).is_some() {
                 // Another service on the prefix runs this robot (or this standby is taking it
                 // over): its states are not ours.
                 return;
@@ -749,7 +815,16 @@ impl Shared {
         if self.opts.standby && self.robot(&job.robot).is_none() {
             // A standby never takes a robot by itself: it is ready to take it over, and refuses
             // it (`claimed`) when it knows the owner — else it stays silent.
-            self.shadow(&job.robot, |sh| sh.session = Some(session));
+            let hash = task_hash(&job.text);
+            let now = self.now_ms();
+            self.shadow(&job.robot, |sh| {
+                sh.plans.retain(|(h, _)| *h != hash);
+                if sh.plans.len() >= SHADOW_PLANS {
+                    sh.plans.remove(0);
+                }
+                sh.plans.push((hash, session));
+                sh.touched_ms = now;
+            });
             if let Some(other) = self.claimed_by(&job.robot) {
                 let e = WireError::new(
                     ErrorKind::Claimed,
@@ -784,18 +859,30 @@ impl Shared {
             let map = lock(&self.robots);
             let existing = map.get(&robot);
             self.may_install(job, existing.map(Arc::as_ref), map.len())?;
-            existing.and_then(|r| r.owner.clone())
+            (existing.and_then(|r| r.owner.clone()), existing.and_then(|r| r.key_session.clone()))
         };
+        let (checked_owner, existing_key_session) = checked_owner;
         let session_id = match &job.takeover {
-            Some((id, _)) => id.clone(),
+            Some(a) => a.session.clone(),
             None => Secret::generate().map_err(internal)?.as_str()[..16].to_string(),
         };
-        let owned = job.query.is_some() || job.takeover.as_ref().is_some_and(|t| t.1);
-        let owner = match (&checked_owner, &self.opts.cluster_key) {
-            (Some(o), _) => Some(o.clone()),
-            (None, Some(key)) if owned => Some(key.derive(&robot, &session_id)),
-            (None, None) if owned => Some(Secret::generate().map_err(internal)?),
-            (None, _) => None,
+        // The id an owned session's secret derives from (with a cluster key): a replacement
+        // keeps its predecessor's secret and so its key session.
+        let key_session = match (&job.takeover, &self.opts.cluster_key) {
+            (Some(a), _) => a.key_session.clone(),
+            (None, None) => None,
+            (None, Some(_)) if checked_owner.is_some() => existing_key_session,
+            (None, Some(_)) => job.query.is_some().then(|| session_id.clone()),
+        };
+        let owner = match (&checked_owner, &self.opts.cluster_key, &key_session) {
+            (Some(o), _, _) => Some(o.clone()),
+            (None, Some(key), Some(ks)) => Some(key.derive(&robot, ks)),
+            (None, None, _) if job.query.is_some() => Some(Secret::generate().map_err(internal)?),
+            _ => None,
+        };
+        let task_sha256 = match &job.takeover {
+            Some(a) => a.task_sha256.clone(),
+            None => task_hash(&job.text),
         };
         let owner_tag = owner.clone();
         let token = self
@@ -804,10 +891,11 @@ impl Shared {
             .declare_token(format!("{}/alive/{robot}", self.prefix))
             .wait()
             .map_err(|e| internal(format!("zenoh liveliness: {e}")))?;
+        let claimed_at = wall_ms();
         let claim = self
             .z
             .liveliness()
-            .declare_token(format!("{}/claim/{robot}/{}", self.prefix, self.service_id))
+            .declare_token(format!("{}/claim/{robot}/{}/{claimed_at}", self.prefix, self.service_id))
             .wait()
             .map_err(|e| internal(format!("zenoh liveliness: {e}")))?;
         let mut session = session;
@@ -819,6 +907,8 @@ impl Shared {
             controller: session.status().controller,
             secret: job.query.as_ref().and(owner.as_ref()).map(|o| o.as_str().to_string()),
             robot_side: session.robot_side.clone(),
+            key_session: key_session.clone(),
+            task_sha256: Some(task_sha256.clone()),
         };
         let gate = session.gate();
         let session = Arc::new(Mutex::new(session));
@@ -852,6 +942,9 @@ impl Shared {
             worker: Mutex::new(worker),
             _token: token,
             _claim: claim,
+            claimed_at,
+            installed_ms: self.now_ms(),
+            key_session: key_session.clone(),
         });
         let mut map = lock(&self.robots);
         let existing = map.get(&robot).cloned();
@@ -885,17 +978,22 @@ impl Shared {
         Ok(reply)
     }
 
-    /// Closes the sessions idle for longer than the timeout.
-    /// The smallest id of another service claiming `robot`, if any.
+    /// The id of another service claiming `robot` (the earliest claim), if any.
     fn claimed_by(&self, robot: &str) -> Option<String> {
-        lock(&self.claims).get(robot).and_then(|ids| ids.iter().next().cloned())
+        let claims = lock(&self.claims);
+        let ids = claims.get(robot)?;
+        ids.iter().reduce(|a, b| if claim_wins((b.1, &b.0), (a.1, &a.0)) { b } else { a }).map(|(id, _)| id.clone())
     }
 
     /// A claim token of another service appeared (`alive`) or ended.
     fn on_claim(&self, key: &str, alive: bool) {
         let Some(rest) = key.strip_prefix(&self.prefix).and_then(|k| k.strip_prefix("/claim/")) else { return };
-        let Some((robot, id)) = rest.split_once('/') else { return };
-        if id == self.service_id || !valid_robot_id(robot) || id.is_empty() || id.len() > 64 || id.contains('/') {
+        let mut parts = rest.split('/');
+        let (Some(robot), Some(id), Some(t), None) = (parts.next(), parts.next(), parts.next(), parts.next()) else {
+            return;
+        };
+        let Ok(t) = t.parse::<u64>() else { return };
+        if id == self.service_id || !valid_robot_id(robot) || !valid_service_id(id) {
             return;
         }
         let mut claims = lock(&self.claims);
@@ -904,18 +1002,24 @@ impl Shared {
             if total >= MAX_CLAIMS {
                 return;
             }
-            claims.entry(robot.to_string()).or_default().insert(id.to_string());
+            claims.entry(robot.to_string()).or_default().insert((id.to_string(), t));
             drop(claims);
-            // Both took the robot at once: the smaller service id keeps it.
-            if id < self.service_id.as_str() && self.robot(robot).is_some() {
-                lock(&self.contested).push(robot.to_string());
+            // Taken by two services at about the same time: the claim order decides. A claim
+            // heard long after this service took the robot never ends a running session.
+            if let Some(rb) = self.robot(robot) {
+                let fresh = self.now_ms().saturating_sub(rb.installed_ms) <= CLAIM_WINDOW_MS;
+                if fresh && claim_wins((t, id), (rb.claimed_at, self.service_id.as_str())) {
+                    lock(&self.contested).push(robot.to_string());
+                }
             }
         } else if let Some(ids) = claims.get_mut(robot) {
-            ids.remove(id);
+            // One token per session: a replacement's new claim comes before or after the end
+            // of its predecessor's.
+            ids.remove(&(id.to_string(), t));
             if ids.is_empty() {
                 claims.remove(robot);
                 drop(claims);
-                if self.opts.standby && lock(&self.shadows).get(robot).is_some_and(|s| s.session.is_some()) {
+                if self.opts.standby && lock(&self.shadows).get(robot).is_some_and(|s| !s.plans.is_empty()) {
                     lock(&self.takeovers).push(robot.to_string());
                     if let Some(t) = self.expiry.get() {
                         t.unpark();
@@ -934,37 +1038,50 @@ impl Shared {
         f(shadows.entry(robot.to_string()).or_default());
     }
 
-    /// A session announcement of another service (standby): the session id a takeover keeps.
-    /// An owned session's announcement counts only with a tag that verifies under the secret
-    /// the cluster key derives (no one else can make a standby adopt a session id).
+    /// A session announcement of another service (standby): what a takeover continues. An
+    /// owned session's announcement counts only with a tag that verifies under the secret the
+    /// cluster key derives from its `key_session`; an untagged one never replaces a verified
+    /// owned one (no one else can make a standby continue a session of their making).
     fn on_session(&self, robot: &str, bytes: &[u8], tag: Option<&[u8]>) {
         if bytes.len() > MAX_PAYLOAD || self.robot(robot).is_some() {
             return;
         }
         let Ok(msg) = serde_json::from_slice::<SessionMsg>(bytes) else { return };
+        let Some(sha) = msg.task_sha256.clone().filter(|h| h.len() == 64) else { return };
         if msg.robot != robot || msg.session.is_empty() || msg.session.len() > 64 {
             return;
         }
-        let owned = tag.is_some();
-        if owned && !self.opts.cluster_key.as_ref().is_some_and(|k| k.derive(robot, &msg.session).verify(bytes, tag)) {
-            // Owned, and not derivable here: a takeover could not tag its commands.
-            self.shadow(robot, |sh| {
-                sh.session_id = None;
-                sh.owned = true;
-            });
-            return;
-        }
+        let announced =
+            Announced { session: msg.session.clone(), key_session: msg.key_session.clone(), task_sha256: sha };
+        let verified = match (tag, &self.opts.cluster_key, &msg.key_session) {
+            (None, _, _) => false,
+            (Some(_), Some(key), Some(ks)) if key.derive(robot, ks).verify(bytes, tag) => true,
+            // Owned, and not derivable here: no takeover (it could not tag its commands).
+            (Some(_), _, _) => {
+                self.shadow(robot, |sh| sh.announced = None);
+                return;
+            }
+        };
+        let now = self.now_ms();
         self.shadow(robot, |sh| {
-            sh.session_id = Some(msg.session.clone());
-            sh.owned = owned;
+            let owned_before = sh.announced.as_ref().is_some_and(|a| a.key_session.is_some());
+            if verified || !owned_before {
+                sh.announced = Some(Announced {
+                    key_session: if verified { announced.key_session.clone() } else { None },
+                    ..announced
+                });
+            }
+            sh.touched_ms = now;
         });
     }
 
-    /// Standby: takes over each robot whose owner is gone — the session planned from its task,
-    /// with the owner's session id (and, for an owned session, the secret the cluster key
-    /// derives), so the robot side's next state gets a command.
+    /// Standby: takes over each robot whose owner is gone and whose robot side is active — the
+    /// session planned from the announced task (its hash), with the owner's session id (and,
+    /// for an owned session, the secret the cluster key derives), so the robot side's next
+    /// state gets a command.
     fn take_over(&self) {
         let robots: Vec<String> = std::mem::take(&mut *lock(&self.takeovers));
+        let now = self.now_ms();
         for robot in robots {
             if self.claimed_by(&robot).is_some() || self.robot(&robot).is_some() {
                 continue;
@@ -972,17 +1089,22 @@ impl Shared {
             let taken = {
                 let mut shadows = lock(&self.shadows);
                 let Some(sh) = shadows.get_mut(&robot) else { continue };
-                sh.taking_over = true;
-                (sh.session.take(), sh.session_id.clone(), sh.owned)
+                let active = now.saturating_sub(sh.last_state_ms) <= TAKEOVER_ACTIVE_MS && sh.last_state_ms > 0;
+                let plan = sh.announced.clone().filter(|_| active).and_then(|a| {
+                    let at = sh.plans.iter().position(|(h, _)| *h == a.task_sha256)?;
+                    Some((a, sh.plans.remove(at).1))
+                });
+                sh.taking_over = plan.is_some();
+                plan
             };
-            if let (Some(session), Some(id), owned) = taken {
+            if let Some((announced, session)) = taken {
                 let job = Job {
                     robot: robot.clone(),
                     text: Vec::new(),
                     tag: None,
                     query: None,
                     local: true,
-                    takeover: Some((id, owned)),
+                    takeover: Some(announced),
                 };
                 if let Err(e) = self.install(&job, session) {
                     self.count(e.kind);
@@ -992,15 +1114,41 @@ impl Shared {
         }
     }
 
+    /// Standby: forgets shadows nothing touched for a session timeout (60 s when sessions
+    /// never expire).
+    fn forget_shadows(&self) {
+        let limit = match self.opts.session_timeout.as_millis() as u64 {
+            0 => 60_000,
+            l => l,
+        };
+        let now = self.now_ms();
+        lock(&self.shadows)
+            .retain(|_, sh| sh.taking_over || now.saturating_sub(sh.touched_ms.max(sh.last_state_ms)) <= limit);
+    }
+
     /// Hands over every contested robot: its session ends here, with a `claimed` error naming
     /// the service that keeps it.
     fn resolve_claims(&self) {
         let contested: Vec<String> = std::mem::take(&mut *lock(&self.contested));
         for robot in contested {
-            let Some(other) = self.claimed_by(&robot).filter(|o| o.as_str() < self.service_id.as_str()) else {
-                continue;
+            let Some(rb) = self.robot(&robot) else { continue };
+            let winner = {
+                let claims = lock(&self.claims);
+                claims.get(&robot).and_then(|ids| {
+                    ids.iter()
+                        .find(|(id, t)| claim_wins((*t, id.as_str()), (rb.claimed_at, self.service_id.as_str())))
+                        .map(|(id, _)| id.clone())
+                })
             };
-            let Some(rb) = lock(&self.robots).remove(&robot) else { continue };
+            let Some(other) = winner else { continue };
+            let removed = {
+                let mut map = lock(&self.robots);
+                match map.get(&robot) {
+                    Some(r) if Arc::ptr_eq(r, &rb) => map.remove(&robot),
+                    _ => None,
+                }
+            };
+            let Some(rb) = removed else { continue };
             rb.stop();
             let e = WireError::new(
                 ErrorKind::Claimed,
@@ -1014,6 +1162,7 @@ impl Shared {
         }
     }
 
+    /// Closes the sessions idle for longer than the timeout.
     fn expire(&self) {
         let limit = self.opts.session_timeout.as_millis() as u64;
         if limit == 0 {
@@ -1156,6 +1305,7 @@ impl Service {
                         std::thread::park_timeout(every);
                         sh.take_over();
                         sh.resolve_claims();
+                        sh.forget_shadows();
                         sh.expire();
                     }
                 })
@@ -1192,7 +1342,7 @@ impl Service {
         let claims = {
             let sh = shared.clone();
             z.liveliness()
-                .declare_subscriber(format!("{prefix}/claim/*/*"))
+                .declare_subscriber(format!("{prefix}/claim/*/*/*"))
                 .history(true)
                 .callback(move |sample| {
                     sh.on_claim(sample.key_expr().as_str(), sample.kind() == zenoh::sample::SampleKind::Put);

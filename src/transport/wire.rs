@@ -10,7 +10,7 @@
 //! * `{prefix}/{robot}/rejected` — service → anyone: [`ErrorMsg`] for a message refused as
 //!   `unauthorized` (kept off `error`, so a third party cannot fill the owner's error stream);
 //! * `{prefix}/{robot}/status` — queryable: [`StatusMsg`]; liveliness `{prefix}/alive/{robot}`
-//!   and `{prefix}/claim/{robot}/{service_id}` (one service per robot);
+//!   and `{prefix}/claim/{robot}/{service_id}/{t_ms}` (one service per robot);
 //! * `{prefix}/service` — queryable: [`ServiceStatusMsg`].
 
 use serde::{Deserialize, Serialize};
@@ -159,6 +159,14 @@ pub struct SessionMsg {
     pub secret: Option<String>,
     /// What the robot side must run (the law the controller predicts).
     pub robot_side: RobotSideMsg,
+    /// With `serve --cluster-key`: the session id the owned session's secret derives from
+    /// (a replacement keeps its predecessor's secret); absent otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub key_session: Option<String>,
+    /// Hex SHA-256 of the task text the session was created from (empty text: a task the
+    /// service read itself).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task_sha256: Option<String>,
 }
 
 /// The robot side of a session: the law and the start that the controller's predictions assume.
