@@ -459,3 +459,65 @@ fn serve_refuses_a_bad_cluster_key() {
     assert_fails_with(&["serve", "--cluster-key", &bad], "expected 64 hex digits");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `model.identified`: an `identify` report as the controller's model. The model's masses become
+/// the URDF's × the identified scale, the simulated robot stays the URDF's × `mass_scale`, and the
+/// MPC's online model correction, which finds the 5 % mass error of the plain task, finds none left
+/// with the identified model. A report that is missing or not one, and a network task naming a
+/// file, are refused by name.
+#[test]
+fn an_identified_model_is_the_controllers_model() {
+    let dir = tmp_dir("identified");
+    let rel = "models/tasks/inadmissible_2link.toml";
+    let out = pathvel(&["identify", "--task", rel, "--json", "--out", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let scale = report["mass_scale_identified"].as_f64().unwrap();
+    assert!((scale * 0.95 - 1.0).abs() < 0.01, "identified {scale}, robot 1/0.95");
+
+    let mut table: toml::Table = toml::from_str(&std::fs::read_to_string(root().join(rel)).unwrap()).unwrap();
+    let model = table["model"].as_table_mut().unwrap();
+    model.insert("urdf".into(), root().join("models/two_link_vertical.urdf").to_string_lossy().into_owned().into());
+    let plain = dir.join("plain.toml");
+    std::fs::write(&plain, toml::to_string(&table).unwrap()).unwrap();
+    table["model"].as_table_mut().unwrap().insert("identified".into(), "identified.json".into());
+    let ident = dir.join("ident.toml");
+    std::fs::write(&ident, toml::to_string(&table).unwrap()).unwrap();
+
+    let (p, i) = (pathvel::task::Task::from_file(&plain).unwrap(), pathvel::task::Task::from_file(&ident).unwrap());
+    for (a, b) in p.model.joints.iter().zip(&i.model.joints) {
+        assert!((b.body.mass - scale * a.body.mass).abs() <= 1e-12 * b.body.mass, "model mass × the identified scale");
+    }
+    for (a, b) in p.plant_model().joints.iter().zip(&i.plant_model().joints) {
+        assert!((a.body.mass - b.body.mass).abs() <= 1e-12 * a.body.mass, "the robot is the same");
+    }
+
+    let kappa = |task: &std::path::Path| {
+        let out = pathvel(&["simulate", "--task", task.to_str().unwrap(), "--controller", "mpc", "--json"]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert!(s["finished"].as_bool().unwrap() && s["max_torque_violation_nm"].as_f64().unwrap() <= 1e-6, "{s}");
+        s["model_correction"]["inertia_scale"].as_f64().unwrap()
+    };
+    let (k_plain, k_ident) = (kappa(&plain), kappa(&ident));
+    eprintln!("estimated inertia scale: plain model {k_plain:.4}, identified model {k_ident:.4}");
+    assert!((k_plain - 1.0 / 0.95).abs() < 0.01, "the plain model is 5 % light: {k_plain}");
+    assert!((k_ident - 1.0).abs() < 0.01, "nothing left to correct: {k_ident}");
+
+    let bad = dir.join("bad.toml");
+    table["model"].as_table_mut().unwrap().insert("identified".into(), "missing.json".into());
+    std::fs::write(&bad, toml::to_string(&table).unwrap()).unwrap();
+    assert_fails_with(&["check", "--task", bad.to_str().unwrap()], "model.identified");
+    table["model"].as_table_mut().unwrap().insert("identified".into(), "plain.toml".into());
+    std::fs::write(&bad, toml::to_string(&table).unwrap()).unwrap();
+    assert_fails_with(&["check", "--task", bad.to_str().unwrap()], "not an identify report");
+    let remote = pathvel::commands::client::remote_task_text(&std::fs::read_to_string(&ident).unwrap()).unwrap();
+    let err = pathvel::transport::session::RobotSession::from_toml("r", &remote, &pathvel::model::ModelStore::Builtin)
+        .err()
+        .expect("a network task naming a file is refused");
+    assert!(err.detail.contains("may not name a file"), "{err:?}");
+    let sent = pathvel::commands::client::with_identified_scale(&remote, scale).unwrap();
+    let served = pathvel::transport::session::RobotSession::from_toml("r", &sent, &pathvel::model::ModelStore::Builtin);
+    assert!(served.is_ok(), "the scale itself is accepted: {:?}", served.err());
+    let _ = std::fs::remove_dir_all(&dir);
+}

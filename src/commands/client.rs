@@ -55,7 +55,11 @@ pub fn sim_client_command(o: &SimClientOptions) -> Result<crate::transport::clie
     let z = crate::transport::service::open(&o.endpoints)?;
     let wait = std::time::Duration::from_secs(10);
     let link = Link { prefix: o.prefix.clone(), robot: o.robot.clone(), force_dims, mode, end: task.path.range().1 };
-    let mut remote = RemoteController::connect(z, &link, &remote_task_text(&text)?, guard, wait)?;
+    let mut wire_text = remote_task_text(&text)?;
+    if task.raw.model.identified.is_some() {
+        wire_text = with_identified_scale(&wire_text, task.identified_scale)?;
+    }
+    let mut remote = RemoteController::connect(z, &link, &wire_text, guard, wait)?;
     // The law the session asks for: the task's impedance, or computed torque with the gains
     // the service's robust design chose.
     match remote.robot_side().law.as_str() {
@@ -121,6 +125,19 @@ pub fn remote_task_text(text: &str) -> Result<String, String> {
     let urdf = model.get("urdf").and_then(|u| u.as_str()).ok_or("the task has no model.urdf")?;
     let name = Path::new(urdf).file_name().and_then(|n| n.to_str()).ok_or("model.urdf has no file name")?;
     model.insert("urdf".into(), toml::Value::String(name.to_string()));
+    toml::to_string(&t).map_err(|e| e.to_string())
+}
+
+/// A task's wire text with its `model.identified` report replaced by the scale read from it
+/// (`model.identified_mass_scale`): a service reads no files a remote task names.
+///
+/// # Errors
+/// A message when the text is not a TOML table with a `[model]` table.
+pub fn with_identified_scale(text: &str, scale: f64) -> Result<String, String> {
+    let mut t: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
+    let model = t.get_mut("model").and_then(|m| m.as_table_mut()).ok_or("the task has no [model] table")?;
+    model.remove("identified");
+    model.insert("identified_mass_scale".into(), toml::Value::Float(scale));
     toml::to_string(&t).map_err(|e| e.to_string())
 }
 

@@ -97,6 +97,8 @@ pub struct Task {
     pub arm_plane: Option<[nalgebra::Vector3<f64>; 2]>,
     /// Resolved limits.
     pub limits: Limits,
+    /// The controller's model is the URDF's × this (`model.identified`; 1 without).
+    pub identified_scale: f64,
 }
 
 impl Task {
@@ -136,7 +138,8 @@ impl Task {
             )));
         }
         let tool = raw.model.tool_link.as_deref();
-        let model = Arc::new(match models {
+        let identified = identified_scale(&raw, models).map_err(|(f, d)| field(FieldError::new(f, d)))?;
+        let urdf_model = match models {
             ModelSource::Files(base) => {
                 let urdf =
                     if raw.model.urdf.is_absolute() { raw.model.urdf.clone() } else { base.join(&raw.model.urdf) };
@@ -146,7 +149,8 @@ impl Task {
                 let (text, name) = store.read(&raw.model.urdf)?;
                 parse_urdf(&text, &name, tool)?
             }
-        });
+        };
+        let model = Arc::new(if identified == 1.0 { urdf_model } else { urdf_model.with_mass_scale(identified) });
         validate::model_section(&raw, model.n_dof()).map_err(field)?;
         let limits = validate::resolve_limits(&raw.limits, &model).map_err(field)?;
         validate::planner(&raw.planner).map_err(field)?;
@@ -168,6 +172,7 @@ impl Task {
             frame_normal: built.frame_normal,
             arm_plane: built.arm_plane,
             limits,
+            identified_scale: identified,
         })
     }
 
@@ -191,9 +196,10 @@ impl Task {
         l
     }
 
-    /// The simulated plant: the model with the task's deviations (masses, friction).
+    /// The simulated plant: the URDF's model with the task's deviations (masses, friction) —
+    /// independent of an identified controller model.
     pub fn plant_model(&self) -> RobotModel {
-        let m = self.model.with_mass_scale(self.raw.model.mass_scale);
+        let m = self.model.with_mass_scale(self.raw.model.mass_scale / self.identified_scale);
         let mut friction: Vec<Friction> = m.joints.iter().map(|j| j.friction).collect();
         if let Some(v) = &self.raw.model.plant_viscous {
             friction.iter_mut().zip(v).for_each(|(f, v)| f.viscous = *v);
@@ -207,5 +213,42 @@ impl Task {
     /// The control period `1 / rates.control_hz` \[s\].
     pub fn period(&self) -> f64 {
         1.0 / self.raw.rates.control_hz
+    }
+}
+
+/// The identified mass scale of the controller's model (`model.identified`, a local `identify`
+/// report, or `model.identified_mass_scale`); 1 without either.
+fn identified_scale(raw: &TaskFile, models: &ModelSource) -> Result<f64, (&'static str, String)> {
+    let range = |f: &'static str, v: f64| {
+        if v.is_finite() && (0.1..=10.0).contains(&v) {
+            Ok(v)
+        } else {
+            Err((f, format!("the identified mass scale must be within [0.1, 10], got {v}")))
+        }
+    };
+    match (&raw.model.identified, raw.model.identified_mass_scale) {
+        (Some(_), Some(_)) => {
+            Err(("model.identified", "give either the report or `identified_mass_scale`, not both".into()))
+        }
+        (None, Some(v)) => range("model.identified_mass_scale", v),
+        (None, None) => Ok(1.0),
+        (Some(file), None) => {
+            let ModelSource::Files(base) = models else {
+                return Err((
+                    "model.identified",
+                    "a task from the network may not name a file; send `model.identified_mass_scale` instead".into(),
+                ));
+            };
+            let path = if file.is_absolute() { file.clone() } else { base.join(file) };
+            let text =
+                read_capped(&path, 1 << 20).map_err(|e| ("model.identified", format!("{}: {e}", path.display())))?;
+            let v: serde_json::Value = serde_json::from_str(&text)
+                .map_err(|e| ("model.identified", format!("{}: not an identify report: {e}", path.display())))?;
+            let scale = v["mass_scale_identified"].as_f64().ok_or((
+                "model.identified",
+                format!("{}: no `mass_scale_identified` (write it with `pathvel identify --out DIR`)", path.display()),
+            ))?;
+            range("model.identified", scale)
+        }
     }
 }

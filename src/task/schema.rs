@@ -39,6 +39,14 @@ pub struct ModelSection {
     /// The simulated plant's Coulomb friction per joint \[N m\] (default: the URDF's).
     #[serde(default)]
     pub plant_coulomb: Option<Vec<f64>>,
+    /// An `identify` report (`identified.json`, relative to the task file): the controller's
+    /// model is the URDF's with masses and inertias × its `mass_scale_identified` (the plant
+    /// stays the URDF's × `mass_scale`). Local task files only.
+    #[serde(default)]
+    pub identified: Option<PathBuf>,
+    /// The same scale given as a number (what a client sends a service in place of the file).
+    #[serde(default)]
+    pub identified_mass_scale: Option<f64>,
 }
 
 fn one() -> f64 {
