@@ -270,6 +270,13 @@ fn lockstep_over_zenoh_equals_in_process_and_robots_are_isolated() {
         seen.push(st["robot"].as_str().unwrap().to_string());
     }
     assert_eq!(seen, vec!["a".to_string()], "pathvel/*/status");
+    // Liveliness names the live session: one token, the status's session id.
+    let replies = z.liveliness().get("pathvel/a/session/*").wait().unwrap();
+    let mut live = Vec::new();
+    while let Ok(Ok(reply)) = replies.recv_timeout(Duration::from_secs(5)).map(|r| r.ok_or(())) {
+        live.push(reply.result().unwrap().key_expr().as_str().to_string());
+    }
+    assert_eq!(live, vec![format!("pathvel/a/session/{}", st["session"].as_str().unwrap())]);
 }
 
 /// Real time, and the service restarts mid-run: the client bridges and then brakes within the

@@ -417,6 +417,8 @@ struct Robot {
     _token: zenoh::liveliness::LivelinessToken,
     /// `{prefix}/claim/{robot}/{service}/{t_ms}`: this service owns the robot on the prefix.
     _claim: zenoh::liveliness::LivelinessToken,
+    /// `{prefix}/{robot}/session/{id}`: this session lives.
+    _session_token: zenoh::liveliness::LivelinessToken,
     /// The claim's time (ms since the Unix epoch) and when it was made (ms since the service
     /// started).
     claimed_at: u64,
@@ -891,6 +893,13 @@ impl Shared {
             .declare_token(format!("{}/alive/{robot}", self.prefix))
             .wait()
             .map_err(|e| internal(format!("zenoh liveliness: {e}")))?;
+        // Liveliness per session: `{prefix}/{robot}/session/{id}` lives while that session does.
+        let session_token = self
+            .z
+            .liveliness()
+            .declare_token(format!("{}/{robot}/session/{session_id}", self.prefix))
+            .wait()
+            .map_err(|e| internal(format!("zenoh liveliness: {e}")))?;
         let claimed_at = wall_ms();
         let claim = self
             .z
@@ -942,6 +951,7 @@ impl Shared {
             worker: Mutex::new(worker),
             _token: token,
             _claim: claim,
+            _session_token: session_token,
             claimed_at,
             installed_ms: self.now_ms(),
             key_session: key_session.clone(),
