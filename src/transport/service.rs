@@ -1509,6 +1509,31 @@ impl Drop for Service {
 mod tests {
     use super::*;
 
+    /// Two services judging the same two claims agree on the keeper: within the window the
+    /// smaller id, beyond it the earlier claim — whichever side judges; and a claim never beats
+    /// itself.
+    #[test]
+    fn claim_order_is_the_same_from_both_sides() {
+        let cases = [
+            ((1_000, "b"), (1_500, "a")), // within the window: "a"
+            ((1_000, "a"), (1_999, "b")), // within: "a"
+            ((1_000, "b"), (2_000, "a")), // beyond: the earlier, "b"
+            ((5_000, "a"), (1, "0")),     // beyond: the forged earliest, "0"
+            ((7, "c"), (7, "c")),
+        ];
+        for (x, y) in cases {
+            let (xy, yx) = (claim_wins(x, y), claim_wins(y, x));
+            if x == y {
+                assert!(!xy && !yx, "{x:?} does not beat itself");
+            } else {
+                assert!(xy != yx, "exactly one keeps the robot: {x:?} vs {y:?}");
+            }
+        }
+        assert!(claim_wins((1_500, "a"), (1_000, "b")) && claim_wins((1_000, "b"), (2_000, "a")));
+        assert!(valid_service_id("0") && valid_service_id("9f3a") && !valid_service_id("") && !valid_service_id("G1"));
+        assert!(!valid_service_id(&"a".repeat(33)) && !valid_service_id("a/b"));
+    }
+
     /// A user's `--zenoh-config` keeps what it sets; the embedded defaults fill the rest, and
     /// `listen` comes from the file unless given.
     #[test]
