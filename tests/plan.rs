@@ -58,6 +58,23 @@ struct Case {
     converged: f64,
 }
 
+/// A generated joint-spline problem: the URDF, `q(s)` (scipy's not-a-knot spline through the
+/// waypoints) and the limits the JSON gives (absent or null: none).
+fn spline_problem(c: &serde_json::Value) -> (RobotModel, JointSpline, Limits) {
+    let model = RobotModel::from_urdf_file(root().join(c["model"].as_str().unwrap())).unwrap();
+    assert_eq!(c["bc"].as_str(), Some("not-a-knot"));
+    let path = JointSpline::new(&vec_of(&c["knots"]), &mat_of(&c["waypoints"]), EndCondition::NotAKnot).unwrap();
+    let mut limits = Limits::torque_only(&model);
+    limits.torque = vec_of(&c["torque_limit"]);
+    if !c["velocity_limit"].is_null() {
+        limits.joint_velocity = vec_of(&c["velocity_limit"]);
+    }
+    if !c["acceleration_limit"].is_null() {
+        limits.joint_acceleration = vec_of(&c["acceleration_limit"]);
+    }
+    (model, path, limits)
+}
+
 fn toppra_cases() -> Vec<Case> {
     let data = read_json("tests/data/toppra_reference.json");
     data["cases"]
@@ -65,18 +82,9 @@ fn toppra_cases() -> Vec<Case> {
         .unwrap()
         .iter()
         .map(|c| {
+            let (model, path, limits) = spline_problem(c);
             let name = c["name"].as_str().unwrap().to_string();
-            let file = c["model"].as_str().unwrap();
-            let m = RobotModel::from_urdf_file(root().join(file)).unwrap();
-            assert_eq!(c["bc"].as_str(), Some("not-a-knot"));
-            let path =
-                JointSpline::new(&vec_of(&c["knots"]), &mat_of(&c["waypoints"]), EndCondition::NotAKnot).unwrap();
-            let mut limits = Limits::torque_only(&m);
-            limits.torque = vec_of(&c["torque_limit"]);
-            if !c["velocity_limit"].is_null() {
-                limits.joint_velocity = vec_of(&c["velocity_limit"]);
-            }
-            Case { name, model: m, path, limits, converged: c["converged_duration"].as_f64().unwrap() }
+            Case { name, model, path, limits, converged: c["converged_duration"].as_f64().unwrap() }
         })
         .collect()
 }
@@ -383,17 +391,7 @@ fn random_cases() -> Vec<RandomCase> {
         .unwrap()
         .iter()
         .map(|c| {
-            let model = RobotModel::from_urdf_file(root().join(c["model"].as_str().unwrap())).unwrap();
-            let path =
-                JointSpline::new(&vec_of(&c["knots"]), &mat_of(&c["waypoints"]), EndCondition::NotAKnot).unwrap();
-            let mut limits = Limits::torque_only(&model);
-            limits.torque = vec_of(&c["torque_limit"]);
-            if !c["velocity_limit"].is_null() {
-                limits.joint_velocity = vec_of(&c["velocity_limit"]);
-            }
-            if !c["acceleration_limit"].is_null() {
-                limits.joint_acceleration = vec_of(&c["acceleration_limit"]);
-            }
+            let (model, path, limits) = spline_problem(c);
             RandomCase {
                 name: c["name"].as_str().unwrap().into(),
                 model,

@@ -1322,33 +1322,24 @@ impl Service {
                 .map_err(|e| format!("cannot start the expiry thread: {e}"))?;
             threads.push(t);
         }
-        let states = {
+        // Per-robot topics `{prefix}/*/{suffix}`: the robot id, the payload and its tag.
+        let robot_topic = |suffix: &'static str, on: fn(&Shared, &str, &[u8], Option<&[u8]>)| {
             let sh = shared.clone();
-            z.declare_subscriber(format!("{prefix}/*/state"))
+            z.declare_subscriber(format!("{prefix}/*/{suffix}"))
                 .callback(move |sample| {
-                    let Some(robot) = robot_of(sample.key_expr().as_str(), &sh.prefix, "state") else { return };
+                    let Some(robot) = robot_of(sample.key_expr().as_str(), &sh.prefix, suffix) else { return };
                     let bytes = sample.payload().to_bytes();
                     let tag = sample.attachment().map(|a| a.to_bytes());
-                    sh.on_state(robot, &bytes, tag.as_deref());
+                    on(&sh, robot, &bytes, tag.as_deref());
                 })
                 .wait()
-                .map_err(|e| format!("zenoh subscriber: {e}"))?
+                .map_err(|e| format!("zenoh subscriber: {e}"))
         };
-        let sessions = {
-            let sh = shared.clone();
-            z.declare_subscriber(format!("{prefix}/*/session"))
-                .callback(move |sample| {
-                    if !sh.opts.standby {
-                        return;
-                    }
-                    let Some(robot) = robot_of(sample.key_expr().as_str(), &sh.prefix, "session") else { return };
-                    let bytes = sample.payload().to_bytes();
-                    let tag = sample.attachment().map(|a| a.to_bytes());
-                    sh.on_session(robot, &bytes, tag.as_deref());
-                })
-                .wait()
-                .map_err(|e| format!("zenoh subscriber: {e}"))?
-        };
+        let mut subscribers = vec![robot_topic("state", Shared::on_state)?];
+        if shared.opts.standby {
+            // Only a standby follows other services' session announcements.
+            subscribers.push(robot_topic("session", Shared::on_session)?);
+        }
         let claims = {
             let sh = shared.clone();
             z.liveliness()
@@ -1443,7 +1434,7 @@ impl Service {
             shared,
             jobs: Some(tx),
             threads,
-            _subscribers: vec![states, tasks, claims, sessions],
+            _subscribers: subscribers.into_iter().chain([tasks, claims]).collect(),
             _queryables: vec![task_queries, status, service_status],
         })
     }
