@@ -6,7 +6,8 @@ name: the service finds models by name) and keeps the owned session's secret fro
 runs a lock-step loop at 1 kHz of simulated time: publish the state on `pathvel/{robot}/state`
 with its tag — hex HMAC-SHA256 of the payload under the secret — as the attachment, wait for the
 command with the same `seq` on `pathvel/{robot}/command` and a valid tag (anything else is
-dropped as forged), integrate σ with the commanded σ̈. The "robot" is ideal
+dropped as forged), integrate σ with the commanded σ̈, and at the end release the session on
+`pathvel/{robot}/release` (so the robot id is free for the next client). The "robot" is ideal
 (it is exactly on the reference: closed-form inverse kinematics of the planar two-link arm of
 `models/two_link_planar.urdf` along the task's line, no contact force) — enough to show the
 protocol; `pathvel sim-client` is the real simulator client.
@@ -126,6 +127,16 @@ def main():
             if seq * dt > 10:
                 break
         wall = time.perf_counter() - t0
+        # Release the session: the robot id is free for the next client at once (else the service
+        # keeps it owned until its --session-timeout without states).
+        release = json.dumps({"session": session_id}).encode()
+        for reply in session.get(f"{base}/release", payload=release, attachment=tag(secret, release), timeout=2.0):
+            if reply.ok is None:
+                print("the service refused the release:", reply.err.payload.to_string())
+            elif not authentic(secret, reply.ok):
+                print("a release answer without the session's tag: ignored")
+            else:
+                print("released session", json.loads(reply.ok.payload.to_string())["session"])
         print(f"reached sigma = {sigma:.4f} m of {LENGTH} m after {seq * dt:.3f} s simulated, {seq} commands,"
               f" {wall / seq * 1e6:.0f} us per round trip; statuses {statuses}")
 

@@ -189,6 +189,10 @@ struct SimClientArgs {
     /// bridged by the last plan; a watchdog stops the robot when commands stop coming).
     #[arg(long, default_value = "lockstep")]
     mode: String,
+    /// Leave the session on the service after the run (its status stays queryable and the robot
+    /// id owned until the service's --session-timeout); by default the client releases it.
+    #[arg(long)]
+    keep_session: bool,
     #[command(flatten)]
     client: ClientArgs,
     #[command(flatten)]
@@ -433,6 +437,7 @@ fn sim_client_verb(a: SimClientArgs) -> Result<(), String> {
         out: a.output.out,
         progress: progress(),
         mode: a.mode,
+        keep_session: a.keep_session,
     };
     let r = client::sim_client_command(&o)?;
     print_client_report(&r, a.output.json)

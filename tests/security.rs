@@ -49,6 +49,7 @@ fn client_options_via(robot: &str, port: u16, router: bool) -> SimClientOptions 
         out: None,
         progress: false,
         mode: "lockstep".into(),
+        keep_session: false,
     }
 }
 
@@ -214,7 +215,9 @@ fn intrude(via_router: bool) {
             .unwrap()
     };
     // The victim claims its robot id first (the first task query owns it).
-    let victim = std::thread::spawn(move || sim_client_command(&client_options_via("victim", port, via_router)));
+    // (The session is kept after the run, for its status below.)
+    let o = SimClientOptions { keep_session: true, ..client_options_via("victim", port, via_router) };
+    let victim = std::thread::spawn(move || sim_client_command(&o));
     assert!(wait_until(Duration::from_secs(20), || service.robots().contains(&"victim".to_string())));
     let attack = {
         let (z, stop, other) = (z.clone(), stop.clone(), other.clone());
@@ -538,6 +541,8 @@ fn deployment_run(permissive: bool) -> u64 {
     // through the router a lock-step cycle occasionally waits out a lost message there.)
     if !permissive {
         assert_eq!(comparable(&report.summary), in_process(), "{:?}", report.link);
+        // The ACL lets the release through (query and tagged reply).
+        assert!(report.link.released, "{:?}", report.link);
     }
     assert!(forged.load(Ordering::Relaxed) > 100, "the intruder saw {} states", forged.load(Ordering::Relaxed));
     // Close in order, the edges first (Zenoh 1.10's TLS link can crash when links close while
@@ -643,11 +648,12 @@ fn a_preloaded_robot_gives_the_in_process_result_on_its_first_run() {
     let port = free_port().unwrap();
     let service = Service::start(open(&Endpoints::listen_on(&endpoint(port))).unwrap(), "pathvel").unwrap();
     service.add("pre", Task::from_file(common::root().join(WALL)).unwrap()).unwrap();
-    let report = sim_client_command(&client_options("pre", port)).unwrap();
+    let o = SimClientOptions { keep_session: true, ..client_options("pre", port) };
+    let report = sim_client_command(&o).unwrap();
     let l = &report.link;
-    assert!(l.errors.is_empty() && l.on_time == l.states, "{l:?}");
+    assert!(l.errors.is_empty() && l.on_time == l.states && !l.released, "{l:?}");
     assert_eq!(comparable(&report.summary), in_process());
-    assert!(service.status().owned == 1, "the client owns the robot now");
+    assert!(service.status().owned == 1, "the client owns the robot now (it kept its session)");
 }
 
 /// Every session is announced on `pathvel/{robot}/session` with the robot side's law and start —
@@ -793,4 +799,64 @@ fn replays_impostors_and_expired_owners_are_refused() {
     std::thread::sleep(Duration::from_millis(300));
     let err = request_session(&z, "pathvel/imp/task", &wall, None, Duration::from_secs(20)).unwrap_err();
     assert!(err.contains("more than one answer"), "{err}");
+}
+
+/// A release ends a session only for its owner: without the secret's tag it is `unauthorized`
+/// (the session runs on), naming another session `stale_session`, not the release's JSON
+/// `malformed`, for a robot without a session `unknown_robot`. The owner's release is answered
+/// (tagged) and announced on `released`, frees the robot id at once — the next task query owns it
+/// with a new session and secret — and the same release again is `unknown_robot`.
+#[test]
+fn only_the_owner_releases_a_session() {
+    use pathvel::transport::auth::Secret;
+    use pathvel::transport::client::request_session;
+    use pathvel::transport::wire::{ReleaseMsg, ReleasedMsg};
+    let port = free_port().unwrap();
+    let service = Service::start(open(&Endpoints::listen_on(&endpoint(port))).unwrap(), "pathvel").unwrap();
+    let z = client(port);
+    let (announced, _a) = receive::<ReleasedMsg>(&z, "pathvel/rel/released");
+    std::thread::sleep(Duration::from_millis(300));
+    let wall = remote_task_text(&read_capped(&common::root().join(WALL), 1 << 20).unwrap()).unwrap();
+    let s = request_session(&z, "pathvel/rel/task", &wall, None, Duration::from_secs(20)).unwrap();
+    let secret = Secret::parse(s.secret.as_deref().unwrap()).unwrap();
+    // One release query: the reply's payload and tag, or the error reply.
+    let release = |robot: &str, payload: &[u8], tag: Option<String>| -> Result<(Vec<u8>, Option<Vec<u8>>), ErrorMsg> {
+        let get = z.get(format!("pathvel/{robot}/release")).payload(payload.to_vec()).timeout(Duration::from_secs(5));
+        let get = match tag {
+            Some(t) => get.attachment(t),
+            None => get,
+        };
+        let reply = get.wait().unwrap().recv().expect("an answer to the release");
+        match reply.result() {
+            Ok(sample) => {
+                Ok((sample.payload().to_bytes().into_owned(), sample.attachment().map(|a| a.to_bytes().into_owned())))
+            }
+            Err(e) => Err(serde_json::from_slice(&e.payload().to_bytes()).unwrap()),
+        }
+    };
+    let ours = serde_json::to_vec(&ReleaseMsg { session: s.session.clone() }).unwrap();
+    let other = serde_json::to_vec(&ReleaseMsg { session: "0123456789abcdef".into() }).unwrap();
+    let bad = br#"{"session": 1}"#.to_vec();
+    let kind = |r: Result<(Vec<u8>, Option<Vec<u8>>), ErrorMsg>| r.map(|_| ()).unwrap_err().kind;
+    assert_eq!(kind(release("rel", &ours, None)), "unauthorized");
+    assert_eq!(kind(release("rel", &ours, Some(Secret::generate().unwrap().tag(&ours)))), "unauthorized");
+    assert_eq!(kind(release("rel", &other, Some(secret.tag(&other)))), "stale_session");
+    assert_eq!(kind(release("rel", &bad, Some(secret.tag(&bad)))), "malformed");
+    assert_eq!(kind(release("nobody", &ours, None)), "unknown_robot");
+    // None of them touched the session.
+    let st: Vec<StatusMsg> = get_json(&z, "pathvel/rel/status");
+    assert!(st.len() == 1 && st[0].session == s.session && st[0].unauthorized == 2, "{st:?}");
+    assert_eq!(service.status().released, 0);
+
+    let (bytes, tag) = release("rel", &ours, Some(secret.tag(&ours))).expect("the owner's release");
+    assert!(secret.verify(&bytes, tag.as_deref()), "the answer carries the session's tag");
+    let m: ReleasedMsg = serde_json::from_slice(&bytes).unwrap();
+    assert_eq!(m, ReleasedMsg { robot: "rel".into(), session: s.session.clone() });
+    assert_eq!(announced.recv_timeout(Duration::from_secs(5)).expect("the release announced"), m);
+    assert!(service.robots().is_empty() && service.status().released == 1, "{:?}", service.status());
+    assert_eq!(kind(release("rel", &ours, Some(secret.tag(&ours)))), "unknown_robot");
+    // The robot id is free at once: a new owner, a new session and secret.
+    let s2 = request_session(&z, "pathvel/rel/task", &wall, None, Duration::from_secs(20)).unwrap();
+    assert!(s2.session != s.session && s2.secret != s.secret && s2.secret.is_some(), "{s2:?}");
+    assert_eq!(service.robots(), vec!["rel".to_string()]);
 }

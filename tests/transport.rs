@@ -138,6 +138,7 @@ fn client_options(rel: &str, robot: &str, port: u16, mode: &str) -> SimClientOpt
         out: None,
         progress: false,
         mode: mode.into(),
+        keep_session: false,
     }
 }
 
@@ -234,7 +235,8 @@ fn lockstep_over_zenoh_equals_in_process_and_robots_are_isolated() {
             }
         })
     };
-    let o = client_options(rel, "a", port, "lockstep");
+    // (The session is kept after the run, for its status below.)
+    let o = SimClientOptions { keep_session: true, ..client_options(rel, "a", port, "lockstep") };
     let remote = sim_client_command(&o).unwrap();
     flood.join().unwrap();
     let l = &remote.link;
@@ -311,7 +313,8 @@ fn realtime_client_stops_safely_and_resumes_after_a_service_restart() {
     // 0.9 ms every braking cycle and overran on nearly every one, ~1700 per run; the overruns of
     // a loaded machine are any cycle's, so the waits are counted).
     assert!(l.braked_waiting * 10 < l.braked, "{} of {} braking cycles waited", l.braked_waiting, l.braked);
-    assert_eq!(service.robots(), vec!["rt".to_string()]);
+    // The session the client adopted from the restarted service is the one it released.
+    assert!(l.released && service.status().released == 1 && service.robots().is_empty(), "{l:?}");
 }
 
 /// The force contract: three world-frame entries for every task, or for a planar task two
@@ -581,7 +584,8 @@ fn a_robot_is_served_by_one_service() {
     // The robot's run goes through a alone: b refuses the task (`claimed`), is silent on the
     // states (no `unknown_robot`), and the result is the in-process one.
     // The robot side reaches both services (peers do not route for each other).
-    let mut o = client_options(rel, "r1", port, "lockstep");
+    // (a keeps the session after the run: its claim is tested below.)
+    let mut o = SimClientOptions { keep_session: true, ..client_options(rel, "r1", port, "lockstep") };
     o.endpoints.connect.extend(endpoints(port_b, false).connect);
     let remote = sim_client_command(&o).unwrap();
     assert!(remote.link.errors.is_empty(), "{:?}", remote.link);
@@ -635,15 +639,11 @@ fn a_robot_is_served_by_one_service() {
     assert_eq!(serving(), 1, "still one service for r2");
 }
 
-/// A hot standby: the owner of a real-time robot ends mid-run; the standby (sharing the cluster
-/// key, so it derives the owned session's secret) takes the robot over with the same session —
-/// the client never puts its task again, gets tagged commands from the standby and finishes within
-/// its torque limits.
-#[test]
-fn a_standby_takes_a_robot_over_when_its_owner_ends() {
+/// An owner service `a` and a hot standby `b` sharing a cluster key, and the options of a
+/// simulator client of `rel` as `robot` reaching both.
+fn owner_and_standby(rel: &str, robot: &str, mode: &str) -> (Service, Service, SimClientOptions) {
     use pathvel::transport::auth::Secret;
     use pathvel::transport::service::ServiceOptions;
-    let rel = "models/tasks/wall_2link.toml";
     let key = Secret::generate().unwrap();
     let opts = |standby| ServiceOptions { standby, cluster_key: Some(key.clone()), ..ServiceOptions::default() };
     let (port, port_b) = (free_port().unwrap(), free_port().unwrap());
@@ -651,17 +651,27 @@ fn a_standby_takes_a_robot_over_when_its_owner_ends() {
     let mut eb = endpoints(port_b, true);
     eb.connect = endpoints(port, false).connect;
     let b = Service::start_with(open(&eb).unwrap(), "pathvel", opts(true)).unwrap();
-    let mut o = client_options(rel, "rt", port, "realtime");
+    let mut o = client_options(rel, robot, port, mode);
     o.endpoints.connect.extend(endpoints(port_b, false).connect);
+    (a, b, o)
+}
+
+/// A hot standby: the owner of a real-time robot ends mid-run; the standby (sharing the cluster
+/// key, so it derives the owned session's secret) takes the robot over with the same session —
+/// the client never puts its task again, gets tagged commands from the standby and finishes within
+/// its torque limits.
+#[test]
+fn a_standby_takes_a_robot_over_when_its_owner_ends() {
+    let rel = "models/tasks/wall_2link.toml";
+    let (a, b, o) = owner_and_standby(rel, "rt", "realtime");
+    let both = o.endpoints.clone();
     let client = std::thread::spawn(move || sim_client_command(&o));
     assert!(eventually(|| a.robots() == vec!["rt".to_string()]));
     assert!(eventually(|| b.owner_of("rt").is_some()), "the standby never heard the owner's claim");
     assert!(b.robots().is_empty(), "a standby never takes a robot by itself");
     // A forged, untagged announcement of another session (and task) is ignored: the standby
     // continues the owner's verified one.
-    let mut ez = endpoints(port, false);
-    ez.connect.extend(endpoints(port_b, false).connect);
-    let z = open(&ez).unwrap();
+    let z = open(&both).unwrap();
     let forged = serde_json::json!({
         "robot": "rt", "session": "forged0000000000", "task": "x", "controller": "mpc", "secret": null,
         "robot_side": serde_json::to_value(&RobotSession::new("x", task(rel)).unwrap().robot_side).unwrap(),
@@ -676,12 +686,59 @@ fn a_standby_takes_a_robot_over_when_its_owner_ends() {
     eprintln!("standby takeover: {l:?}");
     assert!(s.finished, "{s:?} {l:?}");
     assert!(s.max_torque_violation_nm <= 1e-6, "{} N m: {l:?}", s.max_torque_violation_nm);
-    assert_eq!(b.robots(), vec!["rt".to_string()], "the standby runs the robot");
     assert_eq!(l.task_puts, 1, "taken over, not put again: {l:?}");
     assert!(
         l.forged == 0 && !l.errors.contains_key("unknown_robot") && !l.errors.contains_key("stale_session"),
         "{l:?}"
     );
+    // The client released its session at the end — to the standby, which ran the robot: the
+    // owned session continued there (the release carried the tag of the secret b derived).
     let st = b.status();
-    assert!(st.owned == 1, "the owned session continues: {st:?}");
+    assert!(l.released && st.released == 1 && st.sessions == 0, "{st:?} {l:?}");
+}
+
+/// Twenty consecutive runs with one robot id, each from a fresh client: every one equals the
+/// in-process run. Each client releases its session at the end, so the next client's task query
+/// owns the robot at once (without the release the robot stayed owned until the session timeout
+/// and the next query was refused `unauthorized`).
+#[test]
+fn twenty_consecutive_runs_with_one_robot_id_equal_in_process() {
+    let rel = "models/tasks/inadmissible_2link.toml";
+    let port = free_port().unwrap();
+    let service = Service::start(open(&endpoints(port, true)).unwrap(), "pathvel").unwrap();
+    let mut sc = Scenario::new(task(rel), ControllerKind::Mpc, None).unwrap();
+    let log = sc.run(None);
+    let local = sc.summarize(&log);
+    for k in 0..20 {
+        let remote = sim_client_command(&client_options(rel, "same", port, "lockstep")).unwrap();
+        let (r, l) = (&remote.summary, &remote.link);
+        assert!(l.errors.is_empty() && l.on_time == l.states && l.released, "run {k}: {l:?}");
+        assert!(r.finished, "run {k}");
+        assert_eq!(
+            (r.cycles, r.duration_s, r.limited_cycles, r.inadmissible_cycles),
+            (local.cycles, local.duration_s, local.limited_cycles, local.inadmissible_cycles),
+            "run {k}"
+        );
+        assert_eq!(
+            (r.max_torque_violation_nm, r.max_joint_error_rad, r.max_tangential_error_mm),
+            (local.max_torque_violation_nm, local.max_joint_error_rad, local.max_tangential_error_mm),
+            "run {k}"
+        );
+    }
+    let st = service.status();
+    assert_eq!((st.released, st.sessions, st.expired), (20, 0, 0), "{st:?}");
+}
+
+/// A hot standby beside the owner: a session its client released is not taken over when the
+/// owner's claim ends a moment later (the `released` announcement comes first), though the
+/// robot's last state is recent.
+#[test]
+fn a_standby_does_not_take_over_a_released_session() {
+    let (a, b, o) = owner_and_standby("models/tasks/inadmissible_2link.toml", "rr", "lockstep");
+    let r = sim_client_command(&o).unwrap();
+    assert!(r.summary.finished && r.link.released, "{:?}", r.link);
+    assert_eq!(a.status().released, 1);
+    assert!(eventually(|| b.owner_of("rr").is_none()), "the owner's claim outlived the release");
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(b.robots().is_empty(), "the standby took over a released session: {:?}", b.status());
 }

@@ -25,6 +25,9 @@ pub struct SimClientOptions {
     pub progress: bool,
     /// `lockstep` or `realtime` ([`crate::transport::client::Mode::parse`]).
     pub mode: String,
+    /// Leave the session on the service after the run (else it is released: the robot id is
+    /// free for the next client at once).
+    pub keep_session: bool,
 }
 
 /// Runs the embedded simulator against a pathvel service over Zenoh. Lock-step: each state
@@ -81,6 +84,12 @@ pub fn sim_client_command(o: &SimClientOptions) -> Result<crate::transport::clie
     let log = closed_loop::run(&mut remote, &mut plant, &mut robot, &settings, clock.as_mut(), progress);
     if o.progress {
         eprintln!();
+    }
+    // The robot id is free for the next run at once (else only after the session timeout).
+    if o.keep_session {
+        remote.keep_session();
+    } else if let Err(e) = remote.release() {
+        eprintln!("warning: {e} (the service ends the session after its --session-timeout)");
     }
     let oracle = setup::oracle_for(&task).ok();
     let summary = setup::summary(&task, kind, &plan, oracle.as_ref(), &log);
@@ -175,6 +184,7 @@ pub fn demo_command(
         out,
         progress,
         mode: mode.into(),
+        keep_session: false,
     };
     sim_client_command(&o)
 }

@@ -15,7 +15,7 @@
 //!   returns (a restart answers `unknown_robot`), the task is put again and the run resumes.
 
 use super::auth::{Secret, HEX_LEN};
-use super::wire::{CommandMsg, ErrorMsg, SessionMsg, StateMsg, MAX_PAYLOAD};
+use super::wire::{CommandMsg, ErrorMsg, ReleaseMsg, ReleasedMsg, SessionMsg, StateMsg, MAX_PAYLOAD};
 use crate::control::{
     bounds_at, inadmissible_command, AffineLaw, Bounds, Command, CycleStatus, Fallback, InadmissiblePolicy, Measured,
     PathController, PathEnd,
@@ -159,6 +159,9 @@ pub struct LinkStats {
     pub errors: std::collections::BTreeMap<String, u64>,
     /// The first few errors in full (kind: detail).
     pub first_errors: Vec<String>,
+    /// Whether the service confirmed the end of the session (`{prefix}/{robot}/release`), so
+    /// the robot id is free for the next client at once.
+    pub released: bool,
 }
 
 /// The outcome of a simulator-client run.
@@ -387,6 +390,15 @@ pub struct RemoteController {
     robot_side: super::wire::RobotSideMsg,
     /// The link's counters.
     pub stats: LinkStats,
+    /// Whether [`RemoteController::release`] ran (it runs at most once; dropping the
+    /// controller runs it if nobody did).
+    release_tried: bool,
+}
+
+impl Drop for RemoteController {
+    fn drop(&mut self) {
+        let _ = self.release();
+    }
 }
 
 impl RemoteController {
@@ -496,7 +508,59 @@ impl RemoteController {
             last_put: Instant::now(),
             robot_side: session.robot_side,
             stats: LinkStats { mode: mode_name.into(), task_puts: 1, ..LinkStats::default() },
+            release_tried: false,
         })
+    }
+
+    /// Ends the held session on the service (a tagged query on `{prefix}/{robot}/release`), so the
+    /// robot id is free for the next client at once rather than after the session timeout. Once:
+    /// a second call, and dropping the controller afterwards, do nothing.
+    ///
+    /// # Errors
+    /// No session held, Zenoh errors, the service's refusal (kind: detail) or no answer in 2 s.
+    pub fn release(&mut self) -> Result<(), String> {
+        if std::mem::replace(&mut self.release_tried, true) {
+            return Ok(());
+        }
+        let (secret, session) = held(&self.secret).ok_or("no session to release")?;
+        let key = format!("{}/release", self.task_key.trim_end_matches("/task"));
+        let payload = serde_json::to_vec(&ReleaseMsg { session: session.clone() }).map_err(|e| e.to_string())?;
+        let replies = self
+            .z
+            .get(&key)
+            .payload(payload.clone())
+            .attachment(secret.tag(&payload))
+            .target(zenoh::query::QueryTarget::All)
+            .consolidation(zenoh::query::ConsolidationMode::None)
+            .timeout(Duration::from_secs(2))
+            .wait()
+            .map_err(|e| format!("zenoh query: {e}"))?;
+        let mut refusal = None;
+        while let Ok(reply) = replies.recv() {
+            match reply.result() {
+                Ok(sample) => {
+                    let bytes = sample.payload().to_bytes();
+                    let tag = sample.attachment().map(|a| a.to_bytes());
+                    let ok = serde_json::from_slice::<ReleasedMsg>(&bytes).is_ok_and(|r| r.session == session);
+                    if ok && secret.verify(&bytes, tag.as_deref()) {
+                        self.stats.released = true;
+                        return Ok(());
+                    }
+                }
+                Err(err) => {
+                    refusal = Some(match serde_json::from_slice::<ErrorMsg>(&err.payload().to_bytes()) {
+                        Ok(e) => format!("the service refused the release: {}: {}", e.kind, e.detail),
+                        Err(_) => "the service refused the release (unreadable reply)".to_string(),
+                    });
+                }
+            }
+        }
+        Err(refusal.unwrap_or_else(|| format!("no answer to the release on {key} within 2 s")))
+    }
+
+    /// Leaves the session on the service when the controller is dropped (no release).
+    pub fn keep_session(&mut self) {
+        self.release_tried = true;
     }
 
     /// What the session asks the robot side to run (its law and gains, start, rate).

@@ -15,7 +15,10 @@
 
 use super::auth::Secret;
 use super::session::{RobotSession, StateGate};
-use super::wire::{parse_state, seq_of, ErrorKind, ServiceStatusMsg, SessionMsg, StateMsg, WireError, MAX_PAYLOAD};
+use super::wire::{
+    parse_state, seq_of, ErrorKind, ReleaseMsg, ReleasedMsg, ServiceStatusMsg, SessionMsg, StateMsg, WireError,
+    MAX_PAYLOAD,
+};
 use crate::model::ModelStore;
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -428,13 +431,24 @@ struct Robot {
 }
 
 impl Robot {
-    fn stop(&self) {
+    /// Tells the robot's controller to stop (without waiting for it).
+    fn halt(&self) {
         lock(&self.core.slot.work).1 = true;
         self.core.slot.ready.notify_all();
+    }
+
+    fn stop(&self) {
+        self.halt();
         if let Some(w) = lock(&self.worker).take() {
             let _ = w.join();
         }
     }
+}
+
+/// A release's answer: the [`ReleasedMsg`] as sent, and its tag for an owned session.
+struct Released {
+    json: Vec<u8>,
+    tag: Option<String>,
 }
 
 /// A task waiting for a planner.
@@ -457,6 +471,11 @@ struct Shared {
     robots: Mutex<HashMap<String, Arc<Robot>>>,
     epoch: Instant,
     expired: AtomicU64,
+    released: AtomicU64,
+    /// Released sessions, halted and out of the map, whose liveliness tokens end after the given
+    /// time (ms since the service started): the `released` announcement goes out first, so a
+    /// standby never reads the end of the claim as its owner's death.
+    retiring: Mutex<Vec<(u64, Arc<Robot>)>>,
     pending: AtomicUsize,
     errors: Mutex<BTreeMap<&'static str, u64>>,
     closing: AtomicBool,
@@ -521,6 +540,10 @@ const CLAIM_WINDOW_MS: u64 = 1000;
 /// A standby takes a robot over only if one of its states arrived this recently \[ms\] (an
 /// owner that ended an idle session on purpose is not revived).
 const TAKEOVER_ACTIVE_MS: u64 = 2000;
+
+/// A released session's liveliness tokens end this long after its `released` announcement \[ms\]
+/// (at the expiry thread's next round).
+const RETIRE_MS: u64 = 50;
 
 /// Whether claim `a` = (time, id) keeps the robot against claim `b`.
 fn claim_wins(a: (u64, &str), b: (u64, &str)) -> bool {
@@ -761,9 +784,20 @@ impl Shared {
         let unauthorized = |d: &str| WireError::new(ErrorKind::Unauthorized, d, None);
         match existing.and_then(|r| r.owner.as_ref()) {
             Some(owner) if !owner.verify(&job.text, job.tag.as_deref()) => {
-                return Err(unauthorized(
-                    "the robot's session is owned: replacing its task needs its secret's tag (attachment)",
-                ))
+                let idle_s = existing.map_or(0.0, |r| {
+                    self.now_ms().saturating_sub(r.last_active.load(Ordering::Relaxed)) as f64 / 1e3
+                });
+                let ends = if self.opts.session_timeout.is_zero() {
+                    "it never expires (--session-timeout 0)".to_string()
+                } else {
+                    let t = self.opts.session_timeout.as_secs_f64();
+                    format!("it ends {t:.0} s after its last state, {idle_s:.1} s ago")
+                };
+                return Err(unauthorized(&format!(
+                    "the robot's session is owned: replacing its task needs its secret's tag (attachment); \
+                     its owner frees the robot id with a release on {}/{}/release, else {ends}",
+                    self.prefix, job.robot
+                )));
             }
             Some(_) => {}
             None if self.opts.require_owner && job.query.is_none() && !job.local => {
@@ -1194,6 +1228,110 @@ impl Shared {
         }
     }
 
+    /// A release query for `robot`: ends its session when the payload names it and, for an owned
+    /// session, carries the secret's tag (checked first: a third party learns nothing else). The
+    /// robot id is free at once; the session's liveliness tokens end a moment later, after the
+    /// `released` announcement. `None`: not this service's robot and another service's (stay
+    /// silent, as for its states).
+    fn on_release(&self, robot: &str, bytes: &[u8], tag: Option<&[u8]>) -> Option<Result<Released, WireError>> {
+        if bytes.len() > MAX_PAYLOAD {
+            let d = format!("release of {} bytes, at most {MAX_PAYLOAD}", bytes.len());
+            return Some(Err(WireError::new(ErrorKind::Oversized, d, None)));
+        }
+        let Some(rb) = self.robot(robot) else {
+            let shadowed = self.opts.standby && lock(&self.shadows).contains_key(robot);
+            if shadowed || self.claimed_by(robot).is_some() {
+                return None;
+            }
+            let d = format!("no session for \"{robot}\" to release (it ended, expired or was never made)");
+            return Some(Err(WireError::new(ErrorKind::UnknownRobot, d, None)));
+        };
+        if let Some(owner) = &rb.owner {
+            if !owner.verify(bytes, tag) {
+                rb.counters.unauthorized.fetch_add(1, Ordering::Relaxed);
+                let d = "the robot's session is owned: releasing it needs its secret's tag (attachment)";
+                return Some(Err(WireError::new(ErrorKind::Unauthorized, d, None)));
+            }
+        }
+        let msg = match serde_json::from_slice::<ReleaseMsg>(bytes) {
+            Ok(m) => m,
+            Err(e) => {
+                let d = format!("a release is {{\"session\": \"…\"}}: {e}");
+                return Some(Err(WireError::new(ErrorKind::Malformed, d, None)));
+            }
+        };
+        let stale = || {
+            let d = format!(
+                "release of session {:?}; the robot's session is {}",
+                msg.session.chars().take(32).collect::<String>(),
+                rb.session_id
+            );
+            WireError::new(ErrorKind::StaleSession, d, None)
+        };
+        if msg.session != rb.session_id {
+            return Some(Err(stale()));
+        }
+        let removed = {
+            let mut map = lock(&self.robots);
+            match map.get(robot) {
+                Some(r) if Arc::ptr_eq(r, &rb) => map.remove(robot),
+                _ => None,
+            }
+        };
+        let Some(rb) = removed else { return Some(Err(stale())) };
+        rb.halt();
+        self.released.fetch_add(1, Ordering::Relaxed);
+        let out = ReleasedMsg { robot: robot.to_string(), session: rb.session_id.clone() };
+        let json = serde_json::to_vec(&out).unwrap_or_default();
+        let tag = rb.owner.as_ref().map(|o| o.tag(&json));
+        let put = self.z.put(format!("{}/{robot}/released", self.prefix), json.clone());
+        let put = put.congestion_control(CongestionControl::Block);
+        let _ = match &tag {
+            Some(t) => put.attachment(t.clone()).wait(),
+            None => put.wait(),
+        };
+        lock(&self.retiring).push((self.now_ms() + RETIRE_MS, rb));
+        Some(Ok(Released { json, tag }))
+    }
+
+    /// Ends the liveliness of released sessions whose announcement has had its head start.
+    fn retire(&self) {
+        let now = self.now_ms();
+        let due: Vec<Arc<Robot>> = {
+            let mut retiring = lock(&self.retiring);
+            let (due, keep): (Vec<_>, Vec<_>) = retiring.drain(..).partition(|(t, _)| *t <= now);
+            *retiring = keep;
+            due.into_iter().map(|(_, r)| r).collect()
+        };
+        for r in due {
+            r.stop();
+        }
+    }
+
+    /// Standby: another service's session was released by its owner — not to be taken over when
+    /// its claim ends. For an owned session the announcement counts only with the tag the cluster
+    /// key gives (no one else can make a standby drop its readiness).
+    fn on_released(&self, robot: &str, bytes: &[u8], tag: Option<&[u8]>) {
+        if bytes.len() > MAX_PAYLOAD || self.robot(robot).is_some() {
+            return;
+        }
+        let Ok(msg) = serde_json::from_slice::<ReleasedMsg>(bytes) else { return };
+        if msg.robot != robot {
+            return;
+        }
+        let mut shadows = lock(&self.shadows);
+        let Some(sh) = shadows.get_mut(robot) else { return };
+        let Some(a) = sh.announced.as_ref().filter(|a| a.session == msg.session) else { return };
+        let genuine = match (&a.key_session, &self.opts.cluster_key) {
+            (None, _) => true,
+            (Some(ks), Some(key)) => key.derive(robot, ks).verify(bytes, tag),
+            (Some(_), None) => false,
+        };
+        if genuine {
+            sh.announced = None;
+        }
+    }
+
     fn status(&self) -> ServiceStatusMsg {
         let (sessions, owned) = {
             let map = lock(&self.robots);
@@ -1206,6 +1344,7 @@ impl Shared {
             max_robots: self.opts.max_robots,
             session_timeout_s: self.opts.session_timeout.as_secs_f64(),
             expired: self.expired.load(Ordering::Relaxed),
+            released: self.released.load(Ordering::Relaxed),
             planners: self.opts.planners,
             plans_pending: self.pending.load(Ordering::Relaxed),
             plan_queue: self.opts.plan_queue,
@@ -1270,6 +1409,8 @@ impl Service {
             robots: Mutex::new(HashMap::new()),
             epoch: Instant::now(),
             expired: AtomicU64::new(0),
+            released: AtomicU64::new(0),
+            retiring: Mutex::new(Vec::new()),
             pending: AtomicUsize::new(0),
             errors: Mutex::new(BTreeMap::new()),
             closing: AtomicBool::new(false),
@@ -1317,6 +1458,7 @@ impl Service {
                         sh.resolve_claims();
                         sh.forget_shadows();
                         sh.expire();
+                        sh.retire();
                     }
                 })
                 .map_err(|e| format!("cannot start the expiry thread: {e}"))?;
@@ -1337,8 +1479,9 @@ impl Service {
         };
         let mut subscribers = vec![robot_topic("state", Shared::on_state)?];
         if shared.opts.standby {
-            // Only a standby follows other services' session announcements.
+            // Only a standby follows other services' session announcements and releases.
             subscribers.push(robot_topic("session", Shared::on_session)?);
+            subscribers.push(robot_topic("released", Shared::on_released)?);
         }
         let claims = {
             let sh = shared.clone();
@@ -1390,6 +1533,33 @@ impl Service {
                 .wait()
                 .map_err(|e| format!("zenoh queryable: {e}"))?
         };
+        let releases = {
+            let sh = shared.clone();
+            z.declare_queryable(format!("{prefix}/*/release"))
+                .callback(move |query| {
+                    let Some(robot) = robot_of(query.key_expr().as_str(), &sh.prefix, "release") else { return };
+                    let bytes = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
+                    let tag = query.attachment().map(|a| a.to_bytes().into_owned());
+                    match sh.on_release(robot, &bytes, tag.as_deref()) {
+                        None => {}
+                        Some(Ok(r)) => {
+                            let reply = query.reply(format!("{}/{robot}/release", sh.prefix), r.json);
+                            let _ = match r.tag {
+                                Some(t) => reply.attachment(t).wait(),
+                                None => reply.wait(),
+                            };
+                        }
+                        Some(Err(e)) => {
+                            sh.count(e.kind);
+                            if let Ok(json) = serde_json::to_vec(&e.to_msg()) {
+                                let _ = query.reply_err(json).wait();
+                            }
+                        }
+                    }
+                })
+                .wait()
+                .map_err(|e| format!("zenoh queryable: {e}"))?
+        };
         let status = {
             let sh = shared.clone();
             z.declare_queryable(format!("{prefix}/*/status"))
@@ -1435,7 +1605,7 @@ impl Service {
             jobs: Some(tx),
             threads,
             _subscribers: subscribers.into_iter().chain([tasks, claims]).collect(),
-            _queryables: vec![task_queries, status, service_status],
+            _queryables: vec![task_queries, releases, status, service_status],
         })
     }
 

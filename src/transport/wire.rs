@@ -9,6 +9,9 @@
 //!   the secret of an owned session, see [`crate::transport::auth`]) or an [`ErrorMsg`];
 //! * `{prefix}/{robot}/rejected` — service → anyone: [`ErrorMsg`] for a message refused as
 //!   `unauthorized` (kept off `error`, so a third party cannot fill the owner's error stream);
+//! * `{prefix}/{robot}/release` — a query with [`ReleaseMsg`] ends the session (tagged for an
+//!   owned session), answered by [`ReleasedMsg`] or an [`ErrorMsg`]; the service then puts the
+//!   same [`ReleasedMsg`] on `{prefix}/{robot}/released` (tagged for an owned session);
 //! * `{prefix}/{robot}/status` — queryable: [`StatusMsg`]; liveliness `{prefix}/alive/{robot}`
 //!   and `{prefix}/claim/{robot}/{service_id}/{t_ms}` (one service per robot);
 //! * `{prefix}/service` — queryable: [`ServiceStatusMsg`].
@@ -169,6 +172,25 @@ pub struct SessionMsg {
     pub task_sha256: Option<String>,
 }
 
+/// A query on `{prefix}/{robot}/release`: ends the named session now (an owned session's release
+/// carries its tag), so the robot id is free for the next client at once rather than after the
+/// session timeout.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReleaseMsg {
+    /// The session to end (the id its task query's reply gave).
+    pub session: String,
+}
+
+/// The answer to a release, and what the service then puts on `{prefix}/{robot}/released`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReleasedMsg {
+    /// Robot id.
+    pub robot: String,
+    /// The session that ended.
+    pub session: String,
+}
+
 /// The robot side of a session: the law and the start that the controller's predictions assume.
 /// A plant runs this law at `control_hz` with the commanded σ̈ (docs/mathematics.md §4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -229,6 +251,9 @@ pub struct ServiceStatusMsg {
     pub session_timeout_s: f64,
     /// Sessions expired so far.
     pub expired: u64,
+    /// Sessions their owners released so far (`{prefix}/{robot}/release`).
+    #[serde(default)]
+    pub released: u64,
     /// Planning workers (`serve --planners`).
     pub planners: usize,
     /// Task puts waiting for a planning worker, and the most that may wait.
