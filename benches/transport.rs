@@ -335,6 +335,26 @@ fn main() {
         let (mut routed, _) = robot_loop(&rclient, "v0", cycles, &Barrier::new(1), None, Some(&secret));
         report("owned session through a router", &mut routed);
     }
+    // Peer mode through a Zenoh router (Zenoh's defaults, as zenohd): the router introduces the
+    // peers (models/deploy/peer-via-router.json5), which then connect directly.
+    {
+        let rport = free_port().unwrap();
+        let mut rc = zenoh::Config::default();
+        rc.insert_json5("mode", "\"router\"").unwrap();
+        rc.insert_json5("listen/endpoints", &format!("[\"tcp/127.0.0.1:{rport}\"]")).unwrap();
+        rc.insert_json5("scouting/multicast/enabled", "false").unwrap();
+        let _router = zenoh::open(rc).wait().unwrap();
+        let via = Endpoints {
+            config_file: Some(root.join("models/deploy/peer-via-router.json5")),
+            ..Endpoints::connect_to(&format!("tcp/127.0.0.1:{rport}"))
+        };
+        let _peered = Service::start(open(&via).unwrap(), "pathvel").unwrap();
+        let pclient = open(&via).unwrap();
+        std::thread::sleep(Duration::from_millis(500));
+        let secret = own_task(&pclient, "w0", &task_text(root));
+        let (mut peered, _) = robot_loop(&pclient, "w0", cycles, &Barrier::new(1), None, Some(&secret));
+        report("owned session, peers introduced by a router", &mut peered);
+    }
     // 10 000 robot ids put at the service (all but the cap refused), then the active robot again.
     let later = own_task(&client, "o1", &task_text(root));
     let t = Instant::now();

@@ -74,9 +74,14 @@ struct OutputArgs {
 /// `--connect EP`, `--prefix P`: where a client finds the service.
 #[derive(Args)]
 struct ClientArgs {
-    /// Zenoh endpoint of the service (repeatable).
-    #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+    /// Zenoh endpoint of the service or a router (repeatable; default tcp/127.0.0.1:7447 unless
+    /// --zenoh-config names endpoints).
+    #[arg(long)]
     connect: Vec<String>,
+    /// A Zenoh configuration file (JSON5): its keys win over the embedded defaults; --connect and
+    /// --zenoh-mode win over its own (e.g. models/deploy/peer-via-router.json5).
+    #[arg(long)]
+    zenoh_config: Option<PathBuf>,
     /// Key prefix.
     #[arg(long, default_value = "pathvel")]
     prefix: String,
@@ -429,8 +434,12 @@ fn sim_client_verb(a: SimClientArgs) -> Result<(), String> {
         prefix: a.client.prefix,
         endpoints: Endpoints {
             listen: Vec::new(),
-            connect: a.client.connect,
-            config_file: None,
+            connect: if a.client.connect.is_empty() && a.client.zenoh_config.is_none() {
+                vec!["tcp/127.0.0.1:7447".to_string()]
+            } else {
+                a.client.connect
+            },
+            config_file: a.client.zenoh_config,
             mode: a.client.zenoh_mode,
             tls: a.client.tls.tls(),
         },

@@ -683,6 +683,8 @@ fn sessions_are_announced_with_the_robot_side_and_stale_states_are_refused() {
     assert_eq!(r.settle_s, num(&toml["rates"]["settle_s"]));
     assert_eq!(r.stiffness, nums(&toml["impedance"]["stiffness"]));
     assert_eq!(r.mass, nums(&toml["impedance"]["mass"]));
+    // The law's model: the URDF's own (no `model.identified`), under standard gravity along −z.
+    assert_eq!((r.model_mass_scale, r.gravity), (1.0, [0.0, 0.0, -9.81]));
     // Critical damping D = 2 √(K M) when the file gives none.
     for ((d, k), m) in r.damping.iter().zip(&r.stiffness).zip(&r.mass) {
         assert!((d - 2.0 * (k * m).sqrt()).abs() < 1e-12, "{d} {k} {m}");
@@ -859,4 +861,36 @@ fn only_the_owner_releases_a_session() {
     let s2 = request_session(&z, "pathvel/rel/task", &wall, None, Duration::from_secs(20)).unwrap();
     assert!(s2.session != s.session && s2.secret != s.secret && s2.secret.is_some(), "{s2:?}");
     assert_eq!(service.robots(), vec!["rel".to_string()]);
+}
+
+/// Peer mode through a router: the router (Zenoh's defaults, as `zenohd` runs) introduces the
+/// service and the simulator client — both peers with `models/deploy/peer-via-router.json5` and
+/// only the router's endpoint — which then connect to each other directly; the lock-step run
+/// equals the in-process one. (With the embedded defaults, gossip off, nothing arrives.)
+#[test]
+fn lockstep_in_peer_mode_through_a_router_equals_in_process() {
+    let port = free_port().unwrap();
+    let mut router = zenoh::Config::default();
+    router.insert_json5("mode", "\"router\"").unwrap();
+    router.insert_json5("listen/endpoints", &format!("[\"{}\"]", endpoint(port))).unwrap();
+    router.insert_json5("scouting/multicast/enabled", "false").unwrap();
+    let router = zenoh::open(router).wait().unwrap();
+    let via = Endpoints {
+        config_file: Some(common::root().join("models/deploy/peer-via-router.json5")),
+        ..Endpoints::connect_to(&endpoint(port))
+    };
+    let service = Service::start(open(&via).unwrap(), "pathvel").unwrap();
+    let o = SimClientOptions { endpoints: via.clone(), ..client_options("peer-via-router", port) };
+    let report = sim_client_command(&o).unwrap();
+    assert_eq!(comparable(&report.summary), in_process(), "{:?}", report.link);
+    assert!(report.link.released, "{:?}", report.link);
+    // Another peer of the same configuration is introduced to the service and connects to it
+    // directly (the service's id among its peers, beside the router).
+    let z = open(&via).unwrap();
+    let id = service.status().service_id;
+    assert!(
+        wait_until(Duration::from_secs(5), || z.info().peers_zid().wait().any(|p| p.to_string() == id)),
+        "the service is not among a peer's direct links"
+    );
+    drop(router);
 }

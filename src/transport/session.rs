@@ -144,6 +144,11 @@ pub fn robot_side_of(task: &Task) -> RobotSideMsg {
         friction_coulomb: task.model.joints.iter().map(|j| j.friction.coulomb).collect(),
         torque_limit: task.limits.torque.clone(),
         arm_plane: task.arm_plane.map(|[e1, e2]| [[e1.x, e1.y, e1.z], [e2.x, e2.y, e2.z]]),
+        model_mass_scale: task.identified_scale,
+        gravity: {
+            let g = task.model.gravity;
+            [g.x, g.y, g.z]
+        },
         kp: None,
         kv: None,
     }

@@ -230,12 +230,27 @@ pub struct RobotSideMsg {
     pub torque_limit: Vec<f64>,
     /// A planar task's arm-plane axes `[e1, e2]` (the two-entry force's meaning), else `null`.
     pub arm_plane: Option<[[f64; 3]; 2]>,
+    /// The law's model is the URDF's with its masses and inertias × this (1; with
+    /// `model.identified` the identified scale, which the controller's model shares).
+    #[serde(default = "one")]
+    pub model_mass_scale: f64,
+    /// Gravity in the world frame \[m/s²\] (the law's and the controller's model).
+    #[serde(default = "standard_gravity")]
+    pub gravity: [f64; 3],
     /// Computed torque's position gains per joint \[1/s²\] (`law = "computed_torque"` only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub kp: Option<Vec<f64>>,
     /// Computed torque's velocity gains per joint \[1/s\] (`law = "computed_torque"` only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub kv: Option<Vec<f64>>,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+fn standard_gravity() -> [f64; 3] {
+    [0.0, 0.0, -9.81]
 }
 
 /// The service's own status (queryable `{prefix}/service`): its sessions and its bounds.

@@ -1,0 +1,820 @@
+#!/usr/bin/env python3
+"""A MuJoCo plant for the pathvel service, written from the public documentation only.
+
+The task's *true* robot (the URDF's masses and inertias x `model.mass_scale`, the plant's joint
+friction `model.plant_viscous` / `model.plant_coulomb`, else the URDF's) is built as an MJCF from
+the URDF's inertial data and integrated with classical RK4 (`rates.sim_substeps` steps per control
+period, MuJoCo's forward dynamics in every stage, the torque held over the period, the walls'
+spring-dampers and the smoothed Coulomb friction evaluated in every stage). The robot side runs
+the law the session's `robot_side` names - the Cartesian impedance law of docs/mathematics.md §5
+evaluated on a second, unscaled MuJoCo model (the controller's model), or computed torque along
+the joint path - saturates it at the torque limits, measures the wall force through the force
+sensor's first-order low-pass, and closes the loop with `pathvel serve` over Zenoh in lock-step:
+task query on `pathvel/{robot}/task` (model.urdf reduced to its file name), the session's secret
+kept, every state tagged (HMAC-SHA256), each state waiting for the authentic command with its
+`seq`, sigma integrated exactly for the constant commanded sigma_ddot, the session released at the
+end.
+
+    pathvel serve --listen tcp/127.0.0.1:7447 &
+    python3 examples/mujoco_plant.py --task models/tasks/wall_2link.toml \
+        [--connect tcp/127.0.0.1:7447] [--robot ID] [--json] [--controller mpc|pvc|nominal] \
+        [--compare [--pathvel PATH]]
+
+`--compare` also runs `pathvel simulate --task T --json --controller <the session's controller>
+--out <tmp>` (binary from `--pathvel`; the controller is passed because `simulate` defaults to pvc
+while `serve` runs the task's `controller.kind`, default mpc; the torque peaks come from its
+sim.csv) and prints relative and absolute differences (exit status 1 when the duration, the mean
+contact force or the largest joint error differ by more than 0.5 %, or the torque limits are
+exceeded by more than the embedded run's + 1e-6 N m: `failed` names them). `duration_s` is the `t` of the state the service answers `finished` (the embedded
+summary's definition: cycles = duration / period + 1). Needs: python3 >= 3.11, mujoco, numpy, eclipse-zenoh. Planar tasks (two joints,
+the arm moving in the plane of its first joint axis) only.
+"""
+
+import argparse
+import csv
+import hashlib
+import hmac
+import json
+import math
+import os
+import queue
+import re
+import subprocess
+import sys
+import tempfile
+import time
+import tomllib
+import xml.etree.ElementTree as ET
+
+import mujoco
+import numpy as np
+import zenoh
+
+GRAVITY = 9.81  # m/s^2, world -z (README: 19.620 N m = 2 kg * g * 1 m)
+COULOMB_SMOOTHING = 0.01  # rad/s: the plant's F_s tanh(qd / 0.01) (docs §8)
+
+
+# --------------------------------------------------------------------------------------------
+# URDF -> MJCF
+# --------------------------------------------------------------------------------------------
+
+def rpy_matrix(rpy):
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return rz @ ry @ rx  # URDF: fixed axes x, y, z
+
+
+def matrix_quat(r):
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.asarray(r, dtype=float).reshape(9))
+    return q
+
+
+def vec(text, default="0 0 0"):
+    return [float(v) for v in (text if text is not None else default).split()]
+
+
+def fmt(values):
+    return " ".join(repr(float(v)) for v in values)
+
+
+class Urdf:
+    """The serial chain from the URDF's root to the tool link."""
+
+    def __init__(self, path, tool_link=None):
+        root = ET.parse(path).getroot()
+        self.name = root.get("name")
+        self.links = {l.get("name"): l for l in root.findall("link")}
+        joints = root.findall("joint")
+        self.child_joint = {j.find("child").get("link"): j for j in joints}
+        parents = {j.find("parent").get("link") for j in joints}
+        leaves = [l for l in self.links if l not in parents]
+        if tool_link is None:
+            if len(leaves) != 1:
+                raise SystemExit(f"{path}: not a serial chain (leaves {leaves}); set model.tool_link")
+            tool_link = leaves[0]
+        chain = [tool_link]
+        while chain[-1] in self.child_joint:
+            chain.append(self.child_joint[chain[-1]].find("parent").get("link"))
+        self.chain = chain[::-1]  # root first
+        self.tool = tool_link
+        self.joints = []  # moving joints in chain order: (name, type, effort, damping, friction)
+        for link in self.chain[1:]:
+            j = self.child_joint[link]
+            if j.get("type") != "fixed":
+                lim, dyn = j.find("limit"), j.find("dynamics")
+                self.joints.append({
+                    "name": j.get("name"), "type": j.get("type"),
+                    "effort": float(lim.get("effort")) if lim is not None and lim.get("effort") else math.inf,
+                    "damping": float(dyn.get("damping", 0)) if dyn is not None else 0.0,
+                    "friction": float(dyn.get("friction", 0)) if dyn is not None else 0.0,
+                })
+
+    def mjcf(self, mass_scale, damping, timestep):
+        """MJCF of the chain: masses and inertias x mass_scale, joint damping (viscous), no limits,
+        no contacts, a site `tool` at the tool link's origin."""
+        out = [f'<mujoco model="{self.name}">',
+               '<compiler angle="radian" autolimits="false"/>',
+               f'<option timestep="{timestep!r}" gravity="0 0 {-GRAVITY!r}" integrator="RK4">'
+               '<flag contact="disable" constraint="disable"/></option>',
+               '<worldbody>']
+        depth, k = 0, 0
+        for link in self.chain[1:]:
+            j = self.child_joint[link]
+            o = j.find("origin")
+            xyz = vec(o.get("xyz") if o is not None else None)
+            rpy = vec(o.get("rpy") if o is not None else None)
+            out.append(f'<body name="{link}" pos="{fmt(xyz)}" quat="{fmt(matrix_quat(rpy_matrix(rpy)))}">')
+            depth += 1
+            inertial = self.links[link].find("inertial")
+            if inertial is not None:
+                io = inertial.find("origin")
+                ixyz = vec(io.get("xyz") if io is not None else None)
+                irpy = vec(io.get("rpy") if io is not None else None)
+                m = float(inertial.find("mass").get("value")) * mass_scale
+                i = inertial.find("inertia")
+                g = {a: float(i.get(a, 0)) * mass_scale for a in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")}
+                if m > 0:
+                    ri = rpy_matrix(irpy)
+                    ii = np.array([[g["ixx"], g["ixy"], g["ixz"]], [g["ixy"], g["iyy"], g["iyz"]],
+                                   [g["ixz"], g["iyz"], g["izz"]]])
+                    ib = ri @ ii @ ri.T  # the inertia in the link frame
+                    out.append(f'<inertial pos="{fmt(ixyz)}" mass="{m!r}" '
+                               f'fullinertia="{fmt([ib[0, 0], ib[1, 1], ib[2, 2], ib[0, 1], ib[0, 2], ib[1, 2]])}"/>')
+            if j.get("type") != "fixed":
+                axis = vec(j.find("axis").get("xyz") if j.find("axis") is not None else None, "1 0 0")
+                kind = "slide" if j.get("type") == "prismatic" else "hinge"
+                out.append(f'<joint name="{j.get("name")}" type="{kind}" axis="{fmt(axis)}" limited="false" '
+                           f'damping="{damping[k]!r}" armature="0" frictionloss="0"/>')
+                k += 1
+            if link == self.tool:
+                out.append('<site name="tool" pos="0 0 0"/>')
+        out.append("</body>" * depth)
+        out.append("</worldbody></mujoco>")
+        return "\n".join(out)
+
+
+class Robot:
+    """One MuJoCo model of the chain with the quantities the law and the plant need."""
+
+    def __init__(self, urdf, mass_scale, viscous, coulomb, timestep):
+        self.m = mujoco.MjModel.from_xml_string(urdf.mjcf(mass_scale, viscous, timestep))
+        self.d = mujoco.MjData(self.m)
+        self.n = self.m.nv
+        self.site = mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_SITE, "tool")
+        self.coulomb = np.asarray(coulomb, dtype=float)
+        self.viscous = np.asarray(viscous, dtype=float)
+        self.jp = np.zeros((3, self.n))
+        self.jr = np.zeros((3, self.n))
+        self.jpd = np.zeros((3, self.n))
+        self.jrd = np.zeros((3, self.n))
+        self.M = np.zeros((self.n, self.n))
+
+    def at(self, q, qd):
+        """Kinematics and dynamics at (q, qd): tool x, J, Jdot qd, M, bias (C qd + G)."""
+        d = self.d
+        d.qpos[:] = q
+        d.qvel[:] = qd
+        d.qfrc_applied[:] = 0
+        d.ctrl[:] = 0
+        mujoco.mj_forward(self.m, d)
+        mujoco.mj_jacSite(self.m, d, self.jp, self.jr, self.site)
+        mujoco.mj_jacDot(self.m, d, self.jpd, self.jrd, d.site_xpos[self.site], self.m.site_bodyid[self.site])
+        mujoco.mj_fullM(self.m, d, self.M)
+        # qfrc_bias: C qd + G (MuJoCo's damping is in qfrc_passive, not here)
+        return d.site_xpos[self.site].copy(), self.jp.copy(), self.jpd @ np.asarray(qd), self.M.copy(), d.qfrc_bias.copy()
+
+
+# --------------------------------------------------------------------------------------------
+# Paths (Cartesian, by arc length): line, polyline with circular blends, arc
+# --------------------------------------------------------------------------------------------
+
+class Path:
+    """Pieces: ("line", p0, t, length) or ("arc", centre, u, d_in, radius, angle)."""
+
+    def __init__(self, spec):
+        kind = spec.get("kind", "line")
+        self.pieces = []
+        if kind == "line":
+            p0, p1 = np.array(spec["start"], float), np.array(spec["end"], float)
+            self._line(p0, p1)
+        elif kind == "polyline":
+            pts = [np.array(p, float) for p in spec["points"]]
+            r = float(spec.get("blend_radius", 0.0))
+            cur = pts[0]
+            for i in range(1, len(pts) - 1):
+                din = (pts[i] - pts[i - 1]) / np.linalg.norm(pts[i] - pts[i - 1])
+                dout = (pts[i + 1] - pts[i]) / np.linalg.norm(pts[i + 1] - pts[i])
+                theta = math.acos(max(-1.0, min(1.0, float(din @ dout))))
+                if r <= 0 or theta < 1e-12:
+                    self._line(cur, pts[i])
+                    cur = pts[i]
+                    continue
+                dt = r * math.tan(theta / 2)  # tangent length: the arc's radius is blend_radius
+                a = pts[i] - dt * din
+                self._line(cur, a)
+                u = dout - (dout @ din) * din
+                u /= np.linalg.norm(u)
+                self.pieces.append(("arc", a + r * u, u, din, r, theta))
+                cur = pts[i] + dt * dout
+            self._line(cur, pts[-1])
+        elif kind == "arc":
+            c = np.array(spec["center"], float)
+            s = np.array(spec["start"], float)
+            nrm = np.array(spec.get("normal", [0, 0, 1]), float)
+            nrm /= np.linalg.norm(nrm)
+            rv = s - c
+            r = float(np.linalg.norm(rv))
+            sweep = math.radians(float(spec["sweep_deg"]))
+            u = -rv / r  # towards the centre
+            din = np.cross(nrm, rv / r) * (1 if sweep > 0 else -1)
+            self.pieces.append(("arc", c, u, din, r, abs(sweep)))
+        else:
+            raise SystemExit(f"path.kind = {kind!r}: this plant knows line, polyline and arc")
+        self.lengths = [self._length(p) for p in self.pieces]
+        self.starts = np.concatenate([[0.0], np.cumsum(self.lengths)])
+        self.length = float(self.starts[-1])
+
+    def _line(self, p0, p1):
+        L = float(np.linalg.norm(p1 - p0))
+        if L > 1e-15:
+            self.pieces.append(("line", p0.copy(), (p1 - p0) / L, L))
+
+    @staticmethod
+    def _length(p):
+        return p[3] if p[0] == "line" else p[4] * p[5]
+
+    def eval(self, s):
+        """x(s), x'(s), x''(s), x'''(s)."""
+        s = min(max(s, 0.0), self.length)
+        i = int(np.searchsorted(self.starts, s, side="right")) - 1
+        i = min(max(i, 0), len(self.pieces) - 1)
+        p, ls = self.pieces[i], s - self.starts[i]
+        if p[0] == "line":
+            z = np.zeros(3)
+            return p[1] + ls * p[2], p[2].copy(), z, z
+        _, c, u, din, r, _ = p
+        ph = ls / r
+        x = c + r * (-u * math.cos(ph) + din * math.sin(ph))
+        d1 = u * math.sin(ph) + din * math.cos(ph)
+        d2 = (u * math.cos(ph) - din * math.sin(ph)) / r
+        d3 = -(u * math.sin(ph) + din * math.cos(ph)) / r ** 2
+        return x, d1, d2, d3
+
+
+# --------------------------------------------------------------------------------------------
+# The robot side: the impedance law of docs/mathematics.md §5 (planar tasks) and computed torque
+# --------------------------------------------------------------------------------------------
+
+class ImpedanceLaw:
+    def __init__(self, model, path, rs):
+        self.model, self.path = model, path
+        self.e1 = np.array(rs["arm_plane"][0], float)
+        self.e2 = np.array(rs["arm_plane"][1], float)
+        self.p = np.cross(self.e1, self.e2)
+        self.P = np.vstack([self.e1, self.e2])  # world -> plane coordinates
+        self.K = np.array(rs["stiffness"][:2], float)
+        self.D = np.array(rs["damping"][:2], float)
+        self.Mv = np.array(rs["mass"][:2], float)
+        self.delta = float(rs.get("normal_offset", 0.0))
+        self.fv = np.array(rs["friction_viscous"], float)
+        self.fs = np.array(rs["friction_coulomb"], float)
+
+    def frame(self, s):
+        """x_r, x_r', x_r'', R, R', R'' (R = [t n b], n = p x t, b = p)."""
+        c, c1, c2, c3 = self.path.eval(s)
+        p = self.p
+        t, t1, t2 = c1, c2, c3
+        n, n1, n2 = np.cross(p, t), np.cross(p, t1), np.cross(p, t2)
+        z = np.zeros(3)
+        R = np.column_stack([t, n, p])
+        R1 = np.column_stack([t1, n1, z])
+        R2 = np.column_stack([t2, n2, z])
+        d = self.delta
+        return c + d * n, c1 + d * n1, c2 + d * n2, R, R1, R2
+
+    def torque(self, s, sd, sdd, q, qd, F):
+        """tau = M^ q''* + C^ qd + G^ + F^(qd) - J^T F at the commanded sigma_ddot."""
+        x, J, jdqd, M, bias = self.model.at(q, qd)
+        xr, xr1, xr2, R, R1, R2 = self.frame(s)
+        Fw = F[0] * self.e1 + F[1] * self.e2  # measured force, world
+        e = x - xr
+        ed = J @ qd - xr1 * sd
+        Rd = R1 * sd
+        Rdd = R1 * sdd + R2 * sd * sd
+        eD = R.T @ e
+        edD = Rd.T @ e + R.T @ ed
+        fD = R.T @ Fw
+        eddD = np.zeros(3)
+        eddD[:2] = (fD[:2] - self.D * edD[:2] - self.K * eD[:2]) / self.Mv
+        edd = R @ (eddD - Rdd.T @ e - 2 * Rd.T @ ed)
+        a = xr1 * sdd + xr2 * sd * sd + edd
+        Jp = self.P @ J
+        qdd = np.linalg.solve(Jp, self.P @ (a - jdqd))
+        fric = self.fv * qd + self.fs * np.sign(qd)
+        return M @ qdd + bias + fric - Jp.T @ np.asarray(F[:2], float), x, R, xr
+
+
+class ComputedTorqueLaw:
+    """tau = M(q)(f' sdd + f'' sd^2 + kv e_dot + kp e) + n(q, qd) + friction, e = f(sigma) - q."""
+
+    def __init__(self, model, joint_path, rs, impedance):
+        self.model, self.jp, self.imp = model, joint_path, impedance
+        self.kp = np.array(rs["kp"], float)
+        self.kv = np.array(rs["kv"], float)
+
+    def torque(self, s, sd, sdd, q, qd, F):
+        f, f1, f2 = self.jp.eval(s)
+        x, J, jdqd, M, bias = self.model.at(q, qd)
+        e, ed = f - q, f1 * sd - qd
+        fric = self.imp.fv * qd + self.imp.fs * np.sign(qd)
+        xr, _, _, R, _, _ = self.imp.frame(s)
+        return M @ (f1 * sdd + f2 * sd * sd + self.kv * ed + self.kp * e) + bias + fric, x, R, xr
+
+
+class JointPath:
+    """f(sigma) by Newton IK on the model from q_start (the task's branch), f', f'' from
+    A f' = x', A f'' = x'' - Jdot(f, f') f' (planar position task)."""
+
+    def __init__(self, model, path, law, q_start):
+        self.model, self.path, self.law = model, path, law
+        self.q_last = np.array(q_start, float)
+
+    def eval(self, s):
+        P = self.law.P
+        xr, xr1, xr2, _, _, _ = self.law.frame(s)
+        q = self.q_last.copy()
+        for _ in range(50):
+            x, J, _, _, _ = self.model.at(q, np.zeros_like(q))
+            r = P @ (xr - x)
+            if np.linalg.norm(r) < 1e-13:
+                break
+            q += np.linalg.solve(P @ J, r)
+        self.q_last = q
+        x, J, _, _, _ = self.model.at(q, np.zeros_like(q))
+        f1 = np.linalg.solve(P @ J, P @ xr1)
+        _, _, jdqd, _, _ = self.model.at(q, f1)
+        f2 = np.linalg.solve(P @ J, P @ (xr2 - jdqd))
+        return q, f1, f2
+
+
+# --------------------------------------------------------------------------------------------
+# The plant: RK4 on MuJoCo's forward dynamics, walls, force sensor, encoders
+# --------------------------------------------------------------------------------------------
+
+class Plant:
+    def __init__(self, robot, walls, force_filter_s, force_noise_n, encoder_resolution, seed, e1, e2):
+        self.r = robot
+        self.walls = [(np.array(w["point"], float), np.array(w["normal"], float) / np.linalg.norm(w["normal"]),
+                       float(w["stiffness"]), float(w.get("damping", 0.0))) for w in walls]
+        self.tf = float(force_filter_s)
+        self.noise = float(force_noise_n)
+        self.res = float(encoder_resolution)
+        self.rng = np.random.default_rng(seed)
+        self.e1, self.e2 = e1, e2
+        self.F = np.zeros(3)  # sensor state (world)
+        self.q_meas_prev = None
+
+    def wall_force(self, x, xd):
+        f = np.zeros(3)
+        for pw, nw, kw, dw in self.walls:
+            pen = float((pw - x) @ nw)
+            if pen > 0:
+                f += max(0.0, kw * pen - dw * float(xd @ nw)) * nw
+        return f
+
+    def accel(self, q, qd, tau):
+        r = self.r
+        d = r.d
+        d.qpos[:] = q
+        d.qvel[:] = qd
+        mujoco.mj_kinematics(r.m, d)
+        mujoco.mj_comPos(r.m, d)
+        mujoco.mj_jacSite(r.m, d, r.jp, r.jr, r.site)
+        x = d.site_xpos[r.site]
+        f = self.wall_force(x, r.jp @ qd) if self.walls else np.zeros(3)
+        fric = r.coulomb * np.tanh(np.asarray(qd) / COULOMB_SMOOTHING)
+        d.qfrc_applied[:] = tau - fric + r.jp.T @ f  # joint damping: MuJoCo's passive force
+        mujoco.mj_forward(r.m, d)
+        return d.qacc.copy(), f
+
+    def tool(self, q, qd):
+        x, J, _, _, _ = self.r.at(q, qd)
+        return x, J @ qd
+
+    def step(self, q, qd, tau, period, substeps):
+        h = period / substeps
+        a = math.exp(-h / self.tf) if self.tf > 0 else 0.0
+        for _ in range(substeps):
+            k1, _ = self.accel(q, qd, tau)
+            k2, _ = self.accel(q + 0.5 * h * qd, qd + 0.5 * h * k1, tau)
+            k3, _ = self.accel(q + 0.5 * h * (qd + 0.5 * h * k1), qd + 0.5 * h * k2, tau)
+            k4, _ = self.accel(q + h * (qd + 0.5 * h * k2), qd + h * k3, tau)
+            q = q + h * qd + h * h / 6 * (k1 + k2 + k3)
+            qd = qd + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            x, xd = self.tool(q, qd)
+            f = self.wall_force(x, xd) if self.walls else np.zeros(3)
+            self.F = a * self.F + (1 - a) * f  # first-order low-pass, exact for f held over the step
+        return q, qd
+
+    def measure(self, q, qd, period):
+        qm, qdm = q.copy(), qd.copy()
+        if self.res > 0:
+            qm = np.round(q / self.res) * self.res
+            if self.q_meas_prev is not None:
+                qdm = (qm - self.q_meas_prev) / period
+            self.q_meas_prev = qm
+        F = self.F + (self.rng.normal(0, self.noise, 3) if self.noise > 0 else 0.0)
+        return qm, qdm, np.array([F @ self.e1, F @ self.e2])
+
+
+# --------------------------------------------------------------------------------------------
+# Zenoh: the wire contract
+# --------------------------------------------------------------------------------------------
+
+def tag(secret, payload):
+    return hmac.new(secret.encode(), payload, hashlib.sha256).hexdigest()
+
+
+def authentic(secret, sample):
+    att = sample.attachment
+    return att is not None and hmac.compare_digest(att.to_bytes().decode(errors="replace"),
+                                                   tag(secret, sample.payload.to_bytes()))
+
+
+def remote_task_text(text, controller=None):
+    """model.urdf by file name; optionally controller.kind set."""
+    text = re.sub(r'(?m)^(\s*urdf\s*=\s*")(?:[^"]*/)?([^"/]+)"', r'\1\2"', text, count=1)
+    if controller:
+        lines = text.splitlines()
+        out, in_ctrl, done = [], False, False
+        for ln in lines:
+            hdr = re.match(r"\s*\[([^\]]+)\]", ln)
+            if hdr:
+                in_ctrl = hdr.group(1).strip() == "controller"
+                out.append(ln)
+                if in_ctrl:
+                    out.append(f'kind = "{controller}"')
+                    done = True
+                continue
+            if in_ctrl and re.match(r"\s*kind\s*=", ln):
+                continue
+            out.append(ln)
+        if not done:
+            out += ["", "[controller]", f'kind = "{controller}"']
+        text = "\n".join(out) + "\n"
+    return text
+
+
+class Link:
+    def __init__(self, connect, robot):
+        conf = zenoh.Config()
+        conf.insert_json5("mode", '"peer"')
+        conf.insert_json5("scouting/multicast/enabled", "false")
+        conf.insert_json5("scouting/gossip/enabled", "false")
+        conf.insert_json5("connect/endpoints", json.dumps([connect]))
+        self.z = zenoh.open(conf)
+        self.base = f"pathvel/{robot}"
+        self.inbox = queue.Queue()
+        self.secret = self.session = None
+        self.forged = 0
+        self.errors = []
+
+        def receive(kind):
+            def on(sample):
+                if self.secret is None:
+                    return
+                if not authentic(self.secret, sample):
+                    self.forged += 1
+                    return
+                self.inbox.put((kind, json.loads(sample.payload.to_string())))
+            return on
+        self.subs = [self.z.declare_subscriber(f"{self.base}/command", receive("command")),
+                     self.z.declare_subscriber(f"{self.base}/error", receive("error"))]
+        self.pub = self.z.declare_publisher(f"{self.base}/state", express=True)
+
+    def open_session(self, task_text, timeout=30.0):
+        deadline = time.time() + timeout
+        while True:
+            answers, errors = [], []
+            for reply in self.z.get(f"{self.base}/task", payload=task_text, timeout=timeout):
+                if reply.ok is not None:
+                    answers.append(json.loads(reply.ok.payload.to_string()))
+                else:
+                    errors.append(reply.err.payload.to_string())
+            if len(answers) > 1:
+                raise SystemExit("more than one answer to the task query: refusing both secrets")
+            if answers:
+                a = answers[0]
+                self.secret, self.session = a["secret"], a["session"]
+                return a
+            if errors and not all('"claimed"' in e for e in errors):
+                raise SystemExit(f"the service refused the task: {errors}")
+            if time.time() > deadline:
+                raise SystemExit("no pathvel service answers (is `pathvel serve` running, --connect right?)")
+            time.sleep(0.1)
+
+    def exchange(self, state, timeout=30.0):
+        payload = json.dumps(state).encode()
+        self.pub.put(payload, attachment=tag(self.secret, payload))
+        deadline = time.time() + timeout
+        while True:
+            try:
+                kind, msg = self.inbox.get(timeout=max(0.01, deadline - time.time()))
+            except queue.Empty:
+                raise SystemExit(f"no command for seq {state['seq']} within {timeout} s")
+            if kind == "error":
+                self.errors.append(msg)
+                if msg.get("seq") == state["seq"]:
+                    raise SystemExit(f"the service refused state {state['seq']}: {msg}")
+                continue
+            if msg.get("seq") == state["seq"] and msg.get("session") == self.session:
+                return msg
+
+    def release(self):
+        payload = json.dumps({"session": self.session}).encode()
+        ok = False
+        for reply in self.z.get(f"{self.base}/release", payload=payload, attachment=tag(self.secret, payload),
+                                timeout=5.0):
+            if reply.ok is not None and authentic(self.secret, reply.ok):
+                ok = json.loads(reply.ok.payload.to_string()).get("session") == self.session
+            elif reply.ok is None:
+                sys.stderr.write(f"release refused: {reply.err.payload.to_string()}\n")
+        return ok
+
+    def close(self):
+        for s in self.subs:
+            s.undeclare()
+        self.pub.undeclare()
+        self.z.close()
+
+
+# --------------------------------------------------------------------------------------------
+# The run
+# --------------------------------------------------------------------------------------------
+
+def run(args):
+    task_path = os.path.abspath(args.task)
+    text = open(task_path, encoding="utf-8").read()
+    task = tomllib.loads(text)
+    mdl, env, rates = task.get("model", {}), task.get("environment", {}), task.get("rates", {})
+    urdf = Urdf(os.path.join(os.path.dirname(task_path), mdl["urdf"]), mdl.get("tool_link"))
+    n = len(urdf.joints)
+    hz = float(rates.get("control_hz", 1000))
+    dt = 1.0 / hz
+    substeps = int(rates.get("sim_substeps", 4))
+    max_time = float(rates.get("max_time_s", 20))
+    mass_scale = float(mdl.get("mass_scale", 1.0))
+    viscous = mdl.get("plant_viscous", [j["damping"] for j in urdf.joints])
+    coulomb = mdl.get("plant_coulomb", [j["friction"] for j in urdf.joints])
+
+    link = Link(args.connect, args.robot)
+    try:
+        answer = link.open_session(remote_task_text(text, args.controller))
+        rs = answer.get("robot_side")
+        if rs is None:
+            raise SystemExit("the session answer carries no robot_side")
+        controller = answer.get("controller")
+        if len(rs["q_start"]) != 2 or rs.get("arm_plane") is None:
+            raise SystemExit("this plant runs planar two-joint tasks only")
+        if float(rs["control_hz"]) != hz:
+            hz = float(rs["control_hz"])
+            dt = 1.0 / hz
+        settle_s = float(rs.get("settle_s", rates.get("settle_s", 0.0)))
+        s0, sf = (float(v) for v in rs["path_range"])
+        limits = np.array(rs["torque_limit"], float)
+
+        # the true robot and the controller's model (unscaled, or the identified scale)
+        plant_robot = Robot(urdf, mass_scale, viscous, coulomb, dt / substeps)
+        model_scale = float(mdl.get("identified_mass_scale", 1.0))
+        model = Robot(urdf, model_scale, [0.0] * n, [0.0] * n, dt / substeps)
+        path = Path(task["path"])
+        if abs(path.length - (sf - s0)) > 1e-6:
+            sys.stderr.write(f"warning: path length {path.length:.9f} m here, the service's {sf - s0:.9f} m\n")
+        e1, e2 = np.array(rs["arm_plane"][0], float), np.array(rs["arm_plane"][1], float)
+        imp = ImpedanceLaw(model, path, rs)
+        jpath = JointPath(model, path, imp, rs["q_start"])
+        law = ComputedTorqueLaw(model, jpath, rs, imp) if rs.get("law") == "computed_torque" else imp
+        plant = Plant(plant_robot, env.get("walls", []), env.get("force_filter_s", 0.0),
+                      env.get("force_noise_n", 0.0), env.get("encoder_resolution", 0.0), env.get("seed", 0), e1, e2)
+
+        q = np.array(rs["q_start"], float)
+        qd = np.zeros(n)
+
+        def saturate(tau):
+            return np.clip(tau, -limits, limits)
+
+        # settle phase: the law holds the reference at sigma_0 (sigma_dot = sigma_ddot = 0), no service
+        for _ in range(int(round(settle_s * hz))):
+            qm, qdm, Fm = plant.measure(q, qd, dt)
+            tau, *_ = law.torque(s0, 0.0, 0.0, qm, qdm, Fm)
+            q, qd = plant.step(q, qd, saturate(tau), dt, substeps)
+
+        sigma, sigma_dot = s0, 0.0
+        seq, k = 0, 0
+        applied = None
+        statuses = {}
+        peak_req = np.zeros(n)
+        peak_app = np.zeros(n)
+        viol = viol_adm = 0.0
+        viol_cycles = 0
+        jerr = 0.0
+        et = en = 0.0
+        epath = 0.0
+        contact_run = 0.0  # uninterrupted contact time [s]
+        steady_true, steady_meas = [], []
+        in_contact = False
+        finished = False
+        duration = None
+        t0 = time.perf_counter()
+        # contact history from the settle phase: count it as uninterrupted contact if touching now
+        if plant.walls:
+            x, xd = plant.tool(q, qd)
+            in_contact = np.linalg.norm(plant.wall_force(x, xd)) > 0
+            contact_run = settle_s if in_contact else 0.0
+        while True:
+            t = k * dt
+            seq += 1
+            qm, qdm, Fm = plant.measure(q, qd, dt)
+            state = {"seq": seq, "t": t, "sigma": sigma, "sigma_dot": sigma_dot, "q": qm.tolist(),
+                     "q_dot": qdm.tolist(), "force": Fm.tolist(), "session": link.session}
+            if applied is not None:
+                state["sigma_ddot_applied"] = applied
+            cmd = link.exchange(state)
+            st = cmd["status"]
+            statuses[st] = statuses.get(st, 0) + 1
+            sdd = float(cmd["sigma_ddot"])
+            tau_req, x, R, xr = law.torque(sigma, sigma_dot, sdd, qm, qdm, Fm)
+            # metrics of this cycle
+            peak_req = np.maximum(peak_req, np.abs(tau_req))
+            over = float(np.max(np.abs(tau_req) - limits))
+            if over > 1e-9:
+                viol_cycles += 1
+            viol = max(viol, over, 0.0)
+            if st != "inadmissible":
+                viol_adm = max(viol_adm, over, 0.0)
+            tau = saturate(tau_req)
+            peak_app = np.maximum(peak_app, np.abs(tau))
+            xt, _ = plant.tool(q, qd)
+            xr_true = imp.frame(sigma)[0]
+            eD = R.T @ (xt - xr_true)
+            et, en = max(et, abs(eD[0])), max(en, abs(eD[1]))
+            epath = max(epath, float(np.linalg.norm(xt - xr_true)))
+            fq, _, _ = jpath.eval(sigma)
+            jerr = max(jerr, float(np.max(np.abs(fq - qm))))
+            if plant.walls:
+                ftrue = plant.wall_force(xt, plant.tool(q, qd)[1])
+                if np.linalg.norm(ftrue) > 0:
+                    if contact_run >= 0.5:
+                        steady_true.append(float(np.linalg.norm(ftrue)))
+                        steady_meas.append(float(np.linalg.norm(Fm)))
+                    contact_run += dt
+                else:
+                    contact_run = 0.0
+            if st == "finished":
+                finished = True
+                duration = t
+                break
+            if t >= max_time:
+                break
+            # the plant advances one period under the held torque; sigma exactly for constant sdd
+            q, qd = plant.step(q, qd, tau, dt, substeps)
+            v1 = sigma_dot + sdd * dt
+            if v1 < 0.0:  # the reference stops inside the period
+                ts = sigma_dot / -sdd
+                sigma += 0.5 * sigma_dot * ts
+                v1 = 0.0
+            else:
+                sigma += sigma_dot * dt + 0.5 * sdd * dt * dt
+            sigma_dot = v1
+            if sigma >= sf:
+                sigma = sf
+            applied = sdd
+            k += 1
+        wall_s = time.perf_counter() - t0
+        released = link.release()
+    finally:
+        link.close()
+
+    def mean_std(v):
+        if not v:
+            return None, None
+        a = np.array(v)
+        return float(a.mean()), float(a.std())
+
+    fmean, fstd = mean_std(steady_true)
+    mmean, mstd = mean_std(steady_meas)
+    return {
+        "task": task.get("name", os.path.splitext(os.path.basename(task_path))[0]),
+        "controller": controller,
+        "law": rs.get("law"),
+        "finished": finished,
+        "duration_s": duration,
+        "cycles": seq,
+        "max_torque_nm": peak_req.tolist(),
+        "max_torque_applied_nm": peak_app.tolist(),
+        "torque_limit_nm": limits.tolist(),
+        "max_torque_violation_nm": viol,
+        "max_torque_violation_admissible_nm": viol_adm,
+        "torque_violation_cycles": viol_cycles,
+        "inadmissible_cycles": statuses.get("inadmissible", 0),
+        "limited_cycles": statuses.get("limited", 0),
+        "fallback_cycles": statuses.get("fallback", 0),
+        "statuses": statuses,
+        "contact_force_mean_n": fmean,
+        "contact_force_std_n": fstd,
+        "measured_contact_force_mean_n": mmean,
+        "steady_contact_cycles": len(steady_true),
+        "max_joint_error_rad": jerr,
+        "max_tangential_error_mm": et * 1e3,
+        "max_normal_error_mm": en * 1e3,
+        "max_path_error_mm": epath * 1e3,
+        "settle_s": settle_s,
+        "released": released,
+        "forged": link.forged,
+        "service_errors": len(link.errors),
+        "wall_time_s": wall_s,
+    }
+
+
+def embedded(args, controller):
+    """`pathvel simulate --json` on the same task, plus its torque peaks from sim.csv."""
+    with tempfile.TemporaryDirectory() as out:
+        cmd = [args.pathvel, "simulate", "--task", args.task, "--json", "--out", out]
+        if controller:
+            cmd += ["--controller", controller]
+        res = subprocess.run(cmd, capture_output=True, text=True)
+        if res.returncode != 0:
+            raise SystemExit(f"{' '.join(cmd)} failed: {res.stderr}")
+        summary = json.loads(res.stdout)
+        csvp = os.path.join(out, "sim.csv")
+        if os.path.exists(csvp):
+            with open(csvp, newline="") as fh:
+                rows = list(csv.DictReader(fh))
+            req = sorted(c for c in rows[0] if re.fullmatch(r"tau_req(uested)?_?\d+", c))
+            app = sorted(c for c in rows[0] if re.fullmatch(r"tau_(app(lied)?)_?\d+", c))
+            if req:
+                summary["max_torque_nm"] = [max(abs(float(r[c])) for r in rows) for c in req]
+            if app:
+                summary["max_torque_applied_nm"] = [max(abs(float(r[c])) for r in rows) for c in app]
+            summary["csv_columns"] = list(rows[0].keys())
+    return cmd, summary
+
+
+def rel(a, b):
+    if a is None or b is None:
+        return None
+    if isinstance(a, list):
+        return [rel(x, y) for x, y in zip(a, b)]
+    return (a - b) / abs(b) if b != 0 else (0.0 if a == b else math.inf)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--task", required=True)
+    ap.add_argument("--connect", default="tcp/127.0.0.1:7447")
+    ap.add_argument("--robot", default="mujoco")
+    ap.add_argument("--controller", default=None, help="set controller.kind in the task sent (mpc|pvc|nominal|robust)")
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--compare", action="store_true")
+    ap.add_argument("--pathvel", default="pathvel")
+    args = ap.parse_args()
+    ours = run(args)
+    report = {"mujoco": ours}
+    status = 0
+    if args.compare:
+        cmd, emb = embedded(args, ours["controller"])
+        keys = ["duration_s", "cycles", "max_torque_violation_nm", "contact_force_mean_n", "contact_force_std_n",
+                "max_joint_error_rad", "max_torque_nm", "max_torque_applied_nm", "inadmissible_cycles",
+                "limited_cycles", "max_tangential_error_mm", "max_normal_error_mm"]
+        report["embedded"] = {k: emb.get(k) for k in keys}
+        report["embedded_command"] = " ".join(cmd)
+        both = [k for k in keys if emb.get(k) is not None and ours.get(k) is not None]
+        report["relative_difference"] = {k: rel(ours[k], emb[k]) for k in both}
+        report["absolute_difference"] = {k: (np.subtract(ours[k], emb[k]).tolist()) for k in both}
+        d = report["relative_difference"].get("duration_s")
+        report["duration_within_0_5_percent"] = d is not None and abs(d) <= 0.005
+        # The whole check (`--compare`'s exit status): duration, contact force and joint error
+        # within 0.5 %, the torque limits kept as well as the embedded run keeps them (1e-6 N m).
+        failed = [] if report["duration_within_0_5_percent"] else ["duration_s"]
+        for k in ["contact_force_mean_n", "max_joint_error_rad"]:
+            r = report["relative_difference"].get(k)
+            if r is not None and abs(r) > 0.005:
+                failed.append(k)
+        if ours["max_torque_violation_nm"] > (emb.get("max_torque_violation_nm") or 0.0) + 1e-6:
+            failed.append("max_torque_violation_nm")
+        report["failed"] = failed
+        status = 1 if failed else 0
+    if args.json or args.compare:
+        print(json.dumps(report if args.compare else ours, indent=2))
+    else:
+        for k, v in ours.items():
+            print(f"{k:40s} {v}")
+    sys.exit(status)
+
+
+if __name__ == "__main__":
+    main()
