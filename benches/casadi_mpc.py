@@ -19,7 +19,7 @@ plan against IPOPT's optimum) and the solve times.
 
 Usage (the states come from a closed-loop run of pathvel's MPC):
 
-    cargo run --release --example mpc_states -- models/tasks/wall_2link.toml 50 > out/mpc_states.json
+    cargo run --release --example mpc_states -- models/tasks/wall_2link.toml 20 > out/mpc_states.json
     pip install casadi numpy
     python3 benches/casadi_mpc.py out/mpc_states.json
 

@@ -370,7 +370,7 @@ fn serve_verb(a: ServeArgs) -> Result<(), String> {
         endpoints: Endpoints {
             listen: listen.clone(),
             connect: a.connect,
-            config_file: a.zenoh_config,
+            config_file: a.zenoh_config.clone(),
             mode: a.zenoh_mode,
             tls: a.tls.tls(),
         },
@@ -407,7 +407,11 @@ fn serve_verb(a: ServeArgs) -> Result<(), String> {
     eprintln!(
         "pathvel serve: prefix {}, listening on {}, robots [{}] (put a task on {}/<robot>/task for more; Ctrl-C ends)",
         a.prefix,
-        if listen.is_empty() { "nothing (connecting)".to_string() } else { listen.join(", ") },
+        match (&listen[..], &a.zenoh_config) {
+            ([], Some(f)) => format!("what {} says", f.display()),
+            ([], None) => "nothing (connecting)".to_string(),
+            (l, _) => l.join(", "),
+        },
         service.robots().join(", "),
         a.prefix
     );

@@ -429,8 +429,9 @@ fn check_reports_the_task_against_its_limits() {
         .iter()
         .enumerate()
         .filter(|(_, j)| j["peak_speed"].as_f64().unwrap() > j["urdf_speed_limit"].as_f64().unwrap_or(f64::INFINITY))
-        .map(|(i, _)| i)
+        .map(|(i, _)| i + 1)
         .collect();
+    // Joints are numbered from 1 in messages, as the planner's are.
     let warned: Vec<usize> = r["warnings"]
         .as_array()
         .unwrap()

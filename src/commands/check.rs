@@ -104,17 +104,22 @@ pub fn check_command(file: &Path) -> Result<CheckReport, String> {
                 if lo[i] < a || hi[i] > b {
                     warnings.push(format!(
                         "joint {} ({}) travels [{:.4}, {:.4}] beyond its URDF limits [{a:.4}, {b:.4}] (the planners refuse the path)",
-                        i, j.name, lo[i], hi[i]
+                        i + 1,
+                        j.name,
+                        lo[i],
+                        hi[i]
                     ));
                 } else if (q_start[i] - a).abs() < 1e-3 || (b - q_start[i]).abs() < 1e-3 {
-                    warnings.push(format!("joint {} ({}) starts at its limit: q = {:.4}", i, j.name, q_start[i]));
+                    warnings.push(format!("joint {} ({}) starts at its limit: q = {:.4}", i + 1, j.name, q_start[i]));
                 }
             }
             if let (None, Some(v)) = (speed_limit, urdf_speed_limit) {
                 if speed[i] > v {
                     warnings.push(format!(
                         "joint {} ({}): the plan reaches {:.3} rad/s, beyond the URDF's velocity limit {v:.3}, which the task does not apply (limits.use_urdf_velocity = false; remove it to apply the URDF's limits)",
-                        i, j.name, speed[i]
+                        i + 1,
+                        j.name,
+                        speed[i]
                     ));
                 }
             }
