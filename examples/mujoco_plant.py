@@ -5,19 +5,29 @@ The task's *true* robot (the URDF's masses and inertias x `model.mass_scale`, th
 friction `model.plant_viscous` / `model.plant_coulomb`, else the URDF's) is built as an MJCF from
 the URDF's inertial data and integrated with classical RK4 (`rates.sim_substeps` steps per control
 period, MuJoCo's forward dynamics in every stage, the torque held over the period, the walls'
-spring-dampers and the smoothed Coulomb friction evaluated in every stage). The robot side runs
-the law the session's `robot_side` names - the Cartesian impedance law of docs/mathematics.md §5
-evaluated on a second, unscaled MuJoCo model (the controller's model), or computed torque along
-the joint path - saturates it at the torque limits, measures the wall force through the force
-sensor's first-order low-pass, and closes the loop with `pathvel serve` over Zenoh in lock-step:
-task query on `pathvel/{robot}/task` (model.urdf reduced to its file name), the session's secret
-kept, every state tagged (HMAC-SHA256), each state waiting for the authentic command with its
-`seq`, sigma integrated exactly for the constant commanded sigma_ddot, the session released at the
-end.
+spring-dampers and the smoothed Coulomb friction F_s tanh(qd / 0.01) evaluated in every stage).
+The robot side runs the law the session's `robot_side` names on a second MuJoCo model (the
+controller's: the URDF's x `model_mass_scale`), saturates it at the torque limits, measures the
+wall force through the force sensor's first-order low-pass, and closes the loop with `pathvel
+serve` over Zenoh in lock-step: task query on `pathvel/{robot}/task` (model.urdf reduced to its
+file name), the session's secret kept, every state tagged (HMAC-SHA256), each state waiting for the
+authentic command with its `seq`, sigma integrated exactly for the constant commanded sigma_ddot,
+the session released at the end.
+
+Every Cartesian task `serve` runs (path kinds line, arc, polyline; joint-space paths have no closed
+loop): planar arms in their `arm_plane` (horizontal or vertical, the force as [F.e1, F.e2]) and
+spatial arms (the force in world axes). The impedance law (docs/mathematics.md §5) runs in the path
+frame R = [t n b], transported along the curve from a start frame set by the plane normal (see
+`Path`); a three-axis impedance regulates the position, and on six or more joints holds the start
+orientation (k_r, critically damped); a two-axis impedance on a spatial arm is a planar task in
+the start frame's (t, n) plane, its binormal not regulated. q''* uses the minimum-norm pseudo-
+inverse; redundant arms add the null-space posture along the joint path (the IK of docs §2 with
+the task's `task_space` and `lock_joints`). The model friction F_v qd + F_s sgn(qd) is compensated.
+`robot_side.law = "computed_torque"` (controller robust) runs computed torque along that joint path.
 
     pathvel serve --listen tcp/127.0.0.1:7447 &
-    python3 examples/mujoco_plant.py --task models/tasks/wall_2link.toml \
-        [--connect tcp/127.0.0.1:7447] [--robot ID] [--json] [--controller mpc|pvc|nominal] \
+    python3 examples/mujoco_plant.py --task models/tasks/line_panda.toml \
+        [--connect tcp/127.0.0.1:7447] [--robot ID] [--json] [--controller mpc|pvc|nominal|robust] \
         [--compare [--pathvel PATH]]
 
 `--compare` also runs `pathvel simulate --task T --json --controller <the session's controller>
@@ -25,9 +35,9 @@ end.
 while `serve` runs the task's `controller.kind`, default mpc; the torque peaks come from its
 sim.csv) and prints relative and absolute differences (exit status 1 when the duration, the mean
 contact force or the largest joint error differ by more than 0.5 %, or the torque limits are
-exceeded by more than the embedded run's + 1e-6 N m: `failed` names them). `duration_s` is the `t` of the state the service answers `finished` (the embedded
-summary's definition: cycles = duration / period + 1). Needs: python3 >= 3.11, mujoco, numpy, eclipse-zenoh. Planar tasks (two joints,
-the arm moving in the plane of its first joint axis) only.
+exceeded by more than the embedded run's + 1e-6 of the largest limit: `failed` names them). `duration_s` is the `t`
+of the state the service answers `finished` (the embedded summary's definition: cycles = duration
+/ period + 1). Needs: python3 >= 3.11, mujoco, numpy, eclipse-zenoh.
 """
 
 import argparse
@@ -157,6 +167,13 @@ class Urdf:
         return "\n".join(out)
 
 
+class Kin:
+    """The tool and the dynamics at one state: x, R (tool rotation), Jp / Jr (linear / angular rows,
+    world axes, at the tool point), Jp_dot qd / Jr_dot qd, M, bias = C qd + G."""
+
+    __slots__ = ("x", "R", "Jp", "Jr", "jdp", "jdr", "M", "bias")
+
+
 class Robot:
     """One MuJoCo model of the chain with the quantities the law and the plant need."""
 
@@ -166,7 +183,6 @@ class Robot:
         self.n = self.m.nv
         self.site = mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_SITE, "tool")
         self.coulomb = np.asarray(coulomb, dtype=float)
-        self.viscous = np.asarray(viscous, dtype=float)
         self.jp = np.zeros((3, self.n))
         self.jr = np.zeros((3, self.n))
         self.jpd = np.zeros((3, self.n))
@@ -174,40 +190,67 @@ class Robot:
         self.M = np.zeros((self.n, self.n))
 
     def at(self, q, qd):
-        """Kinematics and dynamics at (q, qd): tool x, J, Jdot qd, M, bias (C qd + G)."""
         d = self.d
         d.qpos[:] = q
         d.qvel[:] = qd
         d.qfrc_applied[:] = 0
-        d.ctrl[:] = 0
         mujoco.mj_forward(self.m, d)
         mujoco.mj_jacSite(self.m, d, self.jp, self.jr, self.site)
         mujoco.mj_jacDot(self.m, d, self.jpd, self.jrd, d.site_xpos[self.site], self.m.site_bodyid[self.site])
         mujoco.mj_fullM(self.m, d, self.M)
+        k = Kin()
+        k.x, k.R = d.site_xpos[self.site].copy(), d.site_xmat[self.site].reshape(3, 3).copy()
+        k.Jp, k.Jr = self.jp.copy(), self.jr.copy()
+        k.jdp, k.jdr = self.jpd @ np.asarray(qd), self.jrd @ np.asarray(qd)
         # qfrc_bias: C qd + G (MuJoCo's damping is in qfrc_passive, not here)
-        return d.site_xpos[self.site].copy(), self.jp.copy(), self.jpd @ np.asarray(qd), self.M.copy(), d.qfrc_bias.copy()
+        k.M, k.bias = self.M.copy(), d.qfrc_bias.copy()
+        return k
+
+
+def rotation_log(r):
+    """log(R) as a rotation vector (the axis in the frame R acts in, times the angle)."""
+    quat, v = np.zeros(4), np.zeros(3)
+    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(r).reshape(9))
+    mujoco.mju_quat2Vel(v, quat, 1.0)
+    return v
+
+
+def skew(a):
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def axis_rotation(axis, angle):
+    k = skew(axis)
+    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
+
+
+def unit(v):
+    return np.asarray(v, float) / np.linalg.norm(v)
 
 
 # --------------------------------------------------------------------------------------------
-# Paths (Cartesian, by arc length): line, polyline with circular blends, arc
+# Paths (Cartesian, by arc length): line, polyline with circular blends, arc; the path frame
 # --------------------------------------------------------------------------------------------
 
 class Path:
-    """Pieces: ("line", p0, t, length) or ("arc", centre, u, d_in, radius, angle)."""
+    """Pieces: ("line", p0, t, length) or ("arc", centre, u, d_in, radius, angle, axis), with the
+    path frame R = [t n b] transported along them (rotation-minimising: constant on a line, turned
+    about the arc's axis on an arc). The start frame from the plane normal p and the first tangent
+    t: b = p, n = p x t when t lies in the plane (every planar curve); otherwise, for a three-axis
+    impedance, b = p x t normalised (the plane through t and p; the plane's e1 when t is along p),
+    and for a two-axis one b = p's part normal to t, normalised (n then lies in the plane)."""
 
-    def __init__(self, spec):
+    def __init__(self, spec, p, e1, axes):
         kind = spec.get("kind", "line")
         self.pieces = []
         if kind == "line":
-            p0, p1 = np.array(spec["start"], float), np.array(spec["end"], float)
-            self._line(p0, p1)
+            self._line(np.array(spec["start"], float), np.array(spec["end"], float))
         elif kind == "polyline":
-            pts = [np.array(p, float) for p in spec["points"]]
+            pts = [np.array(v, float) for v in spec["points"]]
             r = float(spec.get("blend_radius", 0.0))
             cur = pts[0]
             for i in range(1, len(pts) - 1):
-                din = (pts[i] - pts[i - 1]) / np.linalg.norm(pts[i] - pts[i - 1])
-                dout = (pts[i + 1] - pts[i]) / np.linalg.norm(pts[i + 1] - pts[i])
+                din, dout = unit(pts[i] - pts[i - 1]), unit(pts[i + 1] - pts[i])
                 theta = math.acos(max(-1.0, min(1.0, float(din @ dout))))
                 if r <= 0 or theta < 1e-12:
                     self._line(cur, pts[i])
@@ -216,106 +259,210 @@ class Path:
                 dt = r * math.tan(theta / 2)  # tangent length: the arc's radius is blend_radius
                 a = pts[i] - dt * din
                 self._line(cur, a)
-                u = dout - (dout @ din) * din
-                u /= np.linalg.norm(u)
-                self.pieces.append(("arc", a + r * u, u, din, r, theta))
+                self._arc(a + r * unit(dout - (dout @ din) * din), a, din, theta)
                 cur = pts[i] + dt * dout
             self._line(cur, pts[-1])
         elif kind == "arc":
-            c = np.array(spec["center"], float)
-            s = np.array(spec["start"], float)
-            nrm = np.array(spec.get("normal", [0, 0, 1]), float)
-            nrm /= np.linalg.norm(nrm)
-            rv = s - c
-            r = float(np.linalg.norm(rv))
+            c, s = np.array(spec["center"], float), np.array(spec["start"], float)
             sweep = math.radians(float(spec["sweep_deg"]))
-            u = -rv / r  # towards the centre
-            din = np.cross(nrm, rv / r) * (1 if sweep > 0 else -1)
-            self.pieces.append(("arc", c, u, din, r, abs(sweep)))
+            din = np.cross(unit(spec.get("normal", [0, 0, 1])), unit(s - c)) * (1 if sweep > 0 else -1)
+            self._arc(c, s, din, abs(sweep))
         else:
-            raise SystemExit(f"path.kind = {kind!r}: this plant knows line, polyline and arc")
-        self.lengths = [self._length(p) for p in self.pieces]
+            raise SystemExit(f"path.kind = {kind!r}: this plant knows line, polyline and arc "
+                             "(joint-space paths have no closed loop)")
+        self.lengths = [v[3] if v[0] == "line" else v[4] * v[5] for v in self.pieces]
         self.starts = np.concatenate([[0.0], np.cumsum(self.lengths)])
         self.length = float(self.starts[-1])
+        t0 = self.pieces[0][2] if self.pieces[0][0] == "line" else self.pieces[0][3]
+        p, e1 = unit(p), unit(e1)
+        if abs(t0 @ p) < 1e-9:
+            b0 = p
+        elif np.linalg.norm(np.cross(p, t0)) < 1e-9:
+            b0 = e1
+        else:
+            b0 = unit(np.cross(p, t0)) if axes == 3 else unit(p - (p @ t0) * t0)
+        R = np.column_stack([t0, np.cross(b0, t0), b0])
+        self.frames = []  # the frame at each piece's start
+        for v in self.pieces:
+            t = v[2] if v[0] == "line" else v[3]
+            axis = np.cross(R[:, 0], t)  # a corner without a blend: the smallest rotation onto t
+            if np.linalg.norm(axis) > 1e-12:
+                R = axis_rotation(unit(axis), math.atan2(np.linalg.norm(axis), float(R[:, 0] @ t))) @ R
+            self.frames.append(R)
+            if v[0] == "arc":
+                R = axis_rotation(v[6], v[5]) @ R
 
     def _line(self, p0, p1):
         L = float(np.linalg.norm(p1 - p0))
         if L > 1e-15:
             self.pieces.append(("line", p0.copy(), (p1 - p0) / L, L))
 
-    @staticmethod
-    def _length(p):
-        return p[3] if p[0] == "line" else p[4] * p[5]
+    def _arc(self, centre, start, din, angle):
+        r = float(np.linalg.norm(start - centre))
+        u = (centre - start) / r  # towards the centre
+        self.pieces.append(("arc", centre, u, din, r, angle, np.cross(din, u)))
 
     def eval(self, s):
-        """x(s), x'(s), x''(s), x'''(s)."""
+        """c(s), c'(s), c''(s), R(s), R'(s), R''(s)."""
         s = min(max(s, 0.0), self.length)
         i = int(np.searchsorted(self.starts, s, side="right")) - 1
         i = min(max(i, 0), len(self.pieces) - 1)
-        p, ls = self.pieces[i], s - self.starts[i]
-        if p[0] == "line":
-            z = np.zeros(3)
-            return p[1] + ls * p[2], p[2].copy(), z, z
-        _, c, u, din, r, _ = p
+        v, ls, R = self.pieces[i], s - self.starts[i], self.frames[i]
+        if v[0] == "line":
+            z = np.zeros((3, 3))
+            return v[1] + ls * v[2], v[2].copy(), np.zeros(3), R, z, z
+        _, c, u, din, r, _, axis = v
         ph = ls / r
         x = c + r * (-u * math.cos(ph) + din * math.sin(ph))
         d1 = u * math.sin(ph) + din * math.cos(ph)
         d2 = (u * math.cos(ph) - din * math.sin(ph)) / r
-        d3 = -(u * math.sin(ph) + din * math.cos(ph)) / r ** 2
-        return x, d1, d2, d3
+        k = skew(axis) / r
+        R = axis_rotation(axis, ph) @ R
+        return x, d1, d2, R, k @ R, k @ k @ R
 
 
 # --------------------------------------------------------------------------------------------
-# The robot side: the impedance law of docs/mathematics.md §5 (planar tasks) and computed torque
+# The robot side: the impedance law of docs/mathematics.md §5 and computed torque
 # --------------------------------------------------------------------------------------------
+
+class Task:
+    """What the law, the joint path and the plant share: the path and its frame, the task rows, the
+    force axes and the held orientation.
+
+    Planar tasks (`robot_side.arm_plane` set): the in-plane rows P = [e1; e2] of the position
+    Jacobian, the force as [F.e1, F.e2]. Spatial tasks: the force in world axes; with a three-axis
+    impedance the position rows, and the orientation rows too on six or more joints (the start
+    orientation held); with a two-axis impedance the rows of the plane of the start frame's tangent
+    and normal, P = [t0; n0], and no orientation - a planar task in that plane."""
+
+    def __init__(self, model, spec, rs, n):
+        self.model = model
+        plane = rs.get("arm_plane")
+        self.planar = plane is not None
+        if self.planar:
+            e1, e2 = (np.array(v, float) for v in plane)
+        else:
+            pl = spec.get("plane", {})
+            e1, e2 = np.array(pl.get("e1", [1, 0, 0]), float), np.array(pl.get("e2", [0, 1, 0]), float)
+        self.axes = len(rs["stiffness"])  # impedance axes: 2 (tangent, normal) or 3 (+ binormal)
+        self.path = Path(spec, np.cross(e1, e2), e1, self.axes)
+        self.Pf = np.vstack([e1, e2]) if self.planar else np.eye(3)  # world -> wire force / IK position
+        self.P = self.path.frames[0][:, :2].T if self.axes == 2 and not self.planar else self.Pf  # task rows
+        self.orientation = not self.planar and n >= 6 and self.axes == 3
+        q_start = np.array(rs["q_start"], float)
+        self.R0 = model.at(q_start, np.zeros(n)).R  # the start orientation
+        self.delta = float(rs.get("normal_offset", 0.0))
+
+    def reference(self, s):
+        """x_r, x_r', x_r'' (the curve offset by delta along the frame normal) and R, R', R''; for a
+        two-axis impedance the binormal columns of R', R'' are zero (the binormal entry of e_ddot
+        is not regulated: none at all, frame terms included)."""
+        c, c1, c2, R, R1, R2 = self.path.eval(s)
+        if self.axes == 2:
+            R1, R2 = R1.copy(), R2.copy()
+            R1[:, 2] = R2[:, 2] = 0.0
+        d = self.delta
+        return c + d * R[:, 1], c1 + d * R1[:, 1], c2 + d * R2[:, 1], R, R1, R2
+
+    def rows(self, k):
+        """The task Jacobian and J_dot qd: [P Jp (; Jr)], [P Jp_dot qd (; Jr_dot qd)]."""
+        if self.orientation:
+            return np.vstack([k.Jp, k.Jr]), np.concatenate([k.jdp, k.jdr])
+        return self.P @ k.Jp, self.P @ k.jdp
+
+
+class JointPath:
+    """f(sigma): the IK of docs §2 on the model - the task coordinates on the reference (the planar
+    position, the position, or the position and the start orientation for task_space = "pose"), the
+    remaining joints locked at q_start's values - by Newton from the previous solution (q_start's
+    branch); A f' = [x_r'; 0], A f'' = [x_r'' - J_dot(f, f') f'; 0]."""
+
+    def __init__(self, model, task, spec, q_start):
+        self.model, self.task = model, task
+        q_start = np.array(q_start, float)
+        n = len(q_start)
+        space = spec.get("task_space", "planar" if n == 2 else "pose")
+        self.pose = space == "pose"
+        dims = 2 if space == "planar" else 6 if self.pose else 3
+        lock = spec.get("lock_joints", list(range(dims, n)))
+        self.L = np.eye(n)[lock]
+        self.locked = q_start[lock]
+        self.q_last = q_start
+        self.cache = (None, None)
+
+    def rows(self, k):
+        """A (the task rows and the locked joints' unit rows) and the task rows' J_dot qd."""
+        P = self.task.Pf
+        if self.pose:
+            return np.vstack([P @ k.Jp, k.Jr, self.L]), np.concatenate([P @ k.jdp, k.jdr])
+        return np.vstack([P @ k.Jp, self.L]), P @ k.jdp
+
+    def rhs(self, v, jd=0.0):
+        """[P v (; 0 for the orientation) - jd; 0 for the locked joints]."""
+        task = np.concatenate([self.task.Pf @ v, np.zeros(3)]) if self.pose else self.task.Pf @ v
+        return np.concatenate([task - jd, np.zeros(len(self.locked))])
+
+    def eval(self, s):
+        if self.cache[0] == s:
+            return self.cache[1]
+        P, R0 = self.task.Pf, self.task.R0
+        xr, xr1, xr2, *_ = self.task.reference(s)
+        q = self.q_last.copy()
+        zero = np.zeros_like(q)
+        for _ in range(50):
+            k = self.model.at(q, zero)
+            r = [P @ (xr - k.x)] + ([-rotation_log(k.R @ R0.T)] if self.pose else []) + [self.locked - self.L @ q]
+            r = np.concatenate(r)
+            if np.linalg.norm(r) < 1e-13:
+                break
+            q = q + np.linalg.solve(self.rows(k)[0], r)
+        self.q_last = q
+        A = self.rows(self.model.at(q, zero))[0]
+        f1 = np.linalg.solve(A, self.rhs(xr1))
+        f2 = np.linalg.solve(A, self.rhs(xr2, self.rows(self.model.at(q, f1))[1]))
+        self.cache = (s, (q, f1, f2))
+        return q, f1, f2
+
 
 class ImpedanceLaw:
-    def __init__(self, model, path, rs):
-        self.model, self.path = model, path
-        self.e1 = np.array(rs["arm_plane"][0], float)
-        self.e2 = np.array(rs["arm_plane"][1], float)
-        self.p = np.cross(self.e1, self.e2)
-        self.P = np.vstack([self.e1, self.e2])  # world -> plane coordinates
-        self.K = np.array(rs["stiffness"][:2], float)
-        self.D = np.array(rs["damping"][:2], float)
-        self.Mv = np.array(rs["mass"][:2], float)
-        self.delta = float(rs.get("normal_offset", 0.0))
+    """tau = M^ q''* + C^ qd + G^ + F^(qd) - J^T F (docs §5), q''* = J+ (a* - J_dot qd) with the
+    minimum-norm J+ = J^T (J J^T)^-1, on redundant arms plus the null-space posture
+    (I - J+ J)(f' sdd + f'' sd^2 + k_n (f' sd - qd) + k_s (f - q)) along the joint path f."""
+
+    def __init__(self, model, task, joint_path, rs):
+        self.model, self.task, self.jp = model, task, joint_path
+        self.K = np.array(rs["stiffness"], float)
+        self.D = np.array(rs["damping"], float)
+        self.Mv = np.array(rs["mass"], float)
+        self.kr = float(rs["rotational_stiffness"])
+        self.kn, self.ks = float(rs["null_damping"]), float(rs["null_stiffness"])
         self.fv = np.array(rs["friction_viscous"], float)
         self.fs = np.array(rs["friction_coulomb"], float)
 
-    def frame(self, s):
-        """x_r, x_r', x_r'', R, R', R'' (R = [t n b], n = p x t, b = p)."""
-        c, c1, c2, c3 = self.path.eval(s)
-        p = self.p
-        t, t1, t2 = c1, c2, c3
-        n, n1, n2 = np.cross(p, t), np.cross(p, t1), np.cross(p, t2)
-        z = np.zeros(3)
-        R = np.column_stack([t, n, p])
-        R1 = np.column_stack([t1, n1, z])
-        R2 = np.column_stack([t2, n2, z])
-        d = self.delta
-        return c + d * n, c1 + d * n1, c2 + d * n2, R, R1, R2
-
     def torque(self, s, sd, sdd, q, qd, F):
-        """tau = M^ q''* + C^ qd + G^ + F^(qd) - J^T F at the commanded sigma_ddot."""
-        x, J, jdqd, M, bias = self.model.at(q, qd)
-        xr, xr1, xr2, R, R1, R2 = self.frame(s)
-        Fw = F[0] * self.e1 + F[1] * self.e2  # measured force, world
-        e = x - xr
-        ed = J @ qd - xr1 * sd
-        Rd = R1 * sd
-        Rdd = R1 * sdd + R2 * sd * sd
-        eD = R.T @ e
-        edD = Rd.T @ e + R.T @ ed
-        fD = R.T @ Fw
-        eddD = np.zeros(3)
-        eddD[:2] = (fD[:2] - self.D * edD[:2] - self.K * eD[:2]) / self.Mv
-        edd = R @ (eddD - Rdd.T @ e - 2 * Rd.T @ ed)
-        a = xr1 * sdd + xr2 * sd * sd + edd
-        Jp = self.P @ J
-        qdd = np.linalg.solve(Jp, self.P @ (a - jdqd))
+        t, k = self.task, self.model.at(q, qd)
+        xr, xr1, xr2, R, R1, R2 = t.reference(s)
+        e = k.x - xr
+        ed = k.Jp @ qd - xr1 * sd
+        Rd, Rdd = R1 * sd, R1 * sdd + R2 * sd * sd
+        eD, edD, fD = R.T @ e, Rd.T @ e + R.T @ ed, R.T @ (t.Pf.T @ np.asarray(F, float))
+        m = t.axes
+        eddD = np.zeros(3)  # the binormal entry of a two-axis impedance is not regulated
+        eddD[:m] = (fD[:m] - self.D * edD[:m] - self.K * eD[:m]) / self.Mv
+        a = xr1 * sdd + xr2 * sd * sd + R @ (eddD - Rdd.T @ e - 2 * Rd.T @ ed)
+        a = t.P @ a
+        if t.orientation:
+            w = k.Jr @ qd
+            a = np.concatenate([a, -self.kr * rotation_log(k.R @ t.R0.T) - 2 * math.sqrt(self.kr) * w])
+        J, jd = t.rows(k)
+        Jpinv = J.T @ np.linalg.inv(J @ J.T)
+        qdd = Jpinv @ (a - jd)
+        if J.shape[0] < len(q):
+            f, f1, f2 = self.jp.eval(s)
+            posture = f1 * sdd + f2 * sd * sd + self.kn * (f1 * sd - qd) + self.ks * (f - q)
+            qdd = qdd + posture - Jpinv @ (J @ posture)
         fric = self.fv * qd + self.fs * np.sign(qd)
-        return M @ qdd + bias + fric - Jp.T @ np.asarray(F[:2], float), x, R, xr
+        return k.M @ qdd + k.bias + fric - (t.Pf @ k.Jp).T @ np.asarray(F, float), k
 
 
 class ComputedTorqueLaw:
@@ -328,37 +475,10 @@ class ComputedTorqueLaw:
 
     def torque(self, s, sd, sdd, q, qd, F):
         f, f1, f2 = self.jp.eval(s)
-        x, J, jdqd, M, bias = self.model.at(q, qd)
+        k = self.model.at(q, qd)
         e, ed = f - q, f1 * sd - qd
         fric = self.imp.fv * qd + self.imp.fs * np.sign(qd)
-        xr, _, _, R, _, _ = self.imp.frame(s)
-        return M @ (f1 * sdd + f2 * sd * sd + self.kv * ed + self.kp * e) + bias + fric, x, R, xr
-
-
-class JointPath:
-    """f(sigma) by Newton IK on the model from q_start (the task's branch), f', f'' from
-    A f' = x', A f'' = x'' - Jdot(f, f') f' (planar position task)."""
-
-    def __init__(self, model, path, law, q_start):
-        self.model, self.path, self.law = model, path, law
-        self.q_last = np.array(q_start, float)
-
-    def eval(self, s):
-        P = self.law.P
-        xr, xr1, xr2, _, _, _ = self.law.frame(s)
-        q = self.q_last.copy()
-        for _ in range(50):
-            x, J, _, _, _ = self.model.at(q, np.zeros_like(q))
-            r = P @ (xr - x)
-            if np.linalg.norm(r) < 1e-13:
-                break
-            q += np.linalg.solve(P @ J, r)
-        self.q_last = q
-        x, J, _, _, _ = self.model.at(q, np.zeros_like(q))
-        f1 = np.linalg.solve(P @ J, P @ xr1)
-        _, _, jdqd, _, _ = self.model.at(q, f1)
-        f2 = np.linalg.solve(P @ J, P @ (xr2 - jdqd))
-        return q, f1, f2
+        return k.M @ (f1 * sdd + f2 * sd * sd + self.kv * ed + self.kp * e) + k.bias + fric, k
 
 
 # --------------------------------------------------------------------------------------------
@@ -366,15 +486,15 @@ class JointPath:
 # --------------------------------------------------------------------------------------------
 
 class Plant:
-    def __init__(self, robot, walls, force_filter_s, force_noise_n, encoder_resolution, seed, e1, e2):
+    def __init__(self, robot, walls, force_filter_s, force_noise_n, encoder_resolution, seed, task):
         self.r = robot
-        self.walls = [(np.array(w["point"], float), np.array(w["normal"], float) / np.linalg.norm(w["normal"]),
+        self.walls = [(np.array(w["point"], float), unit(w["normal"]),
                        float(w["stiffness"]), float(w.get("damping", 0.0))) for w in walls]
         self.tf = float(force_filter_s)
         self.noise = float(force_noise_n)
         self.res = float(encoder_resolution)
         self.rng = np.random.default_rng(seed)
-        self.e1, self.e2 = e1, e2
+        self.task = task
         self.F = np.zeros(3)  # sensor state (world)
         self.q_meas_prev = None
 
@@ -402,8 +522,8 @@ class Plant:
         return d.qacc.copy(), f
 
     def tool(self, q, qd):
-        x, J, _, _, _ = self.r.at(q, qd)
-        return x, J @ qd
+        k = self.r.at(q, qd)
+        return k.x, k.Jp @ qd, k.R
 
     def step(self, q, qd, tau, period, substeps):
         h = period / substeps
@@ -415,12 +535,14 @@ class Plant:
             k4, _ = self.accel(q + h * (qd + 0.5 * h * k2), qd + h * k3, tau)
             q = q + h * qd + h * h / 6 * (k1 + k2 + k3)
             qd = qd + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            x, xd = self.tool(q, qd)
-            f = self.wall_force(x, xd) if self.walls else np.zeros(3)
-            self.F = a * self.F + (1 - a) * f  # first-order low-pass, exact for f held over the step
+            if self.walls:
+                x, xd, _ = self.tool(q, qd)
+                f = self.wall_force(x, xd)
+                self.F = a * self.F + (1 - a) * f  # first-order low-pass, exact for f held over the step
         return q, qd
 
     def measure(self, q, qd, period):
+        """q, q_dot and the force as the wire carries it: [F.e1, F.e2] (planar) or F (world)."""
         qm, qdm = q.copy(), qd.copy()
         if self.res > 0:
             qm = np.round(q / self.res) * self.res
@@ -428,7 +550,7 @@ class Plant:
                 qdm = (qm - self.q_meas_prev) / period
             self.q_meas_prev = qm
         F = self.F + (self.rng.normal(0, self.noise, 3) if self.noise > 0 else 0.0)
-        return qm, qdm, np.array([F @ self.e1, F @ self.e2])
+        return qm, qdm, self.task.Pf @ F
 
 
 # --------------------------------------------------------------------------------------------
@@ -578,8 +700,6 @@ def run(args):
         if rs is None:
             raise SystemExit("the session answer carries no robot_side")
         controller = answer.get("controller")
-        if len(rs["q_start"]) != 2 or rs.get("arm_plane") is None:
-            raise SystemExit("this plant runs planar two-joint tasks only")
         if float(rs["control_hz"]) != hz:
             hz = float(rs["control_hz"])
             dt = 1.0 / hz
@@ -589,17 +709,16 @@ def run(args):
 
         # the true robot and the controller's model (unscaled, or the identified scale)
         plant_robot = Robot(urdf, mass_scale, viscous, coulomb, dt / substeps)
-        model_scale = float(mdl.get("identified_mass_scale", 1.0))
+        model_scale = float(rs.get("model_mass_scale", 1.0))
         model = Robot(urdf, model_scale, [0.0] * n, [0.0] * n, dt / substeps)
-        path = Path(task["path"])
-        if abs(path.length - (sf - s0)) > 1e-6:
-            sys.stderr.write(f"warning: path length {path.length:.9f} m here, the service's {sf - s0:.9f} m\n")
-        e1, e2 = np.array(rs["arm_plane"][0], float), np.array(rs["arm_plane"][1], float)
-        imp = ImpedanceLaw(model, path, rs)
-        jpath = JointPath(model, path, imp, rs["q_start"])
+        tk = Task(model, task["path"], rs, n)
+        if abs(tk.path.length - (sf - s0)) > 1e-6:
+            sys.stderr.write(f"warning: path length {tk.path.length:.9f} m here, the service's {sf - s0:.9f} m\n")
+        jpath = JointPath(model, tk, task["path"], rs["q_start"])
+        imp = ImpedanceLaw(model, tk, jpath, rs)
         law = ComputedTorqueLaw(model, jpath, rs, imp) if rs.get("law") == "computed_torque" else imp
         plant = Plant(plant_robot, env.get("walls", []), env.get("force_filter_s", 0.0),
-                      env.get("force_noise_n", 0.0), env.get("encoder_resolution", 0.0), env.get("seed", 0), e1, e2)
+                      env.get("force_noise_n", 0.0), env.get("encoder_resolution", 0.0), env.get("seed", 0), tk)
 
         q = np.array(rs["q_start"], float)
         qd = np.zeros(n)
@@ -610,7 +729,7 @@ def run(args):
         # settle phase: the law holds the reference at sigma_0 (sigma_dot = sigma_ddot = 0), no service
         for _ in range(int(round(settle_s * hz))):
             qm, qdm, Fm = plant.measure(q, qd, dt)
-            tau, *_ = law.torque(s0, 0.0, 0.0, qm, qdm, Fm)
+            tau, _ = law.torque(s0, 0.0, 0.0, qm, qdm, Fm)
             q, qd = plant.step(q, qd, saturate(tau), dt, substeps)
 
         sigma, sigma_dot = s0, 0.0
@@ -622,19 +741,18 @@ def run(args):
         viol = viol_adm = 0.0
         viol_cycles = 0
         jerr = 0.0
-        et = en = 0.0
+        et = en = eb = 0.0
         epath = 0.0
+        eorient = 0.0
         contact_run = 0.0  # uninterrupted contact time [s]
         steady_true, steady_meas = [], []
-        in_contact = False
         finished = False
         duration = None
         t0 = time.perf_counter()
         # contact history from the settle phase: count it as uninterrupted contact if touching now
         if plant.walls:
-            x, xd = plant.tool(q, qd)
-            in_contact = np.linalg.norm(plant.wall_force(x, xd)) > 0
-            contact_run = settle_s if in_contact else 0.0
+            x, xd, _ = plant.tool(q, qd)
+            contact_run = settle_s if np.linalg.norm(plant.wall_force(x, xd)) > 0 else 0.0
         while True:
             t = k * dt
             seq += 1
@@ -647,7 +765,7 @@ def run(args):
             st = cmd["status"]
             statuses[st] = statuses.get(st, 0) + 1
             sdd = float(cmd["sigma_ddot"])
-            tau_req, x, R, xr = law.torque(sigma, sigma_dot, sdd, qm, qdm, Fm)
+            tau_req, _ = law.torque(sigma, sigma_dot, sdd, qm, qdm, Fm)
             # metrics of this cycle
             peak_req = np.maximum(peak_req, np.abs(tau_req))
             over = float(np.max(np.abs(tau_req) - limits))
@@ -658,15 +776,19 @@ def run(args):
                 viol_adm = max(viol_adm, over, 0.0)
             tau = saturate(tau_req)
             peak_app = np.maximum(peak_app, np.abs(tau))
-            xt, _ = plant.tool(q, qd)
-            xr_true = imp.frame(sigma)[0]
-            eD = R.T @ (xt - xr_true)
+            xt, xdt, Rt = plant.tool(q, qd)
+            xr, _, _, R, _, _ = tk.reference(sigma)
+            eD = R.T @ (xt - xr)
             et, en = max(et, abs(eD[0])), max(en, abs(eD[1]))
-            epath = max(epath, float(np.linalg.norm(xt - xr_true)))
+            if tk.axes == 3:
+                eb = max(eb, abs(eD[2]))
+            epath = max(epath, float(np.linalg.norm(xt - xr)))
+            if tk.orientation:
+                eorient = max(eorient, math.degrees(math.acos(min(1.0, float(Rt[:, 2] @ tk.R0[:, 2])))))
             fq, _, _ = jpath.eval(sigma)
             jerr = max(jerr, float(np.max(np.abs(fq - qm))))
             if plant.walls:
-                ftrue = plant.wall_force(xt, plant.tool(q, qd)[1])
+                ftrue = plant.wall_force(xt, xdt)
                 if np.linalg.norm(ftrue) > 0:
                     if contact_run >= 0.5:
                         steady_true.append(float(np.linalg.norm(ftrue)))
@@ -706,7 +828,7 @@ def run(args):
         return float(a.mean()), float(a.std())
 
     fmean, fstd = mean_std(steady_true)
-    mmean, mstd = mean_std(steady_meas)
+    mmean, _ = mean_std(steady_meas)
     return {
         "task": task.get("name", os.path.splitext(os.path.basename(task_path))[0]),
         "controller": controller,
@@ -731,7 +853,9 @@ def run(args):
         "max_joint_error_rad": jerr,
         "max_tangential_error_mm": et * 1e3,
         "max_normal_error_mm": en * 1e3,
+        "max_binormal_error_mm": eb * 1e3,
         "max_path_error_mm": epath * 1e3,
+        "max_orientation_error_deg": eorient if tk.orientation else None,
         "settle_s": settle_s,
         "released": released,
         "forged": link.forged,
@@ -789,7 +913,8 @@ def main():
         cmd, emb = embedded(args, ours["controller"])
         keys = ["duration_s", "cycles", "max_torque_violation_nm", "contact_force_mean_n", "contact_force_std_n",
                 "max_joint_error_rad", "max_torque_nm", "max_torque_applied_nm", "inadmissible_cycles",
-                "limited_cycles", "max_tangential_error_mm", "max_normal_error_mm"]
+                "limited_cycles", "max_tangential_error_mm", "max_normal_error_mm", "max_binormal_error_mm",
+                "max_path_error_mm", "max_orientation_error_deg"]
         report["embedded"] = {k: emb.get(k) for k in keys}
         report["embedded_command"] = " ".join(cmd)
         both = [k for k in keys if emb.get(k) is not None and ours.get(k) is not None]
@@ -798,13 +923,16 @@ def main():
         d = report["relative_difference"].get("duration_s")
         report["duration_within_0_5_percent"] = d is not None and abs(d) <= 0.005
         # The whole check (`--compare`'s exit status): duration, contact force and joint error
-        # within 0.5 %, the torque limits kept as well as the embedded run keeps them (1e-6 N m).
+        # within 0.5 %, the torque limits kept as well as the embedded run keeps them, to 1e-6 of
+        # the largest limit (the service plans on its tabulated joint path, this plant's law runs
+        # on exact inverse kinematics: on the Panda its requests differ by ~3e-8 of a limit).
         failed = [] if report["duration_within_0_5_percent"] else ["duration_s"]
         for k in ["contact_force_mean_n", "max_joint_error_rad"]:
             r = report["relative_difference"].get(k)
             if r is not None and abs(r) > 0.005:
                 failed.append(k)
-        if ours["max_torque_violation_nm"] > (emb.get("max_torque_violation_nm") or 0.0) + 1e-6:
+        slack = 1e-6 * max(ours["torque_limit_nm"])
+        if ours["max_torque_violation_nm"] > (emb.get("max_torque_violation_nm") or 0.0) + slack:
             failed.append("max_torque_violation_nm")
         report["failed"] = failed
         status = 1 if failed else 0
