@@ -226,6 +226,24 @@ fn simulate_rejects_bad_input() {
     );
 }
 
+/// The figures of every closed-loop shipped task with `mpc` (outlier σ̈ spikes and unbounded
+/// bounds far off the robust axes once overflowed the plotting backend's pixel coordinates: a
+/// panic in this overflow-checked build).
+#[test]
+fn simulate_writes_the_figures_of_every_closed_loop_task() {
+    for t in ["line_ur5", "arc_panda", "polyline_xyz_ur5", "floor_vertical_2link"] {
+        let dir = tmp_dir(&format!("fig-{t}"));
+        let task = format!("models/tasks/{t}.toml");
+        let out = pathvel(&["simulate", "--task", &task, "--controller", "mpc", "--out", dir.to_str().unwrap()]);
+        assert!(out.status.success(), "{t}: {}", String::from_utf8_lossy(&out.stderr));
+        let pngs = std::fs::read_dir(&dir).unwrap().filter(|e| {
+            e.as_ref()
+                .is_ok_and(|e| e.path().extension().is_some_and(|x| x == "png") && e.metadata().unwrap().len() > 1000)
+        });
+        assert!(pngs.count() >= 2, "{t}: figures in {}", dir.display());
+    }
+}
+
 #[test]
 fn tune_horizon_writes_rows_and_files() {
     let dir = tmp_dir("tune");

@@ -126,6 +126,60 @@ fn legend_corner(panel: &Panel, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> S
     corners.into_iter().min_by_key(|c| c.0).map(|c| c.1).unwrap_or(SeriesLabelPosition::UpperRight)
 }
 
+/// A polyline clipped to the box `((x0, x1), (y0, y1))` (Liang–Barsky per segment): the pieces
+/// inside, split where the line leaves the box.
+fn clip_polyline(pts: &[(f64, f64)], ((x0, x1), (y0, y1)): ((f64, f64), (f64, f64))) -> Vec<Vec<(f64, f64)>> {
+    let inside = |p: (f64, f64)| p.0 >= x0 && p.0 <= x1 && p.1 >= y0 && p.1 <= y1;
+    let clip = |a: (f64, f64), b: (f64, f64)| {
+        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+        let (mut t0, mut t1) = (0.0_f64, 1.0_f64);
+        for (p, q) in [(-dx, a.0 - x0), (dx, x1 - a.0), (-dy, a.1 - y0), (dy, y1 - a.1)] {
+            if p == 0.0 {
+                if q < 0.0 {
+                    return None;
+                }
+            } else {
+                let r = q / p;
+                if p < 0.0 {
+                    t0 = t0.max(r);
+                } else {
+                    t1 = t1.min(r);
+                }
+            }
+        }
+        (t0 <= t1).then(|| ((a.0 + t0 * dx, a.1 + t0 * dy), (a.0 + t1 * dx, a.1 + t1 * dy)))
+    };
+    let mut out: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut cur: Vec<(f64, f64)> = Vec::new();
+    if let (1, Some(&p)) = (pts.len(), pts.first()) {
+        if inside(p) {
+            cur.push(p);
+        }
+    }
+    for w in pts.windows(2) {
+        match clip(w[0], w[1]) {
+            Some((a, b)) => {
+                if cur.last() != Some(&a) {
+                    if !cur.is_empty() {
+                        out.push(std::mem::take(&mut cur));
+                    }
+                    cur.push(a);
+                }
+                cur.push(b);
+            }
+            None => {
+                if !cur.is_empty() {
+                    out.push(std::mem::take(&mut cur));
+                }
+            }
+        }
+    }
+    if !cur.is_empty() {
+        out.push(cur);
+    }
+    out
+}
+
 /// Writes the panels stacked vertically into a PNG of `width` pixels.
 ///
 /// # Errors
@@ -179,17 +233,32 @@ fn write_panels(path: &Path, panels: &[Panel], width: u32, panel_height: u32, eq
             .label_style(("sans-serif", 14))
             .draw()
             .map_err(|e| e.to_string())?;
+        // Points far outside the (robust) axis range would overflow the backend's pixel
+        // coordinates: each line is clipped to the range widened by its own size on every side
+        // (off the drawing area), split where it leaves that band.
+        let band = ((x0 - (x1 - x0), x1 + (x1 - x0)), (y0 - (y1 - y0), y1 + (y1 - y0)));
         for s in &panel.series {
             let c = color(s.color);
             let pts: Vec<(f64, f64)> =
                 s.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
-            let drawn = if s.dashed {
-                chart.draw_series(DashedLineSeries::new(pts, 6, 4, c.stroke_width(1)))
-            } else {
-                chart.draw_series(LineSeries::new(pts, c.stroke_width(2)))
+            let mut pieces = clip_polyline(&pts, band);
+            if pieces.is_empty() {
+                // Wholly off the axes: still in the legend.
+                pieces.push(Vec::new());
             }
-            .map_err(|e| e.to_string())?;
-            drawn.label(&s.label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+            for (k, piece) in pieces.into_iter().enumerate() {
+                let drawn = if s.dashed {
+                    chart.draw_series(DashedLineSeries::new(piece, 6, 4, c.stroke_width(1)))
+                } else {
+                    chart.draw_series(LineSeries::new(piece, c.stroke_width(2)))
+                }
+                .map_err(|e| e.to_string())?;
+                if k == 0 {
+                    drawn
+                        .label(&s.label)
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+                }
+            }
         }
         chart
             .configure_series_labels()
@@ -201,4 +270,26 @@ fn write_panels(path: &Path, panels: &[Panel], width: u32, panel_height: u32, eq
             .map_err(|e| e.to_string())?;
     }
     root.present().map_err(|e| format!("{}: {e}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::clip_polyline;
+
+    #[test]
+    fn lines_are_clipped_to_the_band_and_split_where_they_leave_it() {
+        let band = ((0.0, 10.0), (-1.0, 1.0));
+        // In, far out (a spike of 1e300), back in: two pieces, each ending on the band's edge.
+        let pts = [(0.0, 0.0), (1.0, 0.5), (2.0, 1e300), (3.0, 0.5), (4.0, 0.0)];
+        let pieces = clip_polyline(&pts, band);
+        assert_eq!(pieces.len(), 2, "{pieces:?}");
+        assert_eq!(pieces[0][..2], [(0.0, 0.0), (1.0, 0.5)]);
+        let (x, y) = pieces[0][2];
+        assert!((y - 1.0).abs() < 1e-12 && x > 1.0 && x < 1.0 + 1e-12, "{x} {y}");
+        assert_eq!(pieces[1].last(), Some(&(4.0, 0.0)));
+        assert!(pieces.iter().flatten().all(|p| p.1.abs() <= 1.0 && (0.0..=10.0).contains(&p.0)));
+        // Wholly outside: nothing; a segment crossing the band: its inner part.
+        assert!(clip_polyline(&[(0.0, 5.0), (10.0, 5.0)], band).is_empty());
+        assert_eq!(clip_polyline(&[(5.0, -3.0), (5.0, 3.0)], band), vec![vec![(5.0, -1.0), (5.0, 1.0)]]);
+    }
 }
