@@ -130,7 +130,8 @@ fn legend_corner(panel: &Panel, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> S
 /// inside, split where the line leaves the box.
 fn clip_polyline(pts: &[(f64, f64)], ((x0, x1), (y0, y1)): ((f64, f64), (f64, f64))) -> Vec<Vec<(f64, f64)>> {
     let inside = |p: (f64, f64)| p.0 >= x0 && p.0 <= x1 && p.1 >= y0 && p.1 <= y1;
-    let clip = |a: (f64, f64), b: (f64, f64)| {
+    // The parameters (t0, t1) of the segment a → b inside the box.
+    let params = |a: (f64, f64), b: (f64, f64)| {
         let (dx, dy) = (b.0 - a.0, b.1 - a.1);
         let (mut t0, mut t1) = (0.0_f64, 1.0_f64);
         for (p, q) in [(-dx, a.0 - x0), (dx, x1 - a.0), (-dy, a.1 - y0), (dy, y1 - a.1)] {
@@ -138,16 +139,23 @@ fn clip_polyline(pts: &[(f64, f64)], ((x0, x1), (y0, y1)): ((f64, f64), (f64, f6
                 if q < 0.0 {
                     return None;
                 }
+            } else if p < 0.0 {
+                t0 = t0.max(q / p);
             } else {
-                let r = q / p;
-                if p < 0.0 {
-                    t0 = t0.max(r);
-                } else {
-                    t1 = t1.min(r);
-                }
+                t1 = t1.min(q / p);
             }
         }
-        (t0 <= t1).then_some(((a.0 + t0 * dx, a.1 + t0 * dy), (a.0 + t1 * dx, a.1 + t1 * dy)))
+        (t0 <= t1).then_some((t0, t1))
+    };
+    // Each end point from the nearer segment end (a far end, e.g. at 1e300, would cancel).
+    let clip = |a: (f64, f64), b: (f64, f64)| {
+        let (t0, t1) = params(a, b)?;
+        let (u0, u1) = params(b, a)?;
+        let at =
+            |from: (f64, f64), to: (f64, f64), t: f64| (from.0 + t * (to.0 - from.0), from.1 + t * (to.1 - from.1));
+        let entry = if t0 <= 0.5 { at(a, b, t0) } else { at(b, a, u1) };
+        let exit = if t1 >= 0.5 { at(b, a, u0) } else { at(a, b, t1) };
+        Some((entry, exit))
     };
     let mut out: Vec<Vec<(f64, f64)>> = Vec::new();
     let mut cur: Vec<(f64, f64)> = Vec::new();
@@ -285,7 +293,7 @@ mod tests {
         assert_eq!(pieces.len(), 2, "{pieces:?}");
         assert_eq!(pieces[0][..2], [(0.0, 0.0), (1.0, 0.5)]);
         let (x, y) = pieces[0][2];
-        assert!((y - 1.0).abs() < 1e-12 && x > 1.0 && x < 1.0 + 1e-12, "{x} {y}");
+        assert!((y - 1.0).abs() < 1e-12 && (1.0..1.0 + 1e-12).contains(&x), "{x} {y}");
         assert_eq!(pieces[1].last(), Some(&(4.0, 0.0)));
         assert!(pieces.iter().flatten().all(|p| p.1.abs() <= 1.0 && (0.0..=10.0).contains(&p.0)));
         // Wholly outside: nothing; a segment crossing the band: its inner part.
