@@ -662,7 +662,10 @@ class Link:
         for reply in self.z.get(f"{self.base}/release", payload=payload, attachment=tag(self.secret, payload),
                                 timeout=5.0):
             if reply.ok is not None and authentic(self.secret, reply.ok):
-                ok = json.loads(reply.ok.payload.to_string()).get("session") == self.session
+                # Exactly {"robot", "session"}: another tagged message (the session announcement
+                # names both too) is not a release's answer.
+                answer = json.loads(reply.ok.payload.to_string())
+                ok = ok or (set(answer) == {"robot", "session"} and answer["session"] == self.session)
             elif reply.ok is None:
                 sys.stderr.write(f"release refused: {reply.err.payload.to_string()}\n")
         return ok

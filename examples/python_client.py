@@ -136,7 +136,10 @@ def main():
             elif not authentic(secret, reply.ok):
                 print("a release answer without the session's tag: ignored")
             else:
-                print("released session", json.loads(reply.ok.payload.to_string())["session"])
+                # Exactly {"robot", "session"} (a replayed session announcement names both too).
+                answer = json.loads(reply.ok.payload.to_string())
+                if set(answer) == {"robot", "session"} and answer["session"] == session_id:
+                    print("released session", session_id)
         print(f"reached sigma = {sigma:.4f} m of {LENGTH} m after {seq * dt:.3f} s simulated, {seq} commands,"
               f" {wall / seq * 1e6:.0f} us per round trip; statuses {statuses}")
 

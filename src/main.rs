@@ -74,8 +74,8 @@ struct OutputArgs {
 /// `--connect EP`, `--prefix P`: where a client finds the service.
 #[derive(Args)]
 struct ClientArgs {
-    /// Zenoh endpoint of the service or a router (repeatable; default tcp/127.0.0.1:7447 unless
-    /// --zenoh-config names endpoints).
+    /// Zenoh endpoint of the service or a router (repeatable; default tcp/127.0.0.1:7447 without
+    /// --zenoh-config; with one, the file's endpoints).
     #[arg(long)]
     connect: Vec<String>,
     /// A Zenoh configuration file (JSON5): its keys win over the embedded defaults; --connect and

@@ -56,8 +56,8 @@ fn client_options_via(robot: &str, port: u16, router: bool) -> SimClientOptions 
 /// The in-process summary of the wall run, as JSON without the timing fields.
 fn comparable(s: &pathvel::sim::summary::SimSummary) -> serde_json::Value {
     let mut v = serde_json::to_value(s).unwrap();
-    // Timing, and the controller's internal estimate (which a remote client does not see).
-    for k in ["solve_us_p50", "solve_us_p99", "solve_us_max", "model_correction"] {
+    // Timing (a remote client's are round trips). The model correction is compared: commands carry it.
+    for k in ["solve_us_p50", "solve_us_p99", "solve_us_max"] {
         v.as_object_mut().unwrap().remove(k);
     }
     v
@@ -86,6 +86,7 @@ fn forged_command(st: &StateMsg) -> CommandMsg {
         status: "ok".into(),
         predicted_inadmissible: 0,
         solve_us: 1.0,
+        model_estimate: None,
     }
 }
 

@@ -12,6 +12,7 @@ use pathvel::transport::service::{open, Endpoints, Service};
 use pathvel::transport::session::RobotSession;
 use pathvel::transport::wire::{parse_state, ErrorKind, ErrorMsg, StateMsg, MAX_PAYLOAD};
 use std::sync::mpsc::channel;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use zenoh::Wait;
 
@@ -639,6 +640,26 @@ fn a_robot_is_served_by_one_service() {
     assert_eq!(serving(), 1, "still one service for r2");
 }
 
+/// Tagged messages as seen: (payload, attachment).
+type Recorded = Arc<Mutex<Vec<(Vec<u8>, Vec<u8>)>>>;
+
+/// Records the tagged session announcements on `key` (payload, attachment) — what an
+/// eavesdropper can replay.
+fn record_announcements(z: &zenoh::Session, key: &str) -> (Recorded, zenoh::pubsub::Subscriber<()>) {
+    let seen: Recorded = Arc::default();
+    let s = seen.clone();
+    let sub = z
+        .declare_subscriber(key.to_string())
+        .callback(move |m| {
+            if let Some(a) = m.attachment() {
+                s.lock().unwrap().push((m.payload().to_bytes().into_owned(), a.to_bytes().into_owned()));
+            }
+        })
+        .wait()
+        .unwrap();
+    (seen, sub)
+}
+
 /// An owner service `a` and a hot standby `b` sharing a cluster key, and the options of a
 /// simulator client of `rel` as `robot` reaching both.
 fn owner_and_standby(rel: &str, robot: &str, mode: &str) -> (Service, Service, SimClientOptions) {
@@ -665,19 +686,26 @@ fn a_standby_takes_a_robot_over_when_its_owner_ends() {
     let rel = "models/tasks/wall_2link.toml";
     let (a, b, o) = owner_and_standby(rel, "rt", "realtime");
     let both = o.endpoints.clone();
+    let z = open(&both).unwrap();
+    let (announced, _rec) = record_announcements(&z, "pathvel/rt/session");
+    std::thread::sleep(Duration::from_millis(300));
     let client = std::thread::spawn(move || sim_client_command(&o));
     assert!(eventually(|| a.robots() == vec!["rt".to_string()]));
     assert!(eventually(|| b.owner_of("rt").is_some()), "the standby never heard the owner's claim");
     assert!(b.robots().is_empty(), "a standby never takes a robot by itself");
     // A forged, untagged announcement of another session (and task) is ignored: the standby
     // continues the owner's verified one.
-    let z = open(&both).unwrap();
     let forged = serde_json::json!({
         "robot": "rt", "session": "forged0000000000", "task": "x", "controller": "mpc", "secret": null,
         "robot_side": serde_json::to_value(&RobotSession::new("x", task(rel)).unwrap().robot_side).unwrap(),
         "task_sha256": "0".repeat(64),
     });
     z.put("pathvel/rt/session", forged.to_string()).wait().unwrap();
+    // The owner's own tagged announcement replayed as a `released` (both name the robot and the
+    // session): not a release — the standby stays ready.
+    assert!(eventually(|| !announced.lock().unwrap().is_empty()), "no tagged announcement");
+    let (payload, tag) = announced.lock().unwrap()[0].clone();
+    z.put("pathvel/rt/released", payload).attachment(tag).wait().unwrap();
     // The wall run takes ~2 s of wall clock: the owner ends at ~0.7 s.
     std::thread::sleep(Duration::from_millis(700));
     a.close();
@@ -731,13 +759,20 @@ fn twenty_consecutive_runs_with_one_robot_id_equal_in_process() {
 
 /// A hot standby beside the owner: a session its client released is not taken over when the
 /// owner's claim ends a moment later (the `released` announcement comes first), though the
-/// robot's last state is recent.
+/// robot's last state is recent — not even when the session's own announcement is replayed.
 #[test]
 fn a_standby_does_not_take_over_a_released_session() {
     let (a, b, o) = owner_and_standby("models/tasks/inadmissible_2link.toml", "rr", "lockstep");
+    let z = open(&o.endpoints).unwrap();
+    let (announced, _rec) = record_announcements(&z, "pathvel/rr/session");
+    std::thread::sleep(Duration::from_millis(300));
     let r = sim_client_command(&o).unwrap();
     assert!(r.summary.finished && r.link.released, "{:?}", r.link);
     assert_eq!(a.status().released, 1);
+    // An eavesdropper replays the released session's tagged announcement before the owner's
+    // claim ends: the standby remembers the release and does not take that session over.
+    let (payload, tag) = announced.lock().unwrap().last().cloned().expect("a tagged announcement");
+    z.put("pathvel/rr/session", payload).attachment(tag).wait().unwrap();
     assert!(eventually(|| b.owner_of("rr").is_none()), "the owner's claim outlived the release");
     std::thread::sleep(Duration::from_millis(500));
     assert!(b.robots().is_empty(), "the standby took over a released session: {:?}", b.status());

@@ -393,6 +393,8 @@ pub struct RemoteController {
     /// Whether [`RemoteController::release`] ran (it runs at most once; dropping the
     /// controller runs it if nobody did).
     release_tried: bool,
+    /// The service's last model correction (inertia scale, disturbance, viscous friction).
+    estimate: (Option<f64>, Vec<f64>, Vec<f64>),
 }
 
 impl Drop for RemoteController {
@@ -509,6 +511,7 @@ impl RemoteController {
             robot_side: session.robot_side,
             stats: LinkStats { mode: mode_name.into(), task_puts: 1, ..LinkStats::default() },
             release_tried: false,
+            estimate: (None, Vec::with_capacity(16), Vec::with_capacity(16)),
         })
     }
 
@@ -683,6 +686,11 @@ impl PathController for RemoteController {
     fn plan(&self) -> (&[f64], f64) {
         (&self.plan.values, self.plan.dt)
     }
+
+    fn model_estimate(&self) -> Option<crate::control::ModelEstimate<'_>> {
+        let (kappa, disturbance, viscous) = &self.estimate;
+        kappa.map(|inertia_scale| crate::control::ModelEstimate { inertia_scale, disturbance, viscous })
+    }
 }
 
 impl RemoteController {
@@ -734,6 +742,15 @@ impl RemoteController {
         let deadline = if silent { Duration::ZERO } else { deadline };
         if let Some(c) = self.wait_for(sent + deadline) {
             self.stats.on_time += 1;
+            if let Some(e) = &c.model_estimate {
+                // The service's model correction, as `simulate` logs it (copied into kept buffers).
+                let est = &mut self.estimate;
+                est.0 = Some(e.inertia_scale);
+                est.1.clear();
+                est.1.extend_from_slice(&e.disturbance_nm);
+                est.2.clear();
+                est.2.extend_from_slice(&e.viscous_nm_s_per_rad);
+            }
             if let Some(o) = self.stats.outages.last_mut() {
                 if o.end_s.is_none() {
                     o.end_s = Some(t);

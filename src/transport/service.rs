@@ -475,7 +475,7 @@ struct Shared {
     /// Released sessions, halted and out of the map, whose liveliness tokens end after the given
     /// time (ms since the service started): the `released` announcement goes out first, so a
     /// standby never reads the end of the claim as its owner's death.
-    retiring: Mutex<Vec<(u64, Arc<Robot>)>>,
+    retiring: Mutex<Vec<(u64, String, Arc<Robot>)>>,
     pending: AtomicUsize,
     errors: Mutex<BTreeMap<&'static str, u64>>,
     closing: AtomicBool,
@@ -515,6 +515,9 @@ struct Shadow {
     touched_ms: u64,
     /// Being installed (its states are still not answered `unknown_robot`).
     taking_over: bool,
+    /// Sessions their owners released (the latest [`RELEASED_KEPT`]): a replayed announcement
+    /// of one never makes it the one to take over.
+    released: Vec<String>,
 }
 
 /// An owner's session announcement as a standby keeps it.
@@ -527,6 +530,9 @@ struct Announced {
 
 /// Planned sessions kept per shadowed robot.
 const SHADOW_PLANS: usize = 3;
+
+/// Released sessions remembered per shadowed robot.
+const RELEASED_KEPT: usize = 4;
 
 /// The most claims by other services kept (robot, service pairs); beyond, a claim is not
 /// recorded (a peer flooding tokens cannot grow the service's memory).
@@ -757,7 +763,9 @@ impl Shared {
             return self.refuse(&job, &e);
         }
         let existing = self.robot(&job.robot);
-        let sessions = lock(&self.robots).len();
+        // Released sessions still retiring count against the cap (a create-and-release loop
+        // cannot hold more than `max_robots` sessions' worth of tokens and threads).
+        let sessions = lock(&self.robots).len() + self.retiring_others(&job.robot);
         let shadowed = self.opts.standby && existing.is_none();
         if !shadowed {
             if let Err(e) = self.may_install(&job, existing.as_deref(), sessions) {
@@ -829,7 +837,7 @@ impl Shared {
         if existing.is_none() && sessions >= self.opts.max_robots {
             return Err(WireError::new(
                 ErrorKind::Capacity,
-                format!("the service runs {sessions} robots, its maximum (serve --max-robots)"),
+                format!("the service runs {sessions} robots (released ones count until they retire, within a second), its maximum (serve --max-robots)"),
                 None,
             ));
         }
@@ -894,7 +902,7 @@ impl Shared {
         let checked_owner = {
             let map = lock(&self.robots);
             let existing = map.get(&robot);
-            self.may_install(job, existing.map(Arc::as_ref), map.len())?;
+            self.may_install(job, existing.map(Arc::as_ref), map.len() + self.retiring_others(&robot))?;
             (existing.and_then(|r| r.owner.clone()), existing.and_then(|r| r.key_session.clone()))
         };
         let (checked_owner, existing_key_session) = checked_owner;
@@ -992,13 +1000,14 @@ impl Shared {
         });
         let mut map = lock(&self.robots);
         let existing = map.get(&robot).cloned();
-        let recheck = self.may_install(job, existing.as_deref(), map.len()).and_then(|()| {
-            if existing.as_ref().and_then(|r| r.owner.clone()) == checked_owner {
-                Ok(())
-            } else {
-                Err(WireError::new(ErrorKind::Busy, "the robot's session changed meanwhile: try again", None))
-            }
-        });
+        let recheck =
+            self.may_install(job, existing.as_deref(), map.len() + self.retiring_others(&robot)).and_then(|()| {
+                if existing.as_ref().and_then(|r| r.owner.clone()) == checked_owner {
+                    Ok(())
+                } else {
+                    Err(WireError::new(ErrorKind::Busy, "the robot's session changed meanwhile: try again", None))
+                }
+            });
         if let Err(e) = recheck {
             drop(map);
             new.stop();
@@ -1008,6 +1017,17 @@ impl Shared {
         drop(map);
         if let Some(old) = old {
             old.stop();
+        }
+        // The robot's released sessions still retiring end now: its new claim is declared, so
+        // no standby reads the end of theirs as the owner's death.
+        let superseded: Vec<Arc<Robot>> = {
+            let mut retiring = lock(&self.retiring);
+            let (mine, others): (Vec<_>, Vec<_>) = retiring.drain(..).partition(|(_, id, _)| *id == robot);
+            *retiring = others;
+            mine.into_iter().map(|(_, _, r)| r).collect()
+        };
+        for r in superseded {
+            r.stop();
         }
         // Announced to everyone on `{robot}/session` (never with the secret).
         let public = SessionMsg { secret: None, ..reply.clone() };
@@ -1108,6 +1128,10 @@ impl Shared {
         };
         let now = self.now_ms();
         self.shadow(robot, |sh| {
+            if sh.released.contains(&announced.session) {
+                // A replay of a session its owner released.
+                return;
+            }
             let owned_before = sh.announced.as_ref().is_some_and(|a| a.key_session.is_some());
             if verified || !owned_before {
                 sh.announced = Some(Announced {
@@ -1239,8 +1263,8 @@ impl Shared {
             return Some(Err(WireError::new(ErrorKind::Oversized, d, None)));
         }
         let Some(rb) = self.robot(robot) else {
-            let shadowed = self.opts.standby && lock(&self.shadows).contains_key(robot);
-            if shadowed || self.claimed_by(robot).is_some() {
+            if self.claimed_by(robot).is_some() {
+                // Another service's robot: its owner answers.
                 return None;
             }
             let d = format!("no session for \"{robot}\" to release (it ended, expired or was never made)");
@@ -1278,7 +1302,21 @@ impl Shared {
                 _ => None,
             }
         };
-        let Some(rb) = removed else { return Some(Err(stale())) };
+        let Some(rb) = removed else {
+            // Ended or replaced meanwhile.
+            return Some(Err(match self.robot(robot) {
+                Some(now) => WireError::new(
+                    ErrorKind::StaleSession,
+                    format!("release of session {}; the robot's session is now {}", rb.session_id, now.session_id),
+                    None,
+                ),
+                None => WireError::new(
+                    ErrorKind::UnknownRobot,
+                    format!("no session for \"{robot}\" to release (it just ended)"),
+                    None,
+                ),
+            }));
+        };
         rb.halt();
         self.released.fetch_add(1, Ordering::Relaxed);
         let out = ReleasedMsg { robot: robot.to_string(), session: rb.session_id.clone() };
@@ -1290,8 +1328,14 @@ impl Shared {
             Some(t) => put.attachment(t.clone()).wait(),
             None => put.wait(),
         };
-        lock(&self.retiring).push((self.now_ms() + RETIRE_MS, rb));
+        lock(&self.retiring).push((self.now_ms() + RETIRE_MS, robot.to_string(), rb));
         Some(Ok(Released { json, tag }))
+    }
+
+    /// Released sessions of robots other than `robot` still retiring (they count against
+    /// `max_robots`; a robot's own are superseded by its next session).
+    fn retiring_others(&self, robot: &str) -> usize {
+        lock(&self.retiring).iter().filter(|(_, id, _)| id != robot).count()
     }
 
     /// Ends the liveliness of released sessions whose announcement has had its head start.
@@ -1299,9 +1343,9 @@ impl Shared {
         let now = self.now_ms();
         let due: Vec<Arc<Robot>> = {
             let mut retiring = lock(&self.retiring);
-            let (due, keep): (Vec<_>, Vec<_>) = retiring.drain(..).partition(|(t, _)| *t <= now);
+            let (due, keep): (Vec<_>, Vec<_>) = retiring.drain(..).partition(|(t, _, _)| *t <= now);
             *retiring = keep;
-            due.into_iter().map(|(_, r)| r).collect()
+            due.into_iter().map(|(_, _, r)| r).collect()
         };
         for r in due {
             r.stop();
@@ -1329,6 +1373,10 @@ impl Shared {
         };
         if genuine {
             sh.announced = None;
+            if sh.released.len() >= RELEASED_KEPT {
+                sh.released.remove(0);
+            }
+            sh.released.push(msg.session);
         }
     }
 

@@ -268,6 +268,11 @@ impl RobotSession {
             status: self.cmd.status.as_str().into(),
             predicted_inadmissible: self.cmd.predicted_inadmissible,
             solve_us,
+            model_estimate: self.controller.model_estimate().map(|e| super::wire::ModelEstimateMsg {
+                inertia_scale: e.inertia_scale,
+                disturbance_nm: e.disturbance.to_vec(),
+                viscous_nm_s_per_rad: e.viscous.to_vec(),
+            }),
         }
     }
 

@@ -94,6 +94,21 @@ pub struct CommandMsg {
     pub predicted_inadmissible: u32,
     /// The controller's time for this state \[µs\].
     pub solve_us: f64,
+    /// The predictive controller's online model correction after this state (absent for the
+    /// other controllers): what `simulate` reports as `model_correction`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model_estimate: Option<ModelEstimateMsg>,
+}
+
+/// The online model correction of the predictive controller (docs/mathematics.md §7).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelEstimateMsg {
+    /// Inertia scale κ: the robot's masses and inertias ≈ κ × the model's.
+    pub inertia_scale: f64,
+    /// Per-joint torque the model lacks \[N m\].
+    pub disturbance_nm: Vec<f64>,
+    /// Per-joint viscous friction the model lacks \[N m s/rad\] (empty when not estimated).
+    pub viscous_nm_s_per_rad: Vec<f64>,
 }
 
 /// A rejected message (service → client).
@@ -183,7 +198,10 @@ pub struct ReleaseMsg {
 }
 
 /// The answer to a release, and what the service then puts on `{prefix}/{robot}/released`.
+/// Exactly these fields: no other tagged message (a session announcement also names a robot and
+/// a session) parses as one.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ReleasedMsg {
     /// Robot id.
     pub robot: String,
