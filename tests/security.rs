@@ -895,3 +895,43 @@ fn lockstep_in_peer_mode_through_a_router_equals_in_process() {
     );
     drop(router);
 }
+
+/// Released sessions count against `--max-robots` until their liveliness tokens end (a
+/// create-and-release loop over many ids cannot hold more than the cap): with a cap of one, robot
+/// b is refused `capacity` right after a's release and served a moment later; a's own next
+/// session is served at once (it supersedes a's retiring one).
+#[test]
+fn released_sessions_count_against_the_cap_until_they_retire() {
+    use pathvel::transport::auth::Secret;
+    use pathvel::transport::client::request_session;
+    use pathvel::transport::wire::ReleaseMsg;
+    let port = free_port().unwrap();
+    let opts = ServiceOptions { max_robots: 1, ..ServiceOptions::default() };
+    let service = Service::start_with(open(&Endpoints::listen_on(&endpoint(port))).unwrap(), "pathvel", opts).unwrap();
+    let z = client(port);
+    std::thread::sleep(Duration::from_millis(300));
+    let wall = remote_task_text(&read_capped(&common::root().join(WALL), 1 << 20).unwrap()).unwrap();
+    let task =
+        |robot: &str| request_session(&z, &format!("pathvel/{robot}/task"), &wall, None, Duration::from_secs(20));
+    let release = |robot: &str, s: &pathvel::transport::wire::SessionMsg| {
+        let secret = Secret::parse(s.secret.as_deref().unwrap()).unwrap();
+        let payload = serde_json::to_vec(&ReleaseMsg { session: s.session.clone() }).unwrap();
+        let replies = z
+            .get(format!("pathvel/{robot}/release"))
+            .payload(payload.clone())
+            .attachment(secret.tag(&payload))
+            .timeout(Duration::from_secs(5))
+            .wait()
+            .unwrap();
+        assert!(replies.recv().unwrap().result().is_ok(), "the release is answered");
+    };
+    let a = task("a").unwrap();
+    release("a", &a);
+    let refused = task("b").unwrap_err();
+    assert!(refused.contains("capacity"), "{refused}");
+    // a's own next session at once, and released again.
+    let a2 = task("a").unwrap();
+    release("a", &a2);
+    assert!(wait_until(Duration::from_secs(3), || task("b").is_ok()), "b never served after a's tokens retired");
+    assert_eq!(service.robots(), vec!["b".to_string()]);
+}
