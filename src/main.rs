@@ -358,7 +358,7 @@ fn identify_verb(a: IdentifyArgs) -> Result<(), String> {
 fn serve_verb(a: ServeArgs) -> Result<(), String> {
     let listen: Vec<String> = if a.listen.is_empty() {
         if a.connect.is_empty() && a.zenoh_config.is_none() {
-            vec!["tcp/127.0.0.1:7447".into()]
+            vec![pathvel::transport::service::DEFAULT_ENDPOINT.into()]
         } else {
             Vec::new()
         }
@@ -439,7 +439,7 @@ fn sim_client_verb(a: SimClientArgs) -> Result<(), String> {
         endpoints: Endpoints {
             listen: Vec::new(),
             connect: if a.client.connect.is_empty() && a.client.zenoh_config.is_none() {
-                vec!["tcp/127.0.0.1:7447".to_string()]
+                vec![pathvel::transport::service::DEFAULT_ENDPOINT.to_string()]
             } else {
                 a.client.connect
             },

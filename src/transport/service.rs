@@ -60,15 +60,12 @@ pub struct Tls {
     pub mtls: bool,
 }
 
+/// The embedded default: the service listens here and clients connect here.
+pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
+
 impl Default for Endpoints {
     fn default() -> Self {
-        Self {
-            listen: vec!["tcp/127.0.0.1:7447".into()],
-            connect: Vec::new(),
-            config_file: None,
-            mode: None,
-            tls: None,
-        }
+        Self { listen: vec![DEFAULT_ENDPOINT.into()], connect: Vec::new(), config_file: None, mode: None, tls: None }
     }
 }
 
@@ -628,11 +625,7 @@ impl Shared {
     /// reaches the owner's error stream.
     fn refuse(&self, job: &Job, e: &WireError) {
         if let Some(q) = &job.query {
-            self.count(e.kind);
-            if let Ok(json) = serde_json::to_vec(&e.to_msg()) {
-                let _ = q.reply_err(json).wait();
-            }
-            return;
+            return self.reply_error(q, e);
         }
         match self.robot(&job.robot).and_then(|r| r.owner.clone()) {
             Some(o) if o.verify(&job.text, job.tag.as_deref()) => self.send_error(&job.robot, Some(&o), e),
@@ -645,6 +638,14 @@ impl Shared {
                 self.send_error(&job.robot, None, &e);
             }
             None => self.send_error(&job.robot, None, e),
+        }
+    }
+
+    /// Answers a query with an error reply (its sender alone), counted by kind.
+    fn reply_error(&self, q: &zenoh::query::Query, e: &WireError) {
+        self.count(e.kind);
+        if let Ok(json) = serde_json::to_vec(&e.to_msg()) {
+            let _ = q.reply_err(json).wait();
         }
     }
 
@@ -1020,15 +1021,7 @@ impl Shared {
         }
         // The robot's released sessions still retiring end now: its new claim is declared, so
         // no standby reads the end of theirs as the owner's death.
-        let superseded: Vec<Arc<Robot>> = {
-            let mut retiring = lock(&self.retiring);
-            let (mine, others): (Vec<_>, Vec<_>) = retiring.drain(..).partition(|(_, id, _)| *id == robot);
-            *retiring = others;
-            mine.into_iter().map(|(_, _, r)| r).collect()
-        };
-        for r in superseded {
-            r.stop();
-        }
+        self.stop_retiring(|_, id| id == robot);
         // Announced to everyone on `{robot}/session` (never with the secret).
         let public = SessionMsg { secret: None, ..reply.clone() };
         if let Ok(json) = serde_json::to_vec(&public) {
@@ -1341,9 +1334,14 @@ impl Shared {
     /// Ends the liveliness of released sessions whose announcement has had its head start.
     fn retire(&self) {
         let now = self.now_ms();
+        self.stop_retiring(|t, _| t <= now);
+    }
+
+    /// Stops (ends the tokens of) the retiring sessions `which(end time, robot id)` selects.
+    fn stop_retiring(&self, which: impl Fn(u64, &str) -> bool) {
         let due: Vec<Arc<Robot>> = {
             let mut retiring = lock(&self.retiring);
-            let (due, keep): (Vec<_>, Vec<_>) = retiring.drain(..).partition(|(t, _, _)| *t <= now);
+            let (due, keep): (Vec<_>, Vec<_>) = retiring.drain(..).partition(|(t, id, _)| which(*t, id));
             *retiring = keep;
             due.into_iter().map(|(_, _, r)| r).collect()
         };
@@ -1597,12 +1595,7 @@ impl Service {
                                 None => reply.wait(),
                             };
                         }
-                        Some(Err(e)) => {
-                            sh.count(e.kind);
-                            if let Ok(json) = serde_json::to_vec(&e.to_msg()) {
-                                let _ = query.reply_err(json).wait();
-                            }
-                        }
+                        Some(Err(e)) => sh.reply_error(&query, &e),
                     }
                 })
                 .wait()
