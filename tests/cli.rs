@@ -231,7 +231,7 @@ fn simulate_rejects_bad_input() {
 /// panic in this overflow-checked build).
 #[test]
 fn simulate_writes_the_figures_of_every_closed_loop_task() {
-    for t in ["line_ur5", "arc_panda", "polyline_xyz_ur5", "floor_vertical_2link"] {
+    for t in ["line_ur5", "arc_panda", "polyline_xyz_ur5", "floor_vertical_2link", "surface_panda"] {
         let dir = tmp_dir(&format!("fig-{t}"));
         let task = format!("models/tasks/{t}.toml");
         let out = pathvel(&["simulate", "--task", &task, "--controller", "mpc", "--out", dir.to_str().unwrap()]);

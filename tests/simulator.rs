@@ -67,7 +67,7 @@ fn plant_applies_the_wall_force_at_the_tool_and_filters_the_sensor() {
     assert!((x - Vector3::new(1.2, 0.0, 0.0)).norm() < 1e-12);
     let wall = Wall { point: Vector3::new(1.15, 0.0, 0.0), normal: -Vector3::x(), stiffness: 5.0, damping: 1.0 };
     let sensors = SensorSettings { force_filter_s: 0.01, ..Default::default() };
-    let mut p = SimPlant::new(m.clone(), Environment { walls: vec![wall] }, sensors, &q, 2.5e-4);
+    let mut p = SimPlant::new(m.clone(), Environment::walls(&[wall]), sensors, &q, 2.5e-4);
     let f0 = p.contact_force();
     assert!((f0.x + 5.0 * 0.05).abs() < 1e-12, "K_w p at rest: {f0:?}");
     // Held in place by the torque that balances the contact force, the force stays and the
@@ -81,7 +81,7 @@ fn plant_applies_the_wall_force_at_the_tool_and_filters_the_sensor() {
     let (qn, qdn) = p.state();
     assert!((qn - DVector::from_column_slice(&q)).norm() < 1e-9 && qdn.norm() < 1e-9, "balanced: no motion");
     // Outside the wall there is no force.
-    let mut p = SimPlant::new(m, Environment { walls: vec![wall] }, sensors, &[q1 + 0.3, q2 - 0.6], 2.5e-4);
+    let mut p = SimPlant::new(m, Environment::walls(&[wall]), sensors, &[q1 + 0.3, q2 - 0.6], 2.5e-4);
     assert_eq!(p.contact_force(), Vector3::zeros(), "outside the wall");
 }
 
@@ -91,7 +91,7 @@ fn encoder_quantisation_and_noise_are_seeded() {
     let sensors = SensorSettings { encoder_resolution: 1e-3, force_noise_n: 0.1, seed: 7, ..Default::default() };
     let wall = Wall { point: Vector3::new(1.15, 0.0, 0.0), normal: -Vector3::x(), stiffness: 5.0, damping: 1.0 };
     let run = || {
-        let mut p = SimPlant::new(m.clone(), Environment { walls: vec![wall] }, sensors, &[0.5234, -1.1111], 2.5e-4);
+        let mut p = SimPlant::new(m.clone(), Environment::walls(&[wall]), sensors, &[0.5234, -1.1111], 2.5e-4);
         let mut s = Sensors::zeros(2);
         let mut out = Vec::new();
         for _ in 0..5 {

@@ -371,6 +371,32 @@ fn lockstep_on_the_vertical_floor_task_equals_in_process() {
     assert_eq!(r.max_path_error_mm, local.max_path_error_mm);
 }
 
+/// The surface tasks (a Panda on a sphere, a UR5 on a cylinder, friction, the orientation turning
+/// with the path frame), through the service: lock-step over Zenoh equals the in-process run.
+#[test]
+fn lockstep_on_the_surface_tasks_equals_in_process() {
+    let port = free_port().unwrap();
+    let _service = Service::start(open(&endpoints(port, true)).unwrap(), "pathvel").unwrap();
+    for (rel, robot) in [("models/tasks/surface_panda.toml", "sphere"), ("models/tasks/surface_ur5.toml", "pipe")] {
+        let o = client_options(rel, robot, port, "lockstep");
+        let remote = sim_client_command(&o).unwrap();
+        let l = &remote.link;
+        assert!(l.errors.is_empty() && l.braked == 0 && l.on_time == l.states, "{rel}: {l:?}");
+        let mut sc = Scenario::new(task(rel), ControllerKind::Mpc, None).unwrap();
+        let log = sc.run(None);
+        let local = sc.summarize(&log);
+        let r = &remote.summary;
+        assert!(r.finished && r.fallback_cycles == 0, "{rel}: {r:?}");
+        assert_eq!((r.cycles, r.duration_s), (local.cycles, local.duration_s), "{rel}");
+        assert_eq!(r.max_torque_violation_nm, local.max_torque_violation_nm, "{rel}");
+        assert_eq!(r.contact_normal_force_mean_n, local.contact_normal_force_mean_n, "{rel}");
+        assert_eq!(r.max_orientation_error_deg, local.max_orientation_error_deg, "{rel}");
+        assert_eq!(r.max_path_error_mm, local.max_path_error_mm, "{rel}");
+        let side = pathvel::transport::session::robot_side_of(&task(rel));
+        assert!(side.orientation_follows_frame, "{rel}: robot_side says the orientation turns");
+    }
+}
+
 /// The robot side of a lossy link, as the README's bridging rule tells a client to be: the states
 /// the link loses never reach the service (network loss, or a newer state replacing them in the
 /// keep-latest slot); for them the robot bridges with the last command's `stage_plan` projected

@@ -134,6 +134,31 @@ pub struct PathReference {
     dims: usize,
     /// The rotation-minimising frame of a curve that leaves the plane ⟂ the frame normal.
     transported: Option<Transported>,
+    /// The tool orientation the law holds, when it holds one.
+    held: Option<HeldOrientation>,
+}
+
+/// The tool orientation an arm with six or more joints holds on a 3D path: its orientation at
+/// the path start, fixed in the world — or, on a curve on a surface, fixed in the path frame
+/// (`R_d(σ) = R(σ) R(σ_0)ᵀ R_tool(q_0)`, the tool axis following the surface normal).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeldOrientation {
+    /// `R_tool(q_0)` (world), or `R(σ_0)ᵀ R_tool(q_0)` (path frame) when `follows_frame`.
+    pub rotation: Matrix3<f64>,
+    /// The orientation turns with the path frame.
+    pub follows_frame: bool,
+}
+
+/// The held orientation at σ: `R_d`, and its turning rate per arc length `w` and `w'`
+/// (`ω_d = w σ̇`, `ω̇_d = w σ̈ + w' σ̇²`; zero for a world-fixed orientation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OrientationReference {
+    /// `R_d(σ)` (world).
+    pub r: Matrix3<f64>,
+    /// `w(σ)` \[rad/m\].
+    pub w: Vector3<f64>,
+    /// `w'(σ)` \[rad/m²\].
+    pub w1: Vector3<f64>,
 }
 
 impl PathReference {
@@ -147,7 +172,29 @@ impl PathReference {
             }
             _ => None,
         };
-        Self { curve, normal, offset, range, dims, transported }
+        Self { curve, normal, offset, range, dims, transported, held: None }
+    }
+
+    /// Holds the tool orientation `held` along the path.
+    pub fn with_orientation(mut self, held: HeldOrientation) -> Self {
+        self.held = Some(held);
+        self
+    }
+
+    /// The held orientation, when the law holds one.
+    pub fn held(&self) -> Option<HeldOrientation> {
+        self.held
+    }
+
+    /// The held orientation at σ (clamped to the path), `None` when none is held.
+    pub fn orientation_at(&self, sigma: f64) -> Option<OrientationReference> {
+        let h = self.held?;
+        if !h.follows_frame {
+            return Some(OrientationReference { r: h.rotation, w: Vector3::zeros(), w1: Vector3::zeros() });
+        }
+        let (_, f) = self.at(sigma);
+        let (w, w1) = f.turn_rate();
+        Some(OrientationReference { r: f.r * h.rotation, w, w1 })
     }
 
     /// Reference point, its σ-derivatives and the frame at `σ` (clamped to the path).
@@ -214,8 +261,11 @@ pub struct Impedance {
     d: usize,
     /// Fixed world basis of the translational task space (columns; `d` used).
     basis: Matrix3<f64>,
-    /// Orientation reference, when the orientation is controlled.
-    orientation: Option<Matrix3<f64>>,
+    /// Whether the orientation is controlled (the reference's [`HeldOrientation`]).
+    orientation: bool,
+    /// The orientation reference at the last evaluated σ, and σ̇ there.
+    rot_ref: OrientationReference,
+    rot_sd: f64,
     ws: Workspace,
     /// Task Jacobian, `m × n`.
     jt: DMatrix<f64>,
@@ -287,7 +337,7 @@ impl Impedance {
         let r0 = PathFrame::at(&curve.eval(0.0), normal).r;
         let basis = match (d, normal) {
             (2, FrameNormal::InPlane(_)) => r0,
-            (2, FrameNormal::Surface(_)) => {
+            (2, _) => {
                 return Err(ImpedanceError::Invalid(
                     "2 stiffness entries (planar) need a planar path frame; give 3 for a surface".into(),
                 ))
@@ -295,19 +345,24 @@ impl Impedance {
             _ => Matrix3::identity(),
         };
         let mut ws = Workspace::new(&model);
-        let orientation = if d == 3 && n >= 6 {
-            Some(dynamics::tool_pose(&model, &mut ws, q_start).rotation.to_rotation_matrix().into_inner())
-        } else {
-            None
-        };
-        let m = d + if orientation.is_some() { 3 } else { 0 };
-        let reference = PathReference::new(curve, normal, settings.normal_offset, d);
+        let mut reference = PathReference::new(curve, normal, settings.normal_offset, d);
+        let orientation = d == 3 && n >= 6;
+        if orientation {
+            let tool = dynamics::tool_pose(&model, &mut ws, q_start).rotation.to_rotation_matrix().into_inner();
+            let follows_frame = normal.is_curved_surface();
+            let rotation = if follows_frame { reference.at(0.0).1.r.transpose() * tool } else { tool };
+            reference = reference.with_orientation(HeldOrientation { rotation, follows_frame });
+        }
+        let m = d + if orientation { 3 } else { 0 };
+        let rot_ref = OrientationReference { r: Matrix3::identity(), w: Vector3::zeros(), w1: Vector3::zeros() };
         Ok(Self {
             reference,
             settings,
             d,
             basis,
             orientation,
+            rot_ref,
+            rot_sd: 0.0,
             ws,
             jt: DMatrix::zeros(m, n),
             gram: DMatrix::zeros(m, m),
@@ -384,10 +439,11 @@ impl Impedance {
         &self.reference
     }
 
-    /// The tool orientation the law holds (world frame; arms with six or more joints on a 3D
-    /// path), `None` when it holds none.
+    /// The tool orientation the law holds at the path start (world frame; arms with six or
+    /// more joints on a 3D path), `None` when it holds none; along the path see
+    /// [`PathReference::orientation_at`].
     pub fn held_orientation(&self) -> Option<Matrix3<f64>> {
-        self.orientation
+        self.reference.orientation_at(self.reference.range.0).map(|o| o.r)
     }
 
     fn mask(&self, mut v: Vector3<f64>) -> Vector3<f64> {
@@ -419,7 +475,7 @@ impl Impedance {
             for r in 0..self.d {
                 self.jt[(r, i)] = self.basis.column(r).dot(&lin);
             }
-            if self.orientation.is_some() {
+            if self.orientation {
                 for r in 0..3 {
                     self.jt[(self.d + r, i)] = self.ws.jac[(r + 3, i)];
                 }
@@ -443,6 +499,7 @@ impl Impedance {
     fn task_acceleration(&mut self, x: &LawInput, k: &Kin) -> (Vector3<f64>, Vector3<f64>) {
         let (xr, f) = self.reference(x.sigma);
         let sd = x.sigma_d;
+        self.set_rotation_reference(x.sigma, sd);
         let e = k.x - xr.p;
         let ed = k.xd - xr.d1 * sd;
         let rd = f.dr * sd;
@@ -457,25 +514,35 @@ impl Impedance {
         (xr.d2 * (sd * sd) + free, xr.d1 + coef)
     }
 
-    /// Fills `rhs` with the task-space right-hand side for a desired tool acceleration.
+    /// The held orientation's reference at σ (and σ̇) for the rotational rows.
+    fn set_rotation_reference(&mut self, sigma: f64, sigma_d: f64) {
+        if let Some(o) = self.reference.orientation_at(sigma) {
+            self.rot_ref = o;
+            self.rot_sd = sigma_d;
+        }
+    }
+
+    /// Fills `rhs` with the task-space right-hand side for a desired tool acceleration: the
+    /// rotational rows hold the orientation PD `ω̇* = w' σ̇² − k_r log(R R_dᵀ) − 2√k_r (ω −
+    /// w σ̇) − J̇q̇_ω` (`with_bias`), or its σ̈ coefficient `w`.
     fn task_rhs(&mut self, xdd: &Vector3<f64>, k: &Kin, with_bias: bool) {
         let lin = if with_bias { xdd - k.jdqd_lin } else { *xdd };
         for r in 0..self.d {
             self.rhs[r] = self.basis.column(r).dot(&lin);
         }
-        if let Some(rref) = &self.orientation {
+        if self.orientation {
             let d = self.d;
-            if with_bias {
-                let err = rotation_log(&(k.rot * rref.transpose()));
+            let o = &self.rot_ref;
+            let alpha = if with_bias {
+                let err = rotation_log(&(k.rot * o.r.transpose()));
                 let kr = self.settings.rotational_stiffness;
-                let alpha = err * -kr - k.omega * (2.0 * kr.sqrt()) - k.jdqd_ang;
-                for r in 0..3 {
-                    self.rhs[d + r] = alpha[r];
-                }
+                let sd = self.rot_sd;
+                o.w1 * (sd * sd) - err * kr - (k.omega - o.w * sd) * (2.0 * kr.sqrt()) - k.jdqd_ang
             } else {
-                for r in 0..3 {
-                    self.rhs[d + r] = 0.0;
-                }
+                o.w
+            };
+            for r in 0..3 {
+                self.rhs[d + r] = alpha[r];
             }
         }
     }
@@ -688,7 +755,13 @@ impl Impedance {
         let edd_d = self.target(&e_d, &ed_d, &f_d);
         let edd = f.r * self.mask(edd_d - rdd.transpose() * e - 2.0 * rd.transpose() * ed);
         let xdd = xr.d1 * sigma_dd + xr.d2 * (sd * sd) + edd;
+        self.set_rotation_reference(sigma, sd);
         self.task_rhs(&xdd, &k, true);
+        if self.orientation {
+            for r in 0..3 {
+                self.rhs[self.d + r] += self.rot_ref.w[r] * sigma_dd;
+            }
+        }
         self.min_norm(0);
         self.posture_at(sigma, q);
         self.null_space(qd, sigma_d);

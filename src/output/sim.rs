@@ -4,6 +4,7 @@
 
 use super::plot::{write_png, write_png_equal, Panel, Series};
 use super::write_file;
+use crate::environment::Shape;
 use crate::path::FrameNormal;
 use crate::plan::NominalProfile;
 use crate::plan::Plan;
@@ -38,7 +39,12 @@ pub fn write_outputs(
             let _ = write!(csv, ",{what}_{}", i + 1);
         }
     }
-    csv.push_str(",fx,fy,fz,fx_meas,fy_meas,fz_meas,e_t,e_n,e_b,x,y,z,x_ref,y_ref,z_ref");
+    csv.push_str(",fx,fy,fz,fx_meas,fy_meas,fz_meas,e_t,e_n,e_b,x,y,z,x_ref,y_ref,z_ref,f_normal");
+    // The tool axis against the held one, where the law holds an orientation.
+    let held = log.orientation_error_deg.len() == log.cycles();
+    if held {
+        csv.push_str(",orientation_error_deg");
+    }
     // The controller's model correction (MPC), when it estimates one.
     let estimated = log.inertia_scale.len() == log.cycles();
     if estimated {
@@ -74,6 +80,10 @@ pub fn write_outputs(
             for x in &v[3 * k..3 * k + 3] {
                 let _ = write!(csv, ",{x:.9}");
             }
+        }
+        let _ = write!(csv, ",{:.9}", log.normal_force.get(k).copied().unwrap_or(0.0));
+        if held {
+            let _ = write!(csv, ",{:.6}", log.orientation_error_deg[k]);
         }
         if estimated {
             let _ = write!(csv, ",{:.9}", log.inertia_scale[k]);
@@ -156,7 +166,20 @@ pub fn write_outputs(
         title: format!("{name} — {label}: contact force"),
         x_label: "time [s]".into(),
         y_label: "|F| [N]".into(),
-        series: vec![Series::line("true", fnorm, 0), Series::dashed("measured", fmeas, 1)],
+        series: {
+            let friction = log.normal_force.iter().zip(&fnorm).any(|(a, b)| (a - b.1).abs() > 1e-9);
+            let mut v = vec![Series::line("true", fnorm, 0), Series::dashed("measured", fmeas, 1)];
+            if friction {
+                // With friction: the normal part, which the target predicts.
+                let normal = (0..log.normal_force.len()).map(|k| (t[k], log.normal_force[k])).collect();
+                v.push(Series::line("true, normal part", normal, 2));
+            }
+            if let Some(target) = crate::setup::scenario::contact_force_target(task) {
+                let (a, b) = (t.first().copied().unwrap_or(0.0), t.last().copied().unwrap_or(0.0));
+                v.push(Series::dashed("target", vec![(a, target), (b, target)], 7));
+            }
+            v
+        },
     };
     let whole: Vec<(f64, f64)> = (0..log.cycles())
         .map(|k| {
@@ -182,17 +205,24 @@ pub fn write_outputs(
         y_label: "[mm]".into(),
         series: dev,
     };
+    // The tool axis against the held one, where the law holds an orientation.
+    let orientation = (log.orientation_error_deg.len() == log.cycles()).then(|| Panel {
+        title: format!("{name} — {label}: tool axis against the held axis (the surface normal on a surface)"),
+        x_label: "time [s]".into(),
+        y_label: "[deg]".into(),
+        series: vec![Series::line(
+            "orientation error",
+            (0..log.cycles()).map(|k| (t[k], log.orientation_error_deg[k])).collect(),
+            0,
+        )],
+    });
     // The contact figure only where there is contact; the deviation alone otherwise.
     let touched = log.force.iter().any(|f| *f != 0.0);
-    let path = if touched {
-        let p = dir.join("sim_contact.png");
-        write_png(&p, &[force, err], 900)?;
-        p
-    } else {
-        let p = dir.join("sim_deviation.png");
-        write_png(&p, &[err], 900)?;
-        p
-    };
+    let mut panels = if touched { vec![force, err] } else { vec![err] };
+    panels.extend(orientation);
+    let p = dir.join(if touched { "sim_contact.png" } else { "sim_deviation.png" });
+    write_png(&p, &panels, 900)?;
+    let path = p;
     files.push(path.display().to_string());
 
     // Tool path in its plane (a planar task's arm plane), or a 3D path from above and from the
@@ -225,7 +255,7 @@ pub fn write_outputs(
             })
             .unwrap_or_else(|| format!("along ({:.2}, {:.2}, {:.2}) [m]", a.x, a.y, a.z))
     };
-    let walls = environment(task).0.walls;
+    let surfaces = environment(task).0.surfaces;
     let mut panels = Vec::new();
     for (u, v, what) in views {
         let proj = |arr: &[f64]| {
@@ -242,18 +272,47 @@ pub fn write_outputs(
         let normal = u.cross(&v);
         if let Some(first) = tool.first() {
             let extent = tool.iter().fold(0.0f64, |m, (a, b)| m.max((a - first.0).hypot(b - first.1))).max(0.1);
-            for (w, wall) in walls.iter().enumerate() {
-                // A wall seen edge-on in this view: its trace, a line through the view's plane.
-                let dir = normal.cross(&wall.normal);
-                if dir.norm() < 1e-9 {
-                    continue;
+            let c = u * first.0 + v * first.1;
+            let line = |o: Vector3<f64>, dir: Vector3<f64>| {
+                let (a, b) = (o - dir * 1.2 * extent, o + dir * 1.2 * extent);
+                vec![(a.dot(&u), a.dot(&v)), (b.dot(&u), b.dot(&v))]
+            };
+            let circle = |o: Vector3<f64>, r: f64| {
+                (0..=96)
+                    .map(|k| {
+                        let a = std::f64::consts::TAU * k as f64 / 96.0;
+                        (o.dot(&u) + r * a.cos(), o.dot(&v) + r * a.sin())
+                    })
+                    .collect::<Vec<_>>()
+            };
+            let mut traces = Vec::new();
+            for sf in &surfaces {
+                match sf.shape {
+                    // A plane seen edge-on in this view: its trace, a line through the view's plane.
+                    Shape::Plane { point, normal: n } => {
+                        let dir = normal.cross(&n);
+                        if dir.norm() > 1e-9 {
+                            let dir = dir.normalize();
+                            traces.push(line(point + dir * (c - point).dot(&dir), dir));
+                        }
+                    }
+                    // A ball's outline.
+                    Shape::Sphere { center, radius } => traces.push(circle(center, radius)),
+                    // A cylinder seen along its axis: a circle; across it: its two edges.
+                    Shape::Cylinder { point, axis, radius } => {
+                        if axis.cross(&normal).norm() < 1e-9 {
+                            traces.push(circle(point, radius));
+                        } else if axis.dot(&normal).abs() < 1e-9 {
+                            let side = normal.cross(&axis).normalize() * radius;
+                            let o = point + axis * (c - point).dot(&axis);
+                            traces.push(line(o + side, axis));
+                            traces.push(line(o - side, axis));
+                        }
+                    }
                 }
-                let dir = dir.normalize();
-                let c = u * first.0 + v * first.1;
-                let origin = wall.point + dir * (c - wall.point).dot(&dir);
-                let (a, b) = (origin - dir * 1.2 * extent, origin + dir * 1.2 * extent);
-                let label = if w == 0 { "surface" } else { "" };
-                series.push(Series::dashed(label, vec![(a.dot(&u), a.dot(&v)), (b.dot(&u), b.dot(&v))], 7));
+            }
+            for (w, t) in traces.into_iter().enumerate() {
+                series.push(Series::dashed(if w == 0 { "surface" } else { "" }, t, 7));
             }
         }
         panels.push(Panel {

@@ -42,8 +42,8 @@ impl fmt::Display for SummaryTable<'_> {
             "limit_cyc",
             "e_t_mm",
             "e_n_mm",
-            "F_mean_n",
-            "F_std_n",
+            "Fn_mean_n",
+            "Fn_std_n",
             "e_q_mrad",
             "fallback",
             "solve_p99"
@@ -64,8 +64,8 @@ impl fmt::Display for SummaryTable<'_> {
                 r.limited_cycles,
                 r.max_tangential_error_mm,
                 r.max_normal_error_mm,
-                opt(r.contact_force_mean_n),
-                opt(r.contact_force_std_n),
+                opt(r.contact_normal_force_mean_n),
+                opt(r.contact_normal_force_std_n),
                 r.max_joint_error_rad.map_or_else(|| "-".into(), |e| format!("{:.3}", 1e3 * e)),
                 r.fallback_cycles,
                 r.solve_us_p99

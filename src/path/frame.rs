@@ -5,6 +5,11 @@
 //!   working plane): `n = p × t` (in the plane, left of the direction of travel), `b = p`.
 //! * [`FrameNormal::Surface`] — a curve on a surface with unit normal `n_s` (a wall, a
 //!   table): `n = n_s`, `b = t × n_s`.
+//! * [`FrameNormal::Sphere`], [`FrameNormal::Cylinder`] — a curve on a curved surface: `n` is
+//!   the surface's outward normal at the curve point, `n = (c − o)/r` on a sphere (centre `o`),
+//!   `n = P(c − a)/r` on a cylinder (`P = I − w wᵀ`, axis `w` through `a`), so
+//!   `n' = P t / r`, `n'' = P c'' / r` (`P = I` on the sphere), and `b = t × n` with
+//!   `b' = t' × n + t × n'`, `b'' = t'' × n + 2 t' × n' + t × n''`.
 //!
 //! Both are right-handed orthonormal frames when `t ⟂ p` (resp. `t ⟂ n_s`). A curve of lines
 //! and arcs that leaves the plane ⟂ `p` (a segment along `p`, an arc in another plane) gets the
@@ -23,6 +28,34 @@ pub enum FrameNormal {
     InPlane(Vector3<f64>),
     /// The curve lies on a surface with this unit normal.
     Surface(Vector3<f64>),
+    /// The curve lies on the sphere of this centre and radius (outward normal).
+    Sphere {
+        /// Centre \[m\].
+        center: Vector3<f64>,
+        /// Radius \[m\].
+        radius: f64,
+    },
+    /// The curve lies on the circular cylinder of this axis and radius (outward normal).
+    Cylinder {
+        /// A point on the axis \[m\].
+        point: Vector3<f64>,
+        /// Unit axis direction.
+        axis: Vector3<f64>,
+        /// Radius \[m\].
+        radius: f64,
+    },
+}
+
+impl FrameNormal {
+    /// Whether the frame's normal turns with a curved surface (sphere, cylinder).
+    pub fn is_curved_surface(&self) -> bool {
+        matches!(self, FrameNormal::Sphere { .. } | FrameNormal::Cylinder { .. })
+    }
+
+    /// Whether the curve lies on a given surface (plane, sphere, cylinder).
+    pub fn is_surface(&self) -> bool {
+        !matches!(self, FrameNormal::InPlane(_))
+    }
 }
 
 /// `R`, `dR/dσ`, `d²R/dσ²` (columns `t, n, b`).
@@ -47,9 +80,47 @@ impl PathFrame {
             FrameNormal::Surface(ns) => {
                 [[t, ns, t.cross(&ns)], [dt, Vector3::zeros(), dt.cross(&ns)], [ddt, Vector3::zeros(), ddt.cross(&ns)]]
             }
+            FrameNormal::Sphere { center, radius } => {
+                let n = (point.p - center) / radius;
+                let (n1, n2) = (t / radius, dt / radius);
+                Self::curved(t, dt, ddt, n, n1, n2)
+            }
+            FrameNormal::Cylinder { point: a, axis, radius } => {
+                let proj = |v: Vector3<f64>| v - axis * axis.dot(&v);
+                let n = proj(point.p - a) / radius;
+                let (n1, n2) = (proj(t) / radius, proj(dt) / radius);
+                Self::curved(t, dt, ddt, n, n1, n2)
+            }
         };
         let m = |c: [Vector3<f64>; 3]| Matrix3::from_columns(&c);
         Self { r: m(cols[0]), dr: m(cols[1]), ddr: m(cols[2]) }
+    }
+
+    /// Columns of `R`, `R'`, `R''` for tangent `t` and normal `n` with their derivatives.
+    fn curved(
+        t: Vector3<f64>,
+        dt: Vector3<f64>,
+        ddt: Vector3<f64>,
+        n: Vector3<f64>,
+        dn: Vector3<f64>,
+        ddn: Vector3<f64>,
+    ) -> [[Vector3<f64>; 3]; 3] {
+        [
+            [t, n, t.cross(&n)],
+            [dt, dn, dt.cross(&n) + t.cross(&dn)],
+            [ddt, ddn, ddt.cross(&n) + dt.cross(&dn) * 2.0 + t.cross(&ddn)],
+        ]
+    }
+
+    /// The frame's turning rate per arc length `w` (`R' Rᵀ = [w]×`) and its derivative `w'`
+    /// (`[w']× = R'' Rᵀ + R' R'ᵀ`): a body carried with the frame at path speed `σ̇` turns at
+    /// `ω = w σ̇` with `ω̇ = w σ̈ + w' σ̇²`. From the skew parts (exact for an orthonormal frame).
+    pub fn turn_rate(&self) -> (Vector3<f64>, Vector3<f64>) {
+        let vee =
+            |m: Matrix3<f64>| Vector3::new(m[(2, 1)] - m[(1, 2)], m[(0, 2)] - m[(2, 0)], m[(1, 0)] - m[(0, 1)]) * 0.5;
+        let w = vee(self.dr * self.r.transpose());
+        let w1 = vee(self.ddr * self.r.transpose() + self.dr * self.dr.transpose());
+        (w, w1)
     }
 }
 

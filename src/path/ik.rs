@@ -14,7 +14,8 @@
 //! least-squares Newton iteration (`Δq = Aᵀ (A Aᵀ + λ² I)⁻¹ e`, λ → 0 near the
 //! solution) otherwise, converged to 1e-13.
 
-use super::curve::Curve;
+use super::curve::{Curve, CurvePoint};
+use super::frame::{FrameNormal, PathFrame};
 use super::{JointPath, JointPoint, PathError};
 use crate::dynamics::{self, Workspace};
 use crate::model::{JointKind, RobotModel};
@@ -253,6 +254,7 @@ impl IkSolver {
         ws: &mut Workspace,
         q: &[f64],
         target: &Vector3<f64>,
+        rotation: Option<&Matrix3<f64>>,
         lock_values: &[f64],
         e: &mut DVector<f64>,
     ) -> f64 {
@@ -265,10 +267,10 @@ impl IkSolver {
                 e[1] = e2.dot(&dx);
             }
             TaskSpace::Position => e.rows_mut(0, 3).copy_from(&dx),
-            TaskSpace::Pose { rotation } => {
+            TaskSpace::Pose { rotation: fixed } => {
                 e.rows_mut(0, 3).copy_from(&dx);
                 let cur = pose.rotation.to_rotation_matrix().into_inner();
-                let err = rotation_log(&(rotation * cur.transpose()));
+                let err = rotation_log(&(rotation.unwrap_or(fixed) * cur.transpose()));
                 e.rows_mut(3, 3).copy_from(&err);
             }
         }
@@ -311,6 +313,23 @@ impl IkSolver {
         lock_values: &[f64],
         q: &mut [f64],
     ) -> Result<(), String> {
+        self.solve_oriented(ws, target, None, seed, lock_values, q)
+    }
+
+    /// [`Self::solve`] with the orientation target `rotation` in place of the task's fixed one
+    /// (a `Pose` task whose orientation varies along the path; ignored by the other tasks).
+    ///
+    /// # Errors
+    /// As [`Self::solve`].
+    pub fn solve_oriented(
+        &self,
+        ws: &mut Workspace,
+        target: &Vector3<f64>,
+        rotation: Option<&Matrix3<f64>>,
+        seed: &[f64],
+        lock_values: &[f64],
+        q: &mut [f64],
+    ) -> Result<(), String> {
         let n = self.model.n_dof();
         if let (Some(a), TaskSpace::Planar { origin, e1, e2 }) = (&self.analytic, &self.task) {
             let d = target - origin;
@@ -326,7 +345,7 @@ impl IkSolver {
         q.copy_from_slice(seed);
         let mut e = DVector::zeros(n);
         let mut a = DMatrix::zeros(n, n);
-        let mut err = self.residual(ws, q, target, lock_values, &mut e);
+        let mut err = self.residual(ws, q, target, rotation, lock_values, &mut e);
         for _ in 0..200 {
             if err < IK_TOLERANCE {
                 return Ok(());
@@ -343,7 +362,7 @@ impl IkSolver {
                 for i in 0..n {
                     trial[i] = q[i] + t * dq[i];
                 }
-                let et = self.residual(ws, &trial, target, lock_values, &mut e);
+                let et = self.residual(ws, &trial, target, rotation, lock_values, &mut e);
                 if et < err || t < 1e-4 {
                     q.copy_from_slice(&trial);
                     err = et;
@@ -372,12 +391,32 @@ impl IkSolver {
         dq: &mut [f64],
         ddq: &mut [f64],
     ) -> Result<(), String> {
+        let zero = Vector3::zeros();
+        self.derivatives_oriented(ws, q, [x1, x2], [&zero, &zero], dq, ddq)
+    }
+
+    /// [`Self::derivatives`] for an orientation that turns along the path: `w[0]` the tool's
+    /// angular velocity per path speed, `w[1]` its derivative (`J q' = [x'; w]`,
+    /// `J q'' = [x''; w'] − J̇(q, q') q'`).
+    ///
+    /// # Errors
+    /// When `A` is singular (a kinematic singularity on the path).
+    pub fn derivatives_oriented(
+        &self,
+        ws: &mut Workspace,
+        q: &[f64],
+        x: [&Vector3<f64>; 2],
+        w: [&Vector3<f64>; 2],
+        dq: &mut [f64],
+        ddq: &mut [f64],
+    ) -> Result<(), String> {
+        let [x1, x2] = x;
         let n = self.model.n_dof();
         let mut a = DMatrix::zeros(n, n);
         self.augmented_jacobian(ws, q, &mut a);
         let lu = a.lu();
         let mut rhs = DVector::zeros(n);
-        self.task_vector(x1, &Vector3::zeros(), &mut rhs);
+        self.task_vector(x1, w[0], &mut rhs);
         let sol = lu.solve(&rhs).ok_or("singular task Jacobian (kinematic singularity)")?;
         if sol.iter().any(|v| !v.is_finite() || v.abs() > 1e8) {
             return Err("singular task Jacobian (kinematic singularity)".into());
@@ -386,7 +425,7 @@ impl IkSolver {
         let jdq = dynamics::jdot_qdot(&self.model, ws, q, dq);
         let lin = Vector3::new(jdq[0], jdq[1], jdq[2]);
         let ang = Vector3::new(jdq[3], jdq[4], jdq[5]);
-        self.task_vector(&(x2 - lin), &(-ang), &mut rhs);
+        self.task_vector(&(x2 - lin), &(w[1] - ang), &mut rhs);
         let sol = lu.solve(&rhs).ok_or("singular task Jacobian (kinematic singularity)")?;
         ddq.copy_from_slice(sol.as_slice());
         Ok(())
@@ -423,6 +462,20 @@ pub struct CartesianJointPath {
     nodes: Vec<f64>,
     node_q: Vec<Vec<f64>>,
     node_dq: Vec<Vec<f64>>,
+    /// The path frame a `Pose` task's orientation turns with, and that orientation in it.
+    follow: Option<(FrameNormal, Matrix3<f64>)>,
+}
+
+/// The orientation target at `s` when it turns with the path frame: `R_d = R(s) H` and the
+/// frame's turning rate `w`, `w'` (zero and the fixed target otherwise).
+fn oriented_target(
+    follow: &Option<(FrameNormal, Matrix3<f64>)>,
+    pt: &CurvePoint,
+) -> Option<(Matrix3<f64>, Vector3<f64>, Vector3<f64>)> {
+    let (normal, held) = follow.as_ref()?;
+    let f = PathFrame::at(pt, *normal);
+    let (w, w1) = f.turn_rate();
+    Some((f.r * held, w, w1))
 }
 
 impl CartesianJointPath {
@@ -433,6 +486,29 @@ impl CartesianJointPath {
     /// A point out of reach, a singular configuration, or a joint limit crossed — naming
     /// the arc length where it happens.
     pub fn new(curve: Curve, ik: IkSolver, q_init: &[f64], step: f64) -> Result<Self, PathError> {
+        Self::with_frame(curve, ik, q_init, step, None)
+    }
+
+    /// [`Self::new`]; with `frame` (a `Pose` task only) the orientation target turns with the
+    /// path frame of that normal rule: the task's orientation at `s = 0`, kept in the frame
+    /// (`R_d(s) = R(s) R(0)ᵀ R_0`: on a surface the tool axis follows the normal).
+    ///
+    /// # Errors
+    /// As [`Self::new`].
+    pub fn with_frame(
+        curve: Curve,
+        ik: IkSolver,
+        q_init: &[f64],
+        step: f64,
+        frame: Option<FrameNormal>,
+    ) -> Result<Self, PathError> {
+        let follow = match (frame, ik.task()) {
+            (Some(normal), TaskSpace::Pose { rotation }) => {
+                let r0 = PathFrame::at(&curve.eval(0.0), normal).r;
+                Some((normal, r0.transpose() * rotation))
+            }
+            _ => None,
+        };
         let model = ik.model().clone();
         model.check_vector("initial configuration", q_init).map_err(PathError::Invalid)?;
         if !(step > 0.0) {
@@ -456,9 +532,12 @@ impl CartesianJointPath {
                 _ => q_init.to_vec(),
             };
             let pt = curve.eval(s);
-            ik.solve(&mut ws, &pt.p, &seed, &lock_values, &mut q)
+            let rot = oriented_target(&follow, &pt);
+            let zero = Vector3::zeros();
+            let (w1, w2) = rot.as_ref().map_or((&zero, &zero), |(_, a, b)| (a, b));
+            ik.solve_oriented(&mut ws, &pt.p, rot.as_ref().map(|r| &r.0), &seed, &lock_values, &mut q)
                 .map_err(|detail| PathError::Unreachable { s, detail })?;
-            ik.derivatives(&mut ws, &q, &pt.d1, &pt.d2, &mut dq, &mut ddq)
+            ik.derivatives_oriented(&mut ws, &q, [&pt.d1, &pt.d2], [w1, w2], &mut dq, &mut ddq)
                 .map_err(|detail| PathError::Singular { s, detail })?;
             for (j, joint) in model.joints.iter().enumerate() {
                 if q[j] < joint.limits.lower - 1e-9 || q[j] > joint.limits.upper + 1e-9 {
@@ -469,7 +548,7 @@ impl CartesianJointPath {
             node_q.push(q.clone());
             node_dq.push(dq.clone());
         }
-        Ok(Self { curve, ik, lock_values, nodes, node_q, node_dq })
+        Ok(Self { curve, ik, lock_values, nodes, node_q, node_dq, follow })
     }
 
     /// The Cartesian curve.
@@ -518,11 +597,16 @@ impl JointPath for CartesianJointPath {
         let mut seed = vec![0.0; n];
         self.predict(s, &mut seed);
         let pt = self.curve.eval(s);
-        if self.ik.solve(&mut ws, &pt.p, &seed, &self.lock_values, out.q.as_mut_slice()).is_err() {
+        let rot = oriented_target(&self.follow, &pt);
+        let zero = Vector3::zeros();
+        let (w1, w2) = rot.as_ref().map_or((&zero, &zero), |(_, a, b)| (a, b));
+        let target = rot.as_ref().map(|r| &r.0);
+        if self.ik.solve_oriented(&mut ws, &pt.p, target, &seed, &self.lock_values, out.q.as_mut_slice()).is_err() {
             out.q.copy_from_slice(&seed);
         }
         let q: Vec<f64> = out.q.iter().copied().collect();
-        if self.ik.derivatives(&mut ws, &q, &pt.d1, &pt.d2, out.dq.as_mut_slice(), out.ddq.as_mut_slice()).is_err() {
+        let (dq, ddq) = (out.dq.as_mut_slice(), out.ddq.as_mut_slice());
+        if self.ik.derivatives_oriented(&mut ws, &q, [&pt.d1, &pt.d2], [w1, w2], dq, ddq).is_err() {
             out.dq.fill(0.0);
             out.ddq.fill(0.0);
         }

@@ -13,7 +13,7 @@ pub use scenario::{summary, Scenario};
 pub use settings::{identify_settings, identify_task, impedance_settings, mpc_settings, robust_settings};
 
 use crate::control::{AffineLaw, InadmissiblePolicy, PathController};
-use crate::environment::{Environment, Wall};
+use crate::environment::{Environment, Shape, Surface};
 use crate::impedance::Impedance;
 use crate::mpc::Mpc;
 use crate::path::{JointPoint, TabulatedPath};
@@ -89,23 +89,32 @@ pub fn impedance_for(task: &Task) -> Result<(Impedance, Vec<f64>), String> {
 /// The contact environment and sensors of a task.
 pub fn environment(task: &Task) -> (Environment, SensorSettings) {
     let e = &task.raw.environment;
-    let walls = e
+    let v = Vector3::from;
+    let surface = |shape, stiffness, damping, friction| Surface { shape, stiffness, damping, friction };
+    let mut surfaces: Vec<Surface> = e
         .walls
         .iter()
-        .map(|w| Wall {
-            point: Vector3::from(w.point),
-            normal: Vector3::from(w.normal).normalize(),
-            stiffness: w.stiffness,
-            damping: w.damping,
+        .map(|w| {
+            let shape = Shape::Plane { point: v(w.point), normal: v(w.normal).normalize() };
+            surface(shape, w.stiffness, w.damping, w.friction)
         })
         .collect();
+    surfaces.extend(
+        e.spheres.iter().map(|b| {
+            surface(Shape::Sphere { center: v(b.center), radius: b.radius }, b.stiffness, b.damping, b.friction)
+        }),
+    );
+    surfaces.extend(e.cylinders.iter().map(|c| {
+        let shape = Shape::Cylinder { point: v(c.point), axis: v(c.axis).normalize(), radius: c.radius };
+        surface(shape, c.stiffness, c.damping, c.friction)
+    }));
     let sensors = SensorSettings {
         force_filter_s: e.force_filter_s,
         force_noise_n: e.force_noise_n,
         encoder_resolution: e.encoder_resolution,
         seed: e.seed,
     };
-    (Environment { walls }, sensors)
+    (Environment { surfaces }, sensors)
 }
 
 /// The loop timing of a task.
@@ -225,7 +234,5 @@ pub fn build_controller(
 /// the path start.
 pub fn robot_side(task: &Task, impedance: &Impedance, law: Box<dyn AffineLaw>) -> RobotSide {
     let (s0, sf) = task.path.range();
-    let mut side = RobotSide::new(law, impedance.path_reference().clone(), s0, sf, &task.limits.torque);
-    side.held_axis = impedance.held_orientation().map(|r| r * nalgebra::Vector3::z());
-    side
+    RobotSide::new(law, impedance.path_reference().clone(), s0, sf, &task.limits.torque)
 }

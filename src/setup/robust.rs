@@ -41,13 +41,13 @@ impl<'a> Bench<'a> {
     /// side whose reference the runs are measured against.
     ///
     /// # Errors
-    /// A task with walls (computed-torque joint tracking is for free motion) or bad `[robust]`
+    /// A task with contact surfaces (computed-torque joint tracking is for free motion) or bad `[robust]`
     /// settings.
     pub fn new(task: &'a Task, q0: &[f64], robot: RobotSide) -> Result<Self, String> {
-        if !task.raw.environment.walls.is_empty() {
+        if !super::environment(task).0.is_empty() {
             return Err(format!(
                 "{}: controller robust tracks the joint path under computed torque (free motion); \
-                 the task has walls — use pvc or mpc for contact tasks",
+                 the task has walls or other contact surfaces — use pvc or mpc for contact tasks",
                 task.file.display()
             ));
         }

@@ -94,12 +94,13 @@ pub fn summary(task: &Task, kind: ControllerKind, plan: &Plan, oracle: Option<&P
 }
 
 /// The steady normal force the task's numbers give (the `contact_force_target_n` key): for each
-/// wall the reference starts behind by a depth `d` along its normal `n`, the wall's stiffness in
-/// series with the impedance's stiffness along `n` (`Σ_i K_i (e_i · n)²` over the path-frame
-/// axes at the start), `F = d K_w K / (K_w + K)`; `None` when it starts behind none.
+/// contact surface the reference starts behind by a depth `d` along its outward normal `n` (the
+/// penetration of the reference point), the surface's stiffness in series with the impedance's
+/// stiffness along `n` (`Σ_i K_i (e_i · n)²` over the path-frame axes at the start),
+/// `F = d K_w K / (K_w + K)`; `None` when it starts behind none.
 pub fn contact_force_target(task: &Task) -> Option<f64> {
-    let walls = &task.raw.environment.walls;
-    if walls.is_empty() {
+    let (env, _) = super::environment(task);
+    if env.is_empty() {
         return None;
     }
     let (impedance, _) = super::impedance_for(task).ok()?;
@@ -108,15 +109,14 @@ pub fn contact_force_target(task: &Task) -> Option<f64> {
     let k = &task.raw.impedance.stiffness;
     let mut total = 0.0;
     let mut touching = false;
-    for w in walls {
-        let n = nalgebra::Vector3::from(w.normal).normalize();
-        let depth = (nalgebra::Vector3::from(w.point) - point.p).dot(&n);
+    for sf in &env.surfaces {
+        let (n, depth) = sf.shape.contact(&point.p);
         if !(depth > 0.0) {
             continue;
         }
         let k_n: f64 = k.iter().enumerate().map(|(i, ki)| ki * frame.r.column(i).dot(&n).powi(2)).sum();
-        if k_n > 0.0 && w.stiffness > 0.0 {
-            total += depth * w.stiffness * k_n / (w.stiffness + k_n);
+        if k_n > 0.0 && sf.stiffness > 0.0 {
+            total += depth * sf.stiffness * k_n / (sf.stiffness + k_n);
             touching = true;
         }
     }

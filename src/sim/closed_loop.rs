@@ -35,9 +35,6 @@ pub struct RobotSide {
     pub tau_req: DVector<f64>,
     /// Applied (saturated) torques of the last cycle.
     pub tau_app: DVector<f64>,
-    /// The tool axis the law holds (world frame), `None` when it holds no orientation: the
-    /// log's orientation error is measured against it.
-    pub held_axis: Option<Vector3<f64>>,
 }
 
 impl RobotSide {
@@ -53,15 +50,13 @@ impl RobotSide {
             tau_max: tau_max.to_vec(),
             tau_req: DVector::zeros(n),
             tau_app: DVector::zeros(n),
-            held_axis: None,
         }
     }
 
     /// At rest at `start`, running the impedance law along its own reference.
     pub fn impedance(impedance: Impedance, start: f64, end: f64, tau_max: &[f64]) -> Self {
         let reference = impedance.path_reference().clone();
-        let held_axis = impedance.held_orientation().map(|r| r * Vector3::z());
-        Self { held_axis, ..Self::new(Box::new(impedance), reference, start, end, tau_max) }
+        Self::new(Box::new(impedance), reference, start, end, tau_max)
     }
 
     /// The controller input: the reference state with the sensor readings.
@@ -229,6 +224,8 @@ pub struct SimLog {
     pub tool: Vec<f64>,
     /// Reference point x_r(σ).
     pub reference: Vec<f64>,
+    /// Normal part of the contact force (friction excluded) \[N\].
+    pub normal_force: Vec<f64>,
     /// Angle between the true tool axis and the axis the law holds \[deg\] (empty when the law
     /// holds no orientation).
     pub orientation_error_deg: Vec<f64>,
@@ -272,6 +269,7 @@ impl SimLog {
             error: c(3),
             tool: c(3),
             reference: c(3),
+            normal_force: c(1),
             orientation_error_deg: c(1),
             inertia_scale: c(1),
             disturbance: c(n),
@@ -394,11 +392,15 @@ impl ClosedLoop {
         log.tau_req.extend_from_slice(robot.tau_req.as_slice());
         log.tau_app.extend_from_slice(robot.tau_app.as_slice());
         push3(&mut log.force, &truth.contact_force);
+        log.normal_force.push(truth.normal_force);
         push3(&mut log.force_meas, &self.sensors.force);
         push3(&mut log.error, &e);
         push3(&mut log.tool, &truth.tool);
         push3(&mut log.reference, &xr);
-        if let Some(axis) = robot.held_axis {
+        // The tool axis against the one the law holds at σ (the surface normal's direction on
+        // a surface path).
+        if let Some(o) = robot.reference.orientation_at(robot.sigma) {
+            let axis = o.r * Vector3::z();
             log.orientation_error_deg.push(axis.dot(&truth.tool_axis).clamp(-1.0, 1.0).acos().to_degrees());
         }
         if let Some(est) = controller.model_estimate() {

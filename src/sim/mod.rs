@@ -49,6 +49,8 @@ pub struct Truth {
     pub tool_velocity: Vector3<f64>,
     /// Contact force on the tool \[N\].
     pub contact_force: Vector3<f64>,
+    /// Its normal part, summed over the surfaces in contact (friction excluded) \[N\].
+    pub normal_force: f64,
     /// The tool frame's z axis in the world (unit).
     pub tool_axis: Vector3<f64>,
     /// Kinetic + potential energy \[J\].
@@ -209,7 +211,7 @@ impl SimPlant {
 
     /// `q̈` at the scratch state `(yq, yqd)` into `k_qd[slot]`, `q̇` into `k_q[slot]`.
     fn derivative(&mut self, tau: &[f64], slot: usize) {
-        let wrench = if self.env.walls.is_empty() {
+        let wrench = if self.env.is_empty() {
             None
         } else {
             let (x, xd) = self.tool(false);
@@ -312,8 +314,9 @@ impl Plant for SimPlant {
         // `tool` left the workspace at the current placements.
         let axis = dynamics::tool_pose_after_fk(&self.model, &self.ws).rotation * Vector3::z();
         let f = self.env.force(&x, &xd);
+        let normal_force = self.env.surfaces.iter().map(|s| s.normal_force(&x, &xd).0).sum();
         let energy = dynamics::kinetic_energy(&self.model, &mut self.ws, self.q.as_slice(), self.qd.as_slice())
             + dynamics::potential_energy(&self.model, &mut self.ws, self.q.as_slice());
-        Some(Truth { tool: x, tool_velocity: xd, contact_force: f, tool_axis: axis, energy })
+        Some(Truth { tool: x, tool_velocity: xd, contact_force: f, normal_force, tool_axis: axis, energy })
     }
 }

@@ -61,6 +61,11 @@ pub struct SimSummary {
     pub contact_force_target_n: Option<f64>,
     /// Standard deviation of |contact force| over the steady contact phase \[N\].
     pub contact_force_std_n: Option<f64>,
+    /// Mean normal force (the contact force without friction) over the steady contact phase
+    /// \[N\] (null without contact) — what `contact_force_target_n` predicts.
+    pub contact_normal_force_mean_n: Option<f64>,
+    /// Its standard deviation \[N\].
+    pub contact_normal_force_std_n: Option<f64>,
     /// Predicted inadmissible steps summed over the run, on the warm starts (MPC; 0 otherwise).
     pub predicted_inadmissible_steps: u64,
     /// Cycles that used a fallback command.
@@ -117,6 +122,16 @@ pub fn percentile(v: &[f64], p: f64) -> f64 {
     s[k]
 }
 
+/// Mean and standard deviation (`None` for no samples).
+fn mean_std(x: &[f64]) -> (Option<f64>, Option<f64>) {
+    if x.is_empty() {
+        return (None, None);
+    }
+    let m = x.iter().sum::<f64>() / x.len() as f64;
+    let var = x.iter().map(|f| (f - m).powi(2)).sum::<f64>() / x.len() as f64;
+    (Some(m), Some(var.sqrt()))
+}
+
 /// Summary of a run; a torque counts as violating beyond its limit + 1e-9 N m (rounding).
 pub fn summarize(task: &str, controller: &str, plan_duration: f64, log: &SimLog, tau_max: &[f64]) -> SimSummary {
     let cycles = log.cycles();
@@ -127,6 +142,7 @@ pub fn summarize(task: &str, controller: &str, plan_duration: f64, log: &SimLog,
     let (mut et, mut en, mut eb, mut ep) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     let mut contact_since = log.contact_since_start;
     let mut steady = Vec::new();
+    let mut steady_normal = Vec::new();
     for k in 0..cycles {
         let v = torque_violation(log, tau_max, k);
         maxv = maxv.max(v);
@@ -160,18 +176,14 @@ pub fn summarize(task: &str, controller: &str, plan_duration: f64, log: &SimLog,
             let since = *contact_since.get_or_insert(log.t[k]);
             if log.t[k] - since >= STEADY_CONTACT_S - 1e-12 {
                 steady.push(f);
+                steady_normal.push(log.normal_force.get(k).copied().unwrap_or(f));
             }
         } else {
             contact_since = None;
         }
     }
-    let (mean, std) = if steady.is_empty() {
-        (None, None)
-    } else {
-        let m = steady.iter().sum::<f64>() / steady.len() as f64;
-        let var = steady.iter().map(|f| (f - m).powi(2)).sum::<f64>() / steady.len() as f64;
-        (Some(m), Some(var.sqrt()))
-    };
+    let (mean, std) = mean_std(&steady);
+    let (normal_mean, normal_std) = mean_std(&steady_normal);
     let duration = log.finish_time.unwrap_or_else(|| log.t.last().copied().unwrap_or(0.0));
     SimSummary {
         task: task.into(),
@@ -197,6 +209,8 @@ pub fn summarize(task: &str, controller: &str, plan_duration: f64, log: &SimLog,
         contact_force_mean_n: mean,
         contact_force_target_n: None,
         contact_force_std_n: std,
+        contact_normal_force_mean_n: normal_mean,
+        contact_normal_force_std_n: normal_std,
         predicted_inadmissible_steps: log.predicted_inadmissible.iter().map(|&p| u64::from(p)).sum(),
         fallback_cycles: fallback,
         solve_us_p50: percentile(&log.solve_us, 0.5),

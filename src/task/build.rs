@@ -1,13 +1,13 @@
 //! Path building: the `[path]` section → the joint path `q(s)` (joint splines, or a Cartesian
 //! curve mapped to joints by inverse kinematics), the Cartesian curve and its frame normal.
 
-use super::schema::{PathKind, PathSection, TaskSpaceKind};
+use super::schema::{PathKind, PathSection, PathSurfaceSection, TaskSpaceKind};
 use super::validate::{FieldError, MAX_IK_NODES};
 use crate::dynamics::{self, Workspace};
 use crate::model::RobotModel;
 use crate::path::{
     CartesianJointPath, Curve, EndCondition, FrameNormal, IkSolver, JointLinear, JointPath, JointSpline, PathError,
-    Piecewise, Sampled, TaskSpace,
+    PathFrame, Piecewise, Sampled, TaskSpace,
 };
 use nalgebra::{Matrix3, Vector3};
 use std::sync::Arc;
@@ -65,7 +65,16 @@ pub(super) fn joint_path(model: &Arc<RobotModel>, p: &PathSection) -> Result<Bui
             let curve = cartesian_curve(p)?;
             let q_init = need(&p.q_init, "path.q_init")?;
             model.check_vector("q_init", q_init).map_err(|d| FieldError::new("path.q_init", d))?;
-            let (task_space, normal) = task_space(model, p, q_init);
+            let (mut task_space, mut normal) = task_space(model, p, q_init);
+            if let Some(surface) = &p.surface {
+                normal = surface_normal(surface, &curve)?;
+                if let TaskSpace::Pose { rotation } = &mut task_space {
+                    // The tool axis (z) into the surface at the start: q_init's orientation
+                    // turned by the smallest rotation that takes its z onto −n.
+                    let n0 = PathFrame::at(&curve.eval(0.0), normal).r.column(1).into_owned();
+                    *rotation = align_axis(rotation, &(-n0));
+                }
+            }
             let arm_plane = match &task_space {
                 TaskSpace::Planar { e1, e2, .. } => Some([*e1, *e2]),
                 _ => None,
@@ -87,10 +96,86 @@ pub(super) fn joint_path(model: &Arc<RobotModel>, p: &PathSection) -> Result<Bui
                 )
                 .into());
             }
-            let jp = CartesianJointPath::new(curve.clone(), solver, q_init, step)?;
+            let follow = normal.is_curved_surface().then_some(normal);
+            let jp = CartesianJointPath::with_frame(curve.clone(), solver, q_init, step, follow)?;
             Ok(Built { path: Arc::new(jp), curve: Some(curve), frame_normal: Some(normal), arm_plane })
         }
     }
+}
+
+/// `r` turned by the smallest rotation that takes its z axis onto the unit vector `target`.
+fn align_axis(r: &Matrix3<f64>, target: &Vector3<f64>) -> Matrix3<f64> {
+    let z = r.column(2).into_owned();
+    match nalgebra::Rotation3::rotation_between(&z, target) {
+        Some(turn) => turn.into_inner() * r,
+        // Opposite axes: half a turn about the tool's x axis.
+        None => r * nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI).into_inner(),
+    }
+}
+
+/// Points of the curve checked against its surface.
+const SURFACE_CHECKS: usize = 400;
+
+/// The path frame of a curve on `[path.surface]`, after checking that the curve lies on it
+/// (within 1e-6 m, and tangent to it: a plane's normal ⟂ every tangent).
+fn surface_normal(surface: &PathSurfaceSection, curve: &Curve) -> Result<FrameNormal, BuildError> {
+    let bad = |d: String| BuildError::Field(FieldError::new("path.surface", d));
+    let positive = |r: f64| r > 0.0 && r.is_finite();
+    let finite = |v: &[f64; 3]| v.iter().all(|x| x.is_finite());
+    let unit = |v: [f64; 3], what: &str| {
+        let v = v3(v);
+        if finite(&[v.x, v.y, v.z]) && v.norm() > 1e-9 {
+            Ok(v.normalize())
+        } else {
+            Err(bad(format!("{what} must be a finite non-zero vector")))
+        }
+    };
+    let normal = match *surface {
+        PathSurfaceSection::Plane { point, normal } => {
+            if !finite(&point) {
+                return Err(bad("point must be finite".into()));
+            }
+            let n = unit(normal, "normal")?;
+            (FrameNormal::Surface(n), Some((v3(point), n)))
+        }
+        PathSurfaceSection::Sphere { center, radius } => {
+            if !finite(&center) || !positive(radius) {
+                return Err(bad(format!("needs a finite centre and a positive radius, got {radius}")));
+            }
+            (FrameNormal::Sphere { center: v3(center), radius }, None)
+        }
+        PathSurfaceSection::Cylinder { point, axis, radius } => {
+            if !finite(&point) || !positive(radius) {
+                return Err(bad(format!("needs a finite axis point and a positive radius, got {radius}")));
+            }
+            (FrameNormal::Cylinder { point: v3(point), axis: unit(axis, "axis")?, radius }, None)
+        }
+    };
+    let length = curve.length();
+    for k in 0..=SURFACE_CHECKS {
+        let s = length * k as f64 / SURFACE_CHECKS as f64;
+        let pt = curve.eval(s);
+        let (off, tangent) = match (normal.0, normal.1) {
+            (_, Some((p0, n))) => ((pt.p - p0).dot(&n), pt.d1.dot(&n)),
+            (FrameNormal::Sphere { center, radius }, _) => {
+                let r = pt.p - center;
+                (r.norm() - radius, pt.d1.dot(&r) / r.norm().max(1e-12))
+            }
+            (FrameNormal::Cylinder { point, axis, radius }, _) => {
+                let r = pt.p - point;
+                let r = r - axis * axis.dot(&r);
+                (r.norm() - radius, pt.d1.dot(&r) / r.norm().max(1e-12))
+            }
+            _ => (0.0, 0.0),
+        };
+        if off.abs() > 1e-6 || tangent.abs() > 1e-6 {
+            return Err(bad(format!(
+                "the curve leaves the surface at s = {s:.4} m ({:.3e} m off it, its tangent {:.2e} along the normal)",
+                off, tangent
+            )));
+        }
+    }
+    Ok(normal.0)
 }
 
 fn knots_or_uniform(knots: &Option<Vec<f64>>, n: usize) -> Vec<f64> {

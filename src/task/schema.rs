@@ -130,6 +130,41 @@ pub struct PathSection {
     /// Cartesian paths: IK node spacing along the path \[m\] (default 0.002).
     #[serde(default)]
     pub ik_step: Option<f64>,
+    /// Cartesian paths: the surface the curve lies on (a plane, sphere or cylinder). The path
+    /// frame's normal is then the surface's outward normal along the curve, and an arm that
+    /// holds its orientation keeps the tool's start pose relative to that frame (the tool axis
+    /// follows the normal).
+    #[serde(default)]
+    pub surface: Option<PathSurfaceSection>,
+}
+
+/// `[path.surface]`: the surface a Cartesian curve lies on.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum PathSurfaceSection {
+    /// A plane through `point` with the outward `normal`.
+    Plane {
+        /// A point of the plane \[m\].
+        point: [f64; 3],
+        /// Outward normal.
+        normal: [f64; 3],
+    },
+    /// A sphere (outward normal: away from the centre).
+    Sphere {
+        /// Centre \[m\].
+        center: [f64; 3],
+        /// Radius \[m\].
+        radius: f64,
+    },
+    /// A circular cylinder (outward normal: away from the axis).
+    Cylinder {
+        /// A point on the axis \[m\].
+        point: [f64; 3],
+        /// Axis direction.
+        axis: [f64; 3],
+        /// Radius \[m\].
+        radius: f64,
+    },
 }
 
 /// A plane: origin and two orthonormal axes.
@@ -236,6 +271,47 @@ pub struct WallSection {
     /// Damping D_w \[N s/m\].
     #[serde(default)]
     pub damping: f64,
+    /// Coulomb friction coefficient μ along the surface (default 0).
+    #[serde(default)]
+    pub friction: f64,
+}
+
+/// A solid ball of the environment (the tool touches it from outside).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SphereSection {
+    /// Centre \[m\].
+    pub center: [f64; 3],
+    /// Radius \[m\].
+    pub radius: f64,
+    /// Stiffness K_w \[N/m\].
+    pub stiffness: f64,
+    /// Damping D_w \[N s/m\].
+    #[serde(default)]
+    pub damping: f64,
+    /// Coulomb friction coefficient μ along the surface (default 0).
+    #[serde(default)]
+    pub friction: f64,
+}
+
+/// A solid, infinitely long cylinder of the environment (the tool touches it from outside).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CylinderSection {
+    /// A point on the axis \[m\].
+    pub point: [f64; 3],
+    /// Axis direction (normalised on load).
+    pub axis: [f64; 3],
+    /// Radius \[m\].
+    pub radius: f64,
+    /// Stiffness K_w \[N/m\].
+    pub stiffness: f64,
+    /// Damping D_w \[N s/m\].
+    #[serde(default)]
+    pub damping: f64,
+    /// Coulomb friction coefficient μ along the surface (default 0).
+    #[serde(default)]
+    pub friction: f64,
 }
 
 /// `[environment]`: contact surfaces and sensing.
@@ -245,6 +321,12 @@ pub struct EnvironmentSection {
     /// Contact planes.
     #[serde(default)]
     pub walls: Vec<WallSection>,
+    /// Solid balls.
+    #[serde(default)]
+    pub spheres: Vec<SphereSection>,
+    /// Solid cylinders.
+    #[serde(default)]
+    pub cylinders: Vec<CylinderSection>,
     /// Force-sensor low-pass time constant T_f \[s\] (0: none).
     #[serde(default)]
     pub force_filter_s: f64,

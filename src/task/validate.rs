@@ -25,8 +25,10 @@ pub const MAX_TIME_S: f64 = 3600.0;
 pub const MAX_SQP_ITERATIONS: usize = 100;
 /// Most QP iterations per solve (`controller.max_qp_iterations`).
 pub const MAX_QP_ITERATIONS: u32 = 100_000;
-/// Most contact walls (`environment.walls`).
+/// Most contact surfaces (`environment.walls`, `spheres` and `cylinders` together).
 pub const MAX_WALLS: usize = 64;
+/// Largest friction coefficient of a contact surface.
+pub const MAX_FRICTION: f64 = 10.0;
 /// Longest identification experiment \[s\] (`identify.duration_s`).
 pub const MAX_IDENTIFY_S: f64 = 600.0;
 
@@ -154,20 +156,62 @@ pub(super) fn rest(raw: &TaskFile) -> Check {
     if e.walls.len() > MAX_WALLS {
         return bad("environment.walls", format!("{} walls, at most {MAX_WALLS}", e.walls.len()));
     }
+    let count = e.walls.len() + e.spheres.len() + e.cylinders.len();
+    if count > MAX_WALLS {
+        return bad(
+            "environment",
+            format!("{count} contact surfaces (walls, spheres, cylinders), at most {MAX_WALLS}"),
+        );
+    }
+    let finite3 = |v: &[f64; 3]| v.iter().all(|x| x.is_finite());
+    // Spring, damper and friction of each surface, named by its place.
+    let spring = |f: &dyn Fn(&str) -> String, k: f64, d: f64, mu: f64| -> Check {
+        if !(k >= 0.0 && k.is_finite()) {
+            return bad(&f("stiffness"), format!("must be ≥ 0, got {k}"));
+        }
+        if !(d >= 0.0 && d.is_finite()) {
+            return bad(&f("damping"), format!("must be ≥ 0, got {d}"));
+        }
+        if !((0.0..=MAX_FRICTION).contains(&mu)) {
+            return bad(&f("friction"), format!("must be in [0, {MAX_FRICTION}], got {mu}"));
+        }
+        Ok(())
+    };
+    let radius = |f: &dyn Fn(&str) -> String, r: f64| -> Check {
+        if r > 0.0 && r.is_finite() {
+            Ok(())
+        } else {
+            bad(&f("radius"), format!("must be positive and finite, got {r}"))
+        }
+    };
     for (i, w) in e.walls.iter().enumerate() {
         let f = |s: &str| format!("environment.walls[{i}].{s}");
-        if v3(w.normal).norm() < 1e-9 || w.normal.iter().any(|x| !x.is_finite()) {
+        if v3(w.normal).norm() < 1e-9 || !finite3(&w.normal) {
             return bad(&f("normal"), "must be a non-zero finite vector".into());
         }
-        if w.point.iter().any(|x| !x.is_finite()) {
+        if !finite3(&w.point) {
             return bad(&f("point"), "must be finite".into());
         }
-        if !(w.stiffness >= 0.0 && w.stiffness.is_finite()) {
-            return bad(&f("stiffness"), format!("must be ≥ 0, got {}", w.stiffness));
+        spring(&f, w.stiffness, w.damping, w.friction)?;
+    }
+    for (i, b) in e.spheres.iter().enumerate() {
+        let f = |s: &str| format!("environment.spheres[{i}].{s}");
+        if !finite3(&b.center) {
+            return bad(&f("center"), "must be finite".into());
         }
-        if !(w.damping >= 0.0 && w.damping.is_finite()) {
-            return bad(&f("damping"), format!("must be ≥ 0, got {}", w.damping));
+        radius(&f, b.radius)?;
+        spring(&f, b.stiffness, b.damping, b.friction)?;
+    }
+    for (i, c) in e.cylinders.iter().enumerate() {
+        let f = |s: &str| format!("environment.cylinders[{i}].{s}");
+        if !finite3(&c.point) {
+            return bad(&f("point"), "must be finite".into());
         }
+        if v3(c.axis).norm() < 1e-9 || !finite3(&c.axis) {
+            return bad(&f("axis"), "must be a non-zero finite vector".into());
+        }
+        radius(&f, c.radius)?;
+        spring(&f, c.stiffness, c.damping, c.friction)?;
     }
     for (name, v) in [
         ("environment.force_filter_s", e.force_filter_s),

@@ -138,6 +138,7 @@ pub fn robot_side_of(task: &Task) -> RobotSideMsg {
         mass: imp.mass,
         normal_offset: imp.normal_offset,
         rotational_stiffness: imp.rotational_stiffness,
+        orientation_follows_frame: task.frame_normal.is_some_and(|n| n.is_curved_surface()),
         null_damping: imp.null_damping,
         null_stiffness: imp.null_stiffness,
         friction_viscous: task.model.joints.iter().map(|j| j.friction.viscous).collect(),

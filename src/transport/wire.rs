@@ -236,6 +236,11 @@ pub struct RobotSideMsg {
     pub normal_offset: f64,
     /// Orientation stiffness (6+ joint arms on 3D paths) \[1/s²\].
     pub rotational_stiffness: f64,
+    /// The held tool orientation turns with the path frame (a curve on a sphere or cylinder:
+    /// `R_d(σ) = R(σ) R(σ_0)ᵀ R_tool(q_start)`, the feed-forward `ω_d = w σ̇`,
+    /// `ω̇_d = w σ̈ + w' σ̇²`); `false`: the start orientation, fixed in the world.
+    #[serde(default)]
+    pub orientation_follows_frame: bool,
     /// Null-space joint damping \[1/s\] and posture stiffness \[1/s²\] (redundant arms).
     pub null_damping: f64,
     /// See `null_damping`.

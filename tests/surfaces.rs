@@ -1,0 +1,248 @@
+//! Curves on curved surfaces (seed 000's generalisation to 3D): the path frame on a sphere and a
+//! cylinder (orthonormal, the surface's normal, exact derivatives), the IK path holding the tool
+//! axis along the inward normal (against the analytic normal), the impedance law's affine form
+//! with an orientation that turns with the frame (against direct inverse dynamics), the contact
+//! surfaces' forces, and the shipped surface tasks in closed loop against their goals (the task's
+//! analytic steady normal force, the torque limits, the normal), over perturbed runs.
+
+mod common;
+
+use common::{root, Rng};
+use nalgebra::{Matrix3, Vector3};
+use pathvel::control::Measured;
+use pathvel::dynamics::{self, Workspace};
+use pathvel::environment::{Shape, Surface};
+use pathvel::path::{Curve, FrameNormal, JointPoint, PathFrame, Piecewise};
+use pathvel::setup::{environment, impedance_for, Scenario};
+use pathvel::sim::summary::SimSummary;
+use pathvel::task::{ControllerKind, Task};
+
+const TASKS: [&str; 2] = ["models/tasks/surface_panda.toml", "models/tasks/surface_ur5.toml"];
+
+fn task(rel: &str) -> Task {
+    Task::from_file(root().join(rel)).expect("task loads")
+}
+
+fn run(rel: &str, kind: ControllerKind, perturb: Option<u64>) -> SimSummary {
+    let mut sc = Scenario::new(task(rel), kind, None).unwrap();
+    if let Some(seed) = perturb {
+        sc.perturb(1e-9, seed);
+    }
+    let log = sc.run(None);
+    sc.summarize(&log)
+}
+
+/// A circle of latitude on a sphere and a circle round a cylinder's axis, with their frames.
+fn curved_cases() -> Vec<(&'static str, Curve, FrameNormal)> {
+    let (c, r) = (Vector3::new(0.5, 0.0, 0.05), 0.2);
+    let lat = 0.6f64;
+    let ring = c + Vector3::z() * r * lat.cos();
+    let start = ring - Vector3::x() * r * lat.sin();
+    let sphere = Piecewise::arc(ring, start, Vector3::new(0.0, 0.0, 1.0), 2.0).unwrap();
+    let (a, w, rc) = (Vector3::new(0.35, 0.0, 0.1), Vector3::new(0.0, 0.6, 0.8), 0.15);
+    let u = Vector3::x();
+    let cyl = Piecewise::arc(a + w * 0.1, a + w * 0.1 + u * rc, w, 1.5).unwrap();
+    vec![
+        ("sphere", Curve::Piecewise(sphere), FrameNormal::Sphere { center: c, radius: r }),
+        ("cylinder", Curve::Piecewise(cyl), FrameNormal::Cylinder { point: a, axis: w, radius: rc }),
+    ]
+}
+
+#[test]
+fn frame_on_a_sphere_and_a_cylinder_is_the_surface_normal_with_exact_derivatives() {
+    for (name, c, normal) in curved_cases() {
+        let h = 1e-5;
+        for k in 1..30 {
+            let s = c.length() * (k as f64 + 0.37) / 30.0;
+            let at = |s: f64| PathFrame::at(&c.eval(s), normal);
+            let (f, fp, fm) = (at(s), at(s + h), at(s - h));
+            assert!((f.r.transpose() * f.r - Matrix3::identity()).norm() < 1e-9, "{name}: R orthonormal");
+            assert!((f.r.determinant() - 1.0).abs() < 1e-9, "{name}: right-handed");
+            // The normal column is the surface's outward normal at the point (analytic).
+            let p = c.eval(s).p;
+            let n = match normal {
+                FrameNormal::Sphere { center, .. } => (p - center).normalize(),
+                FrameNormal::Cylinder { point, axis, .. } => {
+                    let r = p - point;
+                    (r - axis * axis.dot(&r)).normalize()
+                }
+                _ => unreachable!(),
+            };
+            assert!((f.r.column(1) - n).norm() < 1e-12, "{name}: normal");
+            assert!(((fp.r - fm.r) / (2.0 * h) - f.dr).norm() < 1e-6 * (1.0 + f.dr.norm()), "{name}: R'");
+            assert!(((fp.dr - fm.dr) / (2.0 * h) - f.ddr).norm() < 1e-4 * (1.0 + f.ddr.norm()), "{name}: R''");
+            // The turning rate: R' = [w]× R, and w' its derivative.
+            let (w, w1) = f.turn_rate();
+            assert!((w.cross_matrix() * f.r - f.dr).norm() < 1e-12, "{name}: w");
+            let wd = (fp.turn_rate().0 - fm.turn_rate().0) / (2.0 * h);
+            assert!((wd - w1).norm() < 1e-5 * (1.0 + w1.norm()), "{name}: w' {wd} vs {w1}");
+        }
+    }
+}
+
+#[test]
+fn the_joint_path_holds_the_tool_axis_along_the_inward_normal() {
+    for rel in TASKS {
+        let t = task(rel);
+        let m = t.model.clone();
+        let mut ws = Workspace::new(&m);
+        let mut p = JointPoint::zeros(m.n_dof());
+        let (_, sf) = t.path.range();
+        let normal = t.frame_normal.expect("a surface frame");
+        let curve = t.curve.clone().expect("a Cartesian curve");
+        let h = 1e-6;
+        for k in 0..=40 {
+            let s = sf * k as f64 / 40.0;
+            t.path.eval(s, &mut p);
+            let pose = dynamics::tool_pose(&m, &mut ws, p.q.as_slice());
+            let pt = curve.eval(s);
+            assert!((pose.translation.vector - pt.p).norm() < 1e-9, "{rel}: position at {s}");
+            let n = PathFrame::at(&pt, normal).r.column(1).into_owned();
+            let axis = pose.rotation * Vector3::z();
+            assert!((axis + n).norm() < 1e-8, "{rel}: tool axis {axis} vs −n {n} at s = {s}");
+            // q'(s): the tool moves along the curve and turns with the frame.
+            if k < 40 {
+                let mut p1 = JointPoint::zeros(m.n_dof());
+                t.path.eval(s + h, &mut p1);
+                let fd: Vec<f64> = (0..m.n_dof()).map(|i| (p1.q[i] - p.q[i]) / h).collect();
+                for i in 0..m.n_dof() {
+                    assert!((fd[i] - p.dq[i]).abs() < 1e-4 * (1.0 + p.dq[i].abs()), "{rel}: q'_{i} at {s}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn affine_form_with_a_turning_orientation_matches_direct_inverse_dynamics() {
+    for rel in TASKS {
+        let t = task(rel);
+        let (mut imp, q0) = impedance_for(&t).unwrap();
+        assert!(imp.path_reference().held().is_some_and(|h| h.follows_frame), "{rel}: the orientation turns");
+        let n = q0.len();
+        let len = t.path.range().1;
+        let mut rng = Rng(5);
+        let (mut tau, mut direct) = (vec![0.0; n], vec![0.0; n]);
+        for _ in 0..40 {
+            let q: Vec<f64> = q0.iter().map(|x| x + rng.uniform(-0.1, 0.1)).collect();
+            let qd = rng.vec(n, -0.5, 0.5);
+            let force = Vector3::new(rng.uniform(-5.0, 5.0), rng.uniform(-5.0, 5.0), rng.uniform(-5.0, 5.0));
+            let m = Measured { sigma: rng.uniform(0.0, len), sigma_d: rng.uniform(0.0, 1.0), q: &q, qd: &qd, force };
+            imp.affine(m.sigma, m.sigma_d, m.q, m.qd, &m.force);
+            for sdd in [-3.0, 0.0, 0.7, 5.0] {
+                imp.torque_from_affine(sdd, &mut tau);
+                imp.torque(m.sigma, m.sigma_d, m.q, m.qd, &m.force, sdd, &mut direct);
+                for i in 0..n {
+                    let scale = direct[i].abs().max(1.0);
+                    assert!(
+                        (tau[i] - direct[i]).abs() <= 1e-10 * scale,
+                        "{rel}: joint {i}: {} vs {}",
+                        tau[i],
+                        direct[i]
+                    );
+                }
+            }
+        }
+        // On the path, at the planned joints and speed, the law asks for the frame's turn: its
+        // rotational feed-forward equals the tool's angular velocity along the path.
+        let o = imp.path_reference().orientation_at(0.3 * len).unwrap();
+        let mut p = JointPoint::zeros(n);
+        t.path.eval(0.3 * len, &mut p);
+        let mut ws = Workspace::new(&t.model);
+        let jac = dynamics::jacobian(&t.model, &mut ws, p.q.as_slice());
+        let omega: Vector3<f64> =
+            (0..n).fold(Vector3::zeros(), |acc, i| acc + Vector3::new(jac[(3, i)], jac[(4, i)], jac[(5, i)]) * p.dq[i]);
+        assert!((omega - o.w).norm() < 1e-8, "{rel}: ω/σ̇ {omega} vs w {}", o.w);
+    }
+}
+
+#[test]
+fn task_surfaces_are_the_environment_the_simulator_feels() {
+    let t = task("models/tasks/surface_panda.toml");
+    let (env, _) = environment(&t);
+    let Surface { shape: Shape::Sphere { center, radius }, stiffness, friction, .. } = env.surfaces[0] else {
+        panic!("a sphere")
+    };
+    assert_eq!((center, radius, stiffness, friction), (Vector3::new(0.5, 0.0, 0.05), 0.2, 3000.0, 0.15));
+    // 2 mm inside, sliding at 0.2 m/s along the surface: K p n − μ K p v̂ (regularised).
+    let n = Vector3::new(0.6, 0.0, 0.8);
+    let x = center + n * (radius - 0.002);
+    let v = Vector3::new(0.0, 0.2, 0.0);
+    let f = env.force(&x, &v);
+    assert!((f.dot(&n) - 6.0).abs() < 1e-9, "{f}");
+    assert!((f.y + 0.15 * 6.0 * 0.2 / (0.04f64 + 1e-6).sqrt()).abs() < 1e-9, "{f}");
+}
+
+/// The goals of a surface task (issue: surfaces in 3D): finished; the steady normal force within
+/// ±5 % of the task's analytic target (std ≤ 5 %); tangential error ≤ 1 mm; the tool axis within
+/// 1° of the normal; torques within 1e-3 N m of the limits (PVC: outside inadmissible cycles).
+fn assert_surface_goals(rel: &str, s: &SimSummary) {
+    let target = s.contact_force_target_n.expect("a target force");
+    assert!((target - 5.0).abs() < 1e-6, "{rel}: the task is designed for 5 N, the law gives {target}");
+    assert!(s.finished, "{rel}: {s:?}");
+    let (mean, std) = (s.contact_normal_force_mean_n.unwrap(), s.contact_normal_force_std_n.unwrap());
+    assert!((mean / target - 1.0).abs() <= 0.05, "{rel} {}: normal force {mean} vs {target}", s.controller);
+    assert!(std <= 0.05 * target, "{rel} {}: normal force std {std}", s.controller);
+    assert!(s.steady_contact_cycles + 5 >= s.cycles, "{rel}: in contact all along ({s:?})");
+    assert!(s.max_tangential_error_mm <= 1.0, "{rel} {}: e_t {}", s.controller, s.max_tangential_error_mm);
+    let ori = s.max_orientation_error_deg.expect("orientation held");
+    assert!(ori <= 1.0, "{rel} {}: orientation error {ori}°", s.controller);
+    assert!(s.max_torque_violation_admissible_nm <= 1e-3, "{rel} {}: {s:?}", s.controller);
+}
+
+#[test]
+fn surface_tasks_meet_their_goals_with_pvc_and_mpc_and_nominal_violates() {
+    for rel in TASKS {
+        let nominal = run(rel, ControllerKind::Nominal, None);
+        assert!(nominal.max_torque_violation_nm > 0.5, "{rel}: the task is at its limits: {nominal:?}");
+        let pvc = run(rel, ControllerKind::Pvc, None);
+        assert_surface_goals(rel, &pvc);
+        assert!(pvc.limited_cycles > 0, "{rel}: PVC limits");
+        let mpc = run(rel, ControllerKind::Mpc, None);
+        assert_surface_goals(rel, &mpc);
+        assert!(mpc.max_torque_violation_nm <= 1e-3 && mpc.fallback_cycles == 0, "{rel}: {mpc:?}");
+        let gap = mpc.optimality_gap.unwrap();
+        assert!((-0.002..=0.02).contains(&gap), "{rel}: MPC gap {gap}");
+    }
+}
+
+/// Five runs from initial joints perturbed by 1e-9 rad meet the goals with the MPC, and their
+/// durations and forces agree (spread ≤ 0.5 % and 0.5 % of the target).
+#[test]
+fn surface_runs_survive_a_perturbation() {
+    for rel in TASKS {
+        let runs: Vec<SimSummary> = (1..=5).map(|seed| run(rel, ControllerKind::Mpc, Some(seed))).collect();
+        for s in &runs {
+            assert_surface_goals(rel, s);
+        }
+        let spread = |f: &dyn Fn(&SimSummary) -> f64| {
+            let v: Vec<f64> = runs.iter().map(f).collect();
+            v.iter().fold(f64::MIN, |a, b| a.max(*b)) - v.iter().fold(f64::MAX, |a, b| a.min(*b))
+        };
+        let d = spread(&|s| s.duration_s);
+        assert!(d <= 0.005 * runs[0].duration_s, "{rel}: duration spread {d}");
+        let f = spread(&|s| s.contact_normal_force_mean_n.unwrap());
+        assert!(f <= 0.025, "{rel}: force spread {f}");
+    }
+}
+
+#[test]
+fn a_curve_off_its_surface_and_bad_surfaces_are_refused_by_name() {
+    let text = std::fs::read_to_string(root().join("models/tasks/surface_ur5.toml")).unwrap();
+    let base = root().join("models/tasks");
+    let load = |t: &str| Task::from_toml(t, "surface_ur5 (edited)", &base);
+    let cases = [
+        ("radius = 0.15 }\n\n[planner]", "radius = 0.16 }\n\n[planner]", "path.surface"),
+        ("radius = 0.15, stiffness", "radius = -0.15, stiffness", "environment.cylinders[0].radius"),
+        ("friction = 0.15 }", "friction = nan }", "environment.cylinders[0].friction"),
+        ("axis = [0.0, 1.0, 0.0], radius = 0.15 }\n", "axis = [0.0, 0.0, 0.0], radius = 0.15 }\n", "path.surface"),
+        ("kind = \"cylinder\"", "kind = \"torus\"", "torus"),
+    ];
+    for (from, to, field) in cases {
+        assert!(text.contains(from), "case {from:?} applies");
+        let bad = text.replacen(from, to, 1);
+        let err = load(&bad).err().unwrap_or_else(|| panic!("{to:?} accepted")).to_string();
+        assert!(err.contains(field), "{to:?}: {err}");
+    }
+    assert!(load(&text).is_ok());
+}
