@@ -130,6 +130,12 @@ fn closed_loop_cycle_allocates_nothing() {
         // Robust: the controller and the robot side's computed-torque law, IK path included.
         ("models/tasks/inadmissible_2link.toml", ControllerKind::Robust),
         ("models/tasks/line_ur5.toml", ControllerKind::Robust),
+        // Curved contact with friction, the orientation turning with the frame.
+        ("models/tasks/surface_panda.toml", ControllerKind::Mpc),
+        ("models/tasks/surface_ur5.toml", ControllerKind::Pvc),
+        // Joint-space paths: the joint-space law and its tool-point reference.
+        ("models/tasks/spline_ur5.toml", ControllerKind::Mpc),
+        ("models/tasks/spline_vertical_2link.toml", ControllerKind::Robust),
     ] {
         let task = pathvel::task::Task::from_file(common::root().join(rel)).unwrap();
         let mut sc = Scenario::new(task, kind, None).unwrap();

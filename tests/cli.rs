@@ -218,7 +218,16 @@ fn simulate_rejects_bad_input() {
         &["simulate", "--task", "models/tasks/wall_2link.toml", "--controller", "magic"],
         "unknown controller",
     );
-    assert_fails_with(&["simulate", "--task", "models/tasks/spline_ur5.toml"], "needs a Cartesian path");
+    // A joint-space path runs closed loop (computed torque along it), under every controller.
+    let out = pathvel(&[
+        "simulate",
+        "--task",
+        "models/tasks/spline_vertical_2link.toml",
+        "--compare",
+        "pvc,robust",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert_fails_with(&["simulate", "--task", "models/tasks/nope.toml"], "nope.toml");
     assert_fails_with(
         &["simulate", "--task", "models/tasks/wall_2link.toml", "--inadmissible", "pray"],

@@ -397,6 +397,31 @@ fn lockstep_on_the_surface_tasks_equals_in_process() {
     }
 }
 
+/// A joint-space path through the service: the session asks the robot side for computed torque
+/// along the path with the task's joint gains, and lock-step over Zenoh equals the in-process run.
+#[test]
+fn lockstep_on_a_joint_space_task_equals_in_process() {
+    let rel = "models/tasks/spline_ur5.toml";
+    let side = pathvel::transport::session::robot_side_of(&task(rel));
+    assert_eq!(side.law, "computed_torque");
+    assert_eq!(side.kp.as_deref(), Some(&[400.0; 6][..]));
+    let port = free_port().unwrap();
+    let _service = Service::start(open(&endpoints(port, true)).unwrap(), "pathvel").unwrap();
+    let o = client_options(rel, "spline", port, "lockstep");
+    let remote = sim_client_command(&o).unwrap();
+    let l = &remote.link;
+    assert!(l.errors.is_empty() && l.braked == 0 && l.on_time == l.states, "{l:?}");
+    let mut sc = Scenario::new(task(rel), ControllerKind::Mpc, None).unwrap();
+    let log = sc.run(None);
+    let local = sc.summarize(&log);
+    let r = &remote.summary;
+    assert!(r.finished && r.fallback_cycles == 0, "{r:?}");
+    assert_eq!((r.cycles, r.duration_s), (local.cycles, local.duration_s));
+    assert_eq!(r.max_torque_violation_nm, local.max_torque_violation_nm);
+    assert_eq!(r.max_joint_error_rad, local.max_joint_error_rad);
+    assert_eq!(r.max_path_error_mm, local.max_path_error_mm);
+}
+
 /// The robot side of a lossy link, as the README's bridging rule tells a client to be: the states
 /// the link loses never reach the service (network loss, or a newer state replacing them in the
 /// keep-latest slot); for them the robot bridges with the last command's `stage_plan` projected

@@ -127,15 +127,77 @@ impl ImpedanceSettings {
 /// against (whatever law the robot runs).
 #[derive(Debug, Clone)]
 pub struct PathReference {
-    curve: Curve,
-    normal: FrameNormal,
-    offset: f64,
+    geometry: Geometry,
     range: (f64, f64),
     dims: usize,
-    /// The rotation-minimising frame of a curve that leaves the plane ⟂ the frame normal.
-    transported: Option<Transported>,
     /// The tool orientation the law holds, when it holds one.
     held: Option<HeldOrientation>,
+}
+
+/// Where the reference point comes from (one per law, never in bulk: the variants' sizes do not
+/// matter).
+#[derive(Debug, Clone)]
+#[allow(clippy::large_enum_variant)]
+enum Geometry {
+    /// A Cartesian curve with its path frame.
+    Curve {
+        curve: Curve,
+        normal: FrameNormal,
+        offset: f64,
+        /// The rotation-minimising frame of a curve that leaves the plane ⟂ the frame normal.
+        transported: Option<Transported>,
+    },
+    /// The tool point along a joint path, `x_r(σ) = x(q_r(σ))`, tabulated (world axes).
+    Tool(ToolTable),
+}
+
+/// The tool point `x(q_r(σ))` and its σ-derivative `J q_r'` on a uniform grid, cubic Hermite
+/// between the nodes.
+#[derive(Debug, Clone)]
+struct ToolTable {
+    s0: f64,
+    ds: f64,
+    p: Vec<Vector3<f64>>,
+    d: Vec<Vector3<f64>>,
+}
+
+impl ToolTable {
+    fn new(model: &RobotModel, path: &dyn JointPath, segments: usize) -> Self {
+        let (s0, sf) = path.range();
+        let ds = (sf - s0) / segments as f64;
+        let mut ws = Workspace::new(model);
+        let mut jp = JointPoint::zeros(model.n_dof());
+        let (mut p, mut d) = (Vec::with_capacity(segments + 1), Vec::with_capacity(segments + 1));
+        for k in 0..=segments {
+            path.eval(s0 + ds * k as f64, &mut jp);
+            let q: Vec<f64> = jp.q.iter().copied().collect();
+            p.push(dynamics::tool_position(model, &mut ws, &q));
+            let jac = dynamics::jacobian(model, &mut ws, &q);
+            let mut v = Vector3::zeros();
+            for (i, dq) in jp.dq.iter().enumerate() {
+                v += Vector3::new(jac[(0, i)], jac[(1, i)], jac[(2, i)]) * *dq;
+            }
+            d.push(v);
+        }
+        Self { s0, ds, p, d }
+    }
+
+    fn at(&self, s: f64) -> (Vector3<f64>, Vector3<f64>) {
+        let last = self.p.len() - 1;
+        let x = ((s - self.s0) / self.ds).clamp(0.0, last as f64);
+        let k = (x.floor() as usize).min(last - 1);
+        let t = x - k as f64;
+        let h = self.ds;
+        let (t2, t3) = (t * t, t * t * t);
+        let p = self.p[k] * (2.0 * t3 - 3.0 * t2 + 1.0)
+            + self.d[k] * (h * (t3 - 2.0 * t2 + t))
+            + self.p[k + 1] * (-2.0 * t3 + 3.0 * t2)
+            + self.d[k + 1] * (h * (t3 - t2));
+        let d = (self.p[k] - self.p[k + 1]) * ((6.0 * t2 - 6.0 * t) / h)
+            + self.d[k] * (3.0 * t2 - 4.0 * t + 1.0)
+            + self.d[k + 1] * (3.0 * t2 - 2.0 * t);
+        (p, d)
+    }
 }
 
 /// The tool orientation an arm with six or more joints holds on a 3D path: its orientation at
@@ -172,7 +234,24 @@ impl PathReference {
             }
             _ => None,
         };
-        Self { curve, normal, offset, range, dims, transported, held: None }
+        Self { geometry: Geometry::Curve { curve, normal, offset, transported }, range, dims, held: None }
+    }
+
+    /// The tool point along a joint path, `x_r(σ) = x(q_r(σ))` (tabulated on `segments`
+    /// intervals, cubic Hermite between them): there is no path frame — the frame is the world's,
+    /// so the deviation's three entries are its world x, y, z components.
+    pub fn along_joints(model: &RobotModel, path: &dyn JointPath, segments: usize) -> Self {
+        Self {
+            range: path.range(),
+            geometry: Geometry::Tool(ToolTable::new(model, path, segments.max(1))),
+            dims: 3,
+            held: None,
+        }
+    }
+
+    /// Whether the reference is the tool point of a joint path (no path frame).
+    pub fn is_joint_space(&self) -> bool {
+        matches!(self.geometry, Geometry::Tool(_))
     }
 
     /// Holds the tool orientation `held` along the path.
@@ -200,12 +279,20 @@ impl PathReference {
     /// Reference point, its σ-derivatives and the frame at `σ` (clamped to the path).
     pub fn at(&self, sigma: f64) -> (CurvePoint, PathFrame) {
         let s = sigma.clamp(self.range.0, self.range.1);
-        let cp = self.curve.eval(s);
-        let f = match &self.transported {
-            Some(t) => t.at(s),
-            None => PathFrame::at(&cp, self.normal),
+        let (curve, normal, off, transported) = match &self.geometry {
+            Geometry::Curve { curve, normal, offset, transported } => (curve, *normal, *offset, transported),
+            Geometry::Tool(t) => {
+                let (p, d1) = t.at(s);
+                let z = Vector3::zeros();
+                let frame = PathFrame { r: Matrix3::identity(), dr: Matrix3::zeros(), ddr: Matrix3::zeros() };
+                return (CurvePoint { p, d1, d2: z, d3: z }, frame);
+            }
         };
-        let off = self.offset;
+        let cp = curve.eval(s);
+        let f = match transported {
+            Some(t) => t.at(s),
+            None => PathFrame::at(&cp, normal),
+        };
         let point = CurvePoint {
             p: cp.p + f.r.column(1) * off,
             d1: cp.d1 + f.dr.column(1) * off,
@@ -220,9 +307,12 @@ impl PathReference {
         self.dims
     }
 
-    /// The path frame's normal rule.
-    pub fn frame_normal(&self) -> FrameNormal {
-        self.normal
+    /// The path frame's normal rule (`None` along a joint path: no path frame).
+    pub fn frame_normal(&self) -> Option<FrameNormal> {
+        match &self.geometry {
+            Geometry::Curve { normal, .. } => Some(*normal),
+            Geometry::Tool(_) => None,
+        }
     }
 
     /// `e_D = Rᵀ (x − x_r(σ))` for a tool position `x` (the binormal entry zero for a planar
@@ -293,6 +383,8 @@ pub struct Impedance {
     posture: Option<Arc<dyn JointPath>>,
     posture_point: JointPoint,
     posture_err: DVector<f64>,
+    /// The joint-space law's gains `(k_p, k_v)` per joint (a joint path: [`Impedance::joint_space`]).
+    joint: Option<(Vec<f64>, Vec<f64>)>,
 }
 
 /// The reference state and the measured force of one evaluation.
@@ -380,8 +472,102 @@ impl Impedance {
             posture: None,
             posture_point: JointPoint::zeros(n),
             posture_err: DVector::zeros(n),
+            joint: None,
             model,
         })
+    }
+
+    /// The joint-space impedance law along a joint path `q_r(σ)` (a task without a Cartesian
+    /// curve): `q̈* = q_r'' σ̇² + q_r' σ̈ + k_v (q_r' σ̇ − q̇) + k_p (q_r − q)` per joint and
+    /// `τ = M̂ q̈* + Ĉ q̇ + Ĝ + F̂(q̇)` — computed torque along the path (Cahill's (12)), affine
+    /// in σ̈ with `β1 = M̂ q_r'`. Free motion: the measured force is not compensated. The
+    /// reference the run is measured against is the tool point along the path
+    /// ([`PathReference::along_joints`]); `segments` tabulates it.
+    ///
+    /// # Errors
+    /// Gains that are not one finite, non-negative entry per joint (`k_p > 0`), or a path with
+    /// other joints than the model's.
+    pub fn joint_space(
+        model: Arc<RobotModel>,
+        path: Arc<dyn JointPath>,
+        kp: Vec<f64>,
+        kv: Vec<f64>,
+        segments: usize,
+    ) -> Result<Self, ImpedanceError> {
+        let n = model.n_dof();
+        if path.n_dof() != n || kp.len() != n || kv.len() != n {
+            return Err(ImpedanceError::Invalid(format!(
+                "the joint path and the joint gains need {n} entries (path {}, k_p {}, k_v {})",
+                path.n_dof(),
+                kp.len(),
+                kv.len()
+            )));
+        }
+        let ok = kp.iter().all(|k| k.is_finite() && *k > 0.0) && kv.iter().all(|k| k.is_finite() && *k >= 0.0);
+        if !ok {
+            return Err(ImpedanceError::Invalid("joint stiffness must be finite and > 0, joint damping ≥ 0".into()));
+        }
+        let settings = ImpedanceSettings::critically_damped(vec![1.0; 3], vec![1.0; 3]);
+        let reference = PathReference::along_joints(&model, path.as_ref(), segments);
+        let rot_ref = OrientationReference { r: Matrix3::identity(), w: Vector3::zeros(), w1: Vector3::zeros() };
+        Ok(Self {
+            reference,
+            settings,
+            d: 3,
+            basis: Matrix3::identity(),
+            orientation: false,
+            rot_ref,
+            rot_sd: 0.0,
+            ws: Workspace::new(&model),
+            jt: DMatrix::zeros(3, n),
+            gram: DMatrix::zeros(3, 3),
+            rhs: DVector::zeros(3),
+            x0: DVector::zeros(n),
+            x1: DVector::zeros(n),
+            tmp: DVector::zeros(n),
+            fric: DVector::zeros(n),
+            chol: DMatrix::zeros(n, n),
+            bias: DVector::zeros(n),
+            beta1: DVector::zeros(n),
+            beta2: DVector::zeros(n),
+            deviation: Deviation::default(),
+            kin: None,
+            posture: Some(path),
+            posture_point: JointPoint::zeros(n),
+            posture_err: DVector::zeros(n),
+            joint: Some((kp, kv)),
+            model,
+        })
+    }
+
+    /// The joint-space law's gains `(k_p [1/s²], k_v [1/s])`, `None` for the Cartesian law.
+    pub fn joint_gains(&self) -> Option<(&[f64], &[f64])> {
+        self.joint.as_ref().map(|(kp, kv)| (kp.as_slice(), kv.as_slice()))
+    }
+
+    /// Joint-space law: `x1 = q_r'`, `x0 = q_r'' σ̇² + k_v (q_r' σ̇ − q̇) − k_p (q − q_r)` at the
+    /// posture point of the last [`Self::posture_at`]; and the deviation of the tool.
+    fn joint_accelerations(&mut self, sigma: f64, sigma_d: f64, qd: &[f64], k: &Kin) {
+        let Some((kp, kv)) = &self.joint else { return };
+        let p = &self.posture_point;
+        for i in 0..qd.len() {
+            self.x1[i] = p.dq[i];
+            self.x0[i] =
+                p.ddq[i] * sigma_d * sigma_d + kv[i] * (p.dq[i] * sigma_d - qd[i]) - kp[i] * self.posture_err[i];
+        }
+        let (xr, _) = self.reference.at(sigma);
+        self.deviation =
+            Deviation { e: k.x - xr.p, ed: k.xd - xr.d1 * sigma_d, reference: xr.p, tool: k.x, tool_velocity: k.xd };
+    }
+
+    /// `β2 = M̂ x0 + Ĉ q̇ + Ĝ + F̂` of the joint-space law (after the mass matrix).
+    fn joint_speed_part(&mut self, qd: &[f64]) {
+        dynamics::friction(&self.model, qd, self.fric.as_mut_slice());
+        let bias = dynamics::bias_after_fk(&self.model, &mut self.ws, qd);
+        self.bias.copy_from(bias);
+        self.ws.mass.mul_to(&self.x0, &mut self.beta2);
+        self.beta2 += &self.bias;
+        self.beta2 += &self.fric;
     }
 
     /// The model the torques are computed with.
@@ -431,7 +617,7 @@ impl Impedance {
     /// The arm has joints beyond the task's dimensions (a null space).
     pub fn redundant(&self) -> bool {
         let (m, n) = self.jt.shape();
-        m < n
+        self.joint.is_none() && m < n
     }
 
     /// The reference geometry.
@@ -659,6 +845,13 @@ impl Impedance {
         let k = self.kinematics(q, qd);
         self.kin = Some(k);
         self.posture_at(sigma, q);
+        if self.joint.is_some() {
+            self.joint_accelerations(sigma, sigma_d, qd, &k);
+            dynamics::crba_after_fk(&self.model, &mut self.ws);
+            self.ws.mass.mul_to(&self.x1, &mut self.beta1);
+            self.joint_speed_part(qd);
+            return;
+        }
         self.factor();
         let x = LawInput { sigma, sigma_d, force: *force };
         let (free, coef) = self.task_acceleration(&x, &k);
@@ -682,6 +875,11 @@ impl Impedance {
         let mut k = self.kin.expect("impedance: affine_speed needs a preceding affine");
         assert!(qd.len() == self.x0.len(), "impedance: qd length differs from the model's joints");
         self.velocities(&mut k, qd);
+        if self.joint.is_some() {
+            self.joint_accelerations(sigma, sigma_d, qd, &k);
+            self.joint_speed_part(qd);
+            return;
+        }
         let x = LawInput { sigma, sigma_d, force: *force };
         let (free, _) = self.task_acceleration(&x, &k);
         self.speed_part(&free, &k, qd, sigma_d, force);
@@ -742,6 +940,20 @@ impl Impedance {
     ) {
         assert!(self.check(q, qd) && out.len() == q.len(), "impedance: wrong vector length");
         let k = self.kinematics(q, qd);
+        if self.joint.is_some() {
+            self.posture_at(sigma, q);
+            self.joint_accelerations(sigma, sigma_d, qd, &k);
+            for i in 0..q.len() {
+                self.x0[i] += self.x1[i] * sigma_dd;
+            }
+            let tau = dynamics::rnea(&self.model, &mut self.ws, q, qd, self.x0.as_slice(), None);
+            out.copy_from_slice(tau.as_slice());
+            dynamics::friction(&self.model, qd, self.fric.as_mut_slice());
+            for (o, f) in out.iter_mut().zip(self.fric.iter()) {
+                *o += f;
+            }
+            return;
+        }
         self.factor();
         let (xr, f) = self.reference(sigma);
         let sd = sigma_d;

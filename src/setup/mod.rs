@@ -20,6 +20,7 @@ use crate::path::{JointPoint, TabulatedPath};
 use crate::plan::NominalProfile;
 use crate::plan::{self, PathSamples, Plan};
 use crate::pvc::Pvc;
+use crate::robust::law::{JointTracking, LawKind};
 use crate::robust::RobustDesign;
 use crate::sim::closed_loop::{LoopSettings, RobotSide};
 use crate::sim::{SensorSettings, SimPlant};
@@ -67,12 +68,7 @@ pub fn start_joints(task: &Task) -> Vec<f64> {
 pub fn impedance_for(task: &Task) -> Result<(Impedance, Vec<f64>), String> {
     let (curve, normal) = match (&task.curve, task.frame_normal) {
         (Some(c), Some(n)) => (c.clone(), n),
-        _ => {
-            return Err(format!(
-                "{}: closed-loop simulation needs a Cartesian path (kind = line, arc, polyline or samples)",
-                task.file.display()
-            ))
-        }
+        _ => return joint_impedance_for(task),
     };
     let q0 = start_joints(task);
     let err = |e: crate::impedance::ImpedanceError| format!("{}: {e}", task.file.display());
@@ -84,6 +80,45 @@ pub fn impedance_for(task: &Task) -> Result<(Impedance, Vec<f64>), String> {
         imp = imp.with_posture(path).map_err(err)?;
     }
     Ok((imp, q0))
+}
+
+/// Default joint-space stiffness `k_p` \[1/s²\] (20 rad/s).
+pub const JOINT_STIFFNESS: f64 = 400.0;
+
+/// The gains `(k_p, k_v)` of a task's joint-space law (`[joint_impedance]`; default 400 1/s²
+/// each, critically damped).
+///
+/// # Errors
+/// A message naming the field when an entry count or a value is wrong.
+pub fn joint_gains(task: &Task) -> Result<(Vec<f64>, Vec<f64>), String> {
+    let n = task.model.n_dof();
+    let s = &task.raw.joint_impedance;
+    let bad = |f: &str, d: String| format!("{}: field `joint_impedance.{f}`: {d}", task.file.display());
+    let kp = s.stiffness.clone().unwrap_or_else(|| vec![JOINT_STIFFNESS; n]);
+    if kp.len() != n || !kp.iter().all(|k| k.is_finite() && *k > 0.0) {
+        return Err(bad("stiffness", format!("needs {n} finite entries > 0, got {kp:?}")));
+    }
+    let kv = s.damping.clone().unwrap_or_else(|| kp.iter().map(|k| 2.0 * k.sqrt()).collect());
+    if kv.len() != n || !kv.iter().all(|k| k.is_finite() && *k >= 0.0) {
+        return Err(bad("damping", format!("needs {n} finite entries ≥ 0, got {kv:?}")));
+    }
+    Ok((kp, kv))
+}
+
+/// The joint-space law of a task with a joint-space path (free motion).
+fn joint_impedance_for(task: &Task) -> Result<(Impedance, Vec<f64>), String> {
+    if !environment(task).0.is_empty() {
+        return Err(format!(
+            "{}: a joint-space path runs in free motion (computed torque along the joint path); \
+             the task has contact surfaces — give a Cartesian path (kind = line, arc, polyline or samples) for contact",
+            task.file.display()
+        ));
+    }
+    let (kp, kv) = joint_gains(task)?;
+    let path = Arc::new(TabulatedPath::new(task.path.as_ref(), crate::robust::PATH_SEGMENTS));
+    let imp = Impedance::joint_space(task.model.clone(), path, kp, kv, crate::robust::PATH_SEGMENTS)
+        .map_err(|e| format!("{}: {e}", task.file.display()))?;
+    Ok((imp, start_joints(task)))
 }
 
 /// The contact environment and sensors of a task.
@@ -210,7 +245,7 @@ pub fn build_controller(
 ) -> Result<Built, String> {
     let (impedance, q0) = impedance_for(task)?;
     let policy = policy_for(task, policy);
-    let law: Box<dyn AffineLaw> = Box::new(impedance.clone());
+    let law = robot_law(task, &impedance);
     let built = |controller: Box<dyn PathController>, law, robust| Ok(Built { kind, controller, law, robust });
     match kind {
         ControllerKind::Nominal | ControllerKind::Pvc => {
@@ -227,6 +262,19 @@ pub fn build_controller(
             let (robot, ctl) = bench.build(&design.kp, design.cwc.clone());
             built(Box::new(ctl), robot.law, Some(design))
         }
+    }
+}
+
+/// The robot-side law of a task: its impedance law — or, on a joint-space path, computed torque
+/// along the tabulated joint path with the task's joint gains (the very code a client runs for
+/// a session whose `robot_side.law` is `computed_torque`).
+pub fn robot_law(task: &Task, impedance: &Impedance) -> Box<dyn AffineLaw> {
+    match impedance.joint_gains() {
+        Some((kp, kv)) => {
+            let path = Arc::new(TabulatedPath::new(task.path.as_ref(), crate::robust::PATH_SEGMENTS));
+            Box::new(JointTracking::new(task.model.clone(), path, LawKind::ComputedTorque, kp.to_vec(), kv.to_vec()))
+        }
+        None => Box::new(impedance.clone()),
     }
 }
 

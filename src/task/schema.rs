@@ -368,6 +368,19 @@ pub struct ImpedanceSection {
     pub null_stiffness: f64,
 }
 
+/// `[joint_impedance]`: the robot-side law of a joint-space path (`joint_spline`, `joint_linear`)
+/// in closed loop — computed torque along the path, `q̈* = q_r'' σ̇² + q_r' σ̈ + k_v ė + k_p e`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointImpedanceSection {
+    /// `k_p` per joint \[1/s²\] (default 400 each: 20 rad/s).
+    #[serde(default)]
+    pub stiffness: Option<Vec<f64>>,
+    /// `k_v` per joint \[1/s\] (default critical, `2 √k_p`).
+    #[serde(default)]
+    pub damping: Option<Vec<f64>>,
+}
+
 fn rot_stiffness() -> f64 {
     400.0
 }
@@ -460,6 +473,9 @@ pub struct TaskFile {
     /// `[impedance]`.
     #[serde(default)]
     pub impedance: ImpedanceSection,
+    /// `[joint_impedance]`: the joint-space law of a joint-space path in closed loop.
+    #[serde(default)]
+    pub joint_impedance: JointImpedanceSection,
     /// `[controller]`.
     #[serde(default)]
     pub controller: ControllerSection,

@@ -127,8 +127,11 @@ impl StateGate {
 pub fn robot_side_of(task: &Task) -> RobotSideMsg {
     let imp = crate::setup::impedance_settings(task);
     let (a, b) = task.path.range();
+    // A joint-space path: computed torque along it with the task's joint gains.
+    let joint = task.curve.is_none().then(|| crate::setup::joint_gains(task).ok()).flatten();
+    let law = if task.curve.is_none() { "computed_torque" } else { "impedance" };
     RobotSideMsg {
-        law: "impedance".into(),
+        law: law.into(),
         control_hz: task.raw.rates.control_hz,
         settle_s: task.raw.rates.settle_s,
         q_start: crate::setup::start_joints(task),
@@ -150,8 +153,8 @@ pub fn robot_side_of(task: &Task) -> RobotSideMsg {
             let g = task.model.gravity;
             [g.x, g.y, g.z]
         },
-        kp: None,
-        kv: None,
+        kp: joint.as_ref().map(|(kp, _)| kp.clone()),
+        kv: joint.map(|(_, kv)| kv),
     }
 }
 
