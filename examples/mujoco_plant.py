@@ -4,26 +4,34 @@
 The task's *true* robot (the URDF's masses and inertias x `model.mass_scale`, the plant's joint
 friction `model.plant_viscous` / `model.plant_coulomb`, else the URDF's) is built as an MJCF from
 the URDF's inertial data and integrated with classical RK4 (`rates.sim_substeps` steps per control
-period, MuJoCo's forward dynamics in every stage, the torque held over the period, the walls'
-spring-dampers and the smoothed Coulomb friction F_s tanh(qd / 0.01) evaluated in every stage).
+period, MuJoCo's forward dynamics in every stage, the torque held over the period, the contact
+surfaces' spring-dampers - walls, spheres, cylinders, with regularised Coulomb friction (docs §8) -
+and the smoothed joint friction F_s tanh(qd / 0.01) evaluated in every stage).
 The robot side runs the law the session's `robot_side` names on a second MuJoCo model (the
 controller's: the URDF's x `model_mass_scale`), saturates it at the torque limits, measures the
-wall force through the force sensor's first-order low-pass, and closes the loop with `pathvel
+contact force through the force sensor's first-order low-pass, and closes the loop with `pathvel
 serve` over Zenoh in lock-step: task query on `pathvel/{robot}/task` (model.urdf reduced to its
 file name), the session's secret kept, every state tagged (HMAC-SHA256), each state waiting for the
 authentic command with its `seq`, sigma integrated exactly for the constant commanded sigma_ddot,
 the session released at the end.
 
-Every Cartesian task `serve` runs (path kinds line, arc, polyline; joint-space paths have no closed
-loop): planar arms in their `arm_plane` (horizontal or vertical, the force as [F.e1, F.e2]) and
-spatial arms (the force in world axes). The impedance law (docs/mathematics.md §5) runs in the path
-frame R = [t n b], transported along the curve from a start frame set by the plane normal (see
-`Path`); a three-axis impedance regulates the position, and on six or more joints holds the start
-orientation (k_r, critically damped); a two-axis impedance on a spatial arm is a planar task in
-the start frame's (t, n) plane, its binormal not regulated. q''* uses the minimum-norm pseudo-
-inverse; redundant arms add the null-space posture along the joint path (the IK of docs §2 with
-the task's `task_space` and `lock_joints`). The model friction F_v qd + F_s sgn(qd) is compensated.
+Every task `serve` runs. Cartesian paths (kinds line, arc, polyline): planar arms in their
+`arm_plane` (horizontal or vertical, the force as [F.e1, F.e2]) and spatial arms (the force in
+world axes). The impedance law (docs/mathematics.md §5) runs in the path
+frame R = [t n b], transported along the curve from a start frame set by the plane normal, or on
+a `path.surface` the surface frame (n the outward normal; see `Path`); a three-axis impedance
+regulates the position, and on six or more joints holds the start orientation (k_r, critically
+damped) - on a sphere or cylinder the start's kept in the path frame, with the frame's turning rate
+as feed-forward (`robot_side.orientation_follows_frame`); a two-axis impedance on a spatial arm is
+a planar task in the start frame's (t, n) plane, its binormal not regulated. q''* uses the
+minimum-norm pseudo-inverse; redundant arms add the null-space posture along the joint path (the
+IK of docs §2 with the task's `task_space` and `lock_joints`, on the curve itself, holding the
+orientation the law holds). The model friction F_v qd + F_s sgn(qd) is compensated.
 `robot_side.law = "computed_torque"` (controller robust) runs computed torque along that joint path.
+Joint-space paths (kinds joint_spline - scipy's CubicSpline, not-a-knot, natural or clamped - and
+joint_linear; knots by default uniform on [0, 1]): computed torque along the spline itself under
+every controller (docs §9 (12), the session's `kp`, `kv`), the errors measured against the tool
+point along the joint path in world axes (see `JointTask`).
 
     pathvel serve --listen tcp/127.0.0.1:7447 &
     python3 examples/mujoco_plant.py --task models/tasks/line_panda.toml \
@@ -34,7 +42,7 @@ the task's `task_space` and `lock_joints`). The model friction F_v qd + F_s sgn(
 --out <tmp>` (binary from `--pathvel`; the controller is passed because `simulate` defaults to pvc
 while `serve` runs the task's `controller.kind`, default mpc; the torque peaks come from its
 sim.csv) and prints relative and absolute differences (exit status 1 when the duration, the mean
-contact force or the largest joint error differ by more than 0.5 %, or the torque limits are
+contact force, its normal part or the largest joint error differ by more than 0.5 %, or the torque limits are
 exceeded by more than the embedded run's + 1e-6 of the largest limit: `failed` names them). `duration_s` is the `t`
 of the state the service answers `finished` (the embedded summary's definition: cycles = duration
 / period + 1). Needs: python3 >= 3.11, mujoco, numpy, eclipse-zenoh.
@@ -119,6 +127,9 @@ class Urdf:
                 self.joints.append({
                     "name": j.get("name"), "type": j.get("type"),
                     "effort": float(lim.get("effort")) if lim is not None and lim.get("effort") else math.inf,
+                    # position limits (continuous joints: none)
+                    "lower": float(lim.get("lower", 0)) if lim is not None and j.get("type") != "continuous" else -math.inf,
+                    "upper": float(lim.get("upper", 0)) if lim is not None and j.get("type") != "continuous" else math.inf,
                     "damping": float(dyn.get("damping", 0)) if dyn is not None else 0.0,
                     "friction": float(dyn.get("friction", 0)) if dyn is not None else 0.0,
                 })
@@ -228,9 +239,39 @@ def unit(v):
     return np.asarray(v, float) / np.linalg.norm(v)
 
 
+def vee(a):
+    """The vector of a matrix's skew part: vee([w]x) = w."""
+    return 0.5 * np.array([a[2, 1] - a[1, 2], a[0, 2] - a[2, 0], a[1, 0] - a[0, 1]])
+
+
 # --------------------------------------------------------------------------------------------
 # Paths (Cartesian, by arc length): line, polyline with circular blends, arc; the path frame
 # --------------------------------------------------------------------------------------------
+
+class Surface:
+    """`path.surface` (docs §5): the outward unit normal n at a curve point c and its derivatives
+    along the curve - a plane's constant normal; a sphere's n = (c - o)/r; a cylinder's
+    n = P (c - a)/r, P = I - w w^T - so n' = P c'/r, n'' = P c''/r (P = I on the sphere)."""
+
+    def __init__(self, spec):
+        self.kind = spec["kind"]
+        if self.kind == "plane":
+            self.n = unit(spec["normal"])
+        elif self.kind in ("sphere", "cylinder"):
+            self.o = np.array(spec["center" if self.kind == "sphere" else "point"], float)
+            self.r = float(spec["radius"])
+            w = unit(spec["axis"]) if self.kind == "cylinder" else np.zeros(3)
+            self.P = np.eye(3) - np.outer(w, w)
+        else:
+            raise SystemExit(f"path.surface.kind = {self.kind!r}: this plant knows plane, sphere and cylinder")
+        self.curved = self.kind != "plane"
+
+    def normal(self, c, c1, c2):
+        """n, n', n'' at the curve point c (c', c'' its derivatives by arc length)."""
+        if not self.curved:
+            return self.n.copy(), np.zeros(3), np.zeros(3)
+        return self.P @ (c - self.o) / self.r, self.P @ c1 / self.r, self.P @ c2 / self.r
+
 
 class Path:
     """Pieces: ("line", p0, t, length) or ("arc", centre, u, d_in, radius, angle, axis), with the
@@ -238,11 +279,14 @@ class Path:
     about the arc's axis on an arc). The start frame from the plane normal p and the first tangent
     t: b = p, n = p x t when t lies in the plane (every planar curve); otherwise, for a three-axis
     impedance, b = p x t normalised (the plane through t and p; the plane's e1 when t is along p),
-    and for a two-axis one b = p's part normal to t, normalised (n then lies in the plane)."""
+    and for a two-axis one b = p's part normal to t, normalised (n then lies in the plane).
+    A curve on a surface (`path.surface`) has the surface frame instead: n the outward surface
+    normal, b = t x n, R' and R'' from the curve's derivatives (docs §5)."""
 
     def __init__(self, spec, p, e1, axes):
         kind = spec.get("kind", "line")
         self.pieces = []
+        self.surface = Surface(spec["surface"]) if spec.get("surface") else None
         if kind == "line":
             self._line(np.array(spec["start"], float), np.array(spec["end"], float))
         elif kind == "polyline":
@@ -269,7 +313,7 @@ class Path:
             self._arc(c, s, din, abs(sweep))
         else:
             raise SystemExit(f"path.kind = {kind!r}: this plant knows line, polyline and arc "
-                             "(joint-space paths have no closed loop)")
+                             "(and the joint-space joint_spline and joint_linear)")
         self.lengths = [v[3] if v[0] == "line" else v[4] * v[5] for v in self.pieces]
         self.starts = np.concatenate([[0.0], np.cumsum(self.lengths)])
         self.length = float(self.starts[-1])
@@ -291,6 +335,8 @@ class Path:
             self.frames.append(R)
             if v[0] == "arc":
                 R = axis_rotation(v[6], v[5]) @ R
+        if self.surface is not None:
+            self.frames = [self.eval(s)[3] for s in self.starts[:-1]]
 
     def _line(self, p0, p1):
         L = float(np.linalg.norm(p1 - p0))
@@ -307,15 +353,29 @@ class Path:
         s = min(max(s, 0.0), self.length)
         i = int(np.searchsorted(self.starts, s, side="right")) - 1
         i = min(max(i, 0), len(self.pieces) - 1)
-        v, ls, R = self.pieces[i], s - self.starts[i], self.frames[i]
+        v, ls = self.pieces[i], s - self.starts[i]
+        if v[0] == "line":
+            x, d1, d2, d3 = v[1] + ls * v[2], v[2].copy(), np.zeros(3), np.zeros(3)
+        else:
+            _, c, u, din, r, _, axis = v
+            ph = ls / r
+            x = c + r * (-u * math.cos(ph) + din * math.sin(ph))
+            d1 = u * math.sin(ph) + din * math.cos(ph)
+            d2 = (u * math.cos(ph) - din * math.sin(ph)) / r
+            d3 = -d1 / (r * r)
+        if self.surface is not None:
+            # t = c', n the outward normal, b = t x n; b' = t' x n + t x n',
+            # b'' = t'' x n + 2 t' x n' + t x n''
+            n, n1, n2 = self.surface.normal(x, d1, d2)
+            b = np.cross(d1, n)
+            b1 = np.cross(d2, n) + np.cross(d1, n1)
+            b2 = np.cross(d3, n) + 2 * np.cross(d2, n1) + np.cross(d1, n2)
+            return x, d1, d2, np.column_stack([d1, n, b]), np.column_stack([d2, n1, b1]), \
+                np.column_stack([d3, n2, b2])
+        R = self.frames[i]
         if v[0] == "line":
             z = np.zeros((3, 3))
-            return v[1] + ls * v[2], v[2].copy(), np.zeros(3), R, z, z
-        _, c, u, din, r, _, axis = v
-        ph = ls / r
-        x = c + r * (-u * math.cos(ph) + din * math.sin(ph))
-        d1 = u * math.sin(ph) + din * math.cos(ph)
-        d2 = (u * math.cos(ph) - din * math.sin(ph)) / r
+            return x, d1, d2, R, z, z
         k = skew(axis) / r
         R = axis_rotation(axis, ph) @ R
         return x, d1, d2, R, k @ R, k @ k @ R
@@ -332,8 +392,10 @@ class Task:
     Planar tasks (`robot_side.arm_plane` set): the in-plane rows P = [e1; e2] of the position
     Jacobian, the force as [F.e1, F.e2]. Spatial tasks: the force in world axes; with a three-axis
     impedance the position rows, and the orientation rows too on six or more joints (the start
-    orientation held); with a two-axis impedance the rows of the plane of the start frame's tangent
-    and normal, P = [t0; n0], and no orientation - a planar task in that plane."""
+    orientation held; on a sphere or cylinder, `robot_side.orientation_follows_frame`, the start's
+    kept in the path frame: R_d = R(sigma) R(sigma_0)^T R_0); with a two-axis impedance the rows of
+    the plane of the start frame's tangent and normal, P = [t0; n0], and no orientation - a planar
+    task in that plane."""
 
     def __init__(self, model, spec, rs, n):
         self.model = model
@@ -352,6 +414,26 @@ class Task:
         q_start = np.array(rs["q_start"], float)
         self.R0 = model.at(q_start, np.zeros(n)).R  # the start orientation
         self.delta = float(rs.get("normal_offset", 0.0))
+        self.s0 = float(rs["path_range"][0])
+        self.follow = bool(rs.get("orientation_follows_frame", False)) and self.orientation
+        self.Rs0 = self.path.eval(self.s0)[3]  # R(sigma_0)
+        surface = self.path.surface
+        if surface is not None and self.orientation:
+            # docs §5: the start orientation is q_init's turned by the smallest rotation taking its
+            # z axis onto -n(sigma_0); q_start (the service's IK) should carry it
+            Ri = model.at(np.array(spec["q_init"], float), np.zeros(n)).R
+            z, target = Ri[:, 2], -self.Rs0[:, 1]
+            axis = np.cross(z, target)
+            turned = Ri
+            if np.linalg.norm(axis) > 1e-15:
+                turned = axis_rotation(unit(axis), math.atan2(np.linalg.norm(axis), float(z @ target))) @ Ri
+            off = float(np.linalg.norm(rotation_log(self.R0 @ turned.T)))
+            if off > 1e-6:
+                sys.stderr.write(f"warning: q_start's tool orientation is {off:.3e} rad from q_init's "
+                                 "turned onto the inward normal\n")
+        if surface is not None and surface.curved and self.orientation and not self.follow:
+            sys.stderr.write("warning: a pose task on a sphere or cylinder without "
+                             "robot_side.orientation_follows_frame: holding the start orientation\n")
 
     def reference(self, s):
         """x_r, x_r', x_r'' (the curve offset by delta along the frame normal) and R, R', R''; for a
@@ -364,6 +446,14 @@ class Task:
         d = self.delta
         return c + d * R[:, 1], c1 + d * R1[:, 1], c2 + d * R2[:, 1], R, R1, R2
 
+    def held(self, s):
+        """The held orientation R_d(sigma) and its turning rates per arc length w, w' (R' R^T =
+        [w]x, [w']x = the skew part of R'' R^T + R' R'^T; both 0 for a fixed orientation)."""
+        if not self.follow:
+            return self.R0, np.zeros(3), np.zeros(3)
+        _, _, _, R, R1, R2 = self.path.eval(s)
+        return R @ self.Rs0.T @ self.R0, vee(R1 @ R.T), vee(R2 @ R.T + R1 @ R1.T)
+
     def rows(self, k):
         """The task Jacobian and J_dot qd: [P Jp (; Jr)], [P Jp_dot qd (; Jr_dot qd)]."""
         if self.orientation:
@@ -372,10 +462,12 @@ class Task:
 
 
 class JointPath:
-    """f(sigma): the IK of docs §2 on the model - the task coordinates on the reference (the planar
-    position, the position, or the position and the start orientation for task_space = "pose"), the
-    remaining joints locked at q_start's values - by Newton from the previous solution (q_start's
-    branch); A f' = [x_r'; 0], A f'' = [x_r'' - J_dot(f, f') f'; 0]."""
+    """f(sigma): the IK of docs §2 on the model - the task coordinates on the path's curve c(sigma)
+    (the planar position, the position, or the position and the held orientation R_d(sigma) for
+    task_space = "pose"), the remaining joints locked at q_start's values - by Newton from the
+    previous solution (q_start's branch); A f' = [c'; w; 0], A f'' = [c''; w'; 0] - [J_dot(f, f') f';
+    0] (w = w' = 0 for a fixed orientation). The curve, not the reference c + delta n of the law:
+    q_start, the service's IK at sigma_0, stands on c(sigma_0) (docs §2 calls the curve x_r)."""
 
     def __init__(self, model, task, spec, q_start):
         self.model, self.task = model, task
@@ -397,40 +489,140 @@ class JointPath:
             return np.vstack([P @ k.Jp, k.Jr, self.L]), np.concatenate([P @ k.jdp, k.jdr])
         return np.vstack([P @ k.Jp, self.L]), P @ k.jdp
 
-    def rhs(self, v, jd=0.0):
-        """[P v (; 0 for the orientation) - jd; 0 for the locked joints]."""
-        task = np.concatenate([self.task.Pf @ v, np.zeros(3)]) if self.pose else self.task.Pf @ v
+    def rhs(self, v, w, jd=0.0):
+        """[P v (; w for the orientation) - jd; 0 for the locked joints]."""
+        task = np.concatenate([self.task.Pf @ v, w]) if self.pose else self.task.Pf @ v
         return np.concatenate([task - jd, np.zeros(len(self.locked))])
 
     def eval(self, s):
         if self.cache[0] == s:
             return self.cache[1]
-        P, R0 = self.task.Pf, self.task.R0
-        xr, xr1, xr2, *_ = self.task.reference(s)
+        P = self.task.Pf
+        Rd, w, w1 = self.task.held(s)
+        xr, xr1, xr2, *_ = self.task.path.eval(s)  # the curve itself: normal_offset is the law's
         q = self.q_last.copy()
         zero = np.zeros_like(q)
         for _ in range(50):
             k = self.model.at(q, zero)
-            r = [P @ (xr - k.x)] + ([-rotation_log(k.R @ R0.T)] if self.pose else []) + [self.locked - self.L @ q]
+            r = [P @ (xr - k.x)] + ([-rotation_log(k.R @ Rd.T)] if self.pose else []) + [self.locked - self.L @ q]
             r = np.concatenate(r)
             if np.linalg.norm(r) < 1e-13:
                 break
             q = q + np.linalg.solve(self.rows(k)[0], r)
         self.q_last = q
         A = self.rows(self.model.at(q, zero))[0]
-        f1 = np.linalg.solve(A, self.rhs(xr1))
-        f2 = np.linalg.solve(A, self.rhs(xr2, self.rows(self.model.at(q, f1))[1]))
+        f1 = np.linalg.solve(A, self.rhs(xr1, w))
+        f2 = np.linalg.solve(A, self.rhs(xr2, w1, self.rows(self.model.at(q, f1))[1]))
         self.cache = (s, (q, f1, f2))
         return q, f1, f2
+
+
+JOINT_PATHS = ("joint_spline", "joint_linear")
+
+
+class JointSpline:
+    """A joint-space path q_r(sigma) (docs §2): `joint_spline` - per joint the cubic spline of
+    scipy's CubicSpline through the waypoints at the knots (default uniform on [0, 1]), with its
+    end conditions `not-a-knot` (default; two points: the straight line, three: the parabola, as
+    scipy), `natural` (q'' = 0 at both ends) or `clamped` (q' = 0 at both ends) - or `joint_linear`,
+    straight segments (q'' = 0). A knot belongs to the piece it starts (scipy's PPoly), sigma outside
+    the knots is clamped to them."""
+
+    def __init__(self, spec):
+        self.kind = spec["kind"]
+        y = np.array(spec["waypoints"], float)
+        if y.ndim != 2 or len(y) < 2:
+            raise SystemExit("path.waypoints: at least two waypoints of the joints")
+        x = np.array(spec["knots"], float) if spec.get("knots") is not None else np.linspace(0.0, 1.0, len(y))
+        if len(x) != len(y) or np.any(np.diff(x) <= 0):
+            raise SystemExit("path.knots: one per waypoint, strictly increasing")
+        self.x, self.y = x, y
+        self.length = float(x[-1] - x[0])  # the path range sigma_f - sigma_0
+        h = np.diff(x)[:, None]
+        slope = np.diff(y, axis=0) / h
+        if self.kind == "joint_linear":
+            self.c = np.stack([np.zeros_like(slope), np.zeros_like(slope), slope, y[:-1]])
+            return
+        bc = spec.get("end_condition", "not-a-knot")
+        if bc not in ("not-a-knot", "natural", "clamped"):
+            raise SystemExit(f"path.end_condition = {bc!r}: not-a-knot, natural or clamped")
+        m = len(x)
+        if bc == "not-a-knot" and m == 2:  # scipy: the straight line
+            d = np.vstack([slope, slope])
+        elif bc == "not-a-knot" and m == 3:  # scipy: the parabola through the three points
+            A = np.array([[1.0, 1.0, 0.0], [h[1, 0], 2 * (h[0, 0] + h[1, 0]), h[0, 0]], [0.0, 1.0, 1.0]])
+            b = np.vstack([2 * slope[0], 3 * (h[1] * slope[0] + h[0] * slope[1]), 2 * slope[1]])
+            d = np.linalg.solve(A, b)
+        else:
+            # the first derivatives d at the knots: C2 at the interior knots plus the end rows
+            A, b = np.zeros((m, m)), np.zeros((m, y.shape[1]))
+            for i in range(1, m - 1):
+                A[i, i - 1:i + 2] = h[i, 0], 2 * (h[i - 1, 0] + h[i, 0]), h[i - 1, 0]
+                b[i] = 3 * (h[i] * slope[i - 1] + h[i - 1] * slope[i])
+            if bc == "clamped":
+                A[0, 0] = A[-1, -1] = 1.0  # q' = 0
+            elif bc == "natural":
+                A[0, :2], b[0] = (2.0, 1.0), 3 * slope[0]  # q'' = 0
+                A[-1, -2:], b[-1] = (1.0, 2.0), 3 * slope[-1]
+            else:  # not-a-knot: q''' continuous at the second and the last but one knot
+                h0, h1, hl, hm = h[0, 0], h[1, 0], h[-1, 0], h[-2, 0]
+                A[0, :2] = h1, h0 + h1
+                b[0] = ((h0 + 2 * (h0 + h1)) * h1 * slope[0] + h0 * h0 * slope[1]) / (h0 + h1)
+                A[-1, -2:] = hl + hm, hm
+                b[-1] = (hl * hl * slope[-2] + (2 * (hm + hl) + hl) * hm * slope[-1]) / (hm + hl)
+            d = np.linalg.solve(A, b)
+        t = (d[:-1] + d[1:] - 2 * slope) / h
+        # per piece: q = c0 u^3 + c1 u^2 + c2 u + c3, u = sigma - x_i
+        self.c = np.stack([t / h, (slope - d[:-1]) / h - t, d[:-1], y[:-1]])
+
+    def eval(self, s):
+        """q_r, q_r', q_r'' at sigma."""
+        s = min(max(s, self.x[0]), self.x[-1])
+        i = min(max(int(np.searchsorted(self.x, s, side="right")) - 1, 0), len(self.x) - 2)
+        u = s - self.x[i]
+        c0, c1, c2, c3 = self.c[:, i]
+        return ((c0 * u + c1) * u + c2) * u + c3, (3 * c0 * u + 2 * c1) * u + c2, 6 * c0 * u + 2 * c1
+
+
+class JointTask:
+    """What the run shares on a joint-space path (free motion: computed torque along q_r, no path
+    frame, no held orientation): the reference is the tool point along the joint path, x_r(sigma) =
+    x(q_r(sigma)), and the deviation is measured in world axes (R = I: the summary's tangential,
+    normal and binormal errors are its x, y, z components). The force on the wire: [F.e1, F.e2]
+    with `robot_side.arm_plane` set, else world axes (F = 0 here: no contact surfaces)."""
+
+    axes = 3
+    orientation = False
+
+    def __init__(self, model, spline, rs):
+        self.model, self.path = model, spline
+        plane = rs.get("arm_plane")
+        self.planar = plane is not None
+        self.Pf = np.vstack([np.array(v, float) for v in plane]) if self.planar else np.eye(3)
+        self.zero = np.zeros(len(rs["q_start"]))
+
+    def reference(self, s):
+        """x_r = the tool point at q_r(sigma) and the world axes as its frame (R = I)."""
+        x = self.model.at(self.path.eval(s)[0], self.zero).x
+        return x, None, None, np.eye(3), None, None
 
 
 class ImpedanceLaw:
     """tau = M^ q''* + C^ qd + G^ + F^(qd) - J^T F (docs §5), q''* = J+ (a* - J_dot qd) with the
     minimum-norm J+ = J^T (J J^T)^-1, on redundant arms plus the null-space posture
-    (I - J+ J)(f' sdd + f'' sd^2 + k_n (f' sd - qd) + k_s (f - q)) along the joint path f."""
+    (I - J+ J)(f' sdd + f'' sd^2 + k_n (f' sd - qd) + k_s (f - q) - k_l (q - sat(q))) along the joint
+    path f, sat clamping q to joint_limit_margin x range inside each position limit; the
+    orientation rows of a* are w sdd + w' sd^2 - k_r log(R_tool R_d^T) - 2 sqrt(k_r) (omega - w sd)."""
 
-    def __init__(self, model, task, joint_path, rs):
+    def __init__(self, model, task, joint_path, rs, joints):
         self.model, self.task, self.jp = model, task, joint_path
+        lower = np.array([j["lower"] for j in joints], float)
+        upper = np.array([j["upper"] for j in joints], float)
+        band = float(rs.get("joint_limit_margin", 0.1)) * (upper - lower)
+        finite = np.isfinite(band) & (band > 0)
+        self.guard_lo = np.where(finite, lower + np.where(finite, band, 0), -np.inf)
+        self.guard_hi = np.where(finite, upper - np.where(finite, band, 0), np.inf)
+        self.kl = float(rs.get("joint_limit_stiffness", 100.0))
         self.K = np.array(rs["stiffness"], float)
         self.D = np.array(rs["damping"], float)
         self.Mv = np.array(rs["mass"], float)
@@ -452,44 +644,71 @@ class ImpedanceLaw:
         a = xr1 * sdd + xr2 * sd * sd + R @ (eddD - Rdd.T @ e - 2 * Rd.T @ ed)
         a = t.P @ a
         if t.orientation:
-            w = k.Jr @ qd
-            a = np.concatenate([a, -self.kr * rotation_log(k.R @ t.R0.T) - 2 * math.sqrt(self.kr) * w])
+            # w_dot* = w sdd + w' sd^2 - k_r log(R_tool R_d^T) - 2 sqrt(k_r) (omega - w sd)
+            Rd, w, w1 = t.held(s)
+            om = k.Jr @ qd
+            a = np.concatenate([a, w * sdd + w1 * sd * sd - self.kr * rotation_log(k.R @ Rd.T)
+                                - 2 * math.sqrt(self.kr) * (om - w * sd)])
         J, jd = t.rows(k)
         Jpinv = J.T @ np.linalg.inv(J @ J.T)
         qdd = Jpinv @ (a - jd)
         if J.shape[0] < len(q):
             f, f1, f2 = self.jp.eval(s)
             posture = f1 * sdd + f2 * sd * sd + self.kn * (f1 * sd - qd) + self.ks * (f - q)
+            posture = posture - self.kl * (q - np.clip(q, self.guard_lo, self.guard_hi))
             qdd = qdd + posture - Jpinv @ (J @ posture)
         fric = self.fv * qd + self.fs * np.sign(qd)
         return k.M @ qdd + k.bias + fric - (t.Pf @ k.Jp).T @ np.asarray(F, float), k
 
 
 class ComputedTorqueLaw:
-    """tau = M(q)(f' sdd + f'' sd^2 + kv e_dot + kp e) + n(q, qd) + friction, e = f(sigma) - q."""
+    """tau = M(q)(f' sdd + f'' sd^2 + kv e_dot + kp e) + n(q, qd) + friction, e = f(sigma) - q,
+    e_dot = f' sd - qd (docs §9 (12)): `robust` along a Cartesian path's joint path, and every
+    controller along a joint-space path (`[joint_impedance]`'s gains; the measured force is not
+    compensated). The friction is the model's F_v qd + F_s sgn(qd) of `robot_side`."""
 
-    def __init__(self, model, joint_path, rs, impedance):
-        self.model, self.jp, self.imp = model, joint_path, impedance
+    def __init__(self, model, joint_path, rs):
+        self.model, self.jp = model, joint_path
         self.kp = np.array(rs["kp"], float)
         self.kv = np.array(rs["kv"], float)
+        self.fv = np.array(rs["friction_viscous"], float)
+        self.fs = np.array(rs["friction_coulomb"], float)
 
     def torque(self, s, sd, sdd, q, qd, F):
         f, f1, f2 = self.jp.eval(s)
         k = self.model.at(q, qd)
         e, ed = f - q, f1 * sd - qd
-        fric = self.imp.fv * qd + self.imp.fs * np.sign(qd)
+        fric = self.fv * qd + self.fs * np.sign(qd)
         return k.M @ (f1 * sdd + f2 * sd * sd + self.kv * ed + self.kp * e) + k.bias + fric, k
 
 
 # --------------------------------------------------------------------------------------------
-# The plant: RK4 on MuJoCo's forward dynamics, walls, force sensor, encoders
+# The plant: RK4 on MuJoCo's forward dynamics, contact surfaces, force sensor, encoders
 # --------------------------------------------------------------------------------------------
 
+SLIP_SPEED = 1e-3  # m/s: v_s of the regularised Coulomb friction (docs §8)
+
+
+def contact_surfaces(env):
+    """`[environment]` walls, spheres and cylinders as (kind, point, direction, radius, K_w, D_w, mu):
+    a wall's normal, a cylinder's unit axis."""
+    out = []
+    for w in env.get("walls", []):
+        out.append(("wall", np.array(w["point"], float), unit(w["normal"]), 0.0,
+                    float(w["stiffness"]), float(w.get("damping", 0.0)), float(w.get("friction", 0.0))))
+    for b in env.get("spheres", []):
+        out.append(("sphere", np.array(b["center"], float), np.zeros(3), float(b["radius"]),
+                    float(b["stiffness"]), float(b.get("damping", 0.0)), float(b.get("friction", 0.0))))
+    for c in env.get("cylinders", []):
+        out.append(("cylinder", np.array(c["point"], float), unit(c["axis"]), float(c["radius"]),
+                    float(c["stiffness"]), float(c.get("damping", 0.0)), float(c.get("friction", 0.0))))
+    return out
+
+
 class Plant:
-    def __init__(self, robot, walls, force_filter_s, force_noise_n, encoder_resolution, seed, task):
+    def __init__(self, robot, surfaces, force_filter_s, force_noise_n, encoder_resolution, seed, task):
         self.r = robot
-        self.walls = [(np.array(w["point"], float), unit(w["normal"]),
-                       float(w["stiffness"]), float(w.get("damping", 0.0))) for w in walls]
+        self.surfaces = surfaces
         self.tf = float(force_filter_s)
         self.noise = float(force_noise_n)
         self.res = float(encoder_resolution)
@@ -498,13 +717,31 @@ class Plant:
         self.F = np.zeros(3)  # sensor state (world)
         self.q_meas_prev = None
 
-    def wall_force(self, x, xd):
-        f = np.zeros(3)
-        for pw, nw, kw, dw in self.walls:
-            pen = float((pw - x) @ nw)
-            if pen > 0:
-                f += max(0.0, kw * pen - dw * float(xd @ nw)) * nw
-        return f
+    def contact_force(self, x, xd):
+        """The force the surfaces apply at the tool point and its normal part (docs §8): outward
+        normal n and penetration p (positive inside) per surface, for p > 0 f_n = max(0, K_w p +
+        D_w p_dot), p_dot = -xd.n, and f = f_n n - mu f_n v_t / sqrt(|v_t|^2 + v_s^2), v_t = xd -
+        (xd.n) n; the surfaces add (the normal part: the sum of their f_n)."""
+        f, fn = np.zeros(3), 0.0
+        for kind, a, u, r, kw, dw, mu in self.surfaces:
+            if kind == "wall":
+                n, pen = u, float((a - x) @ u)
+            else:
+                d = x - a if kind == "sphere" else (x - a) - float((x - a) @ u) * u
+                dist = float(np.linalg.norm(d))
+                if dist >= r or dist == 0.0:
+                    continue
+                n, pen = d / dist, r - dist
+            if pen <= 0:
+                continue
+            vn = float(xd @ n)
+            mag = max(0.0, kw * pen - dw * vn)
+            fn += mag
+            f += mag * n
+            if mu > 0 and mag > 0:
+                vt = xd - vn * n
+                f -= mu * mag * vt / math.sqrt(float(vt @ vt) + SLIP_SPEED * SLIP_SPEED)
+        return f, fn
 
     def accel(self, q, qd, tau):
         r = self.r
@@ -515,7 +752,7 @@ class Plant:
         mujoco.mj_comPos(r.m, d)
         mujoco.mj_jacSite(r.m, d, r.jp, r.jr, r.site)
         x = d.site_xpos[r.site]
-        f = self.wall_force(x, r.jp @ qd) if self.walls else np.zeros(3)
+        f = self.contact_force(x, r.jp @ qd)[0] if self.surfaces else np.zeros(3)
         fric = r.coulomb * np.tanh(np.asarray(qd) / COULOMB_SMOOTHING)
         d.qfrc_applied[:] = tau - fric + r.jp.T @ f  # joint damping: MuJoCo's passive force
         mujoco.mj_forward(r.m, d)
@@ -535,9 +772,9 @@ class Plant:
             k4, _ = self.accel(q + h * (qd + 0.5 * h * k2), qd + h * k3, tau)
             q = q + h * qd + h * h / 6 * (k1 + k2 + k3)
             qd = qd + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            if self.walls:
+            if self.surfaces:
                 x, xd, _ = self.tool(q, qd)
-                f = self.wall_force(x, xd)
+                f, _ = self.contact_force(x, xd)
                 self.F = a * self.F + (1 - a) * f  # first-order low-pass, exact for f held over the step
         return q, qd
 
@@ -714,13 +951,24 @@ def run(args):
         plant_robot = Robot(urdf, mass_scale, viscous, coulomb, dt / substeps)
         model_scale = float(rs.get("model_mass_scale", 1.0))
         model = Robot(urdf, model_scale, [0.0] * n, [0.0] * n, dt / substeps)
-        tk = Task(model, task["path"], rs, n)
+        if task["path"].get("kind") in JOINT_PATHS:
+            # a joint-space path: computed torque along the joint path itself, whatever the controller
+            jpath = JointSpline(task["path"])
+            tk = JointTask(model, jpath, rs)
+            if rs.get("law") != "computed_torque":
+                raise SystemExit(f"robot_side.law = {rs.get('law')!r} on a joint-space path: this plant "
+                                 "runs computed_torque there")
+            off = float(np.max(np.abs(jpath.eval(s0)[0] - np.array(rs["q_start"], float))))
+            if off > 1e-9:
+                sys.stderr.write(f"warning: q_start is {off:.3e} rad from the joint path at sigma_0\n")
+        else:
+            tk = Task(model, task["path"], rs, n)
+            jpath = JointPath(model, tk, task["path"], rs["q_start"])
         if abs(tk.path.length - (sf - s0)) > 1e-6:
-            sys.stderr.write(f"warning: path length {tk.path.length:.9f} m here, the service's {sf - s0:.9f} m\n")
-        jpath = JointPath(model, tk, task["path"], rs["q_start"])
-        imp = ImpedanceLaw(model, tk, jpath, rs)
-        law = ComputedTorqueLaw(model, jpath, rs, imp) if rs.get("law") == "computed_torque" else imp
-        plant = Plant(plant_robot, env.get("walls", []), env.get("force_filter_s", 0.0),
+            sys.stderr.write(f"warning: path length {tk.path.length:.9f} here, the service's {sf - s0:.9f}\n")
+        law = ComputedTorqueLaw(model, jpath, rs) if rs.get("law") == "computed_torque" \
+            else ImpedanceLaw(model, tk, jpath, rs, urdf.joints)
+        plant = Plant(plant_robot, contact_surfaces(env), env.get("force_filter_s", 0.0),
                       env.get("force_noise_n", 0.0), env.get("encoder_resolution", 0.0), env.get("seed", 0), tk)
 
         q = np.array(rs["q_start"], float)
@@ -729,8 +977,15 @@ def run(args):
         def saturate(tau):
             return np.clip(tau, -limits, limits)
 
-        # settle phase: the law holds the reference at sigma_0 (sigma_dot = sigma_ddot = 0), no service
+        def touching(q, qd):
+            x, xd, _ = plant.tool(q, qd)
+            return bool(plant.surfaces) and np.linalg.norm(plant.contact_force(x, xd)[0]) > 0
+
+        # settle phase: the law holds the reference at sigma_0 (sigma_dot = sigma_ddot = 0), no service;
+        # the contact history counts from here on
+        contact_run = 0.0  # uninterrupted contact time [s]
         for _ in range(int(round(settle_s * hz))):
+            contact_run = contact_run + dt if touching(q, qd) else 0.0
             qm, qdm, Fm = plant.measure(q, qd, dt)
             tau, _ = law.torque(s0, 0.0, 0.0, qm, qdm, Fm)
             q, qd = plant.step(q, qd, saturate(tau), dt, substeps)
@@ -747,15 +1002,10 @@ def run(args):
         et = en = eb = 0.0
         epath = 0.0
         eorient = 0.0
-        contact_run = 0.0  # uninterrupted contact time [s]
-        steady_true, steady_meas = [], []
+        steady_true, steady_normal, steady_meas = [], [], []
         finished = False
         duration = None
         t0 = time.perf_counter()
-        # contact history from the settle phase: count it as uninterrupted contact if touching now
-        if plant.walls:
-            x, xd, _ = plant.tool(q, qd)
-            contact_run = settle_s if np.linalg.norm(plant.wall_force(x, xd)) > 0 else 0.0
         while True:
             t = k * dt
             seq += 1
@@ -787,14 +1037,16 @@ def run(args):
                 eb = max(eb, abs(eD[2]))
             epath = max(epath, float(np.linalg.norm(xt - xr)))
             if tk.orientation:
-                eorient = max(eorient, math.degrees(math.acos(min(1.0, float(Rt[:, 2] @ tk.R0[:, 2])))))
+                zd = tk.held(sigma)[0][:, 2]  # the axis the law holds at sigma
+                eorient = max(eorient, math.degrees(math.acos(min(1.0, float(Rt[:, 2] @ zd)))))
             fq, _, _ = jpath.eval(sigma)
             jerr = max(jerr, float(np.max(np.abs(fq - qm))))
-            if plant.walls:
-                ftrue = plant.wall_force(xt, xdt)
+            if plant.surfaces:
+                ftrue, fnormal = plant.contact_force(xt, xdt)
                 if np.linalg.norm(ftrue) > 0:
                     if contact_run >= 0.5:
                         steady_true.append(float(np.linalg.norm(ftrue)))
+                        steady_normal.append(float(fnormal))
                         steady_meas.append(float(np.linalg.norm(Fm)))
                     contact_run += dt
                 else:
@@ -831,6 +1083,7 @@ def run(args):
         return float(a.mean()), float(a.std())
 
     fmean, fstd = mean_std(steady_true)
+    nmean, nstd = mean_std(steady_normal)
     mmean, _ = mean_std(steady_meas)
     return {
         "task": task.get("name", os.path.splitext(os.path.basename(task_path))[0]),
@@ -851,6 +1104,8 @@ def run(args):
         "statuses": statuses,
         "contact_force_mean_n": fmean,
         "contact_force_std_n": fstd,
+        "contact_normal_force_mean_n": nmean,
+        "contact_normal_force_std_n": nstd,
         "measured_contact_force_mean_n": mmean,
         "steady_contact_cycles": len(steady_true),
         "max_joint_error_rad": jerr,
@@ -915,9 +1170,9 @@ def main():
     if args.compare:
         cmd, emb = embedded(args, ours["controller"])
         keys = ["duration_s", "cycles", "max_torque_violation_nm", "contact_force_mean_n", "contact_force_std_n",
-                "max_joint_error_rad", "max_torque_nm", "max_torque_applied_nm", "inadmissible_cycles",
-                "limited_cycles", "max_tangential_error_mm", "max_normal_error_mm", "max_binormal_error_mm",
-                "max_path_error_mm", "max_orientation_error_deg"]
+                "contact_normal_force_mean_n", "contact_normal_force_std_n", "max_joint_error_rad", "max_torque_nm",
+                "max_torque_applied_nm", "inadmissible_cycles", "limited_cycles", "max_tangential_error_mm",
+                "max_normal_error_mm", "max_binormal_error_mm", "max_path_error_mm", "max_orientation_error_deg"]
         report["embedded"] = {k: emb.get(k) for k in keys}
         report["embedded_command"] = " ".join(cmd)
         both = [k for k in keys if emb.get(k) is not None and ours.get(k) is not None]
@@ -930,7 +1185,7 @@ def main():
         # the largest limit (the service plans on its tabulated joint path, this plant's law runs
         # on exact inverse kinematics: on the Panda its requests differ by ~3e-8 of a limit).
         failed = [] if report["duration_within_0_5_percent"] else ["duration_s"]
-        for k in ["contact_force_mean_n", "max_joint_error_rad"]:
+        for k in ["contact_force_mean_n", "contact_normal_force_mean_n", "max_joint_error_rad"]:
             r = report["relative_difference"].get(k)
             if r is not None and abs(r) > 0.005:
                 failed.append(k)

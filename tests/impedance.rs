@@ -5,9 +5,9 @@
 
 mod common;
 
-use common::{root, Rng};
+use common::{root, Coast, Rng};
 use nalgebra::Vector3;
-use pathvel::control::{Command, Measured, PathController};
+use pathvel::control::Measured;
 use pathvel::environment::Environment;
 use pathvel::setup::impedance_for;
 use pathvel::sim::closed_loop::{self, LoopSettings, RobotSide, SimulatedClock};
@@ -50,18 +50,6 @@ fn affine_form_matches_direct_inverse_dynamics() {
     }
 }
 
-/// Commands a constant σ̈ = 0: the reference moves at its initial speed.
-struct Coast;
-
-impl PathController for Coast {
-    fn name(&self) -> &str {
-        "coast"
-    }
-    fn step(&mut self, _t: f64, _input: &Measured, out: &mut Command) {
-        *out = Command::default();
-    }
-}
-
 #[test]
 fn perfect_model_deviation_follows_the_target_impedance() {
     // Perfect model, no contact, no saturation: e_D obeys M ë + D ė + K e = 0 per axis
@@ -100,4 +88,78 @@ fn perfect_model_deviation_follows_the_target_impedance() {
         assert!(peak > 1e-3, "axis {axis}: a visible transient ({peak:.2e} m)");
         assert!(worst < 0.02 * peak, "axis {axis}: deviation from the ODE {worst:.3e} m vs peak {peak:.3e} m");
     }
+}
+
+/// The joint-limit guard of a redundant arm: a Panda holding the path start with its
+/// redundancy moved along the self-motion (the pose held) until a joint is within 25 % of its
+/// range from a limit. Null-space damping alone leaves it there; the guard with a 30 % band
+/// pushes it out to the band's edge, the tool held all along.
+#[test]
+fn joint_limit_guard_moves_a_redundant_arm_out_of_the_band() {
+    let t = task("models/tasks/polyline_xyz_panda.toml");
+    let (curve, normal) = (t.curve.clone().unwrap(), t.frame_normal.unwrap());
+    let q0 = pathvel::setup::start_joints(&t);
+    let model = t.model.clone();
+    let n = q0.len();
+    // Walk the self-motion manifold (the pose held by inverse kinematics with joint 3 locked,
+    // the lock moved in small steps) until a joint is within 2 % of its range from a limit.
+    let pose = pathvel::dynamics::tool_pose(&model, &mut pathvel::dynamics::Workspace::new(&model), &q0);
+    let rot = pose.rotation.to_rotation_matrix().into_inner();
+    let ik =
+        pathvel::path::IkSolver::new(model.clone(), pathvel::path::TaskSpace::Pose { rotation: rot }, &[2]).unwrap();
+    let near = |q: &[f64]| {
+        (0..n)
+            .map(|i| {
+                let l = &model.joints[i].limits;
+                ((q[i] - l.lower).min(l.upper - q[i]) / (l.upper - l.lower), i)
+            })
+            .fold((f64::MAX, 0), |m, x| if x.0 < m.0 { x } else { m })
+    };
+    // As far along the self-motion as the inverse kinematics follows it, in either direction,
+    // stopping 2 % of a range from a limit: the configuration nearest a limit.
+    let walk = |dir: f64| -> Vec<f64> {
+        let mut q = q0.clone();
+        let mut lock = q0[2];
+        let mut ws = pathvel::dynamics::Workspace::new(&model);
+        while near(&q).0 > 0.02 && (lock - q0[2]).abs() < 3.0 {
+            lock += 0.002 * dir;
+            let mut next = q.clone();
+            if ik.solve(&mut ws, &pose.translation.vector, &q, &[lock], &mut next).is_err() {
+                break;
+            }
+            q = next;
+        }
+        q
+    };
+    let (a, b) = (walk(1.0), walk(-1.0));
+    let q_start = if near(&a).0 < near(&b).0 { a } else { b };
+    assert!(near(&q_start).0 < 0.25, "the self-motion brings a joint into a 30 % band: {:?}", near(&q_start));
+    let j = near(&q_start).1;
+    let lim = &model.joints[j].limits;
+    let range = lim.upper - lim.lower;
+    let run = |margin: f64| {
+        let mut s = pathvel::setup::impedance_settings(&t);
+        s.joint_limit_margin = margin;
+        let imp = pathvel::impedance::Impedance::new(model.clone(), curve.clone(), normal, s, &q0).unwrap();
+        let mut plant =
+            SimPlant::new((*model).clone(), Environment::default(), SensorSettings::default(), &q_start, 2.5e-4);
+        let tau: Vec<f64> = model.joints.iter().map(|j| j.limits.effort).collect();
+        let mut robot = RobotSide::impedance(imp, 0.0, t.path.range().1, &tau);
+        let settings = LoopSettings { period: 1e-3, max_time: 1.5, settle_time: 0.0 };
+        let log = closed_loop::run(&mut Coast, &mut plant, &mut robot, &settings, &mut SimulatedClock, None);
+        let last = log.cycles() - 1;
+        let qj = log.q[n * last + j];
+        let dist = (qj - lim.lower).min(lim.upper - qj) / range;
+        let tool_err = (0..log.cycles()).map(|k| (log.error[3 * k]).hypot(log.error[3 * k + 1])).fold(0.0, f64::max);
+        (dist, tool_err)
+    };
+    let start = near(&q_start).0;
+    let (without, _) = run(0.0);
+    let (with, tool_err) = run(0.3);
+    assert!(
+        (without - start).abs() < 0.01,
+        "damping alone leaves joint {j} at {without:.3} of its range (from {start:.3})"
+    );
+    assert!(with > 0.295, "the guard moves joint {j} out to the band's edge: {with:.3} of its range");
+    assert!(tool_err < 5e-3, "the tool is held meanwhile: {tool_err:.2e} m");
 }

@@ -5,9 +5,9 @@
 
 mod common;
 
-use common::{root, Rng};
+use common::{root, Coast, Rng};
 use nalgebra::Vector3;
-use pathvel::control::{Command, Measured, PathController};
+use pathvel::control::Measured;
 use pathvel::environment::Environment;
 use pathvel::path::JointPoint;
 use pathvel::setup::{impedance_for, Scenario};
@@ -66,18 +66,6 @@ fn joint_law_affine_form_matches_direct_inverse_dynamics() {
                 }
             }
         }
-    }
-}
-
-/// Commands σ̈ = 0: the reference moves at its initial speed.
-struct Coast;
-
-impl PathController for Coast {
-    fn name(&self) -> &str {
-        "coast"
-    }
-    fn step(&mut self, _t: f64, _input: &Measured, out: &mut Command) {
-        *out = Command::default();
     }
 }
 

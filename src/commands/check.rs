@@ -43,7 +43,7 @@ pub struct CheckReport {
     pub joints: usize,
     /// Path length (Cartesian: arc length \[m\]; joint space: the parameter range).
     pub path_length: f64,
-    /// Whether the path is Cartesian (the closed-loop commands need one).
+    /// Whether the path is Cartesian (else a joint-space path: computed torque along it in closed loop).
     pub cartesian: bool,
     /// The joints at the path start (inverse kinematics on `q_init`'s branch) \[rad\].
     pub q_start: Vec<f64>,
@@ -137,9 +137,10 @@ pub fn check_command(file: &Path) -> Result<CheckReport, String> {
         })
         .collect();
     let cartesian = task.curve.is_some();
-    if !cartesian {
+    if !cartesian && !crate::setup::environment(&task).0.is_empty() {
         warnings.push(
-            "a joint-space path: plan works, the closed-loop commands (simulate, serve, …) need a Cartesian one".into(),
+            "a joint-space path with contact surfaces: plan works, the closed loop (computed torque along the joint path, free motion) refuses contact"
+                .into(),
         );
     }
     if let Err(e) = crate::transport::session::controller_kind(&task) {

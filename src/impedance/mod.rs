@@ -60,6 +60,11 @@ pub struct ImpedanceSettings {
     /// Null-space posture stiffness \[1/s²\] towards the planned joint path (redundant arms
     /// with [`Impedance::with_posture`]; 0: damping only).
     pub null_stiffness: f64,
+    /// Joint-limit guard of redundant arms: the band next to each limit the null space pushes
+    /// out of, as a fraction of the joint's range (0: none).
+    pub joint_limit_margin: f64,
+    /// The guard's stiffness \[1/s²\]: `−k_l (q − sat(q))`, `sat` the clamp to the band's inner edges.
+    pub joint_limit_stiffness: f64,
 }
 
 impl Default for ImpedanceSettings {
@@ -80,6 +85,8 @@ impl ImpedanceSettings {
             rotational_stiffness: 400.0,
             null_damping: 10.0,
             null_stiffness: 25.0,
+            joint_limit_margin: 0.1,
+            joint_limit_stiffness: 100.0,
         }
     }
 
@@ -106,10 +113,13 @@ impl ImpedanceSettings {
             && self.null_damping.is_finite()
             && self.null_damping >= 0.0
             && self.null_stiffness.is_finite()
-            && self.null_stiffness >= 0.0;
+            && self.null_stiffness >= 0.0
+            && (0.0..0.5).contains(&self.joint_limit_margin)
+            && self.joint_limit_stiffness.is_finite()
+            && self.joint_limit_stiffness >= 0.0;
         if !finite {
             return bad(
-                "normal offset, rotational stiffness, null damping and null stiffness must be finite (rotational stiffness > 0, the others ≥ 0)"
+                "normal offset, rotational stiffness, null damping, null stiffness and the joint-limit guard must be finite (rotational stiffness > 0, the others ≥ 0, the margin below 0.5)"
                     .into(),
             );
         }
@@ -383,6 +393,8 @@ pub struct Impedance {
     posture: Option<Arc<dyn JointPath>>,
     posture_point: JointPoint,
     posture_err: DVector<f64>,
+    /// The joints of the last evaluation (the joint-limit guard).
+    q_now: DVector<f64>,
     /// The joint-space law's gains `(k_p, k_v)` per joint (a joint path: [`Impedance::joint_space`]).
     joint: Option<(Vec<f64>, Vec<f64>)>,
 }
@@ -472,6 +484,7 @@ impl Impedance {
             posture: None,
             posture_point: JointPoint::zeros(n),
             posture_err: DVector::zeros(n),
+            q_now: DVector::zeros(n),
             joint: None,
             model,
         })
@@ -535,6 +548,7 @@ impl Impedance {
             posture: Some(path),
             posture_point: JointPoint::zeros(n),
             posture_err: DVector::zeros(n),
+            q_now: DVector::zeros(n),
             joint: Some((kp, kv)),
             model,
         })
@@ -773,14 +787,23 @@ impl Impedance {
         let (m, n) = self.jt.shape();
         let kd = self.settings.null_damping;
         let kp = if self.posture.is_some() { self.settings.null_stiffness } else { 0.0 };
-        if m >= n || (kd == 0.0 && kp == 0.0 && self.posture.is_none()) {
+        let (margin, kl) = (self.settings.joint_limit_margin, self.settings.joint_limit_stiffness);
+        if m >= n || (kd == 0.0 && kp == 0.0 && self.posture.is_none() && (margin == 0.0 || kl == 0.0)) {
             return;
         }
-        // q̈_N = q''(σ) σ̇² − k_d (q̇ − q'(σ) σ̇) − k_p (q − q(σ)) (without a posture path:
-        // −k_d q̇; its σ̈ part q'(σ) σ̈ is in β1), projected onto the task's null space.
+        // q̈_N = q''(σ) σ̇² − k_d (q̇ − q'(σ) σ̇) − k_p (q − q(σ)) − k_l (q − sat(q)) (without a
+        // posture path: −k_d q̇ − k_l (q − sat(q)); its σ̈ part q'(σ) σ̈ is in β1), projected onto
+        // the task's null space; `sat` clamps to the band `margin` × range inside each limit.
         let p = &self.posture_point;
         for i in 0..n {
             self.tmp[i] = p.ddq[i] * sigma_d * sigma_d - kd * (qd[i] - p.dq[i] * sigma_d) - kp * self.posture_err[i];
+            let lim = &self.model.joints[i].limits;
+            let band = margin * (lim.upper - lim.lower);
+            if kl > 0.0 && band.is_finite() && band > 0.0 {
+                let q = self.q_now[i];
+                let inside = q.clamp(lim.lower + band, lim.upper - band);
+                self.tmp[i] -= kl * (q - inside);
+            }
         }
         self.add_null_projection(false);
     }
@@ -820,6 +843,7 @@ impl Impedance {
 
     /// The posture path's point at σ and the joints' error from it (redundant arms).
     fn posture_at(&mut self, sigma: f64, q: &[f64]) {
+        self.q_now.as_mut_slice().copy_from_slice(q);
         if let Some(path) = &self.posture {
             let (s0, sf) = path.range();
             path.eval(sigma.clamp(s0, sf), &mut self.posture_point);

@@ -18,6 +18,8 @@ pub fn impedance_settings(task: &Task) -> ImpedanceSettings {
     s.rotational_stiffness = imp.rotational_stiffness;
     s.null_damping = imp.null_damping;
     s.null_stiffness = imp.null_stiffness;
+    s.joint_limit_margin = imp.joint_limit_margin;
+    s.joint_limit_stiffness = imp.joint_limit_stiffness;
     s
 }
 

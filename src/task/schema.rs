@@ -366,6 +366,20 @@ pub struct ImpedanceSection {
     /// Null-space posture stiffness of redundant arms towards the planned joint path \[1/s²\].
     #[serde(default = "null_stiffness")]
     pub null_stiffness: f64,
+    /// Redundant arms: the band next to each joint limit the null space pushes out of, as a
+    /// fraction of the joint's range (default 0.1; 0: no guard).
+    #[serde(default = "joint_limit_margin")]
+    pub joint_limit_margin: f64,
+    /// The joint-limit guard's stiffness \[1/s²\] (default 100).
+    #[serde(default = "joint_limit_stiffness")]
+    pub joint_limit_stiffness: f64,
+}
+
+fn joint_limit_margin() -> f64 {
+    0.1
+}
+fn joint_limit_stiffness() -> f64 {
+    100.0
 }
 
 /// `[joint_impedance]`: the robot-side law of a joint-space path (`joint_spline`, `joint_linear`)
@@ -408,6 +422,8 @@ impl Default for ImpedanceSection {
             rotational_stiffness: rot_stiffness(),
             null_damping: null_damping(),
             null_stiffness: null_stiffness(),
+            joint_limit_margin: joint_limit_margin(),
+            joint_limit_stiffness: joint_limit_stiffness(),
         }
     }
 }

@@ -262,6 +262,12 @@ pub(super) fn rest(raw: &TaskFile) -> Check {
     if !(imp.null_stiffness >= 0.0 && imp.null_stiffness.is_finite()) {
         return bad("impedance.null_stiffness", "must be finite and ≥ 0".into());
     }
+    if !(0.0..0.5).contains(&imp.joint_limit_margin) {
+        return bad("impedance.joint_limit_margin", format!("must be in [0, 0.5), got {}", imp.joint_limit_margin));
+    }
+    if !(imp.joint_limit_stiffness >= 0.0 && imp.joint_limit_stiffness.is_finite()) {
+        return bad("impedance.joint_limit_stiffness", "must be finite and ≥ 0".into());
+    }
     if !(r.max_time_s > 0.0 && r.max_time_s.is_finite()) {
         return bad("rates.max_time_s", format!("must be positive, got {}", r.max_time_s));
     }

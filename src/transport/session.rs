@@ -144,6 +144,8 @@ pub fn robot_side_of(task: &Task) -> RobotSideMsg {
         orientation_follows_frame: task.frame_normal.is_some_and(|n| n.is_curved_surface()),
         null_damping: imp.null_damping,
         null_stiffness: imp.null_stiffness,
+        joint_limit_margin: imp.joint_limit_margin,
+        joint_limit_stiffness: imp.joint_limit_stiffness,
         friction_viscous: task.model.joints.iter().map(|j| j.friction.viscous).collect(),
         friction_coulomb: task.model.joints.iter().map(|j| j.friction.coulomb).collect(),
         torque_limit: task.limits.torque.clone(),

@@ -245,6 +245,13 @@ pub struct RobotSideMsg {
     pub null_damping: f64,
     /// See `null_damping`.
     pub null_stiffness: f64,
+    /// Redundant arms' joint-limit guard: the band next to each limit, a fraction of the range
+    /// (`q̈_N` gains `−k_l (q − sat(q))`, `sat` clamping to the band's inner edges).
+    #[serde(default = "limit_margin")]
+    pub joint_limit_margin: f64,
+    /// The guard's `k_l` \[1/s²\].
+    #[serde(default = "limit_stiffness")]
+    pub joint_limit_stiffness: f64,
     /// The friction the law compensates, per joint: the model's viscous \[N m s/rad\] …
     pub friction_viscous: Vec<f64>,
     /// … and Coulomb \[N m\] terms (`τ += F_v q̇ + F_s sgn(q̇)`).
@@ -266,6 +273,14 @@ pub struct RobotSideMsg {
     /// Computed torque's velocity gains per joint \[1/s\] (`law = "computed_torque"` only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub kv: Option<Vec<f64>>,
+}
+
+fn limit_margin() -> f64 {
+    0.1
+}
+
+fn limit_stiffness() -> f64 {
+    100.0
 }
 
 fn one() -> f64 {

@@ -84,3 +84,15 @@ pub fn torque_limited(rel: &str) -> pathvel::task::Task {
     t.limits.joint_velocity.fill(f64::INFINITY);
     t
 }
+
+/// Commands a constant σ̈ = 0: the reference moves at its initial speed (holds it from rest).
+pub struct Coast;
+
+impl pathvel::control::PathController for Coast {
+    fn name(&self) -> &str {
+        "coast"
+    }
+    fn step(&mut self, _t: f64, _input: &pathvel::control::Measured, out: &mut pathvel::control::Command) {
+        *out = pathvel::control::Command::default();
+    }
+}
