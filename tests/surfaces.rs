@@ -82,7 +82,7 @@ fn frame_on_a_sphere_and_a_cylinder_is_the_surface_normal_with_exact_derivatives
 
 #[test]
 fn the_joint_path_holds_the_tool_axis_along_the_inward_normal() {
-    for rel in TASKS {
+    for rel in TASKS.into_iter().chain(["tests/data/tasks/helix_ur5.toml"]) {
         let t = task(rel);
         let m = t.model.clone();
         let mut ws = Workspace::new(&m);
@@ -245,4 +245,62 @@ fn a_curve_off_its_surface_and_bad_surfaces_are_refused_by_name() {
         assert!(err.contains(field), "{to:?}: {err}");
     }
     assert!(load(&text).is_ok());
+}
+
+/// A helix (a spiral on a cylinder): unit speed, on its cylinder, its length and rise; its
+/// rotation-minimising frame (without a surface) orthonormal with exact derivatives and no twist
+/// about the tangent; on the cylinder the surface frame's normal is the radial direction.
+#[test]
+fn helix_lies_on_its_cylinder_with_exact_frames() {
+    use pathvel::path::Transported;
+    let (a, w, r, pitch, sweep) = (Vector3::new(0.35, 0.0, 0.1), Vector3::y(), 0.15, 0.2, 1.5 * std::f64::consts::PI);
+    let start = a + Vector3::new(-r, -0.1, 0.0);
+    let pw = Piecewise::helix(a, w, start, sweep, pitch).unwrap();
+    let c = Curve::Piecewise(pw.clone());
+    let turns = sweep / std::f64::consts::TAU;
+    let l = r.hypot(pitch / std::f64::consts::TAU);
+    assert!((c.length() - l * sweep).abs() < 1e-12, "length");
+    let end = c.eval(c.length()).p;
+    assert!(((end - start).dot(&w) - pitch * turns).abs() < 1e-12, "rise");
+    let cyl = FrameNormal::Cylinder { point: a, axis: w, radius: r };
+    let rmf = Transported::new(&pw, &Vector3::z());
+    let h = 1e-5;
+    for k in 1..40 {
+        let s = c.length() * (k as f64 + 0.3) / 40.0;
+        let pt = c.eval(s);
+        assert!((pt.d1.norm() - 1.0).abs() < 1e-12, "unit tangent");
+        let radial = (pt.p - a) - w * w.dot(&(pt.p - a));
+        assert!((radial.norm() - r).abs() < 1e-12, "on the cylinder");
+        let d = |s: f64| c.eval(s);
+        assert!(((d(s + h).d1 - d(s - h).d1) / (2.0 * h) - pt.d2).norm() < 1e-7, "c''");
+        assert!(((d(s + h).d2 - d(s - h).d2) / (2.0 * h) - pt.d3).norm() < 1e-6, "c'''");
+        for (name, at) in [
+            ("transported", Box::new(|s: f64| rmf.at(s)) as Box<dyn Fn(f64) -> PathFrame>),
+            ("cylinder", Box::new(|s: f64| PathFrame::at(&c.eval(s), cyl))),
+        ] {
+            let (f, fp, fm) = (at(s), at(s + h), at(s - h));
+            assert!((f.r.transpose() * f.r - Matrix3::identity()).norm() < 1e-9, "{name}: orthonormal");
+            assert!((f.r.column(0) - pt.d1).norm() < 1e-9, "{name}: the tangent first");
+            assert!(((fp.r - fm.r) / (2.0 * h) - f.dr).norm() < 1e-6 * (1.0 + f.dr.norm()), "{name}: R'");
+            assert!(((fp.dr - fm.dr) / (2.0 * h) - f.ddr).norm() < 1e-4 * (1.0 + f.ddr.norm()), "{name}: R''");
+            if name == "transported" {
+                let (om, _) = f.turn_rate();
+                assert!(om.dot(&pt.d1).abs() < 1e-12, "no twist about the tangent: {}", om.dot(&pt.d1));
+            } else {
+                assert!((f.r.column(1) - radial / r).norm() < 1e-12, "the cylinder's normal");
+            }
+        }
+    }
+}
+
+/// A UR5 wiping a spiral over the pipe (tests/data/tasks/helix_ur5.toml): the surface goals with
+/// PVC and the MPC.
+#[test]
+fn helix_task_meets_the_surface_goals() {
+    let rel = "tests/data/tasks/helix_ur5.toml";
+    for kind in [ControllerKind::Pvc, ControllerKind::Mpc] {
+        let s = run(rel, kind, None);
+        assert_surface_goals(rel, &s);
+        assert!(s.max_binormal_error_mm < 1.0, "{rel}: the spiral's sideways error {}", s.max_binormal_error_mm);
+    }
 }

@@ -1,5 +1,6 @@
 //! Cartesian tool paths `x_r(σ)` parameterised by arc length σ \[m\]: straight lines,
-//! circle arcs, polylines with circular blends, and planar curves through samples.
+//! circle arcs, helices (a spiral on a cylinder), polylines with circular blends, and planar
+//! curves through samples.
 //!
 //! Every curve returns the point and its first three arc-length derivatives
 //! (`x'` is the unit tangent, `x''` the curvature vector, `x'''` its rate), which the
@@ -47,6 +48,24 @@ pub enum Segment {
         /// Swept angle \[rad\] (> 0).
         sweep: f64,
     },
+    /// Helix: `c + r (cos φ u + sin φ v) + h φ w`, `φ ∈ [0, sweep]`, arc length `ℓ φ` with
+    /// `ℓ = √(r² + h²)`.
+    Helix {
+        /// The axis point at the start's height \[m\].
+        center: Vector3<f64>,
+        /// Radius \[m\].
+        radius: f64,
+        /// Unit vector from the axis to the start point.
+        u: Vector3<f64>,
+        /// Unit direction the start point turns towards, `±w × u`.
+        v: Vector3<f64>,
+        /// Unit axis.
+        w: Vector3<f64>,
+        /// Advance along `w` per radian turned \[m\] (the pitch / 2π; signed).
+        rise: f64,
+        /// Swept angle \[rad\] (> 0).
+        sweep: f64,
+    },
 }
 
 impl Segment {
@@ -55,6 +74,7 @@ impl Segment {
         match self {
             Segment::Line { length, .. } => *length,
             Segment::Arc { radius, sweep, .. } => radius * sweep,
+            Segment::Helix { radius, rise, sweep, .. } => radius.hypot(*rise) * sweep,
         }
     }
 
@@ -74,6 +94,19 @@ impl Segment {
                     d1: tangent,
                     d2: -radial / *radius,
                     d3: -tangent / (radius * radius),
+                }
+            }
+            Segment::Helix { center, radius, u, v, w, rise, .. } => {
+                let l = radius.hypot(*rise);
+                let phi = s / l;
+                let (sn, cs) = phi.sin_cos();
+                let radial = u * cs + v * sn;
+                let turn = -u * sn + v * cs;
+                CurvePoint {
+                    p: center + radial * *radius + w * (rise * phi),
+                    d1: (turn * *radius + w * *rise) / l,
+                    d2: -radial * (radius / (l * l)),
+                    d3: -turn * (radius / (l * l * l)),
                 }
             }
         }
@@ -157,6 +190,49 @@ impl Piecewise {
         }
         let v = axis.cross(&u);
         Self::from_segments(vec![Segment::Arc { center, radius, u, v, sweep: sweep.abs() }])
+    }
+
+    /// The helix about the axis through `axis_point` along `axis` from `start`, turning by
+    /// `sweep` \[rad\] about `axis` (right-hand rule; negative: the other way) and advancing by
+    /// `pitch` \[m\] along `axis` per full turn travelled.
+    ///
+    /// # Errors
+    /// A start on the axis, a zero axis or sweep, a pitch so steep the turns degenerate
+    /// (|pitch| > 100 × the circumference), non-finite numbers.
+    pub fn helix(
+        axis_point: Vector3<f64>,
+        axis: Vector3<f64>,
+        start: Vector3<f64>,
+        sweep: f64,
+        pitch: f64,
+    ) -> Result<Self, PathError> {
+        finite3("helix axis point", &axis_point)?;
+        finite3("helix axis", &axis)?;
+        finite3("helix start", &start)?;
+        if !sweep.is_finite() || sweep == 0.0 {
+            return Err(PathError::Invalid(format!("helix sweep must be finite and non-zero, got {sweep}")));
+        }
+        let an = axis.norm();
+        if !(an > 1e-12) {
+            return Err(PathError::Invalid("helix axis has zero length".into()));
+        }
+        let w = axis / an;
+        let center = axis_point + w * w.dot(&(start - axis_point));
+        let r = start - center;
+        let radius = r.norm();
+        if !(radius > 1e-9) {
+            return Err(PathError::Invalid("helix start is on its axis".into()));
+        }
+        let circumference = std::f64::consts::TAU * radius;
+        if !pitch.is_finite() || pitch.abs() > 100.0 * circumference {
+            return Err(PathError::Invalid(format!(
+                "helix pitch must be finite and at most 100 circumferences, got {pitch}"
+            )));
+        }
+        let u = r / radius;
+        let v = w.cross(&u) * sweep.signum();
+        let rise = pitch / std::f64::consts::TAU;
+        Self::from_segments(vec![Segment::Helix { center, radius, u, v, w, rise, sweep: sweep.abs() }])
     }
 
     /// Straight segments through `points`, each interior corner replaced by the tangent

@@ -124,16 +124,30 @@ impl PathFrame {
     }
 }
 
-/// The rotation-minimising frame along lines and arcs: constant along a line, turning about the
-/// arc's axis `w` at the rate `1/r` along an arc (`R(σ) = Rot(w, σ/r) R_k`, `R' = [w]× R / r`,
-/// `R'' = [w]×² R / r²`), continuous at the (tangent-continuous) joints.
+/// The rotation-minimising frame along lines, arcs and helices: constant along a line, turning
+/// about the arc's axis `w` at the rate `1/r` along an arc (`R(σ) = Rot(w, σ/r) R_k`,
+/// `R' = [w]× R / r`, `R'' = [w]×² R / r²`), along a helix (radius `r`, rise `h` per radian,
+/// `ℓ = √(r² + h²)`) the screw's turn untwisted by the torsion `τ = h/ℓ²`:
+/// `R(σ) = Rot(w, σ/ℓ) R_k Rot_x(−τ σ)`; continuous at the (tangent-continuous) joints.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Transported {
     starts: Vec<f64>,
     /// The frame at each segment's start.
     frames: Vec<Matrix3<f64>>,
-    /// Per segment: the arc's unit axis and curvature `1/r` (`None`: a line).
-    turn: Vec<Option<(Vector3<f64>, f64)>>,
+    /// Per segment: how the frame turns along it.
+    turn: Vec<Turn>,
+}
+
+/// How the rotation-minimising frame turns along one segment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Turn {
+    /// A line: constant.
+    None,
+    /// An arc: about its unit axis at the curvature `1/r`.
+    Arc(Vector3<f64>, f64),
+    /// A helix: the screw's turn about the unit axis at `rate` = 1/ℓ per metre, untwisted by
+    /// the torsion τ about the tangent: `R(s) = Rot(w, s/ℓ) R_0 Rot_x(−τ s)`.
+    Helix { w: Vector3<f64>, rate: f64, torsion: f64 },
 }
 
 impl Transported {
@@ -142,6 +156,7 @@ impl Transported {
         curve.segments().iter().any(|seg| match seg {
             Segment::Line { dir, .. } => dir.dot(p).abs() > 1e-9,
             Segment::Arc { u, v, .. } => u.dot(p).abs() > 1e-9 || v.dot(p).abs() > 1e-9,
+            Segment::Helix { .. } => true,
         })
     }
 
@@ -164,28 +179,53 @@ impl Transported {
             frames.push(r);
             at += seg.length();
             match seg {
-                Segment::Line { .. } => turn.push(None),
+                Segment::Line { .. } => turn.push(Turn::None),
                 Segment::Arc { u, v, radius, sweep, .. } => {
                     let w = u.cross(v).normalize();
-                    turn.push(Some((w, 1.0 / radius)));
+                    turn.push(Turn::Arc(w, 1.0 / radius));
                     r = Rotation3::from_axis_angle(&Unit::new_unchecked(w), *sweep) * r;
+                }
+                Segment::Helix { u, v, w, radius, rise, .. } => {
+                    // The screw turns about u × v (= ±w); its advance along that axis per
+                    // radian gives the torsion τ = h/ℓ².
+                    let axis = u.cross(v).normalize();
+                    let l = radius.hypot(*rise);
+                    let h = rise * w.dot(&axis);
+                    let t = Turn::Helix { w: axis, rate: 1.0 / l, torsion: h / (l * l) };
+                    turn.push(t);
+                    r = Self::turned(&t, &r, seg.length()).r;
                 }
             }
         }
         Self { starts, frames, turn }
     }
 
-    /// The frame at arc length `s` (the end segments extended beyond the ends).
-    pub fn at(&self, s: f64) -> PathFrame {
-        let k = self.starts.partition_point(|x| *x <= s).saturating_sub(1);
-        let r0 = self.frames[k];
-        match self.turn[k] {
-            None => PathFrame { r: r0, dr: Matrix3::zeros(), ddr: Matrix3::zeros() },
-            Some((w, kappa)) => {
-                let r = Rotation3::from_axis_angle(&Unit::new_unchecked(w), (s - self.starts[k]) * kappa) * r0;
+    /// The frame `s` along a segment that starts with `r0`.
+    fn turned(turn: &Turn, r0: &Matrix3<f64>, s: f64) -> PathFrame {
+        match *turn {
+            Turn::None => PathFrame { r: *r0, dr: Matrix3::zeros(), ddr: Matrix3::zeros() },
+            Turn::Arc(w, kappa) => {
+                let r = Rotation3::from_axis_angle(&Unit::new_unchecked(w), s * kappa) * r0;
                 let wx = w.cross_matrix();
                 PathFrame { r, dr: wx * r * kappa, ddr: wx * wx * r * (kappa * kappa) }
             }
+            Turn::Helix { w, rate, torsion } => {
+                // R = G R_0 X: G' = A G (A = [w]× / ℓ), X' = −τ X B (B = [e_x]×, commuting with X).
+                let g = Rotation3::from_axis_angle(&Unit::new_unchecked(w), s * rate).into_inner();
+                let x = Rotation3::from_axis_angle(&Vector3::x_axis(), -torsion * s).into_inner();
+                let r = g * r0 * x;
+                let a = w.cross_matrix() * rate;
+                let b = Vector3::x().cross_matrix();
+                let dr = a * r - r * b * torsion;
+                let ddr = a * a * r - a * r * b * (2.0 * torsion) + r * b * b * (torsion * torsion);
+                PathFrame { r, dr, ddr }
+            }
         }
+    }
+
+    /// The frame at arc length `s` (the end segments extended beyond the ends).
+    pub fn at(&self, s: f64) -> PathFrame {
+        let k = self.starts.partition_point(|x| *x <= s).saturating_sub(1);
+        Self::turned(&self.turn[k], &self.frames[k], s - self.starts[k])
     }
 }

@@ -212,6 +212,18 @@ fn cartesian_curve(p: &PathSection) -> Result<Curve, BuildError> {
                 sweep.to_radians(),
             ))
         }
+        PathKind::Helix => {
+            let sweep = p.sweep_deg.ok_or_else(|| FieldError::new("path.sweep_deg", "is required for a helix"))?;
+            let pitch = p.pitch.ok_or_else(|| FieldError::new("path.pitch", "is required for a helix"))?;
+            let axis = p.normal.map(v3).unwrap_or_else(Vector3::z);
+            path(Piecewise::helix(
+                need(p.center, "path.center")?,
+                axis,
+                need(p.start, "path.start")?,
+                sweep.to_radians(),
+                pitch,
+            ))
+        }
         PathKind::Polyline => {
             let pts = p.points.as_ref().ok_or_else(|| FieldError::new("path.points", "is required for a polyline"))?;
             let pts: Vec<Vector3<f64>> = pts.iter().map(|q| v3(*q)).collect();

@@ -61,6 +61,9 @@ pub enum PathKind {
     Line,
     /// Circle arc around `center` from `start`, `sweep_deg` about `normal`.
     Arc,
+    /// Helix (a spiral on a cylinder) about the axis through `center` along `normal` from
+    /// `start`, `sweep_deg` about it, advancing `pitch` along it per turn.
+    Helix,
     /// Straight segments through `points` with circular blends of `blend_radius`.
     Polyline,
     /// Planar curve through 2-D `samples` in the plane `origin`, `e1`, `e2`.
@@ -89,9 +92,12 @@ pub struct PathSection {
     /// `arc`: rotation axis, right-hand rule (default z).
     #[serde(default)]
     pub normal: Option<[f64; 3]>,
-    /// `arc`: swept angle \[deg\].
+    /// `arc`, `helix`: swept angle \[deg\].
     #[serde(default)]
     pub sweep_deg: Option<f64>,
+    /// `helix`: advance along the axis per full turn \[m\] (signed).
+    #[serde(default)]
+    pub pitch: Option<f64>,
     /// `polyline`: corner points \[m\].
     #[serde(default)]
     pub points: Option<Vec<[f64; 3]>>,
