@@ -15,7 +15,7 @@ file name), the session's secret kept, every state tagged (HMAC-SHA256), each st
 authentic command with its `seq`, sigma integrated exactly for the constant commanded sigma_ddot,
 the session released at the end.
 
-Every task `serve` runs. Cartesian paths (kinds line, arc, polyline): planar arms in their
+Every task `serve` runs. Cartesian paths (kinds line, arc, helix, polyline): planar arms in their
 `arm_plane` (horizontal or vertical, the force as [F.e1, F.e2]) and spatial arms (the force in
 world axes). The impedance law (docs/mathematics.md §5) runs in the path
 frame R = [t n b], transported along the curve from a start frame set by the plane normal, or on
@@ -245,7 +245,7 @@ def vee(a):
 
 
 # --------------------------------------------------------------------------------------------
-# Paths (Cartesian, by arc length): line, polyline with circular blends, arc; the path frame
+# Paths (Cartesian, by arc length): line, polyline with circular blends, arc, helix; the path frame
 # --------------------------------------------------------------------------------------------
 
 class Surface:
@@ -274,12 +274,16 @@ class Surface:
 
 
 class Path:
-    """Pieces: ("line", p0, t, length) or ("arc", centre, u, d_in, radius, angle, axis), with the
-    path frame R = [t n b] transported along them (rotation-minimising: constant on a line, turned
-    about the arc's axis on an arc). The start frame from the plane normal p and the first tangent
-    t: b = p, n = p x t when t lies in the plane (every planar curve); otherwise, for a three-axis
-    impedance, b = p x t normalised (the plane through t and p; the plane's e1 when t is along p),
-    and for a two-axis one b = p's part normal to t, normalised (n then lies in the plane).
+    """Pieces: ("line", p0, t, length), ("arc", centre, u, d_in, radius, angle, axis) or ("helix",
+    a_0, u, v, radius, angle, w, h, l, w_hat, torsion) (docs §2: c = a_0 + r (cos phi u + sin phi v)
+    + h phi w, phi = s / l), with the path frame R = [t n b] transported along them
+    (rotation-minimising: constant on a line, turned about the arc's axis on an arc, along a helix
+    the screw's turn about w_hat = u x v at 1/l untwisted by the torsion about the tangent:
+    R(s) = Rot(w_hat, s/l) R_0 Rot_x(-torsion s), docs §5 "Which frame"). The start frame from the
+    plane normal p and the first tangent t: b = p, n = p x t when t lies in the plane (every planar
+    curve); otherwise, for a three-axis impedance, n = p x t normalised and b = t x n (docs §5: when
+    |p x t| < 0.42 the world axis least aligned with t - the first of x, y, z on a tie - replaces
+    p), and for a two-axis one b = p's part normal to t, normalised (n then lies in the plane).
     A curve on a surface (`path.surface`) has the surface frame instead: n the outward surface
     normal, b = t x n, R' and R'' from the curve's derivatives (docs §5)."""
 
@@ -311,30 +315,42 @@ class Path:
             sweep = math.radians(float(spec["sweep_deg"]))
             din = np.cross(unit(spec.get("normal", [0, 0, 1])), unit(s - c)) * (1 if sweep > 0 else -1)
             self._arc(c, s, din, abs(sweep))
+        elif kind == "helix":
+            self._helix(spec)
         else:
-            raise SystemExit(f"path.kind = {kind!r}: this plant knows line, polyline and arc "
+            raise SystemExit(f"path.kind = {kind!r}: this plant knows line, polyline, arc and helix "
                              "(and the joint-space joint_spline and joint_linear)")
-        self.lengths = [v[3] if v[0] == "line" else v[4] * v[5] for v in self.pieces]
+        self.lengths = [v[3] if v[0] == "line" else v[4] * v[5] if v[0] == "arc" else v[8] * v[5]
+                        for v in self.pieces]
         self.starts = np.concatenate([[0.0], np.cumsum(self.lengths)])
         self.length = float(self.starts[-1])
-        t0 = self.pieces[0][2] if self.pieces[0][0] == "line" else self.pieces[0][3]
+        t0 = self._tangent(self.pieces[0])
         p, e1 = unit(p), unit(e1)
         if abs(t0 @ p) < 1e-9:
             b0 = p
-        elif np.linalg.norm(np.cross(p, t0)) < 1e-9:
-            b0 = e1
+            R = np.column_stack([t0, np.cross(b0, t0), b0])
+        elif axes == 3:
+            # docs §5 "Which frame": n_0 = p x t_0 normalised, the world axis least aligned with
+            # t_0 replacing p when |p x t_0| < 0.42 (t_0 within 25 degrees of p); b_0 = t_0 x n_0
+            if np.linalg.norm(np.cross(p, t0)) < 0.42:
+                p = np.eye(3)[int(np.argmin(np.abs(t0)))]
+            n0 = unit(np.cross(p, t0))
+            R = np.column_stack([t0, n0, np.cross(t0, n0)])
         else:
-            b0 = unit(np.cross(p, t0)) if axes == 3 else unit(p - (p @ t0) * t0)
-        R = np.column_stack([t0, np.cross(b0, t0), b0])
+            b0 = e1 if np.linalg.norm(np.cross(p, t0)) < 1e-9 else unit(p - (p @ t0) * t0)
+            R = np.column_stack([t0, np.cross(b0, t0), b0])
         self.frames = []  # the frame at each piece's start
         for v in self.pieces:
-            t = v[2] if v[0] == "line" else v[3]
+            t = self._tangent(v)
             axis = np.cross(R[:, 0], t)  # a corner without a blend: the smallest rotation onto t
             if np.linalg.norm(axis) > 1e-12:
                 R = axis_rotation(unit(axis), math.atan2(np.linalg.norm(axis), float(R[:, 0] @ t))) @ R
             self.frames.append(R)
             if v[0] == "arc":
                 R = axis_rotation(v[6], v[5]) @ R
+            elif v[0] == "helix":
+                L = v[8] * v[5]
+                R = axis_rotation(v[9], v[5]) @ R @ axis_rotation(np.array([1.0, 0.0, 0.0]), -v[10] * L)
         if self.surface is not None:
             self.frames = [self.eval(s)[3] for s in self.starts[:-1]]
 
@@ -348,6 +364,33 @@ class Path:
         u = (centre - start) / r  # towards the centre
         self.pieces.append(("arc", centre, u, din, r, angle, np.cross(din, u)))
 
+    def _helix(self, spec):
+        """docs §2: about the unit axis w (`normal`, default z) through `center`, from `start`; r the
+        start's distance from the axis, u the unit radial at the start, v = +-w x u the direction
+        it turns (the sign of sweep_deg), h = pitch / 2 pi the advance along w per radian
+        travelled, l = sqrt(r^2 + h^2); w_hat = u x v, the torsion h (w . w_hat) / l^2."""
+        a = np.array(spec["center"], float)
+        w = unit(spec.get("normal", [0, 0, 1]))
+        s = np.array(spec["start"], float)
+        sweep = math.radians(float(spec["sweep_deg"]))
+        h = float(spec.get("pitch", 0.0)) / (2 * math.pi)
+        a0 = a + float((s - a) @ w) * w  # the axis point at the start's height
+        r = float(np.linalg.norm(s - a0))
+        u = (s - a0) / r
+        v = np.cross(w, u) * (1 if sweep > 0 else -1)
+        ell = math.sqrt(r * r + h * h)
+        what = np.cross(u, v)
+        self.pieces.append(("helix", a0, u, v, r, abs(sweep), w, h, ell, what, h * float(w @ what) / (ell * ell)))
+
+    @staticmethod
+    def _tangent(v):
+        """The unit tangent at a piece's start."""
+        if v[0] == "line":
+            return v[2]
+        if v[0] == "arc":
+            return v[3]
+        return (v[4] * v[3] + v[7] * v[6]) / v[8]
+
     def eval(self, s):
         """c(s), c'(s), c''(s), R(s), R'(s), R''(s)."""
         s = min(max(s, 0.0), self.length)
@@ -356,13 +399,21 @@ class Path:
         v, ls = self.pieces[i], s - self.starts[i]
         if v[0] == "line":
             x, d1, d2, d3 = v[1] + ls * v[2], v[2].copy(), np.zeros(3), np.zeros(3)
-        else:
+        elif v[0] == "arc":
             _, c, u, din, r, _, axis = v
             ph = ls / r
             x = c + r * (-u * math.cos(ph) + din * math.sin(ph))
             d1 = u * math.sin(ph) + din * math.cos(ph)
             d2 = (u * math.cos(ph) - din * math.sin(ph)) / r
             d3 = -d1 / (r * r)
+        else:
+            _, a0, u, hv, r, _, w, h, ell, what, tor = v
+            ph = ls / ell
+            cp, sp = math.cos(ph), math.sin(ph)
+            x = a0 + r * (cp * u + sp * hv) + h * ph * w
+            d1 = (r * (-sp * u + cp * hv) + h * w) / ell
+            d2 = -r * (cp * u + sp * hv) / (ell * ell)
+            d3 = r * (sp * u - cp * hv) / ell ** 3
         if self.surface is not None:
             # t = c', n the outward normal, b = t x n; b' = t' x n + t x n',
             # b'' = t'' x n + 2 t' x n' + t x n''
@@ -376,6 +427,12 @@ class Path:
         if v[0] == "line":
             z = np.zeros((3, 3))
             return x, d1, d2, R, z, z
+        if v[0] == "helix":
+            # R = Rot(w_hat, s/l) R_0 Rot_x(-tau s); R' = A R - tau R B,
+            # R'' = A^2 R - 2 tau A R B + tau^2 R B^2, A = [w_hat]x / l, B = [e_x]x
+            A, B = skew(what) / ell, skew(np.array([1.0, 0.0, 0.0]))
+            R = axis_rotation(what, ph) @ R @ axis_rotation(np.array([1.0, 0.0, 0.0]), -tor * ls)
+            return x, d1, d2, R, A @ R - tor * R @ B, A @ A @ R - 2 * tor * A @ R @ B + tor * tor * R @ B @ B
         k = skew(axis) / r
         R = axis_rotation(axis, ph) @ R
         return x, d1, d2, R, k @ R, k @ k @ R
