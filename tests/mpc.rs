@@ -403,9 +403,10 @@ fn model_correction_finds_the_simulated_robot() {
     }
 }
 
-/// Closed-loop tasks the MPC is accepted on (free motion and contact, two, six and seven joints;
-/// the true robot heavier than the model, most with friction the model lacks).
-const ACCEPTANCE: [&str; 11] = [
+/// Closed-loop tasks the MPC is accepted on (free motion and contact — planes, a sphere, a
+/// cylinder —, Cartesian and joint-space paths, two, six and seven joints; the true robot heavier
+/// than the model, most with friction the model lacks).
+const ACCEPTANCE: [&str; 15] = [
     "models/tasks/wall_2link.toml",
     "models/tasks/floor_vertical_2link.toml",
     "models/tasks/inadmissible_2link.toml",
@@ -417,6 +418,11 @@ const ACCEPTANCE: [&str; 11] = [
     "models/tasks/polyline_xyz_panda.toml",
     "models/tasks/line_panda.toml",
     "models/tasks/polyline_panda.toml",
+    // The surface issue's closed-loop tasks: curved contact with friction, joint-space paths.
+    "models/tasks/surface_panda.toml",
+    "models/tasks/surface_ur5.toml",
+    "models/tasks/spline_ur5.toml",
+    "models/tasks/spline_vertical_2link.toml",
 ];
 
 /// The goals of a closed-loop MPC run against the oracle (the time-optimal plan of the simulated
