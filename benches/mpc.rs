@@ -29,6 +29,9 @@ fn bench_runs(c: &mut Criterion) {
         ("line_ur5", "models/tasks/line_ur5.toml"),
         ("arc_ur5", "models/tasks/arc_ur5.toml"),
         ("arc_panda", "models/tasks/arc_panda.toml"),
+        ("surface_panda", "models/tasks/surface_panda.toml"),
+        ("surface_ur5", "models/tasks/surface_ur5.toml"),
+        ("spline_ur5", "models/tasks/spline_ur5.toml"),
     ];
     let variants = [
         ("first_order_ipm", Linearization::FirstOrder, QpSolver::Ipm),
