@@ -304,3 +304,48 @@ fn helix_task_meets_the_surface_goals() {
         assert!(s.max_binormal_error_mm < 1.0, "{rel}: the spiral's sideways error {}", s.max_binormal_error_mm);
     }
 }
+
+/// A polyline on a sphere: great circles between the (projected) points, small-circle blends at
+/// the corners — on the sphere, unit speed, tangent-continuous at every joint, and shorter than the
+/// great-circle polyline by less than twice the blend radius per corner.
+#[test]
+fn sphere_polyline_is_tangent_continuous_on_its_sphere() {
+    let (c, r) = (Vector3::new(0.5, 0.0, 0.05), 0.2);
+    let dir = |az: f64, pol: f64| Vector3::new(pol.sin() * az.cos(), pol.sin() * az.sin(), pol.cos());
+    let dirs = [dir(0.0, 0.52), dir(1.0, 0.6), dir(2.1, 0.45), dir(2.6, 0.9)];
+    // The points may lie off the sphere: they are projected radially.
+    let pts: Vec<Vector3<f64>> = dirs.iter().enumerate().map(|(i, d)| c + d * (r * (1.0 + 0.1 * i as f64))).collect();
+    let geodesic: f64 = dirs.windows(2).map(|w| r * w[0].dot(&w[1]).acos()).sum();
+    for blend in [0.03, 1e-5] {
+        let pw = Piecewise::sphere_polyline(c, r, &pts, blend).unwrap();
+        let curve = Curve::Piecewise(pw);
+        let len = curve.length();
+        for k in 0..=400 {
+            let pt = curve.eval(len * k as f64 / 400.0);
+            assert!(((pt.p - c).norm() - r).abs() < 1e-12, "on the sphere");
+            assert!((pt.d1.norm() - 1.0).abs() < 1e-12 && pt.d1.dot(&(pt.p - c)).abs() < 1e-12, "tangent to it");
+        }
+        // Every joint: the segment's end is the next one's start, in position and tangent.
+        let Curve::Piecewise(pw) = &curve else { unreachable!() };
+        for (i, w) in pw.segments().windows(2).enumerate() {
+            let (end, start) = (w[0].eval(w[0].length()), w[1].eval(0.0));
+            assert!((end.p - start.p).norm() < 1e-12 && (end.d1 - start.d1).norm() < 1e-9, "joint {i}: {blend}");
+        }
+        assert!(curve.eval(0.0).p == c + dirs[0] * r && (curve.eval(len).p - (c + dirs[3] * r)).norm() < 1e-12);
+        // Each blend cuts its corner by less than 2 × its radius (`r (2 tan(φ/2) − φ)` in a plane).
+        assert!(len < geodesic && geodesic - len < 2.0 * blend * 2.0, "{len} vs the great circles' {geodesic}");
+    }
+    assert!(Piecewise::sphere_polyline(c, r, &[pts[0], c + dirs[0] * 2.0 * r], 0.01).is_err(), "coincident");
+    assert!(Piecewise::sphere_polyline(c, r, &pts, 0.5).is_err(), "blend ≥ radius");
+}
+
+/// The Panda wiping that polyline on the ball (tests/data/tasks/sphere_polyline_panda.toml): the
+/// surface goals with PVC and the MPC.
+#[test]
+fn sphere_polyline_task_meets_the_surface_goals() {
+    let rel = "tests/data/tasks/sphere_polyline_panda.toml";
+    for kind in [ControllerKind::Pvc, ControllerKind::Mpc] {
+        let s = run(rel, kind, None);
+        assert_surface_goals(rel, &s);
+    }
+}

@@ -235,6 +235,126 @@ impl Piecewise {
         Self::from_segments(vec![Segment::Helix { center, radius, u, v, w, rise, sweep: sweep.abs() }])
     }
 
+    /// The polyline on a sphere (centre `center`, radius `radius`) through `points` (each
+    /// projected radially onto the sphere): great-circle arcs between consecutive points, each
+    /// interior corner replaced by the small circle of radius `blend` \[m\] tangent to both great
+    /// circles (the spherical analogue of [`Piecewise::polyline`]; a corner without a turn needs
+    /// none). In the right spherical triangle of the corner `P`, the blend's pole `C` and its foot
+    /// on the incoming great circle, with half the interior angle `β/2` at `P`, the blend's angular
+    /// radius `ρ = asin(blend / radius)` gives `sin d = sin ρ / sin(β/2)` (`d = ∠POC`) and the
+    /// angular cut `tan x = tan d cos(β/2)` along each great circle.
+    ///
+    /// # Errors
+    /// Fewer than two points, a point at the centre, coincident or antipodal neighbours, a
+    /// reversal, a blend that does not fit in the adjacent arcs or is not below the radius.
+    pub fn sphere_polyline(
+        center: Vector3<f64>,
+        radius: f64,
+        points: &[Vector3<f64>],
+        blend: f64,
+    ) -> Result<Self, PathError> {
+        finite3("sphere centre", &center)?;
+        if !(radius > 1e-9 && radius.is_finite()) {
+            return Err(PathError::Invalid(format!("sphere radius must be positive, got {radius}")));
+        }
+        if points.len() < 2 {
+            return Err(PathError::Invalid("a polyline needs at least two points".into()));
+        }
+        let mut dirs = Vec::with_capacity(points.len());
+        for (i, p) in points.iter().enumerate() {
+            finite3(&format!("polyline point {i}"), p)?;
+            let r = p - center;
+            if !(r.norm() > 1e-9) {
+                return Err(PathError::Invalid(format!("polyline point {i} is at the sphere's centre")));
+            }
+            dirs.push(r.normalize());
+        }
+        let n = dirs.len();
+        // Great circle i from dirs[i] to dirs[i+1]: its angle and unit tangents at both ends.
+        let mut angle = Vec::with_capacity(n - 1);
+        let mut t_start = Vec::with_capacity(n - 1);
+        let mut t_end = Vec::with_capacity(n - 1);
+        for i in 0..n - 1 {
+            let (a, b) = (dirs[i], dirs[i + 1]);
+            let axis = a.cross(&b);
+            if !(axis.norm() > 1e-9) {
+                return Err(PathError::Invalid(format!(
+                    "polyline points {i} and {} coincide or are antipodal on the sphere",
+                    i + 1
+                )));
+            }
+            let axis = axis.normalize();
+            angle.push(a.dot(&b).clamp(-1.0, 1.0).acos());
+            t_start.push(axis.cross(&a));
+            t_end.push(axis.cross(&b));
+        }
+        let mut cut = vec![0.0; n];
+        let mut arcs: Vec<Option<Segment>> = vec![None; n];
+        for i in 1..n - 1 {
+            let (tin, tout, p) = (t_end[i - 1], t_start[i], dirs[i]);
+            let cosphi = tin.dot(&tout).clamp(-1.0, 1.0);
+            let phi = cosphi.acos();
+            if phi < 1e-9 {
+                continue;
+            }
+            if phi > std::f64::consts::PI - 1e-6 {
+                return Err(PathError::Invalid(format!("polyline reverses at point {i}")));
+            }
+            if !(blend > 0.0 && blend < radius) {
+                return Err(PathError::Invalid(format!(
+                    "polyline corner at point {i} needs a blend radius in (0, {radius}) m (got {blend})"
+                )));
+            }
+            let rho = (blend / radius).asin();
+            let half = (std::f64::consts::PI - phi) / 2.0;
+            let sd = rho.sin() / half.sin();
+            if sd >= 1.0 {
+                return Err(PathError::Invalid(format!(
+                    "blend radius {blend} m is too large for the corner at point {i}"
+                )));
+            }
+            let d = sd.asin();
+            let x = (d.tan() * half.cos()).atan();
+            cut[i] = x;
+            // The pole: from P along the inward bisector by d; the tangent points x before/after.
+            let m = (tout - tin).normalize();
+            let pole = p * d.cos() + m * d.sin();
+            let t1 = p * x.cos() - tin * x.sin();
+            let t2 = p * x.cos() + tout * x.sin();
+            let cb = center + pole * (radius * rho.cos());
+            let (q1, q2) = (center + t1 * radius, center + t2 * radius);
+            let u = (q1 - cb) / blend;
+            // The great circle's tangent at the first tangent point (direction of travel).
+            let v = (tin * x.cos() + p * x.sin()).normalize();
+            let e = (q2 - cb) / blend;
+            let sweep = e.dot(&v).atan2(e.dot(&u));
+            if !(sweep > 0.0) {
+                return Err(PathError::Invalid(format!("no blend fits the corner at point {i}")));
+            }
+            arcs[i] = Some(Segment::Arc { center: cb, radius: blend, u, v, sweep });
+        }
+        let mut segments = Vec::new();
+        for i in 0..n - 1 {
+            let a = angle[i] - cut[i] - cut[i + 1];
+            if a < -1e-12 {
+                return Err(PathError::Invalid(format!(
+                    "blend radius {blend} m does not fit the great-circle arc {i} ({:.6} rad)",
+                    angle[i]
+                )));
+            }
+            if a > 1e-12 {
+                // Start where the previous blend ends: dirs[i] turned by cut[i] along the arc.
+                let start = dirs[i] * cut[i].cos() + t_start[i] * cut[i].sin();
+                let tangent = t_start[i] * cut[i].cos() - dirs[i] * cut[i].sin();
+                segments.push(Segment::Arc { center, radius, u: start, v: tangent, sweep: a });
+            }
+            if let Some(arc) = arcs[i + 1].take() {
+                segments.push(arc);
+            }
+        }
+        Self::from_segments(segments)
+    }
+
     /// Straight segments through `points`, each interior corner replaced by the tangent
     /// circle arc of radius `blend` (a corner where the direction does not change needs
     /// none).

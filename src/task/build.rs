@@ -227,7 +227,14 @@ fn cartesian_curve(p: &PathSection) -> Result<Curve, BuildError> {
         PathKind::Polyline => {
             let pts = p.points.as_ref().ok_or_else(|| FieldError::new("path.points", "is required for a polyline"))?;
             let pts: Vec<Vector3<f64>> = pts.iter().map(|q| v3(*q)).collect();
-            path(Piecewise::polyline(&pts, p.blend_radius.unwrap_or(0.0)))
+            let blend = p.blend_radius.unwrap_or(0.0);
+            match p.surface {
+                // On a sphere: the points projected onto it, great circles between them.
+                Some(PathSurfaceSection::Sphere { center, radius }) => {
+                    path(Piecewise::sphere_polyline(v3(center), radius, &pts, blend))
+                }
+                _ => path(Piecewise::polyline(&pts, blend)),
+            }
         }
         PathKind::Samples => {
             let samples =
