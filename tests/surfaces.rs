@@ -293,18 +293,6 @@ fn helix_lies_on_its_cylinder_with_exact_frames() {
     }
 }
 
-/// A UR5 wiping a spiral over the pipe (tests/data/tasks/helix_ur5.toml): the surface goals with
-/// PVC and the MPC.
-#[test]
-fn helix_task_meets_the_surface_goals() {
-    let rel = "tests/data/tasks/helix_ur5.toml";
-    for kind in [ControllerKind::Pvc, ControllerKind::Mpc] {
-        let s = run(rel, kind, None);
-        assert_surface_goals(rel, &s);
-        assert!(s.max_binormal_error_mm < 1.0, "{rel}: the spiral's sideways error {}", s.max_binormal_error_mm);
-    }
-}
-
 /// A polyline on a sphere: great circles between the (projected) points, small-circle blends at
 /// the corners — on the sphere, unit speed, tangent-continuous at every joint, and shorter than the
 /// great-circle polyline by less than twice the blend radius per corner.
@@ -339,13 +327,16 @@ fn sphere_polyline_is_tangent_continuous_on_its_sphere() {
     assert!(Piecewise::sphere_polyline(c, r, &pts, 0.5).is_err(), "blend ≥ radius");
 }
 
-/// The Panda wiping that polyline on the ball (tests/data/tasks/sphere_polyline_panda.toml): the
-/// surface goals with PVC and the MPC.
+/// A UR5 wiping a spiral over the pipe (tests/data/tasks/helix_ur5.toml) and a Panda wiping a
+/// polyline on the ball (tests/data/tasks/sphere_polyline_panda.toml): the surface goals with PVC
+/// and the MPC, and the sideways error small.
 #[test]
-fn sphere_polyline_task_meets_the_surface_goals() {
-    let rel = "tests/data/tasks/sphere_polyline_panda.toml";
-    for kind in [ControllerKind::Pvc, ControllerKind::Mpc] {
-        let s = run(rel, kind, None);
-        assert_surface_goals(rel, &s);
+fn helix_and_sphere_polyline_tasks_meet_the_surface_goals() {
+    for rel in ["tests/data/tasks/helix_ur5.toml", "tests/data/tasks/sphere_polyline_panda.toml"] {
+        for kind in [ControllerKind::Pvc, ControllerKind::Mpc] {
+            let s = run(rel, kind, None);
+            assert_surface_goals(rel, &s);
+            assert!(s.max_binormal_error_mm < 1.0, "{rel}: sideways error {}", s.max_binormal_error_mm);
+        }
     }
 }

@@ -333,26 +333,23 @@ impl Piecewise {
             }
             arcs[i] = Some(Segment::Arc { center: cb, radius: blend, u, v, sweep });
         }
-        let mut segments = Vec::new();
-        for i in 0..n - 1 {
-            let a = angle[i] - cut[i] - cut[i + 1];
-            if a < -1e-12 {
-                return Err(PathError::Invalid(format!(
-                    "blend radius {blend} m does not fit the great-circle arc {i} ({:.6} rad)",
-                    angle[i]
-                )));
-            }
-            if a > 1e-12 {
+        Self::assemble(
+            &angle,
+            &cut,
+            arcs,
+            |i, a| {
                 // Start where the previous blend ends: dirs[i] turned by cut[i] along the arc.
                 let start = dirs[i] * cut[i].cos() + t_start[i] * cut[i].sin();
                 let tangent = t_start[i] * cut[i].cos() - dirs[i] * cut[i].sin();
-                segments.push(Segment::Arc { center, radius, u: start, v: tangent, sweep: a });
-            }
-            if let Some(arc) = arcs[i + 1].take() {
-                segments.push(arc);
-            }
-        }
-        Self::from_segments(segments)
+                Segment::Arc { center, radius, u: start, v: tangent, sweep: a }
+            },
+            |i| {
+                PathError::Invalid(format!(
+                    "blend radius {blend} m does not fit the great-circle arc {i} ({:.6} rad)",
+                    angle[i]
+                ))
+            },
+        )
     }
 
     /// Straight segments through `points`, each interior corner replaced by the tangent
@@ -406,17 +403,34 @@ impl Piecewise {
             let center = start + inward * blend;
             arcs[i] = Some(Segment::Arc { center, radius: blend, u: -inward, v: din, sweep: phi });
         }
+        Self::assemble(
+            &lens,
+            &cut,
+            arcs,
+            |i, l| Segment::Line { start: points[i] + dirs[i] * cut[i], dir: dirs[i], length: l },
+            |i| {
+                PathError::Invalid(format!("blend radius {blend} m does not fit segment {i} (length {:.6} m)", lens[i]))
+            },
+        )
+    }
+
+    /// The pieces between corners (`size[i]` less the corners' cuts at both ends, made by
+    /// `piece`) and the corners' blends, in order; `misfit(i)` when the blends overlap on piece `i`.
+    fn assemble(
+        size: &[f64],
+        cut: &[f64],
+        mut arcs: Vec<Option<Segment>>,
+        piece: impl Fn(usize, f64) -> Segment,
+        misfit: impl Fn(usize) -> PathError,
+    ) -> Result<Self, PathError> {
         let mut segments = Vec::new();
-        for i in 0..n - 1 {
-            let l = lens[i] - cut[i] - cut[i + 1];
-            if l < -1e-12 {
-                return Err(PathError::Invalid(format!(
-                    "blend radius {blend} m does not fit segment {i} (length {:.6} m)",
-                    lens[i]
-                )));
+        for i in 0..size.len() {
+            let rest = size[i] - cut[i] - cut[i + 1];
+            if rest < -1e-12 {
+                return Err(misfit(i));
             }
-            if l > 1e-12 {
-                segments.push(Segment::Line { start: points[i] + dirs[i] * cut[i], dir: dirs[i], length: l });
+            if rest > 1e-12 {
+                segments.push(piece(i, rest));
             }
             if let Some(arc) = arcs[i + 1].take() {
                 segments.push(arc);
