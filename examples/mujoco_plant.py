@@ -15,7 +15,8 @@ file name), the session's secret kept, every state tagged (HMAC-SHA256), each st
 authentic command with its `seq`, sigma integrated exactly for the constant commanded sigma_ddot,
 the session released at the end.
 
-Every task `serve` runs. Cartesian paths (kinds line, arc, helix, polyline): planar arms in their
+Every task `serve` runs. Cartesian paths (kinds line, arc, helix, polyline - with a sphere
+`path.surface` great circles with small-circle blends, docs §2): planar arms in their
 `arm_plane` (horizontal or vertical, the force as [F.e1, F.e2]) and spatial arms (the force in
 world axes). The impedance law (docs/mathematics.md §5) runs in the path
 frame R = [t n b], transported along the curve from a start frame set by the plane normal, or on
@@ -293,6 +294,9 @@ class Path:
         self.surface = Surface(spec["surface"]) if spec.get("surface") else None
         if kind == "line":
             self._line(np.array(spec["start"], float), np.array(spec["end"], float))
+        elif kind == "polyline" and self.surface is not None and self.surface.kind == "sphere":
+            self._sphere_polyline([np.array(v, float) for v in spec["points"]],
+                                  float(spec.get("blend_radius", 0.0)))
         elif kind == "polyline":
             pts = [np.array(v, float) for v in spec["points"]]
             r = float(spec.get("blend_radius", 0.0))
@@ -363,6 +367,66 @@ class Path:
         r = float(np.linalg.norm(start - centre))
         u = (centre - start) / r  # towards the centre
         self.pieces.append(("arc", centre, u, din, r, angle, np.cross(din, u)))
+
+    def _circle(self, centre, start, axis, angle):
+        """An arc about the unit `axis` (right-handed) through `centre`, from `start`, over `angle`."""
+        r = float(np.linalg.norm(start - centre))
+        u = (centre - start) / r
+        din = np.cross(u, axis)  # axis x (start - centre) / r: the direction it starts in
+        self.pieces.append(("arc", centre.copy(), u, din, r, angle, np.cross(din, u)))
+
+    def _sphere_polyline(self, pts, rb):
+        """A polyline on the sphere `path.surface` (docs §2): the points projected radially onto it
+        (unit directions P from the centre o), joined by great circles; at a corner P turning by phi
+        between the unit tangents t_in, t_out the blend is the small circle of radius r_b tangent
+        to both: angular radius rho = asin(r_b/R), interior half-angle beta/2 = (pi - phi)/2, pole
+        C = P cos d + m sin d (m the unit of t_out - t_in, sin d = sin rho / sin(beta/2)), tangent
+        points P cos x -+ t_in/out sin x (tan x = tan d cos(beta/2)), centre o + R cos rho C; each
+        great circle is cut by x at both ends."""
+        o, R = self.surface.o, self.surface.r
+        P = [unit(p - o) for p in pts]
+        if len(P) < 2:
+            raise SystemExit("path.points: at least two points")
+        g = []  # each great circle's unit axis (right-handed from P_i towards P_i+1) and angle
+        for a, b in zip(P[:-1], P[1:]):
+            c = np.cross(a, b)
+            if np.linalg.norm(c) < 1e-12:
+                raise SystemExit("path.points: consecutive points on the sphere coincide or are antipodal")
+            g.append((unit(c), math.atan2(float(np.linalg.norm(c)), float(a @ b))))
+        cut = [0.0] * len(P)  # the angle x each great circle is cut by at that point
+        blends = [None] * len(P)
+        rho = math.asin(rb / R) if 0 < rb < R else None
+        if rb >= R:
+            raise SystemExit(f"path.blend_radius {rb} >= the sphere's radius {R}")
+        for i in range(1, len(P) - 1):
+            t_in, t_out = np.cross(g[i - 1][0], P[i]), np.cross(g[i][0], P[i])
+            phi = math.atan2(float(np.linalg.norm(np.cross(t_in, t_out))), float(t_in @ t_out))
+            if rho is None or phi < 1e-12:
+                continue
+            half = 0.5 * (math.pi - phi)  # beta / 2
+            d = math.asin(min(1.0, math.sin(rho) / math.sin(half)))
+            x = math.atan(math.tan(d) * math.cos(half))
+            m = unit(t_out - t_in)
+            C = P[i] * math.cos(d) + m * math.sin(d)
+            T1 = P[i] * math.cos(x) - t_in * math.sin(x)
+            T2 = P[i] * math.cos(x) + t_out * math.sin(x)
+            cut[i] = x
+            blends[i] = (C, T1, T2)
+        for i in range(len(P) - 1):
+            axis, theta = g[i]
+            span = theta - cut[i] - cut[i + 1]
+            if span < -1e-12:
+                raise SystemExit(f"path: the blends at points {i} and {i + 1} overlap on the great circle between them")
+            if span > 1e-15:
+                self._circle(o, o + R * (axis_rotation(axis, cut[i]) @ P[i]), axis, span)
+            if i + 1 < len(P) - 1 and blends[i + 1] is not None:
+                C, T1, T2 = blends[i + 1]
+                centre = o + R * math.cos(rho) * C
+                v1, v2 = o + R * T1 - centre, o + R * T2 - centre
+                # turn about +-C, the sense that continues the incoming great circle at T1
+                a = C if float(np.cross(C, v1) @ np.cross(axis, T1)) > 0 else -C
+                ang = math.atan2(float(np.cross(v1, v2) @ a), float(v1 @ v2)) % (2 * math.pi)
+                self._circle(centre, o + R * T1, a, ang)
 
     def _helix(self, spec):
         """docs §2: about the unit axis w (`normal`, default z) through `center`, from `start`; r the
