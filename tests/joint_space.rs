@@ -156,7 +156,50 @@ fn a_joint_space_task_with_contact_or_bad_gains_is_refused_by_name() {
     let gains = format!("{text}\n[joint_impedance]\nstiffness = [400.0]\n");
     let err = impedance_for(&load(&gains)).err().unwrap();
     assert!(err.contains("joint_impedance.stiffness"), "{err}");
+    // Values out of range are refused when the task loads.
     let gains = format!("{text}\n[joint_impedance]\nstiffness = [400.0, 400.0]\ndamping = [-1.0, 1.0]\n");
-    let err = impedance_for(&load(&gains)).err().unwrap();
+    let err = Task::from_toml(&gains, "spline (edited)", &base).err().unwrap().to_string();
     assert!(err.contains("joint_impedance.damping"), "{err}");
+}
+
+/// The MPC's joint-space law (the impedance's joint mode) against the robot side's own
+/// computed-torque law (`JointTracking`, a separate implementation): the same `β1`, `β2` at random
+/// states; and its closed loop on the model with a measured force but no contact equals forward
+/// dynamics of its torque — the law compensates no force, so none may be taken out.
+#[test]
+fn joint_mode_equals_the_robot_sides_law_and_its_closed_loop_is_the_models() {
+    for rel in TASKS {
+        let t = task(rel);
+        let (mut imp, q0) = impedance_for(&t).unwrap();
+        let mut law = pathvel::setup::robot_law(&t, &imp);
+        let n = q0.len();
+        let (s0, sf) = t.path.range();
+        let mut rng = Rng(17);
+        let mut ws = pathvel::dynamics::Workspace::new(&t.model);
+        let (mut qdd, mut tau) = (vec![0.0; n], vec![0.0; n]);
+        for _ in 0..30 {
+            let q: Vec<f64> = q0.iter().map(|x| x + rng.uniform(-0.3, 0.3)).collect();
+            let qd = rng.vec(n, -1.0, 1.0);
+            let force = Vector3::new(rng.uniform(-8.0, 8.0), rng.uniform(-8.0, 8.0), rng.uniform(-8.0, 8.0));
+            let m = Measured { sigma: rng.uniform(s0, sf), sigma_d: rng.uniform(0.0, 2.0), q: &q, qd: &qd, force };
+            imp.affine(m.sigma, m.sigma_d, m.q, m.qd, &m.force);
+            law.evaluate(&m);
+            for i in 0..n {
+                let scale = imp.beta2[i].abs().max(1.0);
+                assert!((imp.beta1[i] - law.beta1()[i]).abs() < 1e-9 * scale, "{rel}: β1_{i}");
+                assert!((imp.beta2[i] - law.beta2()[i]).abs() < 1e-9 * scale, "{rel}: β2_{i}");
+            }
+            let u = rng.uniform(-3.0, 3.0);
+            imp.closed_loop_acceleration(u, &force, &Vector3::zeros(), &mut qdd);
+            imp.torque_from_affine(u, &mut tau);
+            // The model's friction is part of the law's torque: the model robot feels it too.
+            let mut fric = vec![0.0; n];
+            pathvel::dynamics::friction(&t.model, &qd, &mut fric);
+            let net: Vec<f64> = tau.iter().zip(&fric).map(|(a, b)| a - b).collect();
+            let fd = pathvel::dynamics::forward_dynamics(&t.model, &mut ws, &q, &qd, &net, None);
+            for i in 0..n {
+                assert!((qdd[i] - fd[i]).abs() < 1e-8 * (1.0 + fd[i].abs()), "{rel}: q̈_{i} {} vs {}", qdd[i], fd[i]);
+            }
+        }
+    }
 }

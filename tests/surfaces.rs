@@ -340,3 +340,33 @@ fn helix_and_sphere_polyline_tasks_meet_the_surface_goals() {
         }
     }
 }
+
+#[test]
+fn bad_helices_sphere_polylines_and_misplaced_keys_are_refused() {
+    let (c, r) = (Vector3::new(0.5, 0.0, 0.05), 0.2);
+    let on = |az: f64, pol: f64| c + Vector3::new(pol.sin() * az.cos(), pol.sin() * az.sin(), pol.cos()) * r;
+    let err = |e: Result<Piecewise, pathvel::path::PathError>| e.err().map(|e| e.to_string()).unwrap_or_default();
+    // A reversal, a blend too large for the corner, blends that overlap on a short arc.
+    assert!(
+        err(Piecewise::sphere_polyline(c, r, &[on(0.0, 0.5), on(0.0, 0.8), on(0.0, 0.6)], 0.01)).contains("reverses")
+    );
+    assert!(err(Piecewise::sphere_polyline(c, r, &[on(0.0, 0.5), on(0.3, 0.5), on(2.5, 0.5)], 0.19)).contains("blend"));
+    let short = [on(0.0, 0.5), on(0.05, 0.5), on(0.1, 0.7), on(1.0, 0.7)];
+    assert!(err(Piecewise::sphere_polyline(c, r, &short, 0.05)).contains("does not fit"));
+    assert!(err(Piecewise::sphere_polyline(c, r, &[on(0.0, 0.5), c], 0.01)).contains("centre"));
+    // A helix starting on its axis, with no sweep, or steeper than 100 circumferences a turn.
+    let (a, w) = (Vector3::zeros(), Vector3::z());
+    assert!(err(Piecewise::helix(a, w, Vector3::new(0.0, 0.0, 0.3), 1.0, 0.1)).contains("axis"));
+    assert!(err(Piecewise::helix(a, w, Vector3::new(0.1, 0.0, 0.0), 0.0, 0.1)).contains("sweep"));
+    assert!(err(Piecewise::helix(a, w, Vector3::new(0.1, 0.0, 0.0), 1.0, 100.0)).contains("pitch"));
+    // Keys where they do not apply.
+    let base = root().join("models/tasks");
+    let load = |t: &str| Task::from_toml(t, "edited", &base).err().map(|e| e.to_string()).unwrap_or_default();
+    let cartesian = std::fs::read_to_string(base.join("surface_ur5.toml")).unwrap();
+    assert!(load(&format!("{cartesian}\n[joint_impedance]\nstiffness = [400.0]\n")).contains("joint_impedance"));
+    assert!(load(&cartesian.replacen("sweep_deg = 90.0", "sweep_deg = 90.0\npitch = 0.1", 1)).contains("path.pitch"));
+    let spline = std::fs::read_to_string(base.join("spline_ur5.toml")).unwrap();
+    let surface = "surface = { kind = \"sphere\", center = [0.5, 0.0, 0.0], radius = 0.2 }\n\n[planner]";
+    assert!(load(&spline.replacen("\n[planner]", surface, 1)).contains("path.surface"));
+    assert!(load(&cartesian.replacen("friction = 0.15", "friction = 3.0", 1)).contains("friction"));
+}

@@ -282,7 +282,9 @@ impl PathReference {
             return Some(OrientationReference { r: h.rotation, w: Vector3::zeros(), w1: Vector3::zeros() });
         }
         let (_, f) = self.at(sigma);
-        let (w, w1) = f.turn_rate();
+        // Beyond the path's ends the reference stands still: R_d frozen, no turning.
+        let inside = (self.range.0..=self.range.1).contains(&sigma);
+        let (w, w1) = if inside { f.turn_rate() } else { (Vector3::zeros(), Vector3::zeros()) };
         Some(OrientationReference { r: f.r * h.rotation, w, w1 })
     }
 
@@ -1035,7 +1037,7 @@ impl Impedance {
         for i in 0..n {
             out[i] = self.x1[i] * sigma_dd + self.x0[i];
         }
-        let df = f_env - force;
+        let df = self.uncompensated(f_env, force);
         if df.norm_squared() == 0.0 {
             return;
         }
@@ -1076,7 +1078,7 @@ impl Impedance {
         }
         let n = self.x0.len();
         assert!(out.len() == n && w.len() == n, "impedance: wrong vector length");
-        let df = f_env - force;
+        let df = self.uncompensated(f_env, force);
         self.chol.copy_from(&self.ws.mass);
         dynamics::cholesky_in_place(&mut self.chol);
         for i in 0..n {
@@ -1086,6 +1088,17 @@ impl Impedance {
         dynamics::cholesky_solve_in_place(&self.chol, self.tmp.as_mut_slice());
         for i in 0..n {
             out[i] = (self.x1[i] * sigma_dd + self.x0[i] + self.tmp[i]) / kappa;
+        }
+    }
+
+    /// The part of the environment's force `f_env` the law does not cancel: `f_env − F` for the
+    /// Cartesian law (it compensated the measured `F`), all of `f_env` for the joint-space law
+    /// (which compensates no force).
+    fn uncompensated(&self, f_env: &Vector3<f64>, force: &Vector3<f64>) -> Vector3<f64> {
+        if self.joint.is_some() {
+            *f_env
+        } else {
+            f_env - force
         }
     }
 

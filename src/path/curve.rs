@@ -277,7 +277,7 @@ impl Piecewise {
         for i in 0..n - 1 {
             let (a, b) = (dirs[i], dirs[i + 1]);
             let axis = a.cross(&b);
-            if !(axis.norm() > 1e-9) {
+            if !(axis.norm() > 1e-9) || a.dot(&b) < -1.0 + 1e-9 {
                 return Err(PathError::Invalid(format!(
                     "polyline points {i} and {} coincide or are antipodal on the sphere",
                     i + 1

@@ -85,6 +85,9 @@ pub fn impedance_for(task: &Task) -> Result<(Impedance, Vec<f64>), String> {
 /// Default joint-space stiffness `k_p` \[1/s²\] (20 rad/s).
 pub const JOINT_STIFFNESS: f64 = 400.0;
 
+/// Largest joint-space gain, `k_p` \[1/s²\] or `k_v` \[1/s\] (what a client accepts from a session).
+pub const MAX_JOINT_GAIN: f64 = 1e6;
+
 /// The gains `(k_p, k_v)` of a task's joint-space law (`[joint_impedance]`; default 400 1/s²
 /// each, critically damped).
 ///
@@ -94,13 +97,14 @@ pub fn joint_gains(task: &Task) -> Result<(Vec<f64>, Vec<f64>), String> {
     let n = task.model.n_dof();
     let s = &task.raw.joint_impedance;
     let bad = |f: &str, d: String| format!("{}: field `joint_impedance.{f}`: {d}", task.file.display());
+    let in_range = |v: &[f64]| v.iter().all(|k| *k > 0.0 && *k <= MAX_JOINT_GAIN);
     let kp = s.stiffness.clone().unwrap_or_else(|| vec![JOINT_STIFFNESS; n]);
-    if kp.len() != n || !kp.iter().all(|k| k.is_finite() && *k > 0.0) {
-        return Err(bad("stiffness", format!("needs {n} finite entries > 0, got {kp:?}")));
+    if kp.len() != n || !in_range(&kp) {
+        return Err(bad("stiffness", format!("needs {n} entries in (0, {MAX_JOINT_GAIN}], got {kp:?}")));
     }
     let kv = s.damping.clone().unwrap_or_else(|| kp.iter().map(|k| 2.0 * k.sqrt()).collect());
-    if kv.len() != n || !kv.iter().all(|k| k.is_finite() && *k >= 0.0) {
-        return Err(bad("damping", format!("needs {n} finite entries ≥ 0, got {kv:?}")));
+    if kv.len() != n || !in_range(&kv) {
+        return Err(bad("damping", format!("needs {n} entries in (0, {MAX_JOINT_GAIN}], got {kv:?}")));
     }
     Ok((kp, kv))
 }

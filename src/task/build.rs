@@ -50,6 +50,9 @@ pub(super) fn joint_path(model: &Arc<RobotModel>, p: &PathSection) -> Result<Bui
     let n = model.n_dof();
     match p.kind {
         PathKind::JointSpline | PathKind::JointLinear => {
+            if p.surface.is_some() {
+                return Err(FieldError::new("path.surface", "applies to Cartesian paths only").into());
+            }
             let waypoints = need(&p.waypoints, "path.waypoints")?;
             let k = knots_or_uniform(&p.knots, waypoints.len());
             check_waypoints(waypoints, n).map_err(|d| FieldError::new("path.waypoints", d))?;
@@ -66,6 +69,14 @@ pub(super) fn joint_path(model: &Arc<RobotModel>, p: &PathSection) -> Result<Bui
             let q_init = need(&p.q_init, "path.q_init")?;
             model.check_vector("q_init", q_init).map_err(|d| FieldError::new("path.q_init", d))?;
             let (mut task_space, mut normal) = task_space(model, p, q_init);
+            if p.surface.is_some() && matches!(task_space, TaskSpace::Planar { .. }) {
+                return Err(FieldError::new(
+                    "path.surface",
+                    "needs a spatial task (task_space = position or pose, and three impedance.stiffness entries); \
+                     a planar task presses surfaces with environment.walls alone",
+                )
+                .into());
+            }
             if let Some(surface) = &p.surface {
                 normal = surface_normal(surface, &curve)?;
                 if let TaskSpace::Pose { rotation } = &mut task_space {
@@ -196,6 +207,9 @@ fn need<'a, T>(v: &'a Option<T>, name: &str) -> Result<&'a T, FieldError> {
 }
 
 fn cartesian_curve(p: &PathSection) -> Result<Curve, BuildError> {
+    if p.pitch.is_some() && p.kind != PathKind::Helix {
+        return Err(FieldError::new("path.pitch", "applies to kind = helix only").into());
+    }
     let need = |v: Option<[f64; 3]>, name: &str| {
         v.map(v3).ok_or_else(|| BuildError::Field(FieldError::new(name, "is required for this path kind")))
     };

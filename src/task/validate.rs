@@ -3,7 +3,7 @@
 //! the memory or the time of the process that reads it. Every error names its field.
 
 use super::build::v3;
-use super::schema::{LimitsSection, PlannerSection, TaskFile};
+use super::schema::{LimitsSection, PathKind, PlannerSection, TaskFile};
 use crate::model::RobotModel;
 use crate::plan::Limits;
 use std::fmt;
@@ -28,7 +28,7 @@ pub const MAX_QP_ITERATIONS: u32 = 100_000;
 /// Most contact surfaces (`environment.walls`, `spheres` and `cylinders` together).
 pub const MAX_WALLS: usize = 64;
 /// Largest friction coefficient of a contact surface.
-pub const MAX_FRICTION: f64 = 10.0;
+pub const MAX_FRICTION: f64 = 2.0;
 /// Longest identification experiment \[s\] (`identify.duration_s`).
 pub const MAX_IDENTIFY_S: f64 = 600.0;
 
@@ -239,6 +239,23 @@ pub(super) fn rest(raw: &TaskFile) -> Check {
     }
     if !imp.normal_offset.is_finite() {
         return bad("impedance.normal_offset", "must be finite".into());
+    }
+    let ji = &raw.joint_impedance;
+    if ji.stiffness.is_some() || ji.damping.is_some() {
+        if !matches!(raw.path.kind, PathKind::JointSpline | PathKind::JointLinear) {
+            return bad(
+                "joint_impedance",
+                "applies to joint-space paths (joint_spline, joint_linear) only; a Cartesian path runs the [impedance] law"
+                    .into(),
+            );
+        }
+        for (name, v) in [("joint_impedance.stiffness", &ji.stiffness), ("joint_impedance.damping", &ji.damping)] {
+            if let Some(v) = v {
+                if v.len() > 64 || !v.iter().all(|k| *k > 0.0 && *k <= 1e6) {
+                    return bad(name, format!("needs one entry in (0, 1e6] per joint, got {v:?}"));
+                }
+            }
+        }
     }
     let r = &raw.rates;
     if !(r.control_hz > 0.0 && r.control_hz <= 100_000.0) {

@@ -141,7 +141,11 @@ pub fn robot_side_of(task: &Task) -> RobotSideMsg {
         mass: imp.mass,
         normal_offset: imp.normal_offset,
         rotational_stiffness: imp.rotational_stiffness,
-        orientation_follows_frame: task.frame_normal.is_some_and(|n| n.is_curved_surface()),
+        // As the law decides (Impedance::new): three axes on an arm of six or more joints hold
+        // an orientation, and on a sphere or cylinder it turns with the frame.
+        orientation_follows_frame: task.frame_normal.is_some_and(|n| n.is_curved_surface())
+            && task.raw.impedance.stiffness.len() == 3
+            && task.model.n_dof() >= 6,
         null_damping: imp.null_damping,
         null_stiffness: imp.null_stiffness,
         joint_limit_margin: imp.joint_limit_margin,

@@ -214,8 +214,8 @@ pub struct ReleasedMsg {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RobotSideMsg {
     /// `impedance`: Cartesian impedance in the path frame; `computed_torque` (controller
-    /// `robust`): joint-space computed torque along the task's joint path with [`Self::kp`],
-    /// [`Self::kv`].
+    /// `robust`, and every controller on a joint-space path): joint-space computed torque along
+    /// the task's joint path with [`Self::kp`], [`Self::kv`].
     pub law: String,
     /// Control rate \[Hz\].
     pub control_hz: f64,
