@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{root, Coast, Rng};
+use common::{root, Coast};
 use nalgebra::Vector3;
 use pathvel::control::Measured;
 use pathvel::environment::Environment;
@@ -23,30 +23,9 @@ fn affine_form_matches_direct_inverse_dynamics() {
     for rel in ["models/tasks/wall_2link.toml", "tests/data/tasks/arc_2link.toml", "models/tasks/polyline_panda.toml"] {
         let t = task(rel);
         let (mut imp, q0) = impedance_for(&t).unwrap();
-        let n = q0.len();
-        let len = t.path.range().1;
-        let mut rng = Rng(11);
-        let (mut tau, mut direct) = (vec![0.0; n], vec![0.0; n]);
-        for _ in 0..50 {
-            let q: Vec<f64> = q0.iter().map(|x| x + rng.uniform(-0.2, 0.2)).collect();
-            let qd = rng.vec(n, -1.0, 1.0);
-            let force = Vector3::new(rng.uniform(-2.0, 2.0), rng.uniform(-2.0, 2.0), rng.uniform(-2.0, 2.0));
-            let m = Measured { sigma: rng.uniform(0.0, len), sigma_d: rng.uniform(0.0, 1.0), q: &q, qd: &qd, force };
-            imp.affine(m.sigma, m.sigma_d, m.q, m.qd, &m.force);
-            for sdd in [-3.0, 0.0, 0.7, 5.0] {
-                imp.torque_from_affine(sdd, &mut tau);
-                imp.torque(m.sigma, m.sigma_d, m.q, m.qd, &m.force, sdd, &mut direct);
-                for i in 0..n {
-                    let scale = direct[i].abs().max(1.0);
-                    assert!(
-                        (tau[i] - direct[i]).abs() <= 1e-10 * scale,
-                        "{rel}: joint {i}: {} vs {}",
-                        tau[i],
-                        direct[i]
-                    );
-                }
-            }
-        }
+        let spread = common::Spread { q: 0.2, qd: 1.0, force: 2.0, sigma_d: 1.0 };
+        let sdds = [-3.0, 0.0, 0.7, 5.0];
+        common::assert_affine_matches_torque(rel, &mut imp, &q0, t.path.range(), &spread, (11, 50), &sdds);
     }
 }
 

@@ -5,31 +5,17 @@
 
 mod common;
 
-use common::{root, Coast, Rng};
+use common::{root, run, task, Coast, Rng};
 use nalgebra::Vector3;
 use pathvel::control::Measured;
 use pathvel::environment::Environment;
 use pathvel::path::JointPoint;
-use pathvel::setup::{impedance_for, Scenario};
+use pathvel::setup::impedance_for;
 use pathvel::sim::closed_loop::{self, LoopSettings, RobotSide, SimulatedClock};
-use pathvel::sim::summary::SimSummary;
 use pathvel::sim::{SensorSettings, SimPlant};
 use pathvel::task::{ControllerKind, Task};
 
 const TASKS: [&str; 2] = ["models/tasks/spline_vertical_2link.toml", "models/tasks/spline_ur5.toml"];
-
-fn task(rel: &str) -> Task {
-    Task::from_file(root().join(rel)).expect("task loads")
-}
-
-fn run(rel: &str, kind: ControllerKind, perturb: Option<u64>) -> SimSummary {
-    let mut sc = Scenario::new(task(rel), kind, None).unwrap();
-    if let Some(seed) = perturb {
-        sc.perturb(1e-9, seed);
-    }
-    let log = sc.run(None);
-    sc.summarize(&log)
-}
 
 #[test]
 fn joint_law_affine_form_matches_direct_inverse_dynamics() {
@@ -37,35 +23,9 @@ fn joint_law_affine_form_matches_direct_inverse_dynamics() {
         let t = task(rel);
         let (mut imp, q0) = impedance_for(&t).unwrap();
         assert!(imp.joint_gains().is_some() && imp.path_reference().is_joint_space(), "{rel}");
-        let n = q0.len();
-        let (s0, sf) = t.path.range();
-        let mut rng = Rng(3);
-        let (mut tau, mut direct) = (vec![0.0; n], vec![0.0; n]);
-        for _ in 0..40 {
-            let q: Vec<f64> = q0.iter().map(|x| x + rng.uniform(-0.3, 0.3)).collect();
-            let qd = rng.vec(n, -1.0, 1.0);
-            let m = Measured {
-                sigma: rng.uniform(s0, sf),
-                sigma_d: rng.uniform(0.0, 2.0),
-                q: &q,
-                qd: &qd,
-                force: Vector3::zeros(),
-            };
-            imp.affine(m.sigma, m.sigma_d, m.q, m.qd, &m.force);
-            for sdd in [-4.0, 0.0, 1.3, 6.0] {
-                imp.torque_from_affine(sdd, &mut tau);
-                imp.torque(m.sigma, m.sigma_d, m.q, m.qd, &m.force, sdd, &mut direct);
-                for i in 0..n {
-                    let scale = direct[i].abs().max(1.0);
-                    assert!(
-                        (tau[i] - direct[i]).abs() <= 1e-10 * scale,
-                        "{rel}: joint {i}: {} vs {}",
-                        tau[i],
-                        direct[i]
-                    );
-                }
-            }
-        }
+        let spread = common::Spread { q: 0.3, qd: 1.0, force: 0.0, sigma_d: 2.0 };
+        let sdds = [-4.0, 0.0, 1.3, 6.0];
+        common::assert_affine_matches_torque(rel, &mut imp, &q0, t.path.range(), &spread, (3, 40), &sdds);
     }
 }
 

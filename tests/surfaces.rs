@@ -7,30 +7,16 @@
 
 mod common;
 
-use common::{root, Rng};
+use common::{root, run, task};
 use nalgebra::{Matrix3, Vector3};
-use pathvel::control::Measured;
 use pathvel::dynamics::{self, Workspace};
 use pathvel::environment::{Shape, Surface};
 use pathvel::path::{Curve, FrameNormal, JointPoint, PathFrame, Piecewise};
-use pathvel::setup::{environment, impedance_for, Scenario};
+use pathvel::setup::{environment, impedance_for};
 use pathvel::sim::summary::SimSummary;
 use pathvel::task::{ControllerKind, Task};
 
 const TASKS: [&str; 2] = ["models/tasks/surface_panda.toml", "models/tasks/surface_ur5.toml"];
-
-fn task(rel: &str) -> Task {
-    Task::from_file(root().join(rel)).expect("task loads")
-}
-
-fn run(rel: &str, kind: ControllerKind, perturb: Option<u64>) -> SimSummary {
-    let mut sc = Scenario::new(task(rel), kind, None).unwrap();
-    if let Some(seed) = perturb {
-        sc.perturb(1e-9, seed);
-    }
-    let log = sc.run(None);
-    sc.summarize(&log)
-}
 
 /// A circle of latitude on a sphere and a circle round a cylinder's axis, with their frames.
 fn curved_cases() -> Vec<(&'static str, Curve, FrameNormal)> {
@@ -119,30 +105,10 @@ fn affine_form_with_a_turning_orientation_matches_direct_inverse_dynamics() {
         let t = task(rel);
         let (mut imp, q0) = impedance_for(&t).unwrap();
         assert!(imp.path_reference().held().is_some_and(|h| h.follows_frame), "{rel}: the orientation turns");
-        let n = q0.len();
-        let len = t.path.range().1;
-        let mut rng = Rng(5);
-        let (mut tau, mut direct) = (vec![0.0; n], vec![0.0; n]);
-        for _ in 0..40 {
-            let q: Vec<f64> = q0.iter().map(|x| x + rng.uniform(-0.1, 0.1)).collect();
-            let qd = rng.vec(n, -0.5, 0.5);
-            let force = Vector3::new(rng.uniform(-5.0, 5.0), rng.uniform(-5.0, 5.0), rng.uniform(-5.0, 5.0));
-            let m = Measured { sigma: rng.uniform(0.0, len), sigma_d: rng.uniform(0.0, 1.0), q: &q, qd: &qd, force };
-            imp.affine(m.sigma, m.sigma_d, m.q, m.qd, &m.force);
-            for sdd in [-3.0, 0.0, 0.7, 5.0] {
-                imp.torque_from_affine(sdd, &mut tau);
-                imp.torque(m.sigma, m.sigma_d, m.q, m.qd, &m.force, sdd, &mut direct);
-                for i in 0..n {
-                    let scale = direct[i].abs().max(1.0);
-                    assert!(
-                        (tau[i] - direct[i]).abs() <= 1e-10 * scale,
-                        "{rel}: joint {i}: {} vs {}",
-                        tau[i],
-                        direct[i]
-                    );
-                }
-            }
-        }
+        let (n, len) = (q0.len(), t.path.range().1);
+        let spread = common::Spread { q: 0.1, qd: 0.5, force: 5.0, sigma_d: 1.0 };
+        let sdds = [-3.0, 0.0, 0.7, 5.0];
+        common::assert_affine_matches_torque(rel, &mut imp, &q0, t.path.range(), &spread, (5, 40), &sdds);
         // On the path, at the planned joints and speed, the law asks for the frame's turn: its
         // rotational feed-forward equals the tool's angular velocity along the path.
         let o = imp.path_reference().orientation_at(0.3 * len).unwrap();

@@ -7,6 +7,7 @@ mod common;
 use pathvel::commands::client::{free_port, sim_client_command, SimClientOptions};
 use pathvel::model::ModelStore;
 use pathvel::setup::Scenario;
+use pathvel::sim::summary::SimSummary;
 use pathvel::task::{ControllerKind, Task};
 use pathvel::transport::service::{open, Endpoints, Service};
 use pathvel::transport::session::RobotSession;
@@ -348,27 +349,34 @@ fn force_entries_are_world_or_arm_plane_components() {
     assert_eq!(e.expect("refused").kind, ErrorKind::Dimension);
 }
 
+/// A lock-step run of `rel` through the service on `port` as `robot`, and the in-process MPC run:
+/// the link clean, both finished alike (cycles, duration, torque violation, path error, no
+/// fallback). Returns both summaries for the task's own comparisons.
+fn lockstep_and_in_process(rel: &str, robot: &str, port: u16) -> (SimSummary, SimSummary) {
+    let o = client_options(rel, robot, port, "lockstep");
+    let remote = sim_client_command(&o).unwrap();
+    let l = &remote.link;
+    assert!(l.errors.is_empty() && l.braked == 0 && l.on_time == l.states, "{rel}: {l:?}");
+    let mut sc = Scenario::new(task(rel), ControllerKind::Mpc, None).unwrap();
+    let log = sc.run(None);
+    let local = sc.summarize(&log);
+    let r = remote.summary;
+    assert!(r.finished && r.fallback_cycles == 0, "{rel}: {r:?}");
+    assert_eq!((r.cycles, r.duration_s), (local.cycles, local.duration_s), "{rel}");
+    assert_eq!(r.max_torque_violation_nm, local.max_torque_violation_nm, "{rel}");
+    assert_eq!(r.max_path_error_mm, local.max_path_error_mm, "{rel}");
+    (r, local)
+}
+
 /// The vertical arm pressing the floor in its own plane (x–z), through the service: lock-step
 /// over Zenoh equals the in-process run — the contact force reaches the service whole (the
 /// simulator client sends the world-frame force; a two-entry force would be along x and z).
 #[test]
 fn lockstep_on_the_vertical_floor_task_equals_in_process() {
-    let rel = "models/tasks/floor_vertical_2link.toml";
     let port = free_port().unwrap();
     let _service = Service::start(open(&endpoints(port, true)).unwrap(), "pathvel").unwrap();
-    let o = client_options(rel, "floor", port, "lockstep");
-    let remote = sim_client_command(&o).unwrap();
-    let l = &remote.link;
-    assert!(l.errors.is_empty() && l.braked == 0 && l.on_time == l.states, "{l:?}");
-    let mut sc = Scenario::new(task(rel), ControllerKind::Mpc, None).unwrap();
-    let log = sc.run(None);
-    let local = sc.summarize(&log);
-    let r = &remote.summary;
-    assert!(r.finished && r.fallback_cycles == 0, "{r:?}");
-    assert_eq!((r.cycles, r.duration_s), (local.cycles, local.duration_s));
-    assert_eq!(r.max_torque_violation_nm, local.max_torque_violation_nm);
+    let (r, local) = lockstep_and_in_process("models/tasks/floor_vertical_2link.toml", "floor", port);
     assert_eq!(r.contact_force_mean_n, local.contact_force_mean_n);
-    assert_eq!(r.max_path_error_mm, local.max_path_error_mm);
 }
 
 /// The surface tasks (a Panda on a sphere, a UR5 on a cylinder, friction, the orientation turning
@@ -378,20 +386,9 @@ fn lockstep_on_the_surface_tasks_equals_in_process() {
     let port = free_port().unwrap();
     let _service = Service::start(open(&endpoints(port, true)).unwrap(), "pathvel").unwrap();
     for (rel, robot) in [("models/tasks/surface_panda.toml", "sphere"), ("models/tasks/surface_ur5.toml", "pipe")] {
-        let o = client_options(rel, robot, port, "lockstep");
-        let remote = sim_client_command(&o).unwrap();
-        let l = &remote.link;
-        assert!(l.errors.is_empty() && l.braked == 0 && l.on_time == l.states, "{rel}: {l:?}");
-        let mut sc = Scenario::new(task(rel), ControllerKind::Mpc, None).unwrap();
-        let log = sc.run(None);
-        let local = sc.summarize(&log);
-        let r = &remote.summary;
-        assert!(r.finished && r.fallback_cycles == 0, "{rel}: {r:?}");
-        assert_eq!((r.cycles, r.duration_s), (local.cycles, local.duration_s), "{rel}");
-        assert_eq!(r.max_torque_violation_nm, local.max_torque_violation_nm, "{rel}");
+        let (r, local) = lockstep_and_in_process(rel, robot, port);
         assert_eq!(r.contact_normal_force_mean_n, local.contact_normal_force_mean_n, "{rel}");
         assert_eq!(r.max_orientation_error_deg, local.max_orientation_error_deg, "{rel}");
-        assert_eq!(r.max_path_error_mm, local.max_path_error_mm, "{rel}");
         let side = pathvel::transport::session::robot_side_of(&task(rel));
         assert!(side.orientation_follows_frame, "{rel}: robot_side says the orientation turns");
     }
@@ -407,19 +404,8 @@ fn lockstep_on_a_joint_space_task_equals_in_process() {
     assert_eq!(side.kp.as_deref(), Some(&[400.0; 6][..]));
     let port = free_port().unwrap();
     let _service = Service::start(open(&endpoints(port, true)).unwrap(), "pathvel").unwrap();
-    let o = client_options(rel, "spline", port, "lockstep");
-    let remote = sim_client_command(&o).unwrap();
-    let l = &remote.link;
-    assert!(l.errors.is_empty() && l.braked == 0 && l.on_time == l.states, "{l:?}");
-    let mut sc = Scenario::new(task(rel), ControllerKind::Mpc, None).unwrap();
-    let log = sc.run(None);
-    let local = sc.summarize(&log);
-    let r = &remote.summary;
-    assert!(r.finished && r.fallback_cycles == 0, "{r:?}");
-    assert_eq!((r.cycles, r.duration_s), (local.cycles, local.duration_s));
-    assert_eq!(r.max_torque_violation_nm, local.max_torque_violation_nm);
+    let (r, local) = lockstep_and_in_process(rel, "spline", port);
     assert_eq!(r.max_joint_error_rad, local.max_joint_error_rad);
-    assert_eq!(r.max_path_error_mm, local.max_path_error_mm);
 }
 
 /// The robot side of a lossy link, as the README's bridging rule tells a client to be: the states

@@ -460,16 +460,29 @@ impl Impedance {
             reference = reference.with_orientation(HeldOrientation { rotation, follows_frame });
         }
         let m = d + if orientation { 3 } else { 0 };
-        let rot_ref = OrientationReference { r: Matrix3::identity(), w: Vector3::zeros(), w1: Vector3::zeros() };
-        Ok(Self {
+        Ok(Self::with_buffers(model, reference, settings, d, basis, orientation, m))
+    }
+
+    /// The law with its buffers for `m` task rows (no posture path, the Cartesian law).
+    fn with_buffers(
+        model: Arc<RobotModel>,
+        reference: PathReference,
+        settings: ImpedanceSettings,
+        d: usize,
+        basis: Matrix3<f64>,
+        orientation: bool,
+        m: usize,
+    ) -> Self {
+        let n = model.n_dof();
+        Self {
             reference,
             settings,
             d,
             basis,
             orientation,
-            rot_ref,
+            rot_ref: OrientationReference { r: Matrix3::identity(), w: Vector3::zeros(), w1: Vector3::zeros() },
             rot_sd: 0.0,
-            ws,
+            ws: Workspace::new(&model),
             jt: DMatrix::zeros(m, n),
             gram: DMatrix::zeros(m, m),
             rhs: DVector::zeros(m),
@@ -489,7 +502,7 @@ impl Impedance {
             q_now: DVector::zeros(n),
             joint: None,
             model,
-        })
+        }
     }
 
     /// The joint-space impedance law along a joint path `q_r(σ)` (a task without a Cartesian
@@ -524,36 +537,10 @@ impl Impedance {
         }
         let settings = ImpedanceSettings::critically_damped(vec![1.0; 3], vec![1.0; 3]);
         let reference = PathReference::along_joints(&model, path.as_ref(), segments);
-        let rot_ref = OrientationReference { r: Matrix3::identity(), w: Vector3::zeros(), w1: Vector3::zeros() };
-        Ok(Self {
-            reference,
-            settings,
-            d: 3,
-            basis: Matrix3::identity(),
-            orientation: false,
-            rot_ref,
-            rot_sd: 0.0,
-            ws: Workspace::new(&model),
-            jt: DMatrix::zeros(3, n),
-            gram: DMatrix::zeros(3, 3),
-            rhs: DVector::zeros(3),
-            x0: DVector::zeros(n),
-            x1: DVector::zeros(n),
-            tmp: DVector::zeros(n),
-            fric: DVector::zeros(n),
-            chol: DMatrix::zeros(n, n),
-            bias: DVector::zeros(n),
-            beta1: DVector::zeros(n),
-            beta2: DVector::zeros(n),
-            deviation: Deviation::default(),
-            kin: None,
-            posture: Some(path),
-            posture_point: JointPoint::zeros(n),
-            posture_err: DVector::zeros(n),
-            q_now: DVector::zeros(n),
-            joint: Some((kp, kv)),
-            model,
-        })
+        let mut law = Self::with_buffers(model, reference, settings, 3, Matrix3::identity(), false, 3);
+        law.posture = Some(path);
+        law.joint = Some((kp, kv));
+        Ok(law)
     }
 
     /// The joint-space law's gains `(k_p [1/s²], k_v [1/s])`, `None` for the Cartesian law.

@@ -4,6 +4,7 @@
 use super::schema::{PathKind, PathSection, PathSurfaceSection, TaskSpaceKind};
 use super::validate::{FieldError, MAX_IK_NODES};
 use crate::dynamics::{self, Workspace};
+use crate::environment::Shape;
 use crate::model::RobotModel;
 use crate::path::{
     CartesianJointPath, Curve, EndCondition, FrameNormal, IkSolver, JointLinear, JointPath, JointSpline, PathError,
@@ -141,44 +142,36 @@ fn surface_normal(surface: &PathSurfaceSection, curve: &Curve) -> Result<FrameNo
             Err(bad(format!("{what} must be a finite non-zero vector")))
         }
     };
-    let normal = match *surface {
+    // The frame's normal rule and the same surface as a contact shape (its outward normal and
+    // the penetration of a point).
+    let (normal, shape) = match *surface {
         PathSurfaceSection::Plane { point, normal } => {
             if !finite(&point) {
                 return Err(bad("point must be finite".into()));
             }
             let n = unit(normal, "normal")?;
-            (FrameNormal::Surface(n), Some((v3(point), n)))
+            (FrameNormal::Surface(n), Shape::Plane { point: v3(point), normal: n })
         }
         PathSurfaceSection::Sphere { center, radius } => {
             if !finite(&center) || !positive(radius) {
                 return Err(bad(format!("needs a finite centre and a positive radius, got {radius}")));
             }
-            (FrameNormal::Sphere { center: v3(center), radius }, None)
+            (FrameNormal::Sphere { center: v3(center), radius }, Shape::Sphere { center: v3(center), radius })
         }
         PathSurfaceSection::Cylinder { point, axis, radius } => {
             if !finite(&point) || !positive(radius) {
                 return Err(bad(format!("needs a finite axis point and a positive radius, got {radius}")));
             }
-            (FrameNormal::Cylinder { point: v3(point), axis: unit(axis, "axis")?, radius }, None)
+            let (point, axis) = (v3(point), unit(axis, "axis")?);
+            (FrameNormal::Cylinder { point, axis, radius }, Shape::Cylinder { point, axis, radius })
         }
     };
     let length = curve.length();
     for k in 0..=SURFACE_CHECKS {
         let s = length * k as f64 / SURFACE_CHECKS as f64;
         let pt = curve.eval(s);
-        let (off, tangent) = match (normal.0, normal.1) {
-            (_, Some((p0, n))) => ((pt.p - p0).dot(&n), pt.d1.dot(&n)),
-            (FrameNormal::Sphere { center, radius }, _) => {
-                let r = pt.p - center;
-                (r.norm() - radius, pt.d1.dot(&r) / r.norm().max(1e-12))
-            }
-            (FrameNormal::Cylinder { point, axis, radius }, _) => {
-                let r = pt.p - point;
-                let r = r - axis * axis.dot(&r);
-                (r.norm() - radius, pt.d1.dot(&r) / r.norm().max(1e-12))
-            }
-            _ => (0.0, 0.0),
-        };
+        let (n, depth) = shape.contact(&pt.p);
+        let (off, tangent) = (-depth, pt.d1.dot(&n));
         if off.abs() > 1e-6 || tangent.abs() > 1e-6 {
             return Err(bad(format!(
                 "the curve leaves the surface at s = {s:.4} m ({:.3e} m off it, its tangent {:.2e} along the normal)",
@@ -186,7 +179,7 @@ fn surface_normal(surface: &PathSurfaceSection, curve: &Curve) -> Result<FrameNo
             )));
         }
     }
-    Ok(normal.0)
+    Ok(normal)
 }
 
 fn knots_or_uniform(knots: &Option<Vec<f64>>, n: usize) -> Vec<f64> {

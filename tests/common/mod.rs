@@ -96,3 +96,64 @@ impl pathvel::control::PathController for Coast {
         *out = pathvel::control::Command::default();
     }
 }
+
+/// A task file of the repository.
+pub fn task(rel: &str) -> pathvel::task::Task {
+    pathvel::task::Task::from_file(root().join(rel)).expect("task loads")
+}
+
+/// The summary of one closed-loop run of a task (the true robot's start perturbed by 1e-9 rad
+/// with `perturb`'s seed).
+pub fn run(rel: &str, kind: pathvel::task::ControllerKind, perturb: Option<u64>) -> pathvel::sim::summary::SimSummary {
+    let mut sc = pathvel::setup::Scenario::new(task(rel), kind, None).unwrap();
+    if let Some(seed) = perturb {
+        sc.perturb(1e-9, seed);
+    }
+    let log = sc.run(None);
+    sc.summarize(&log)
+}
+
+/// How far random states reach from the path start: joints ± `q` \[rad\], speeds ± `qd`
+/// \[rad/s\], force components ± `force` \[N\] (0: none), path speed in `[0, sigma_d]`.
+pub struct Spread {
+    pub q: f64,
+    pub qd: f64,
+    pub force: f64,
+    pub sigma_d: f64,
+}
+
+/// The law's affine form `β1 σ̈ + β2` against its direct evaluation `τ(σ̈)` (inverse dynamics)
+/// at `samples` random states around `q0` on the task's path, for each σ̈ in `sdds` (1e-10).
+pub fn assert_affine_matches_torque(
+    rel: &str,
+    imp: &mut pathvel::impedance::Impedance,
+    q0: &[f64],
+    range: (f64, f64),
+    spread: &Spread,
+    (seed, samples): (u64, usize),
+    sdds: &[f64],
+) {
+    let n = q0.len();
+    let mut rng = Rng(seed);
+    let (mut tau, mut direct) = (vec![0.0; n], vec![0.0; n]);
+    for _ in 0..samples {
+        let q: Vec<f64> = q0.iter().map(|x| x + rng.uniform(-spread.q, spread.q)).collect();
+        let qd = rng.vec(n, -spread.qd, spread.qd);
+        let f = spread.force;
+        let force = if f > 0.0 {
+            nalgebra::Vector3::new(rng.uniform(-f, f), rng.uniform(-f, f), rng.uniform(-f, f))
+        } else {
+            nalgebra::Vector3::zeros()
+        };
+        let (sigma, sigma_d) = (rng.uniform(range.0, range.1), rng.uniform(0.0, spread.sigma_d));
+        imp.affine(sigma, sigma_d, &q, &qd, &force);
+        for &sdd in sdds {
+            imp.torque_from_affine(sdd, &mut tau);
+            imp.torque(sigma, sigma_d, &q, &qd, &force, sdd, &mut direct);
+            for i in 0..n {
+                let scale = direct[i].abs().max(1.0);
+                assert!((tau[i] - direct[i]).abs() <= 1e-10 * scale, "{rel}: joint {i}: {} vs {}", tau[i], direct[i]);
+            }
+        }
+    }
+}
