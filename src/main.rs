@@ -290,6 +290,10 @@ struct PlanArgs {
     /// Write the time/energy trade-off curve (CSV + PNG) instead of one plan.
     #[arg(long)]
     sweep_energy: bool,
+    /// Place the grid's intervals where a first time-optimal pass has its σ̈ change fast
+    /// (overrides planner.adapt_grid)
+    #[arg(long)]
+    adapt_grid: bool,
     /// Plan for the task's simulated robot (masses × model.mass_scale, plant friction) within the
     /// full limits: the oracle of the closed-loop summaries.
     #[arg(long)]
@@ -572,6 +576,7 @@ fn plan_verb(a: PlanArgs) -> Result<(), String> {
         out: a.output.out,
         sample_period: a.sample_period,
         plant: a.plant,
+        adapt_grid: a.adapt_grid,
     };
     if a.sweep_energy {
         let (points, files) = plan::sweep_energy_command(&opts)?;

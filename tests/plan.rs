@@ -489,3 +489,39 @@ fn random_joint_splines_meet_the_planner_goals() {
         assert!(ours <= 1.01 * theirs + 1e-6, "{}: grid dependence {ours:e} vs toppra's {theirs:e}", c.name);
     }
 }
+
+/// `adapt_grid`: the same number of intervals, placed where a first pass has σ̈ change fast.
+/// Against toppra's extrapolated duration (the continuous optimum) on the six random joint
+/// splines: at every N at most half the uniform grid's excess (measured 2.3–3.1 × less), never
+/// below the optimum, N = 4000 within 1e-3 of it, and the executed profile within the issue's
+/// limits (0.5 % at N = 1000, 0.1 % at 4000; Pinocchio's dynamics).
+#[test]
+fn an_adapted_grid_comes_closer_to_the_continuous_optimum() {
+    for c in random_cases() {
+        let mut line = String::new();
+        let mut ratios = Vec::new();
+        for grid in [500, 1000, 2000, 4000] {
+            let uniform = PlanSettings { grid, ..settings(Method::Reach, grid) };
+            let adapted = PlanSettings { adapt_grid: true, ..uniform };
+            let pu = plan::plan(&c.model, &c.path, &c.limits, &uniform).unwrap();
+            let pa = plan::plan(&c.model, &c.path, &c.limits, &adapted).unwrap();
+            let (eu, ea) = (pu.duration / c.extrapolated - 1.0, pa.duration / c.extrapolated - 1.0);
+            line += &format!(" N = {grid}: {eu:+.2e} → {ea:+.2e};");
+            assert!(ea > -1e-4, "{} N = {grid}: adapted {} below the optimum {}", c.name, pa.duration, c.extrapolated);
+            assert!(ea <= 0.5 * eu + 2e-5, "{} N = {grid}: adapted excess {ea:e} vs uniform {eu:e}", c.name);
+            ratios.push(eu / ea.max(1e-9));
+            let (tau, acc) = pinocchio_excess(&c, &pa);
+            let goal = match grid {
+                500 => 1e-2,
+                1000 => 5e-3,
+                2000 => 2e-3,
+                _ => 1e-3,
+            };
+            assert!(tau <= goal && acc <= goal, "{} N = {grid}: executed excess τ {tau:e}, q̈ {acc:e}", c.name);
+            if grid == 4000 {
+                assert!(ea < 1e-3, "{} N = 4000: {ea:e} from toppra's extrapolated duration", c.name);
+            }
+        }
+        eprintln!("{}: excess over the extrapolated optimum, uniform → adapted:{line}", c.name);
+    }
+}

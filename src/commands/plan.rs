@@ -1,7 +1,7 @@
 //! `pathvel plan`: the offline time-optimal plan of a task, and its time/energy trade-off.
 
 use crate::output::plan::{write_plan_outputs, write_sweep_outputs, PlanSummary, SweepPoint};
-use crate::plan::{self, Method, PathSamples, Plan, PlanSettings};
+use crate::plan::{self, Method, Plan, PlanSettings};
 use crate::task::Task;
 use std::path::PathBuf;
 
@@ -26,6 +26,8 @@ pub struct PlanOptions {
     /// Plan for the task's simulated robot (masses × `model.mass_scale`, the plant's friction)
     /// within the full limits: the oracle's problem.
     pub plant: bool,
+    /// Adapt the grid (sets `planner.adapt_grid`).
+    pub adapt_grid: bool,
 }
 
 fn settings_for(task: &Task, o: &PlanOptions) -> PlanSettings {
@@ -42,6 +44,7 @@ fn settings_for(task: &Task, o: &PlanOptions) -> PlanSettings {
     if let Some(g) = o.gamma_rate {
         s.gamma_rate = g;
     }
+    s.adapt_grid |= o.adapt_grid;
     if s.method != Method::Socp && o.method.is_none() && (s.gamma_energy > 0.0 || s.gamma_rate > 0.0) {
         s.method = Method::Socp;
     }
@@ -62,8 +65,7 @@ pub fn plan_command(o: &PlanOptions) -> Result<(PlanSummary, Plan), String> {
     let t0 = std::time::Instant::now();
     let (model, limits) =
         if o.plant { (task.plant_model(), task.limits.clone()) } else { ((*task.model).clone(), task.plan_limits()) };
-    let samples =
-        PathSamples::with_breakpoints(&model, task.path.as_ref(), &limits, settings.grid).map_err(|e| e.to_string())?;
+    let samples = plan::samples(&model, task.path.as_ref(), &limits, &settings).map_err(|e| e.to_string())?;
     let sample_ms = t0.elapsed().as_secs_f64() * 1e3;
     let p = plan::solve(&samples, &settings).map_err(|e| e.to_string())?;
     // The profile as the reference executes it, checked densely with the full dynamics.
@@ -87,6 +89,7 @@ pub fn plan_command(o: &PlanOptions) -> Result<(PlanSummary, Plan), String> {
             task: task.name.clone(),
             duration_s: p.duration,
             grid: settings.grid,
+            adapt_grid: settings.adapt_grid,
             method: settings.method,
             status: p.status.to_string(),
             solve_ms: p.solve_time.as_secs_f64() * 1e3,
@@ -115,8 +118,8 @@ pub fn sweep_energy_command(o: &PlanOptions) -> Result<(Vec<SweepPoint>, Vec<Str
     let mut settings = settings_for(&task, o);
     settings.method = Method::Socp;
     settings.gamma_rate = o.gamma_rate.unwrap_or(task.raw.planner.gamma_rate);
-    let samples = PathSamples::with_breakpoints(&task.model, task.path.as_ref(), &task.plan_limits(), settings.grid)
-        .map_err(|e| e.to_string())?;
+    let samples =
+        plan::samples(&task.model, task.path.as_ref(), &task.plan_limits(), &settings).map_err(|e| e.to_string())?;
     let mut points: Vec<SweepPoint> = Vec::new();
     for &g in &SWEEP_GAMMAS {
         settings.gamma_energy = g;

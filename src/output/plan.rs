@@ -19,6 +19,8 @@ pub struct PlanSummary {
     pub duration_s: f64,
     /// Grid intervals N.
     pub grid: usize,
+    /// Whether the grid was adapted (`planner.adapt_grid`, `--adapt-grid`).
+    pub adapt_grid: bool,
     /// `socp`, `reach` or `shoot`.
     pub method: Method,
     /// `solved`, `almost_solved`, …

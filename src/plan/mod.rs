@@ -162,11 +162,22 @@ pub struct PlanSettings {
     pub start_speed: f64,
     /// Path speed at the end.
     pub end_speed: f64,
+    /// Place the `grid` intervals where a first time-optimal pass on the uniform grid has its
+    /// σ̈ change fast ([`adapted_samples`]) instead of uniformly.
+    pub adapt_grid: bool,
 }
 
 impl Default for PlanSettings {
     fn default() -> Self {
-        Self { method: Method::Reach, grid: 1000, gamma_energy: 0.0, gamma_rate: 0.0, start_speed: 0.0, end_speed: 0.0 }
+        Self {
+            method: Method::Reach,
+            grid: 1000,
+            gamma_energy: 0.0,
+            gamma_rate: 0.0,
+            start_speed: 0.0,
+            end_speed: 0.0,
+            adapt_grid: false,
+        }
     }
 }
 
@@ -315,9 +326,100 @@ pub fn plan(
     settings: &PlanSettings,
 ) -> Result<Plan, PlanError> {
     settings.validate()?;
-    let samples = PathSamples::with_breakpoints(model, path, limits, settings.grid)?;
-    solve(&samples, settings)
+    solve(&samples(model, path, limits, settings)?, settings)
 }
+
+/// The path samples [`plan`] solves on: the grid of `settings` (uniform, or adapted with
+/// `adapt_grid`) with nodes on both sides of every breakpoint.
+///
+/// # Errors
+/// As [`plan`].
+pub fn samples(
+    model: &RobotModel,
+    path: &dyn JointPath,
+    limits: &Limits,
+    settings: &PlanSettings,
+) -> Result<PathSamples, PlanError> {
+    if settings.adapt_grid {
+        adapted_samples(model, path, limits, settings)
+    } else {
+        PathSamples::with_breakpoints(model, path, limits, settings.grid)
+    }
+}
+
+/// Path samples on a grid adapted to the problem: a first time-optimal pass (reachability) on
+/// the uniform grid, then the same number of intervals placed with density
+/// `ρ ∝ √(|σ̈'| / (σ̇² + 0.01 σ̇²_max)^1.5)`, at least a quarter of the mean (docs/mathematics.md §3).
+///
+/// # Errors
+/// As [`plan`].
+pub fn adapted_samples(
+    model: &RobotModel,
+    path: &dyn JointPath,
+    limits: &Limits,
+    settings: &PlanSettings,
+) -> Result<PathSamples, PlanError> {
+    let first = PathSamples::with_breakpoints(model, path, limits, settings.grid)?;
+    let (b0, bn) = (settings.start_speed.powi(2), settings.end_speed.powi(2));
+    let b = reach::solve(&first, b0, bn)?;
+    PathSamples::with_breakpoints_on(model, path, limits, adapted_nodes(&first.s, &b, settings.grid))
+}
+
+/// `grid + 1` nodes from `s[0]` to `s[N]` for the profile `b` on the nodes `s`, with density
+/// `ρ ∝ √(|σ̈'| / (b + 0.01 b_max)^1.5)`, at least a quarter of the mean.
+///
+/// Why: a constant σ̈ per interval that holds a limit at both of its ends falls short of a
+/// σ̈ that follows the limit by `~|σ̈'| Δs / 2`, so each interval loses `~|σ̈'| Δs²` of speed²,
+/// and a loss of speed² costs time as `b^{-3/2}`. Equidistributing that cost over the
+/// intervals gives the density (the optimum of `Σ w_k Δs_k²` at fixed `N` has `Δs ∝ w^{-1/2}`).
+/// The floor bounds every interval to 4 × the uniform width, so the limits between the nodes
+/// hold about as well as on the uniform grid. Measured on six random joint splines: the
+/// duration's change from N = 500 to 2000 shrinks 2.3–3.1 × (tests/plan.rs).
+fn adapted_nodes(s: &[f64], b: &[f64], grid: usize) -> Vec<f64> {
+    let n = s.len() - 1;
+    let ds = |k: usize| s[k + 1] - s[k];
+    let a: Vec<f64> = (0..n).map(|k| (b[k + 1] - b[k]) / (2.0 * ds(k))).collect();
+    let b_max = b.iter().fold(0.0f64, |m, &x| m.max(x));
+    let mut rho: Vec<f64> = (0..n)
+        .map(|k| {
+            let left = if k > 0 { (a[k] - a[k - 1]).abs() } else { 0.0 };
+            let right = if k + 1 < n { (a[k + 1] - a[k]).abs() } else { 0.0 };
+            let slope = left.max(right) / ds(k);
+            let speed2 = 0.5 * (b[k] + b[k + 1]) + ADAPT_SPEED_FLOOR * b_max;
+            (slope / speed2.powf(1.5)).sqrt()
+        })
+        .map(|r| if r.is_finite() { r } else { 0.0 })
+        .collect();
+    let length = s[n] - s[0];
+    // The floor, against the mean it raises (three passes settle it).
+    for _ in 0..3 {
+        let mean = (0..n).map(|k| rho[k] * ds(k)).sum::<f64>() / length;
+        let floor = if mean > 0.0 { ADAPT_DENSITY_FLOOR * mean } else { 1.0 };
+        rho.iter_mut().for_each(|r| *r = r.max(floor));
+    }
+    let mut cum = vec![0.0; n + 1];
+    for k in 0..n {
+        cum[k + 1] = cum[k] + rho[k] * ds(k);
+    }
+    let mut out = Vec::with_capacity(grid + 1);
+    out.push(s[0]);
+    let mut k = 0;
+    for j in 1..grid {
+        let target = cum[n] * j as f64 / grid as f64;
+        while k + 1 < n && cum[k + 1] <= target {
+            k += 1;
+        }
+        out.push((s[k] + (target - cum[k]) / rho[k]).min(s[k + 1]));
+    }
+    out.push(s[n]);
+    out.dedup_by(|x, y| *x <= *y);
+    out
+}
+
+/// The speed² below which [`adapted_nodes`] weighs a loss as at this fraction of the peak.
+const ADAPT_SPEED_FLOOR: f64 = 0.01;
+/// The least node density of [`adapted_nodes`], relative to the mean.
+const ADAPT_DENSITY_FLOOR: f64 = 0.25;
 
 /// Solves on already sampled path dynamics.
 ///

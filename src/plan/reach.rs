@@ -191,14 +191,6 @@ impl StageBounds {
         }
     }
 
-    /// Bounds on every admissible `u` for `x ∈ [xa, xb]`: each line's extreme over the
-    /// interval, the tightest of them (a superset of the exact range, from the same rows).
-    pub(crate) fn u_extremes(&self, xa: f64, xb: f64) -> (f64, f64) {
-        let lo = self.lower.iter().map(|&(a, b)| (a + b * xa).min(a + b * xb)).fold(f64::NEG_INFINITY, f64::max);
-        let hi = self.upper.iter().map(|&(g, d)| (g + d * xa).max(g + d * xb)).fold(f64::INFINITY, f64::min);
-        (lo, hi)
-    }
-
     /// `[u_min(x), u_max(x)]` at a given `x`.
     pub(crate) fn u_range(&self, x: f64) -> (f64, f64) {
         let lo = self.lower.iter().map(|&(a, b)| a + b * x).fold(f64::NEG_INFINITY, f64::max);
@@ -293,6 +285,102 @@ impl StageCache {
         let u_hi = upper.iter().fold((hi - x) / two_ds, |m, &(g, d)| m.min(g + d * x));
         (u_lo, u_hi)
     }
+    /// The lowest and highest `x + 2Δ u` over `x ∈ [xa, xb]` and every admissible `u` of stage
+    /// `k` (with the next set): the extremes of the one-step map. `x + 2Δ u_max(x)` is concave
+    /// and `x + 2Δ u_min(x)` convex, both piecewise linear; where every piece rises (the usual
+    /// case: no zero-inertia point in the interval) the extremes sit at `xb` and `xa`, else a
+    /// bisection on the active piece's slope finds them.
+    fn step_extremes(&self, k: usize, xa: f64, xb: f64, next: (f64, f64, f64)) -> (f64, f64) {
+        let (lo, hi, two_ds) = next;
+        let lower = &self.lower[self.lo_at[k]..self.lo_at[k + 1]];
+        let upper = &self.upper[self.up_at[k]..self.up_at[k + 1]];
+        let top = |x: f64| x + two_ds * self.u_range(k, x, next).1;
+        let bottom = |x: f64| x + two_ds * self.u_range(k, x, next).0;
+        // Slope of the piece of `x + 2Δ u_max` (`sign` +1) or `x + 2Δ u_min` (−1) active at x.
+        let active_slope = |x: f64, lines: &[(f64, f64)], sign: f64, bound: f64| {
+            let mut best = (sign * (bound - x) / two_ds, -1.0 / two_ds);
+            for &(a, b) in lines {
+                let v = sign * (a + b * x);
+                if v < best.0 {
+                    best = (v, b);
+                }
+            }
+            1.0 + two_ds * best.1
+        };
+        let max = if upper.iter().all(|&(_, d)| 1.0 + two_ds * d >= 0.0) || !top(xb).is_finite() {
+            top(xb)
+        } else {
+            let (mut a, mut b) = (xa, xb);
+            for _ in 0..BISECTIONS {
+                let m = 0.5 * (a + b);
+                if active_slope(m, upper, 1.0, hi) > 0.0 {
+                    a = m;
+                } else {
+                    b = m;
+                }
+            }
+            top(a).max(top(b)).max(top(xb))
+        };
+        let min = if lower.iter().all(|&(_, d)| 1.0 + two_ds * d >= 0.0) {
+            bottom(xa)
+        } else {
+            let (mut a, mut b) = (xa, xb);
+            for _ in 0..BISECTIONS {
+                let m = 0.5 * (a + b);
+                if active_slope(m, lower, -1.0, lo) > 0.0 {
+                    b = m;
+                } else {
+                    a = m;
+                }
+            }
+            bottom(a).min(bottom(b)).min(bottom(xa))
+        };
+        (min, max)
+    }
+}
+
+/// Bisection steps of [`StageCache::step_extremes`] (the interval shrinks by 2⁻⁸⁰).
+const BISECTIONS: usize = 80;
+
+/// The feasible sets `F_k = [lo_k, hi_k]` of `b_k`: the values on some admissible profile
+/// from `b_start` to `b_end`, i.e. the reachable sets forward within the controllable ones
+/// (exact: the projection of the discrete problem's feasible set onto each `b_k`).
+///
+/// # Errors
+/// [`PlanError::Infeasible`] as [`solve`].
+pub(crate) fn feasible_sets(
+    samples: &PathSamples,
+    b_start: f64,
+    b_end: f64,
+) -> Result<(Vec<f64>, Vec<f64>), PlanError> {
+    let n = samples.intervals();
+    let mut cache = StageCache::with_stages(n, 4 * samples.n_dof);
+    let (lo, hi) = backward(samples, b_end, Some(&mut cache))?;
+    check_start(samples, b_start, lo[0], hi[0])?;
+    let (mut f_lo, mut f_hi) = (vec![0.0; n + 1], vec![0.0; n + 1]);
+    f_lo[0] = b_start.clamp(lo[0], hi[0]);
+    f_hi[0] = f_lo[0];
+    for k in 0..n {
+        let next = (lo[k + 1], hi[k + 1], 2.0 * samples.ds(k));
+        let (a, b) = cache.step_extremes(n - 1 - k, f_lo[k], f_hi[k], next);
+        f_lo[k + 1] = a.clamp(lo[k + 1], hi[k + 1]).max(0.0);
+        f_hi[k + 1] = b.clamp(f_lo[k + 1], hi[k + 1]);
+    }
+    f_lo[n] = b_end;
+    f_hi[n] = b_end;
+    Ok((f_lo, f_hi))
+}
+
+/// The start speed² must lie in the first controllable set.
+fn check_start(samples: &PathSamples, b_start: f64, lo: f64, hi: f64) -> Result<(), PlanError> {
+    let tol = 1e-9 * hi.abs().max(1.0);
+    if b_start < lo - tol || b_start > hi + tol {
+        return Err(PlanError::Infeasible {
+            s: samples.s[0],
+            detail: format!("the start speed² {b_start} lies outside the controllable set [{lo}, {hi}]"),
+        });
+    }
+    Ok(())
 }
 
 /// The controllable sets `K_k = [lo_k, hi_k]` of `b = ṡ²` at the nodes (N + 1 each): the `b`
@@ -376,13 +464,7 @@ pub fn solve(samples: &PathSamples, b_start: f64, b_end: f64) -> Result<Vec<f64>
     let n = samples.intervals();
     let mut cache = StageCache::with_stages(n, 4 * samples.n_dof);
     let (lo, hi) = backward(samples, b_end, Some(&mut cache))?;
-    let tol = 1e-9 * hi[0].abs().max(1.0);
-    if b_start < lo[0] - tol || b_start > hi[0] + tol {
-        return Err(PlanError::Infeasible {
-            s: samples.s[0],
-            detail: format!("the start speed² {b_start} lies outside the controllable set [{}, {}]", lo[0], hi[0]),
-        });
-    }
+    check_start(samples, b_start, lo[0], hi[0])?;
     let mut b = vec![0.0; n + 1];
     b[0] = b_start.clamp(lo[0], hi[0]);
     for k in 0..n {

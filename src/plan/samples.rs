@@ -115,6 +115,18 @@ fn path_dynamics(
     ddq_out[at..at + n].copy_from_slice(ddq);
 }
 
+/// `grid + 1` uniform nodes over the path's range.
+fn uniform_nodes(path: &dyn JointPath, grid: usize) -> Result<Vec<f64>, PlanError> {
+    if grid < 1 {
+        return Err(PlanError::Invalid("the grid needs at least one interval".into()));
+    }
+    let (s0, sf) = path.range();
+    if !(sf - s0 > 1e-12) {
+        return Err(PlanError::ZeroLength);
+    }
+    Ok((0..=grid).map(|k| s0 + (sf - s0) * k as f64 / grid as f64).collect())
+}
+
 /// Where a joint with Coulomb friction reverses along the path (`q_i'` changes sign between two
 /// of `nodes`; the root by bisection): its friction torque jumps there by twice its Coulomb
 /// torque, a breakpoint of the path dynamics as much as a corner is.
@@ -158,15 +170,7 @@ impl PathSamples {
     /// [`PlanError::ZeroLength`] for an empty range; [`PlanError::Degenerate`] where
     /// `q'(s) = 0` (the path does not move the joints, so the path speed is unbounded).
     pub fn new(model: &RobotModel, path: &dyn JointPath, limits: &Limits, grid: usize) -> Result<Self, PlanError> {
-        if grid < 1 {
-            return Err(PlanError::Invalid("the grid needs at least one interval".into()));
-        }
-        let (s0, sf) = path.range();
-        if !(sf - s0 > 1e-12) {
-            return Err(PlanError::ZeroLength);
-        }
-        let s: Vec<f64> = (0..=grid).map(|k| s0 + (sf - s0) * k as f64 / grid as f64).collect();
-        Self::on_nodes(model, path, limits, s)
+        Self::on_nodes(model, path, limits, uniform_nodes(path, grid)?)
     }
 
     /// As [`PathSamples::new`] on `grid` uniform intervals plus a sliver on each side of every
@@ -182,15 +186,25 @@ impl PathSamples {
         limits: &Limits,
         grid: usize,
     ) -> Result<Self, PlanError> {
-        if grid < 1 {
-            return Err(PlanError::Invalid("the grid needs at least one interval".into()));
-        }
+        Self::with_breakpoints_on(model, path, limits, uniform_nodes(path, grid)?)
+    }
+
+    /// [`PathSamples::with_breakpoints`] on the increasing nodes `s` (from the path's start to
+    /// its end) instead of a uniform grid.
+    ///
+    /// # Errors
+    /// As [`PathSamples::on_nodes`].
+    pub fn with_breakpoints_on(
+        model: &RobotModel,
+        path: &dyn JointPath,
+        limits: &Limits,
+        mut s: Vec<f64>,
+    ) -> Result<Self, PlanError> {
         let (s0, sf) = path.range();
         if !(sf - s0 > 1e-12) {
             return Err(PlanError::ZeroLength);
         }
         let eps = 1e-6 * (sf - s0);
-        let mut s: Vec<f64> = (0..=grid).map(|k| s0 + (sf - s0) * k as f64 / grid as f64).collect();
         let mut breaks = path.breakpoints();
         breaks.extend(friction_reversals(model, path, &s));
         for b in breaks {

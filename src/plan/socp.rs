@@ -22,12 +22,15 @@
 //!            ‖(2τ_k/τ_max, e_k − c_k − c_{k+1})‖ ≤ e_k + c_k + c_{k+1}
 //! ```
 //!
-//! Presolve: the reachability analysis bounds every feasible `b_k` (the top of its
-//! controllable set); the program gets that box, and the torque and acceleration rows that
-//! hold everywhere in it are left out — the same feasible set, a fraction of the rows.
+//! Presolve: the reachability analysis bounds every feasible `b_k` (its feasible set:
+//! reachable from the start and controllable to the end, exact); the program gets that box,
+//! and on each interval only the rows on the envelope of the bounds they put on `a_k` over
+//! the box — the rows that can bind — the same feasible set with a fraction of the rows.
+//! `b ≥ 0` and `c ≥ 0` need no rows: the first follows from the cones, the second holds at
+//! the optimum (the objective falls with every `c_k`).
 //! The outcome is reported as a [`PlanStatus`]: `AlmostSolved` is not `Solved`.
 
-use super::samples::PathSamples;
+use super::samples::{PathSamples, Row};
 use super::{PlanError, PlanStatus};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
@@ -63,13 +66,6 @@ struct Builder {
 }
 
 impl Builder {
-    /// A row on `(b_k, b_{k+1})` of interval `k` only if it can bind in the box.
-    fn row_in_box(&mut self, k: usize, entries: &[(usize, f64); 2], rhs: f64, boxed: &SpeedBox, two_ds: f64) {
-        if boxed.may_bind(k, entries, rhs, two_ds) {
-            self.row(entries, rhs);
-        }
-    }
-
     fn row(&mut self, entries: &[(usize, f64)], rhs: f64) {
         for &(col, val) in entries {
             if val != 0.0 {
@@ -91,10 +87,20 @@ pub fn solve(samples: &PathSamples, b_start: f64, b_end: f64, w: Weights) -> Res
     // Clarabel's progress on this program is sensitive to the objective's scale (the dual
     // is highly degenerate where torque rows never bind). Try a few scales; the first full
     // solution wins, else the best reduced-accuracy one. The status says which it was.
-    let boxed = SpeedBox::new(samples, b_end)?;
+    solve_presolved(samples, b_start, b_end, w, &Presolve::new(samples, b_start, b_end)?)
+}
+
+/// [`solve`] on the presolved program.
+fn solve_presolved(
+    samples: &PathSamples,
+    b_start: f64,
+    b_end: f64,
+    w: Weights,
+    pre: &Presolve,
+) -> Result<SocpSolution, PlanError> {
     let mut best: Option<SocpSolution> = None;
     for (attempt, scale) in OBJECTIVE_SCALES.into_iter().enumerate() {
-        let sol = solve_scaled(samples, b_start, b_end, w, Attempt { scale, refine: attempt > 0 }, &boxed)?;
+        let sol = solve_scaled(samples, b_start, b_end, w, Attempt { scale, refine: attempt > 0 }, pre)?;
         if sol.status == PlanStatus::Solved {
             return Ok(sol);
         }
@@ -124,62 +130,122 @@ struct Attempt {
     refine: bool,
 }
 
-/// A box around every feasible point of the program: `lo_k ≤ b_k ≤ hi_k` (the controllable
-/// sets, exact, from the reachability analysis; capped by the speed limits) and per interval
-/// `a_min,k ≤ a_k ≤ a_max,k` (each row's extreme over the controllable set, the tightest),
-/// all widened by 1e-7. The program gets the box as rows, and a torque or acceleration row
-/// that holds everywhere in the box can never bind: it is left out (presolve) — the same
+/// The presolve: every `b_k` bounded by its feasible set (reachable from the start and
+/// controllable to the end — the exact projection of the program's feasible set, from the
+/// reachability analysis; widened by [`WIDEN`]), and per interval only the rows that can bind
+/// there. On interval `k` each row bounds `a_k` by an affine function of `b_k`, from above
+/// or below; with `b_k` and `b_{k+1}` in their boxes only the rows on the lower envelope of
+/// the upper bounds (upper envelope of the lower ones) over `b_k`'s box can bind — the
+/// rest hold wherever those do. The program keeps the boxes and those rows: the same
 /// feasible set with a fraction of the rows.
-struct SpeedBox {
+struct Presolve {
     b_lo: Vec<f64>,
     b_hi: Vec<f64>,
-    a_lo: Vec<f64>,
-    a_hi: Vec<f64>,
+    /// The kept rows of interval `k`: `rows[at[k]..at[k + 1]]`.
+    rows: Vec<Row>,
+    at: Vec<usize>,
 }
 
-impl SpeedBox {
+impl Presolve {
     /// # Errors
     /// [`PlanError::Infeasible`] from the reachability analysis.
-    fn new(samples: &PathSamples, b_end: f64) -> Result<Self, PlanError> {
-        let (lo, hi) = super::reach::controllable_sets(samples, b_end)?;
-        let widen = |x: f64| x * (1.0 + WIDEN) + 1e-12;
-        let b_hi: Vec<f64> = hi.iter().zip(&samples.b_max).map(|(&h, &m)| widen(h).min(m)).collect();
+    fn new(samples: &PathSamples, b_start: f64, b_end: f64) -> Result<Self, PlanError> {
+        let (lo, hi) = super::reach::feasible_sets(samples, b_start, b_end)?;
+        let b_hi: Vec<f64> = hi.iter().zip(&samples.b_max).map(|(&h, &m)| (h * (1.0 + WIDEN) + 1e-12).min(m)).collect();
         let b_lo: Vec<f64> = lo.iter().map(|&l| (l * (1.0 - WIDEN) - 1e-12).max(0.0)).collect();
         let nn = samples.intervals();
-        let (mut a_lo, mut a_hi) = (vec![f64::NEG_INFINITY; nn], vec![f64::INFINITY; nn]);
-        let mut rows = Vec::new();
-        let mut st = super::reach::StageBounds::default();
+        let mut kept = Vec::with_capacity(4 * nn);
+        let mut at = Vec::with_capacity(nn + 1);
+        let (mut rows, mut env) = (Vec::new(), Envelope::default());
+        at.push(0);
         for k in 0..nn {
             samples.rows(k, &mut rows);
-            if st.build(&rows, f64::INFINITY, Some((lo[k + 1], hi[k + 1], 2.0 * samples.ds(k)))) {
-                let (u0, u1) = st.u_extremes(lo[k], hi[k]);
-                let pad = WIDEN * u0.abs().max(u1.abs()) + 1e-12;
-                (a_lo[k], a_hi[k]) = (u0 - pad, u1 + pad);
+            let two_ds = 2.0 * samples.ds(k);
+            // The next box as bounds on a_k: b_lo,k+1 ≤ b_k + 2Δ a_k ≤ b_hi,k+1.
+            let next_hi = (b_hi[k + 1] / two_ds, -1.0 / two_ds);
+            let next_lo = (b_lo[k + 1] / two_ds, -1.0 / two_ds);
+            for upper in [true, false] {
+                env.lines.clear();
+                env.lines.push((if upper { next_hi } else { next_lo }, usize::MAX));
+                for (r, row) in rows.iter().enumerate() {
+                    let scale = row.l.abs().max(row.k.abs()).max(1e-300);
+                    if row.l.abs() > 1e-12 * scale && (row.l > 0.0) == upper {
+                        env.lines.push(((row.h / row.l, -row.k / row.l), r));
+                    }
+                }
+                env.walk(b_lo[k], b_hi[k], upper, |r| kept.push(rows[r]));
             }
-        }
-        Ok(Self { b_lo, b_hi, a_lo, a_hi })
-    }
-
-    /// Whether `Σ v b_col ≤ rhs` (a row on `b_k`, `b_{k+1}` of interval `k`) may bind in the
-    /// box: its largest value there, over the corners of `b_k × a_k`, exceeds `rhs`.
-    fn may_bind(&self, k: usize, entries: &[(usize, f64); 2], rhs: f64, two_ds: f64) -> bool {
-        // Σ v b = α b_k + β b_{k+1} = (α + β) b_k + 2Δ β a_k.
-        let (mut alpha, mut beta) = (0.0, 0.0);
-        for &(col, v) in entries {
-            if col == k {
-                alpha += v;
-            } else {
-                beta += v;
+            // Rows on b_k alone (a vanishing a_k coefficient) stay.
+            for row in &rows {
+                let scale = row.l.abs().max(row.k.abs()).max(1e-300);
+                if row.l.abs() <= 1e-12 * scale {
+                    kept.push(*row);
+                }
             }
+            at.push(kept.len());
         }
-        let (cx, ca) = (alpha + beta, two_ds * beta);
-        let top = (cx * self.b_lo[k]).max(cx * self.b_hi[k]) + (ca * self.a_lo[k]).max(ca * self.a_hi[k]);
-        !(top <= rhs)
+        Ok(Self { b_lo, b_hi, rows: kept, at })
     }
 }
 
-/// Relative widening of the presolve box.
-const WIDEN: f64 = 1e-7;
+/// Lines `u = α + β x` (with their row) and the pieces of their lower (or upper) envelope.
+#[derive(Default)]
+struct Envelope {
+    lines: Vec<((f64, f64), usize)>,
+}
+
+impl Envelope {
+    /// Calls `keep` once for each row whose line is a piece of the lower envelope (`lower`,
+    /// for upper bounds on `u`) or upper envelope (for lower bounds) over `x ∈ [xa, xb]`.
+    fn walk(&mut self, xa: f64, xb: f64, lower: bool, mut keep: impl FnMut(usize)) {
+        // Work on the lower envelope of sign·line.
+        let sign = if lower { 1.0 } else { -1.0 };
+        let lines = &mut self.lines;
+        for ((a, b), _) in lines.iter_mut() {
+            *a *= sign;
+            *b *= sign;
+        }
+        let value = |l: &((f64, f64), usize), x: f64| l.0 .0 + l.0 .1 * x;
+        // The lowest line at xa (going right: the smaller slope among ties).
+        let mut cur = 0;
+        for j in 1..lines.len() {
+            let (vj, vc) = (value(&lines[j], xa), value(&lines[cur], xa));
+            let tol = 1e-13 * vj.abs().max(vc.abs()).max(1.0);
+            if vj < vc - tol || (vj <= vc + tol && lines[j].0 .1 < lines[cur].0 .1) {
+                cur = j;
+            }
+        }
+        let mut x = xa;
+        for _ in 0..lines.len() {
+            if lines[cur].1 != usize::MAX {
+                keep(lines[cur].1);
+            }
+            // The next breakpoint: the first crossing right of x by a line of smaller slope.
+            let (ic, sc) = lines[cur].0;
+            let mut best: Option<(f64, usize)> = None;
+            for (j, &((ij, sj), _)) in lines.iter().enumerate() {
+                if sj < sc {
+                    let xj = (ij - ic) / (sc - sj);
+                    if xj > x && best.is_none_or(|(xb, jb)| xj < xb || (xj == xb && sj < lines[jb].0 .1)) {
+                        best = Some((xj, j));
+                    }
+                }
+            }
+            match best {
+                Some((xj, j)) if xj < xb => {
+                    (x, cur) = (xj, j);
+                }
+                _ => break,
+            }
+        }
+    }
+}
+
+/// Relative widening of the presolve box. Clear of the feasible set's own bounds: where a
+/// box row coincides with the binding torque row at the optimum (the top of `F_k` is the
+/// time-optimal profile), the two nearly parallel active rows stall Clarabel's primal residual
+/// (measured at 1e-7: `almost_solved` at N = 1000 on line_2link).
+const WIDEN: f64 = 1e-4;
 
 fn solve_scaled(
     samples: &PathSamples,
@@ -187,7 +253,7 @@ fn solve_scaled(
     b_end: f64,
     w: Weights,
     attempt: Attempt,
-    boxed: &SpeedBox,
+    pre: &Presolve,
 ) -> Result<SocpSolution, PlanError> {
     let scale = attempt.scale;
     let nn = samples.intervals();
@@ -239,73 +305,21 @@ fn solve_scaled(
         let [(c1, v1), (c0, v0)] = a_terms(k, m);
         [(c1, v1 + 0.5 * c), (c0, v0 + 0.5 * c)]
     };
+    // The kept rows `l a_k + k b_k ≤ h` on (b_k, b_{k+1}).
     for k in 0..nn {
-        for i in 0..nj {
-            let j = k * nj + i;
-            let g = samples.g[j];
-            let r = tau_row(k, i);
-            let amax = samples.qdd_max[i];
-            // The constraints at the midpoint, or (with node samples) at the two end nodes —
-            // the same scheme as `PathSamples::rows`.
-            if !samples.has_nodes() {
-                bld.row_in_box(k, &r, samples.tau_hi[j] - g, boxed, 2.0 * samples.ds(k));
-                bld.row_in_box(k, &r.map(|(c, v)| (c, -v)), g - samples.tau_lo[j], boxed, 2.0 * samples.ds(k));
-            }
-            if amax.is_finite() && !samples.has_nodes() {
-                let j = k * nj + i;
-                let (dq, ddq) = (samples.dq_mid[j], samples.ddq_mid[j]);
-                let [(c1, v1), (c0, v0)] = a_terms(k, dq);
-                let r = [(c1, v1 + 0.5 * ddq), (c0, v0 + 0.5 * ddq)];
-                bld.row_in_box(k, &r, amax, boxed, 2.0 * samples.ds(k));
-                bld.row_in_box(k, &r.map(|(c, v)| (c, -v)), amax, boxed, 2.0 * samples.ds(k));
-            }
-            if samples.has_nodes() {
-                // The same constraints at the interval's end nodes under its constant a_k:
-                // τ = m(s) a_k + c(s) b(s) + g(s) at s_k (b_k) and s_{k+1} (b_{k+1}).
-                for (node, second) in [(k, false), (k + 1, true)] {
-                    let jn = node * nj + i;
-                    let at_b = |v: [(usize, f64); 2], w: f64| {
-                        let [(c1, v1), (c0, v0)] = v;
-                        if second {
-                            [(c1, v1 + w), (c0, v0)]
-                        } else {
-                            [(c1, v1), (c0, v0 + w)]
-                        }
-                    };
-                    let r = at_b(a_terms(k, samples.m_node[jn]), samples.c_node[jn]);
-                    let g = samples.g_node[jn];
-                    bld.row_in_box(k, &r, samples.tau_hi[j] - g, boxed, 2.0 * samples.ds(k));
-                    bld.row_in_box(k, &r.map(|(c, v)| (c, -v)), g - samples.tau_lo[j], boxed, 2.0 * samples.ds(k));
-                    if amax.is_finite() {
-                        let r = at_b(a_terms(k, samples.dq_node[jn]), samples.ddq_node[jn]);
-                        bld.row_in_box(k, &r, amax, boxed, 2.0 * samples.ds(k));
-                        bld.row_in_box(k, &r.map(|(c, v)| (c, -v)), amax, boxed, 2.0 * samples.ds(k));
-                    }
-                }
-            }
+        for row in &pre.rows[pre.at[k]..pre.at[k + 1]] {
+            let [(c1, v1), (c0, v0)] = a_terms(k, row.l);
+            bld.row(&[(c1, v1), (c0, v0 + row.k)], row.h);
         }
     }
-    // b ≥ 0 follows from the cones c_k² ≤ b_k; c ≥ 0 on the interior nodes.
-    for k in 1..nn {
-        bld.row(&[(ic(k), -1.0)], 0.0);
-    }
-    // The box (it holds the speed limits too): b_k ≤ b_hi,k, b_k ≥ b_lo,k where positive,
-    // a_lo,k ≤ a_k ≤ a_hi,k.
+    // The box (it holds the speed limits too): b_lo,k ≤ b_k ≤ b_hi,k. (b ≥ 0 follows from
+    // the cones c_k² ≤ b_k, and c_k ≥ 0 at the optimum: the objective falls with every c_k.)
     for k in 0..=nn {
-        if boxed.b_hi[k].is_finite() {
-            bld.row(&[(ib(k), 1.0)], boxed.b_hi[k]);
+        if pre.b_hi[k].is_finite() {
+            bld.row(&[(ib(k), 1.0)], pre.b_hi[k]);
         }
-        if boxed.b_lo[k] > 0.0 {
-            bld.row(&[(ib(k), -1.0)], -boxed.b_lo[k]);
-        }
-    }
-    for k in 0..nn {
-        let [(c1, v1), (c0, v0)] = a_terms(k, 1.0);
-        if boxed.a_hi[k].is_finite() {
-            bld.row(&[(c1, v1), (c0, v0)], boxed.a_hi[k]);
-        }
-        if boxed.a_lo[k].is_finite() {
-            bld.row(&[(c1, -v1), (c0, -v0)], -boxed.a_lo[k]);
+        if pre.b_lo[k] > 0.0 {
+            bld.row(&[(ib(k), -1.0)], -pre.b_lo[k]);
         }
     }
     for k in 0..n_rate / nj.max(1) {
@@ -369,7 +383,155 @@ fn solve_scaled(
         SolverStatus::MaxIterations | SolverStatus::MaxTime => PlanStatus::MaxIterations,
         _ => PlanStatus::NumericalError,
     };
-    let b: Vec<f64> = (0..=nn).map(|k| sol.x[ib(k)].max(0.0)).collect();
+    // The boundary speeds exactly (the equalities hold to the solver's tolerance only, and
+    // near rest √b is sensitive: 1e-12 in b_0 is 1e-6 in ṡ_0, and shortens the first interval).
+    let mut b: Vec<f64> = (0..=nn).map(|k| sol.x[ib(k)].max(0.0)).collect();
+    (b[0], b[nn]) = (b_start, b_end);
     let a: Vec<f64> = (0..nn).map(|k| (b[k + 1] - b[k]) / (2.0 * samples.ds(k))).collect();
     Ok(SocpSolution { b, a, status, iterations: sol.iterations })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::RobotModel;
+    use crate::path::{EndCondition, JointSpline};
+    use crate::plan::Limits;
+
+    /// A random-ish joint spline on the vertical two-link arm (gravity, a joint reversal),
+    /// with torque, speed and acceleration limits.
+    fn samples(grid: usize) -> PathSamples {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let model = RobotModel::from_urdf_file(root.join("models/two_link_vertical.urdf")).unwrap();
+        let knots = [0.0, 0.3, 0.55, 1.0];
+        let points = [vec![-0.4, 0.9], vec![0.3, 1.4], vec![0.1, 0.2], vec![0.8, -0.3]];
+        let path = JointSpline::new(&knots, &points, EndCondition::NotAKnot).unwrap();
+        let mut limits = Limits::torque_only(&model);
+        limits.joint_velocity = vec![2.0, 2.5];
+        limits.joint_acceleration = vec![20.0, 30.0];
+        PathSamples::with_breakpoints(&model, &path, &limits, grid).unwrap()
+    }
+
+    /// The program without presolve: every row, the box from the speed limits only.
+    fn unreduced(samples: &PathSamples) -> Presolve {
+        let (mut rows, mut kept, mut at) = (Vec::new(), Vec::new(), vec![0]);
+        for k in 0..samples.intervals() {
+            samples.rows(k, &mut rows);
+            kept.extend_from_slice(&rows);
+            at.push(kept.len());
+        }
+        let b_hi = samples.b_max.clone();
+        Presolve { b_lo: vec![0.0; b_hi.len()], b_hi, rows: kept, at }
+    }
+
+    /// The presolved program has the unreduced one's solution: with the time objective alone,
+    /// with the energy term (its optimum below the fastest profile, where other rows bind)
+    /// and with a moving start — and a fraction of its rows.
+    #[test]
+    fn presolve_keeps_the_solution() {
+        let samples = samples(200);
+        let b_top =
+            super::super::reach::max_velocity_curve(&samples).iter().flatten().fold(f64::INFINITY, |m, &b| m.min(b));
+        for (b_start, energy) in [(0.0, 0.0), (0.0, 0.5), (0.5 * b_top, 2.0)] {
+            let w = Weights { energy, rate: 0.0 };
+            let pre = Presolve::new(&samples, b_start, 0.0).unwrap();
+            let full = unreduced(&samples);
+            assert!(pre.rows.len() * 3 < full.rows.len(), "{} of {} rows kept", pre.rows.len(), full.rows.len());
+            let a = solve_presolved(&samples, b_start, 0.0, w, &pre).unwrap();
+            let b = solve_presolved(&samples, b_start, 0.0, w, &full).unwrap();
+            assert_eq!((a.status, b.status), (PlanStatus::Solved, PlanStatus::Solved));
+            let t = |s: &SocpSolution| {
+                s.b.windows(2).enumerate().map(|(k, w)| 2.0 * samples.ds(k) / (w[0].sqrt() + w[1].sqrt())).sum::<f64>()
+            };
+            let (ta, tb) = (t(&a), t(&b));
+            assert!((ta - tb).abs() < 1e-7 * tb, "start {b_start}, γ1 {energy}: {ta} vs {tb}");
+            let peak = b.b.iter().fold(0.0f64, |m, &x| m.max(x));
+            let gap = a.b.iter().zip(&b.b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+            assert!(gap < 1e-5 * peak, "start {b_start}, γ1 {energy}: profiles differ by {gap}");
+        }
+    }
+
+    /// The envelope walk keeps exactly the lines that are lowest somewhere in the interval:
+    /// the minimum over the kept lines equals the minimum over all on a dense sample.
+    #[test]
+    fn the_envelope_keeps_every_line_that_can_bind() {
+        let mut seed = 7u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut env = Envelope::default();
+        for case in 0..500 {
+            let n = 1 + case % 9;
+            let lines: Vec<(f64, f64)> = (0..n).map(|_| (10.0 * rnd(), 5.0 * rnd())).collect();
+            let (xa, xb) = (rnd().abs(), 1.0 + 3.0 * rnd().abs());
+            for lower in [true, false] {
+                env.lines.clear();
+                env.lines.extend(lines.iter().enumerate().map(|(r, &l)| (l, r)));
+                let mut kept = Vec::new();
+                env.walk(xa, xb, lower, |r| kept.push(r));
+                let sign = if lower { 1.0 } else { -1.0 };
+                for i in 0..=400 {
+                    let x = xa + (xb - xa) * i as f64 / 400.0;
+                    let best = |set: &mut dyn Iterator<Item = usize>| {
+                        set.map(|r| sign * (lines[r].0 + lines[r].1 * x)).fold(f64::INFINITY, f64::min)
+                    };
+                    let (all, some) = (best(&mut (0..n)), best(&mut kept.iter().copied()));
+                    assert!(some - all <= 1e-12 * all.abs().max(1.0), "case {case}: at {x} kept {some} vs all {all}");
+                }
+                assert!(kept.len() <= n);
+            }
+        }
+    }
+    /// The feasible sets against linear programs (Clarabel): the largest and the smallest
+    /// `b_k` over every profile that meets all rows from the start speed to rest, node by node.
+    #[test]
+    fn feasible_sets_are_the_exact_projections() {
+        let samples = samples(60);
+        let nn = samples.intervals();
+        let b_top =
+            super::super::reach::max_velocity_curve(&samples).iter().flatten().fold(f64::INFINITY, |m, &b| m.min(b));
+        let b_start = 0.9 * b_top;
+        let (lo, hi) = super::super::reach::feasible_sets(&samples, b_start, 0.0).unwrap();
+        let mut bld = Builder { rows: 0, i: Vec::new(), j: Vec::new(), v: Vec::new(), rhs: Vec::new() };
+        bld.row(&[(0, 1.0)], b_start);
+        bld.row(&[(nn, 1.0)], 0.0);
+        let mut rows = Vec::new();
+        for k in 0..nn {
+            samples.rows(k, &mut rows);
+            let w = 1.0 / (2.0 * samples.ds(k));
+            for r in &rows {
+                bld.row(&[(k + 1, r.l * w), (k, r.k - r.l * w)], r.h);
+            }
+        }
+        for k in 0..=nn {
+            bld.row(&[(k, -1.0)], 0.0);
+            if samples.b_max[k].is_finite() {
+                bld.row(&[(k, 1.0)], samples.b_max[k]);
+            }
+        }
+        let cones = [SupportedConeT::ZeroConeT(2), SupportedConeT::NonnegativeConeT(bld.rows - 2)];
+        let a = CscMatrix::new_from_triplets(bld.rows, nn + 1, bld.i, bld.j, bld.v);
+        let p = CscMatrix::zeros((nn + 1, nn + 1));
+        let peak = hi.iter().fold(0.0f64, |m, &x| m.max(x));
+        let (_, controllable) = super::super::reach::controllable_sets(&samples, 0.0).unwrap();
+        let (mut braked, mut carried) = (0, 0);
+        for k in 1..nn {
+            for (sign, ours) in [(-1.0, hi[k]), (1.0, lo[k])] {
+                let mut q = vec![0.0; nn + 1];
+                q[k] = sign;
+                let settings = DefaultSettings::<f64> { verbose: false, ..DefaultSettings::default() };
+                let mut lp = DefaultSolver::new(&p, &q, &a, &bld.rhs, &cones, settings).unwrap();
+                lp.solve();
+                assert_eq!(lp.solution.status, SolverStatus::Solved);
+                let theirs = lp.solution.x[k];
+                assert!((ours - theirs).abs() < 1e-6 * peak, "node {k}: ours {ours}, the LP's {theirs}");
+            }
+            braked += usize::from(controllable[k] < 0.999 * samples.b_max[k]);
+            carried += usize::from(hi[k] < 0.999 * controllable[k]);
+        }
+        // Not the trivial sets: the look-ahead lowers the tops of the controllable sets, and
+        // the reach from the start lowers them further.
+        assert!(braked > 0 && carried > 0, "{braked} tops braked, {carried} limited by the start");
+    }
 }

@@ -186,6 +186,7 @@ impl Task {
             gamma_rate: p.gamma_rate,
             start_speed: p.start_speed,
             end_speed: p.end_speed,
+            adapt_grid: p.adapt_grid,
         }
     }
 

@@ -241,6 +241,10 @@ pub struct PlannerSection {
     /// set lower on purpose" leave headroom for feedback); the controllers keep the full limits.
     #[serde(default = "one")]
     pub torque_fraction: f64,
+    /// Place the grid's intervals where a first time-optimal pass has its σ̈ change fast
+    /// (`pathvel::plan::adapted_samples`) instead of uniformly.
+    #[serde(default)]
+    pub adapt_grid: bool,
 }
 
 fn socp() -> Method {
@@ -260,6 +264,7 @@ impl Default for PlannerSection {
             start_speed: 0.0,
             end_speed: 0.0,
             torque_fraction: 1.0,
+            adapt_grid: false,
         }
     }
 }
