@@ -427,8 +427,8 @@ const ACCEPTANCE: [&str; 15] = [
 
 /// The goals of a closed-loop MPC run against the oracle (the time-optimal plan of the simulated
 /// robot): finished, no inadmissible or fallback cycle, every torque within 1e-3 N m of its limit,
-/// at most 2 % slower than the oracle, σ̈ no rougher than 1.5 × the oracle's (`tv_ratio`).
-fn assert_goals(rel: &str, s: &SimSummary, tv_ratio: f64) {
+/// at most 2 % slower than the oracle, σ̈ no rougher than 1.5 × the oracle's.
+fn assert_goals(rel: &str, s: &SimSummary) {
     assert!(s.finished, "{rel}: {s:?}");
     assert_eq!(s.inadmissible_cycles, 0, "{rel}: {s:?}");
     assert_eq!(s.fallback_cycles, 0, "{rel}: {s:?}");
@@ -436,17 +436,7 @@ fn assert_goals(rel: &str, s: &SimSummary, tv_ratio: f64) {
     let gap = s.optimality_gap.expect("an oracle");
     assert!((-0.002..=0.02).contains(&gap), "{rel}: optimality gap {gap}");
     let tv = s.sigma_ddot_total_variation / s.oracle_sigma_ddot_total_variation.expect("an oracle");
-    assert!(tv <= tv_ratio, "{rel}: σ̈ total variation {tv} × the oracle's");
-}
-
-/// The σ̈ roughness allowed on a task: 1.5 × the oracle's (the goal) everywhere but on the UR5
-/// polyline with segments along every axis, where the MPC is at 1.66 × (a known shortfall).
-fn tv_allowed(rel: &str) -> f64 {
-    if rel.ends_with("polyline_xyz_ur5.toml") {
-        1.7
-    } else {
-        1.5
-    }
+    assert!(tv <= 1.5, "{rel}: σ̈ total variation {tv} × the oracle's");
 }
 
 /// Every acceptance task meets the goals.
@@ -460,7 +450,7 @@ fn mpc_meets_the_goals_on_every_task() {
             100.0 * s.optimality_gap.unwrap_or(f64::NAN),
             s.sigma_ddot_total_variation / s.oracle_sigma_ddot_total_variation.unwrap_or(f64::NAN)
         );
-        assert_goals(rel, &s, tv_allowed(rel));
+        assert_goals(rel, &s);
     }
 }
 
@@ -475,7 +465,7 @@ fn mpc_runs_survive_a_perturbation() {
             sc.perturb(1e-9, seed);
             let log = sc.run(None);
             let s = sc.summarize(&log);
-            assert_goals(rel, &s, tv_allowed(rel));
+            assert_goals(rel, &s);
             durations.push(s.duration_s);
         }
         let lo = durations.iter().copied().fold(f64::INFINITY, f64::min);
