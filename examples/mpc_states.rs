@@ -2,8 +2,10 @@
 //! (`benches/casadi_mpc.py`): every `EVERY` cycles, the measured state, the model correction,
 //! the stage lengths and scales, the QP pathvel solved (objective blocks and rows in its scaled
 //! variables, the torque rows marked — the comparison replaces them by the nonlinear torques),
-//! the linearisation inputs, pathvel's plan, first input and solve time.
-//! Usage: `cargo run --release --example mpc_states -- TASK [EVERY] > FILE`.
+//! the linearisation inputs, pathvel's plan, first input and solve time — per cycle the fastest
+//! of `REPEAT` runs of the same deterministic closed loop (the controller's own cost, as
+//! `examples/cycle_times.rs` measures it; a single run also counts the VM's preemptions).
+//! Usage: `cargo run --release --example mpc_states -- TASK [EVERY] [REPEAT] > FILE`.
 
 use pathvel::control::{Command, PathController};
 use pathvel::setup::{impedance_for, mpc_for, Scenario};
@@ -17,7 +19,23 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let file = args.get(1).map_or("models/tasks/wall_2link.toml", String::as_str);
     let every: usize = args.get(2).map_or(100, |s| s.parse().expect("EVERY: a number"));
+    let repeat: usize = args.get(3).map_or(5, |s| s.parse().expect("REPEAT: a number"));
     let task = Task::from_file(file).expect("task");
+    let (mut doc, mut fastest) = run(&task, every);
+    for _ in 1..repeat {
+        let (_, times) = run(&task, every);
+        fastest.iter_mut().zip(&times).for_each(|(a, b)| *a = a.min(*b));
+    }
+    for st in doc["states"].as_array_mut().expect("states") {
+        let k = st["cycle"].as_u64().expect("cycle") as usize;
+        st["solve_us"] = json!(fastest[k]);
+    }
+    println!("{}", serde_json::to_string_pretty(&doc).expect("json"));
+}
+
+/// One closed-loop run: the document (states every `every` cycles) and every cycle's time.
+fn run(task: &Task, every: usize) -> (serde_json::Value, Vec<f64>) {
+    let task = task.clone();
     let mut sc = Scenario::new(task.clone(), ControllerKind::Pvc, None).expect("scenario");
     let mut mpc = mpc_for(&task, &sc.plan, impedance_for(&task).unwrap().0, Default::default()).expect("mpc");
     let dt = sc.settings.period;
@@ -31,6 +49,7 @@ fn main() {
     let s = mpc.settings().clone();
     let mut cmd = Command::default();
     let mut out = Vec::new();
+    let mut times = Vec::new();
     let mut u_prev = 0.0;
     for k in 0..(sc.settings.max_time / dt) as usize {
         let t = k as f64 * dt;
@@ -39,6 +58,7 @@ fn main() {
         let start = Instant::now();
         PathController::step(&mut mpc, t, &m, &mut cmd);
         let us = start.elapsed().as_secs_f64() * 1e6;
+        times.push(us);
         let r = *mpc.report();
         if k % every == 0 && r.fallback.is_none() && !r.terminal && k > 0 {
             let qp = mpc.ocp();
@@ -67,7 +87,7 @@ fn main() {
                 .collect();
             let c = mpc.correction();
             out.push(json!({
-                "t": t, "sigma": m.sigma, "sigma_dot": m.sigma_d, "q": m.q, "q_dot": m.qd,
+                "t": t, "cycle": k, "sigma": m.sigma, "sigma_dot": m.sigma_d, "q": m.q, "q_dot": m.qd,
                 "force": [m.force.x, m.force.y, m.force.z], "u_prev": u_prev,
                 "kappa": c.kappa, "w": c.w, "viscous": c.viscous,
                 "stage_lengths": mpc.stage_lengths(), "u_scale": mpc.u_scale(), "x0": qp.x0.as_slice(),
@@ -90,5 +110,5 @@ fn main() {
         "slack_quadratic": s.slack_quadratic, "tau_max": task.limits.torque,
         "force_filter_s": task.raw.environment.force_filter_s, "states": out,
     });
-    println!("{}", serde_json::to_string_pretty(&doc).expect("json"));
+    (doc, times)
 }

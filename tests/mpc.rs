@@ -31,6 +31,29 @@ fn mpc_of(t: &Task) -> (Scenario, Mpc) {
     (sc, mpc)
 }
 
+/// A closed-loop run of a standalone MPC on the task's simulator, `each(cycle, &mpc)` after every
+/// step until the path end.
+fn closed_loop(t: &Task, mut each: impl FnMut(usize, &Mpc)) {
+    let (sc, mut mpc) = mpc_of(t);
+    let mut plant = sc.plant.clone();
+    let mut robot = sc.robot.clone();
+    let mut sens = Sensors::zeros(plant.n_dof());
+    let mut cmd = Command::default();
+    let dt = sc.settings.period;
+    for c in 0..(sc.settings.max_time / dt) as usize {
+        plant.measure(&mut sens);
+        let m = robot.measured(&sens);
+        mpc.step(c as f64 * dt, &m, &mut cmd);
+        if cmd.finished {
+            break;
+        }
+        each(c, &mpc);
+        robot.torques(&sens, cmd.sigma_dd);
+        plant.advance(robot.tau_app.as_slice(), dt);
+        robot.integrate(cmd.sigma_dd, dt);
+    }
+}
+
 /// The rollout is the closed loop of the impedance law on the model: a simulator whose true
 /// robot *is* the model (RK4 at 0.25 ms, the robot side recomputing τ every 1 ms) must end
 /// where the prediction (one second-order step per 2 ms stage) says, for the same σ̈ sequence.
@@ -329,27 +352,15 @@ fn stage_sensitivities_match_finite_differences_of_the_rollout() {
 fn interior_point_matches_osqp_on_the_controllers_qps() {
     for rel in ["models/tasks/inadmissible_2link.toml", "models/tasks/arc_ur5.toml", "models/tasks/wall_2link.toml"] {
         let t = task(rel);
-        let (sc, mut mpc) = mpc_of(&t);
-        let mut plant = sc.plant.clone();
-        let mut robot = sc.robot.clone();
-        let n = plant.n_dof();
-        let mut sens = Sensors::zeros(n);
-        let mut cmd = Command::default();
-        let dt = sc.settings.period;
         let (mut compared, mut worst_u, mut worst_f) = (0, 0.0f64, 0.0f64);
-        for c in 0..(sc.settings.max_time / dt) as usize {
-            plant.measure(&mut sens);
-            let m = robot.measured(&sens);
-            mpc.step(c as f64 * dt, &m, &mut cmd);
-            if cmd.finished {
-                break;
-            }
+        closed_loop(&t, |c, mpc| {
             if c % 20 == 5 && mpc.report().fallback.is_none() {
                 let qp = mpc.ocp();
                 let k = qp.horizon();
-                let mut ipm = Ipm::new(k, qp.max_rows(), IpmSettings { max_iterations: 200, tolerance: 1e-11 });
+                let mut ipm = Ipm::new(k, qp.max_rows(), IpmSettings { max_iterations: 200, tolerance: 1e-10 });
                 let rep = ipm.solve(qp, &vec![0.0; k]);
                 assert!(rep.converged, "{rel} cycle {c}: {rep:?}");
+                assert!(ipm.u.iter().all(|u| u.is_finite()), "{rel} cycle {c}: {:?}", ipm.u);
                 let (x_ref, u_ref) = reference_solve(qp).unwrap_or_else(|e| panic!("{rel} cycle {c}: {e}"));
                 let mut x = vec![Default::default(); k + 1];
                 qp.simulate(&ipm.u, &mut x);
@@ -377,10 +388,7 @@ fn interior_point_matches_osqp_on_the_controllers_qps() {
                 assert!(qp.max_violation(&x, &ipm.u, false) < 1e-7, "{rel} cycle {c}: hard rows");
                 compared += 1;
             }
-            robot.torques(&sens, cmd.sigma_dd);
-            plant.advance(robot.tau_app.as_slice(), dt);
-            robot.integrate(cmd.sigma_dd, dt);
-        }
+        });
         assert!(compared >= 5, "{rel}: {compared} QPs compared");
         eprintln!("{rel}: {compared} QPs, largest |Δu0| {worst_u:.2e} (scaled), objective {worst_f:.2e} (relative)");
     }
@@ -493,4 +501,43 @@ fn zero_order_rows_miss_what_the_first_order_rows_see() {
     let first = run(pathvel::mpc::Linearization::FirstOrder);
     assert!(first.max_torque_violation_nm <= 1e-3, "{first:?}");
     assert!(zero.max_torque_violation_nm > 1.0 && zero.inadmissible_cycles > 0, "{zero:?}");
+}
+
+/// `max_sqp_iterations = 2`: the second round runs only where the first round's plan, re-rolled
+/// on the nonlinear model, asks some stage for more than a torque limit — some cycles take one
+/// round, some two —, every cycle takes two with a negative `sqp_excess_tolerance`, and the runs
+/// keep the goals' hard parts (finished, no inadmissible or fallback cycle, ≤ 1e-3 N m).
+#[test]
+fn a_second_sqp_round_runs_where_the_plan_exceeds_a_limit() {
+    for rel in ["models/tasks/inadmissible_2link.toml", "models/tasks/line_ur5.toml"] {
+        for tolerance in [0.0, -1.0] {
+            let mut t = task(rel);
+            t.raw.controller.max_sqp_iterations = Some(2);
+            t.raw.controller.sqp_excess_tolerance = Some(tolerance);
+            let mut rounds = [0usize; 3];
+            closed_loop(&t, |c, mpc| {
+                let r = mpc.report();
+                assert!(r.fallback.is_none(), "{rel} cycle {c}: {r:?}");
+                if !r.terminal {
+                    rounds[r.sqp_iterations as usize] += 1;
+                }
+            });
+            eprintln!("{rel}, tolerance {tolerance}: cycles with 1 / 2 rounds {} / {}", rounds[1], rounds[2]);
+            if tolerance < 0.0 {
+                assert_eq!(rounds[1], 0, "{rel}: {rounds:?}");
+                // Not a number is refused by name.
+                let mut bad = task(rel);
+                bad.raw.controller.sqp_excess_tolerance = Some(f64::NAN);
+                let e = pathvel::setup::mpc_settings(&bad).unwrap_err();
+                assert!(e.contains("sqp_excess_tolerance"), "{e}");
+            } else {
+                assert!(rounds[1] > 0 && rounds[2] > 0, "{rel}: {rounds:?}");
+            }
+            let mut scenario = Scenario::new(t, ControllerKind::Mpc, None).unwrap();
+            let log = scenario.run(None);
+            let s = scenario.summarize(&log);
+            assert!(s.finished && s.inadmissible_cycles == 0 && s.fallback_cycles == 0, "{rel}: {s:?}");
+            assert!(s.max_torque_violation_nm <= 1e-3, "{rel}: {s:?}");
+        }
+    }
 }

@@ -236,7 +236,15 @@ impl Ipm {
             // Corrector: centring and Mehrotra's second-order term.
             // Fraction to the boundary: 0.995, closer to 1 as μ vanishes (IPOPT's rule).
             let tau = (1.0 - mu).clamp(0.995, 1.0 - 1e-9);
-            let alpha = (tau * self.direction(qp, true, sigma * mu)).min(1.0);
+            let step = self.direction(qp, true, sigma * mu);
+            // (`f64::min` would turn a NaN step into 1.)
+            if !(step.is_finite() && gap.is_finite()) {
+                // The factorisation broke down (a degenerate problem driven to tiny slacks):
+                // keep the last iterate and say how far it got.
+                report.iterations = it as u32;
+                return report;
+            }
+            let alpha = (tau * step).min(1.0);
             let gap = self.step(qp, alpha);
             mu = gap / npairs;
             res *= 1.0 - alpha;
@@ -324,7 +332,8 @@ impl Ipm {
 
     /// One Newton direction: the affine one (`corrector = false`, `r_c = Λ t`) or the corrector
     /// (`r_c = Λ t + Δt_aff Δλ_aff − target`). Returns the largest step in `[0, 1]` keeping the
-    /// slacks and multipliers nonnegative.
+    /// slacks and multipliers nonnegative — NaN when the direction is not finite (a factorisation
+    /// broken down on a degenerate problem).
     fn direction(&mut self, qp: &Ocp, corrector: bool, target: f64) -> f64 {
         let (k, m) = (self.k, self.m);
         // The cost's gradient with every row's `λ + γ`.
@@ -378,6 +387,7 @@ impl Ipm {
         // Row by row: the eliminated variables and the step to the boundary.
         // Four independent minima (t, λ, t̃, λ̃) keep the dependency chains short.
         let mut alpha = [1.0f64; 4];
+        let mut sum = 0.0;
         // x + a dx ≥ 0 (dividing only where it binds).
         let limit = |a: &mut f64, x: f64, dx: f64| {
             if x + *a * dx < 0.0 {
@@ -406,9 +416,13 @@ impl Ipm {
                     }
                 }
                 v.dl = (-rc - v.lam * v.dt) * v.it;
+                sum += v.dl + v.dtt + v.dll;
                 limit(&mut alpha[0], v.t, v.dt);
                 limit(&mut alpha[1], v.lam, v.dl);
             }
+        }
+        if !sum.is_finite() {
+            return f64::NAN;
         }
         alpha[0].min(alpha[1]).min(alpha[2]).min(alpha[3])
     }

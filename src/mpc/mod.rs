@@ -18,8 +18,10 @@
 //!    in fractions of the limits), `σ̇ ≥ 0`, `σ ≤ σ_f` and the speed at every stage end below
 //!    the cap of [`caps`] (soft, `s_c`) — solved by the Riccati interior point of [`ipm`]
 //!    (or OSQP, [`qp`]);
-//! 5. repeat 3–4 `max_sqp_iterations` times (the sensitivities of the first linearisation are
-//!    kept: Gauss–Newton with a frozen Jacobian), a fixed amount of work per cycle;
+//! 5. repeat 3–4 up to `max_sqp_iterations` (1: real-time iteration) times, each further round
+//!    only while the nonlinear re-rollout of the plan exceeds a torque limit at some stage (the
+//!    sensitivities of the first linearisation are kept: Gauss–Newton with a frozen Jacobian) —
+//!    at most a fixed amount of work per cycle;
 //! 6. apply `u_0`, projected onto the exact instantaneous bounds at `ξ_0` when those are
 //!    admissible (the QP's stage-0 rows are the same constraint, to the solver's accuracy).
 //!
@@ -144,8 +146,13 @@ pub struct MpcSettings {
     /// loop's own feedback torque — tracking errors of a robot that differs from its model —
     /// decides whether the path stays feasible.
     pub cap_torque_margin: f64,
-    /// SQP iterations per cycle (a fixed count; an earlier stop only below `sqp_tolerance`).
+    /// SQP iterations per cycle at most: the first, and each further one only while the
+    /// nonlinear re-rollout of the plan asks some stage for more than `1 + sqp_excess_tolerance`
+    /// times a torque limit (or stopped below `sqp_tolerance`).
     pub max_sqp_iterations: usize,
+    /// The torque excess, relative to the limits, of the re-rolled plan that calls for another
+    /// SQP iteration (0: any excess; negative: every iteration runs).
+    pub sqp_excess_tolerance: f64,
     /// SQP stops early when no input changes by more than this \[m/s²\] (0: never).
     pub sqp_tolerance: f64,
     /// Optional wall-clock budget per cycle \[µs\] (`None`: the work is bounded by the
@@ -202,6 +209,7 @@ impl Default for MpcSettings {
             cap_margin: 0.015,
             cap_torque_margin: 0.05,
             max_sqp_iterations: 1,
+            sqp_excess_tolerance: 0.0,
             sqp_tolerance: 0.0,
             time_budget_us: None,
             linearization: Linearization::FirstOrder,
@@ -280,6 +288,9 @@ impl MpcSettings {
         }
         if self.max_sqp_iterations == 0 || !nonneg(self.sqp_tolerance) {
             return bad("max_sqp_iterations must be ≥ 1 and sqp_tolerance ≥ 0");
+        }
+        if !self.sqp_excess_tolerance.is_finite() {
+            return bad("sqp_excess_tolerance must be finite");
         }
         if let Some(b) = self.time_budget_us {
             if !pos(b) {
@@ -915,6 +926,11 @@ impl Mpc {
             if it == 0 {
                 bounds0 = Some(self.rollout.bounds[0]);
                 self.report.inadmissible_warm = self.rollout.inadmissible_steps();
+            } else if self.settings.sqp_excess_tolerance >= 0.0
+                && self.rollout.max_torque_excess(&self.u_bar) <= self.settings.sqp_excess_tolerance
+            {
+                // The re-rolled plan keeps every stage's torques: nothing left to correct.
+                break;
             }
             self.build(m);
             let solved = match self.osqp.as_mut() {

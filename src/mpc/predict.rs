@@ -462,6 +462,22 @@ impl Rollout {
 
     /// Stages whose predicted bounds are inadmissible (`σ̈_min > σ̈_max`, or a joint σ̈ cannot
     /// move is beyond its limit).
+    /// The largest torque excess of the last [`Rollout::run`] under its inputs `u`, relative to
+    /// the limits (negative: every stage's torques within them), from each stage's torque map at
+    /// its predicted state — what the nonlinear closed loop would ask for.
+    pub fn max_torque_excess(&self, u: &[f64]) -> f64 {
+        let n = self.n;
+        let mut worst = f64::NEG_INFINITY;
+        for (k, &uk) in u.iter().enumerate().take(self.k) {
+            for i in 0..n {
+                let tau = self.beta1[k * n + i] * uk + self.beta2[k * n + i];
+                let scale = self.tau_hi[i].max(-self.tau_lo[i]);
+                worst = worst.max((tau - self.tau_hi[i]).max(self.tau_lo[i] - tau) / scale);
+            }
+        }
+        worst
+    }
+
     pub fn inadmissible_steps(&self) -> u32 {
         self.bounds.iter().filter(|b| !b.admissible).count() as u32
     }

@@ -101,6 +101,9 @@ pub struct ControllerSection {
     /// MPC: SQP step tolerance \[m/s²\].
     #[serde(default)]
     pub sqp_tolerance: Option<f64>,
+    /// MPC: the re-rolled plan's torque excess (relative) that calls for another SQP iteration.
+    #[serde(default)]
+    pub sqp_excess_tolerance: Option<f64>,
     /// MPC: time budget per cycle \[µs\].
     #[serde(default)]
     pub time_budget_us: Option<f64>,
