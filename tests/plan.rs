@@ -492,9 +492,10 @@ fn random_joint_splines_meet_the_planner_goals() {
 
 /// `adapt_grid`: the same number of intervals, placed where a first pass has σ̈ change fast.
 /// Against toppra's extrapolated duration (the continuous optimum) on the six random joint
-/// splines: at every N at most half the uniform grid's excess (measured 2.3–3.1 × less), never
-/// below the optimum, N = 4000 within 1e-3 of it, and the executed profile within the issue's
-/// limits (0.5 % at N = 1000, 0.1 % at 4000; Pinocchio's dynamics).
+/// splines: at every N at most half the uniform grid's excess (measured 2.2–2.9 × less, ≥ 60 × on
+/// `ur5_tv`), not below the optimum (to its extrapolation's 1e-4), N = 4000 within 1e-3 of it, and
+/// the executed profile within the limits (0.5 % at N = 1000, 0.1 % at 4000; Pinocchio's
+/// dynamics).
 #[test]
 fn an_adapted_grid_comes_closer_to_the_continuous_optimum() {
     for c in random_cases() {
@@ -522,6 +523,6 @@ fn an_adapted_grid_comes_closer_to_the_continuous_optimum() {
                 assert!(ea < 1e-3, "{} N = 4000: {ea:e} from toppra's extrapolated duration", c.name);
             }
         }
-        eprintln!("{}: excess over the extrapolated optimum, uniform → adapted:{line}", c.name);
+        eprintln!("{}: excess over the extrapolated optimum, uniform → adapted:{line} ({ratios:.1?} × less)", c.name);
     }
 }

@@ -54,6 +54,9 @@ pub struct IpmReport {
     pub residual: f64,
     /// Converged to the tolerance.
     pub converged: bool,
+    /// The Newton system broke down (a non-finite step): the iterate is the last finite one
+    /// and not to be trusted as a solution.
+    pub breakdown: bool,
 }
 
 /// Per-row iterates and Newton data.
@@ -210,7 +213,7 @@ impl Ipm {
         // are linear), and the step returns the new complementarity.
         let (mut mu, mut res) = self.residuals(qp);
         for it in 0..self.settings.max_iterations {
-            report = IpmReport { iterations: it as u32, mu, residual: res, converged: false };
+            report = IpmReport { iterations: it as u32, mu, residual: res, converged: false, breakdown: false };
             if mu <= tol && res <= tol {
                 report.converged = true;
                 return report;
@@ -242,6 +245,7 @@ impl Ipm {
                 // The factorisation broke down (a degenerate problem driven to tiny slacks):
                 // keep the last iterate and say how far it got.
                 report.iterations = it as u32;
+                report.breakdown = true;
                 return report;
             }
             let alpha = (tau * step).min(1.0);

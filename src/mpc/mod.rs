@@ -323,7 +323,7 @@ pub enum Failure {
     Invalid,
     /// OSQP reported infeasibility.
     Infeasible,
-    /// OSQP ran out of iterations.
+    /// OSQP ran out of iterations, or the interior point's Newton system broke down.
     NotConverged,
     /// The optional time budget was spent.
     OverBudget,
@@ -947,7 +947,11 @@ impl Mpc {
                     let r = self.ipm.solve(&self.ocp, &self.w0);
                     self.report.qp_iterations += r.iterations;
                     self.report.converged = r.converged;
-                    Ok(())
+                    if r.breakdown {
+                        Err(Failure::NotConverged)
+                    } else {
+                        Ok(())
+                    }
                 }
             };
             self.report.sqp_iterations = it as u32 + 1;

@@ -460,8 +460,6 @@ impl Rollout {
         self.beta1[j] * u + self.beta2[j]
     }
 
-    /// Stages whose predicted bounds are inadmissible (`σ̈_min > σ̈_max`, or a joint σ̈ cannot
-    /// move is beyond its limit).
     /// The largest torque excess of the last [`Rollout::run`] under its inputs `u`, relative to
     /// the limits (negative: every stage's torques within them), from each stage's torque map at
     /// its predicted state — what the nonlinear closed loop would ask for.
@@ -478,6 +476,8 @@ impl Rollout {
         worst
     }
 
+    /// Stages whose predicted bounds are inadmissible (`σ̈_min > σ̈_max`, or a joint σ̈ cannot
+    /// move is beyond its limit).
     pub fn inadmissible_steps(&self) -> u32 {
         self.bounds.iter().filter(|b| !b.admissible).count() as u32
     }

@@ -373,8 +373,8 @@ pub fn adapted_samples(
 /// and a loss of speed² costs time as `b^{-3/2}`. Equidistributing that cost over the
 /// intervals gives the density (the optimum of `Σ w_k Δs_k²` at fixed `N` has `Δs ∝ w^{-1/2}`).
 /// The floor bounds every interval to 4 × the uniform width, so the limits between the nodes
-/// hold about as well as on the uniform grid. Measured on six random joint splines: the
-/// duration's change from N = 500 to 2000 shrinks 2.3–3.1 × (tests/plan.rs).
+/// hold about as well as on the uniform grid. Measured on six random joint splines: the excess
+/// over the continuous optimum falls 2.2–2.9 × at every N (tests/plan.rs).
 fn adapted_nodes(s: &[f64], b: &[f64], grid: usize) -> Vec<f64> {
     let n = s.len() - 1;
     let ds = |k: usize| s[k + 1] - s[k];
@@ -391,8 +391,8 @@ fn adapted_nodes(s: &[f64], b: &[f64], grid: usize) -> Vec<f64> {
         .map(|r| if r.is_finite() { r } else { 0.0 })
         .collect();
     let length = s[n] - s[0];
-    // The floor, against the mean it raises (three passes settle it).
-    for _ in 0..3 {
+    // The floor, against the mean it raises (a fixed point: each pass shrinks the error 4 ×).
+    for _ in 0..12 {
         let mean = (0..n).map(|k| rho[k] * ds(k)).sum::<f64>() / length;
         let floor = if mean > 0.0 { ADAPT_DENSITY_FLOOR * mean } else { 1.0 };
         rho.iter_mut().for_each(|r| *r = r.max(floor));

@@ -215,6 +215,12 @@ impl PathSamples {
         }
         s.sort_by(f64::total_cmp);
         s.dedup_by(|a, b| (*a - *b).abs() <= 0.5 * eps);
+        // A node within 0.5 ε of the end stands for the end (the dedup keeps the earlier).
+        if let Some(last) = s.last_mut() {
+            if (sf - *last).abs() <= 0.5 * eps {
+                *last = sf;
+            }
+        }
         Self::on_nodes(model, path, limits, s)
     }
 

@@ -152,8 +152,14 @@ impl Presolve {
     fn new(samples: &PathSamples, b_start: f64, b_end: f64) -> Result<Self, PlanError> {
         let (lo, hi) = super::reach::feasible_sets(samples, b_start, b_end)?;
         let b_hi: Vec<f64> = hi.iter().zip(&samples.b_max).map(|(&h, &m)| (h * (1.0 + WIDEN) + 1e-12).min(m)).collect();
-        let b_lo: Vec<f64> = lo.iter().map(|&l| (l * (1.0 - WIDEN) - 1e-12).max(0.0)).collect();
+        let mut b_lo: Vec<f64> = lo.iter().map(|&l| (l * (1.0 - WIDEN) - 1e-12).max(0.0)).collect();
         let nn = samples.intervals();
+        // The boundary speeds themselves (accepted within a tolerance of their sets) fit the box.
+        let mut b_hi = b_hi;
+        for (k, b) in [(0, b_start), (nn, b_end)] {
+            b_hi[k] = b_hi[k].max(b);
+            b_lo[k] = b_lo[k].min(b);
+        }
         let mut kept = Vec::with_capacity(4 * nn);
         let mut at = Vec::with_capacity(nn + 1);
         let (mut rows, mut env) = (Vec::new(), Envelope::default());
@@ -192,15 +198,32 @@ impl Presolve {
 #[derive(Default)]
 struct Envelope {
     lines: Vec<((f64, f64), usize)>,
+    /// Which lines the walk has kept.
+    kept: Vec<bool>,
 }
 
 impl Envelope {
     /// Calls `keep` once for each row whose line is a piece of the lower envelope (`lower`,
     /// for upper bounds on `u`) or upper envelope (for lower bounds) over `x ∈ [xa, xb]`.
     fn walk(&mut self, xa: f64, xb: f64, lower: bool, mut keep: impl FnMut(usize)) {
-        // Work on the lower envelope of sign·line.
+        // Work on the lower envelope of sign·line. A line with a non-finite coefficient (an
+        // infinite limit, an unbounded next box) never binds.
         let sign = if lower { 1.0 } else { -1.0 };
+        self.lines.retain(|((a, b), _)| a.is_finite() && b.is_finite());
+        if self.lines.is_empty() {
+            return;
+        }
+        self.kept.clear();
+        self.kept.resize(self.lines.len(), false);
+        let taken = &mut self.kept;
         let lines = &mut self.lines;
+        // Each line's row once (the box's lines have none).
+        let mut keep = |j: usize, lines: &[((f64, f64), usize)]| {
+            if !taken[j] && lines[j].1 != usize::MAX {
+                taken[j] = true;
+                keep(lines[j].1);
+            }
+        };
         for ((a, b), _) in lines.iter_mut() {
             *a *= sign;
             *b *= sign;
@@ -217,25 +240,30 @@ impl Envelope {
         }
         let mut x = xa;
         for _ in 0..lines.len() {
-            if lines[cur].1 != usize::MAX {
-                keep(lines[cur].1);
-            }
+            keep(cur, lines);
             // The next breakpoint: the first crossing right of x by a line of smaller slope.
+            // Crossings within `tol` of each other (nearly concurrent lines) count as one: each
+            // of those lines is kept (a row too many is safe, one too few is not) and the walk
+            // goes on along the flattest, the lowest beyond them.
             let (ic, sc) = lines[cur].0;
-            let mut best: Option<(f64, usize)> = None;
-            for (j, &((ij, sj), _)) in lines.iter().enumerate() {
-                if sj < sc {
-                    let xj = (ij - ic) / (sc - sj);
-                    if xj > x && best.is_none_or(|(xb, jb)| xj < xb || (xj == xb && sj < lines[jb].0 .1)) {
-                        best = Some((xj, j));
+            let tol = 1e-9 * (1.0 + x.abs());
+            let crossing = |&((ij, sj), _): &((f64, f64), usize)| (sj < sc).then(|| (ij - ic) / (sc - sj));
+            let next = lines.iter().filter_map(crossing).filter(|&xj| xj >= x - tol).fold(f64::INFINITY, f64::min);
+            if !(next < xb) {
+                break;
+            }
+            let mut flattest: Option<usize> = None;
+            for (j, l) in lines.iter().enumerate() {
+                if crossing(l).is_some_and(|xj| xj >= x - tol && xj <= next + tol) {
+                    keep(j, lines);
+                    if flattest.is_none_or(|f| l.0 .1 < lines[f].0 .1) {
+                        flattest = Some(j);
                     }
                 }
             }
-            match best {
-                Some((xj, j)) if xj < xb => {
-                    (x, cur) = (xj, j);
-                }
-                _ => break,
+            match flattest {
+                Some(f) => (x, cur) = (next.max(x), f),
+                None => break,
             }
         }
     }
@@ -461,25 +489,38 @@ mod tests {
             (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
         };
         let mut env = Envelope::default();
-        for case in 0..500 {
+        for case in 0..800 {
             let n = 1 + case % 9;
-            let lines: Vec<(f64, f64)> = (0..n).map(|_| (10.0 * rnd(), 5.0 * rnd())).collect();
-            let (xa, xb) = (rnd().abs(), 1.0 + 3.0 * rnd().abs());
+            let mut lines: Vec<(f64, f64)> = (0..n).map(|_| (10.0 * rnd(), 5.0 * rnd())).collect();
+            match case % 4 {
+                // Nearly concurrent: every line through one point (to rounding), inside the range.
+                1 => {
+                    let (x0, y0) = (0.5 + rnd().abs(), 3.0 * rnd());
+                    lines.iter_mut().for_each(|l| l.0 = y0 - l.1 * x0 + 1e-15 * rnd());
+                }
+                // An infinite bound (no limit) among them: it never binds.
+                2 => lines.push((f64::INFINITY, -1.0)),
+                _ => {}
+            }
+            let n = lines.len();
+            let (xa, xb) = (rnd().abs(), if case % 8 == 3 { f64::INFINITY } else { 1.0 + 3.0 * rnd().abs() });
             for lower in [true, false] {
                 env.lines.clear();
                 env.lines.extend(lines.iter().enumerate().map(|(r, &l)| (l, r)));
                 let mut kept = Vec::new();
                 env.walk(xa, xb, lower, |r| kept.push(r));
                 let sign = if lower { 1.0 } else { -1.0 };
+                let span = if xb.is_finite() { xb - xa } else { 100.0 };
                 for i in 0..=400 {
-                    let x = xa + (xb - xa) * i as f64 / 400.0;
+                    let x = xa + span * i as f64 / 400.0;
                     let best = |set: &mut dyn Iterator<Item = usize>| {
                         set.map(|r| sign * (lines[r].0 + lines[r].1 * x)).fold(f64::INFINITY, f64::min)
                     };
-                    let (all, some) = (best(&mut (0..n)), best(&mut kept.iter().copied()));
+                    let finite = |r: &usize| lines[*r].0.is_finite();
+                    let (all, some) = (best(&mut (0..n).filter(finite)), best(&mut kept.iter().copied()));
                     assert!(some - all <= 1e-12 * all.abs().max(1.0), "case {case}: at {x} kept {some} vs all {all}");
                 }
-                assert!(kept.len() <= n);
+                assert!(kept.len() <= n && kept.iter().all(|&r| lines[r].0.is_finite()), "case {case}: {kept:?}");
             }
         }
     }
