@@ -541,3 +541,30 @@ fn a_second_sqp_round_runs_where_the_plan_exceeds_a_limit() {
         }
     }
 }
+
+/// The interior point on a QP whose Newton system cannot be formed (a non-finite coefficient):
+/// it stops at once, says it broke down, and leaves a finite iterate — never a "converged" NaN
+/// (which `f64::min` once made of a NaN step length). The MPC treats a breakdown as a failed
+/// solve (its fallback chain).
+#[test]
+fn a_broken_down_interior_point_says_so() {
+    use pathvel::mpc::ocp::{Ocp, Row};
+    let k = 3;
+    let mut qp = Ocp::new(k, 1);
+    for (j, st) in qp.stages.iter_mut().enumerate() {
+        st.a = nalgebra::Matrix3::identity();
+        st.b = Vector3::new(0.0, 1.0, 0.0);
+        st.huu = 1.0;
+        st.hxx = nalgebra::Matrix3::identity();
+        let cu = if j == 1 { f64::NAN } else { 1.0 };
+        st.rows.push(Row { cx: Vector3::zeros(), cu, b: 1.0, soft: None });
+    }
+    let mut ipm = Ipm::new(k, qp.max_rows(), IpmSettings { max_iterations: 50, tolerance: 1e-9 });
+    let rep = ipm.solve(&qp, &vec![0.5; k]);
+    assert!(rep.breakdown && !rep.converged, "{rep:?}");
+    assert!(ipm.u.iter().all(|u| u.is_finite()), "{:?}", ipm.u);
+    // The same QP with finite data converges.
+    qp.stages[1].rows[0].cu = 1.0;
+    let rep = ipm.solve(&qp, &vec![0.5; k]);
+    assert!(rep.converged && !rep.breakdown, "{rep:?}");
+}
