@@ -310,29 +310,13 @@ impl StageCache {
         let max = if upper.iter().all(|&(_, d)| 1.0 + two_ds * d >= 0.0) || !top(xb).is_finite() {
             top(xb)
         } else {
-            let (mut a, mut b) = (xa, xb);
-            for _ in 0..BISECTIONS {
-                let m = 0.5 * (a + b);
-                if active_slope(m, upper, 1.0, hi) > 0.0 {
-                    a = m;
-                } else {
-                    b = m;
-                }
-            }
+            let (a, b) = bisect(xa, xb, |m| active_slope(m, upper, 1.0, hi) > 0.0);
             top(a).max(top(b)).max(top(xb))
         };
         let min = if lower.iter().all(|&(_, d)| 1.0 + two_ds * d >= 0.0) {
             bottom(xa)
         } else {
-            let (mut a, mut b) = (xa, xb);
-            for _ in 0..BISECTIONS {
-                let m = 0.5 * (a + b);
-                if active_slope(m, lower, -1.0, lo) > 0.0 {
-                    b = m;
-                } else {
-                    a = m;
-                }
-            }
+            let (a, b) = bisect(xa, xb, |m| !(active_slope(m, lower, -1.0, lo) > 0.0));
             bottom(a).min(bottom(b)).min(bottom(xa))
         };
         (min, max)
@@ -341,6 +325,19 @@ impl StageCache {
 
 /// Bisection steps of [`StageCache::step_extremes`] (the interval shrinks by 2⁻⁸⁰).
 const BISECTIONS: usize = 80;
+
+/// Bisects `[a, b]` towards the point where `go_right` turns false; the final bracket.
+fn bisect(mut a: f64, mut b: f64, go_right: impl Fn(f64) -> bool) -> (f64, f64) {
+    for _ in 0..BISECTIONS {
+        let m = 0.5 * (a + b);
+        if go_right(m) {
+            a = m;
+        } else {
+            b = m;
+        }
+    }
+    (a, b)
+}
 
 /// The feasible sets `F_k = [lo_k, hi_k]` of `b_k`: the values on some admissible profile
 /// from `b_start` to `b_end`, i.e. the reachable sets forward within the controllable ones

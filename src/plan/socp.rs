@@ -151,11 +151,11 @@ impl Presolve {
     /// [`PlanError::Infeasible`] from the reachability analysis.
     fn new(samples: &PathSamples, b_start: f64, b_end: f64) -> Result<Self, PlanError> {
         let (lo, hi) = super::reach::feasible_sets(samples, b_start, b_end)?;
-        let b_hi: Vec<f64> = hi.iter().zip(&samples.b_max).map(|(&h, &m)| (h * (1.0 + WIDEN) + 1e-12).min(m)).collect();
+        let mut b_hi: Vec<f64> =
+            hi.iter().zip(&samples.b_max).map(|(&h, &m)| (h * (1.0 + WIDEN) + 1e-12).min(m)).collect();
         let mut b_lo: Vec<f64> = lo.iter().map(|&l| (l * (1.0 - WIDEN) - 1e-12).max(0.0)).collect();
         let nn = samples.intervals();
         // The boundary speeds themselves (accepted within a tolerance of their sets) fit the box.
-        let mut b_hi = b_hi;
         for (k, b) in [(0, b_start), (nn, b_end)] {
             b_hi[k] = b_hi[k].max(b);
             b_lo[k] = b_lo[k].min(b);
@@ -174,24 +174,23 @@ impl Presolve {
                 env.lines.clear();
                 env.lines.push((if upper { next_hi } else { next_lo }, usize::MAX));
                 for (r, row) in rows.iter().enumerate() {
-                    let scale = row.l.abs().max(row.k.abs()).max(1e-300);
-                    if row.l.abs() > 1e-12 * scale && (row.l > 0.0) == upper {
+                    if bounds_a(row) && (row.l > 0.0) == upper {
                         env.lines.push(((row.h / row.l, -row.k / row.l), r));
                     }
                 }
                 env.walk(b_lo[k], b_hi[k], upper, |r| kept.push(rows[r]));
             }
             // Rows on b_k alone (a vanishing a_k coefficient) stay.
-            for row in &rows {
-                let scale = row.l.abs().max(row.k.abs()).max(1e-300);
-                if row.l.abs() <= 1e-12 * scale {
-                    kept.push(*row);
-                }
-            }
+            kept.extend(rows.iter().filter(|row| !bounds_a(row)));
             at.push(kept.len());
         }
         Ok(Self { b_lo, b_hi, rows: kept, at })
     }
+}
+
+/// Whether a row bounds `a_k` (its `a_k` coefficient does not vanish against its `b_k` one).
+fn bounds_a(row: &Row) -> bool {
+    row.l.abs() > 1e-12 * row.l.abs().max(row.k.abs()).max(1e-300)
 }
 
 /// Lines `u = α + β x` (with their row) and the pieces of their lower (or upper) envelope.
