@@ -568,3 +568,127 @@ fn a_broken_down_interior_point_says_so() {
     let rep = ipm.solve(&qp, &vec![0.5; k]);
     assert!(rep.converged && !rep.breakdown, "{rep:?}");
 }
+
+/// The interior point's second-order correction on a QP whose solution is known in closed form:
+/// a double integrator rewarded for progress, every input against its upper row (`u_j ≤ 1`,
+/// soft or hard) and far from its lower one (`u_j ≥ −5`). Lowering each upper row's bound by
+/// `e_j` moves the exact solution to `u_j = 1 − e_j`; one correction step from the original
+/// solution must land there (the active set is unchanged, so the Newton step is exact up to
+/// the barrier), and a shift of the inactive rows moves nothing.
+#[test]
+fn the_interior_points_correction_lands_on_the_shifted_solution() {
+    use pathvel::mpc::ocp::{Ocp, Penalty};
+    for soft in [false, true] {
+        let k = 8;
+        let mut qp = Ocp::new(k, 2);
+        for (j, st) in qp.stages.iter_mut().enumerate() {
+            st.a = nalgebra::Matrix3::new(1.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0);
+            st.b = Vector3::new(0.5, 1.0, 0.0);
+            if j > 0 {
+                st.gx[0] = -1.0;
+            }
+            if j == k {
+                break;
+            }
+            st.huu = 0.1;
+            let pen = Penalty { linear: 1e3, quadratic: 0.0 };
+            if soft {
+                st.push_soft(Vector3::zeros(), 1.0, 1.0, pen);
+            } else {
+                st.push(Vector3::zeros(), 1.0, 1.0);
+            }
+            st.push(Vector3::zeros(), -1.0, 5.0);
+        }
+        let settings = IpmSettings { max_iterations: 60, tolerance: 1e-10 };
+        let mut ipm = Ipm::new(k, 2, settings);
+        assert!(ipm.solve(&qp, &vec![0.0; k]).converged);
+        for u in &ipm.u {
+            assert!((u - 1.0).abs() < 1e-6, "{soft}: {:?}", ipm.u);
+        }
+        let solved = ipm.clone();
+        let e: Vec<f64> = (0..k).map(|j| 0.01 * (1.0 + j as f64)).collect();
+        let mut shift = vec![0.0; (k + 1) * 2];
+        for j in 0..k {
+            shift[2 * j] = e[j];
+        }
+        assert!(ipm.correct(&qp, &shift));
+        for j in 0..k {
+            let want = 1.0 - e[j];
+            assert!((ipm.u[j] - want).abs() < 1e-6 * e[j].max(1e-3) * 1e3, "{soft} stage {j}: {} vs {want}", ipm.u[j]);
+            // Not by accident: the shift is far larger than the tolerance.
+            assert!((solved.u[j] - want).abs() >= 0.01);
+        }
+        // The inactive rows' shift (within their slack of 6): nothing moves.
+        let mut ipm = solved.clone();
+        let mut shift = vec![0.0; (k + 1) * 2];
+        for j in 0..k {
+            shift[2 * j + 1] = 0.5;
+        }
+        assert!(ipm.correct(&qp, &shift));
+        for j in 0..k {
+            assert!((ipm.u[j] - solved.u[j]).abs() < 1e-6, "{soft} stage {j}: {} vs {}", ipm.u[j], solved.u[j]);
+        }
+    }
+}
+
+/// The MPC's second-order correction puts the plan back on its limits: in every cycle it
+/// corrects, the QP's plan before and after the correction are both re-rolled on the
+/// (estimated) model from the measured state. Where the plan before exceeds a limit by more
+/// than 1e-4 of it although its torque rows hold without slack — the linearisation's error —
+/// the corrected plan's excess is at most a tenth of it in the median over those cycles, and
+/// larger in few of them. Most cycles are corrected.
+#[test]
+fn the_second_order_correction_puts_the_plan_back_on_its_limits() {
+    for rel in ["models/tasks/inadmissible_2link.toml", "models/tasks/line_ur5.toml", "models/tasks/arc_panda.toml"] {
+        let t = task(rel);
+        let (sc, mut mpc) = mpc_of(&t);
+        let (imp, _) = impedance_for(&t).unwrap();
+        let mut roll = Rollout::new(imp, Environment::default(), 0.0, &t.limits.torque, mpc.stage_lengths());
+        let mut plant = sc.plant.clone();
+        let mut robot = sc.robot.clone();
+        let mut sens = Sensors::zeros(plant.n_dof());
+        let mut cmd = Command::default();
+        let dt = sc.settings.period;
+        let mut ratios = Vec::new();
+        let (mut corrected, mut cycles) = (0usize, 0usize);
+        for c in 0..(sc.settings.max_time / dt) as usize {
+            plant.measure(&mut sens);
+            let m = robot.measured(&sens);
+            mpc.step(c as f64 * dt, &m, &mut cmd);
+            if cmd.finished {
+                break;
+            }
+            let r = mpc.report();
+            assert!(r.fallback.is_none(), "{rel} cycle {c}: {r:?}");
+            cycles += 1;
+            if let Some((before, after)) = mpc.correction_plans() {
+                corrected += 1;
+                roll.correction = mpc.correction().clone();
+                let mut excess = |u: &[f64]| {
+                    assert!(roll.run(&m, u, false));
+                    roll.max_torque_excess(u).max(0.0)
+                };
+                let e0 = excess(before);
+                if e0 > 1e-4 && r.max_slack <= 1e-9 {
+                    ratios.push(excess(after) / e0);
+                }
+            }
+            robot.torques(&sens, cmd.sigma_dd);
+            plant.advance(robot.tau_app.as_slice(), dt);
+            robot.integrate(cmd.sigma_dd, dt);
+        }
+        ratios.sort_by(f64::total_cmp);
+        let larger = ratios.iter().filter(|r| **r > 1.0).count();
+        let q = |p: usize| ratios[(ratios.len() - 1) * p / 100];
+        eprintln!(
+            "{rel}: {corrected} of {cycles} cycles corrected; {} of them exceed a limit by > 1e-4 before: \
+             after / before median {:.2e}, p75 {:.2e}, p90 {:.2e}, larger in {larger}",
+            ratios.len(),
+            q(50),
+            q(75),
+            q(90)
+        );
+        assert!(ratios.len() >= 20 && corrected * 2 > cycles, "{rel}");
+        assert!(q(50) <= 0.1 && larger * 10 <= ratios.len(), "{rel}");
+    }
+}

@@ -104,6 +104,9 @@ pub struct Ipm {
     v: Vec<RowVars>,
     dx: Vec<Vx>,
     du: Vec<f64>,
+    /// The correction's unshifted direction.
+    dx_base: Vec<Vx>,
+    du_base: Vec<f64>,
     p: Vec<Mxx>,
     pv: Vec<Vx>,
     gain: Vec<Vx>,
@@ -126,6 +129,8 @@ impl Ipm {
             v: vec![RowVars::default(); (k + 1) * m],
             dx: vec![Vx::zeros(); k + 1],
             du: vec![0.0; k],
+            dx_base: vec![Vx::zeros(); k + 1],
+            du_base: vec![0.0; k],
             p: vec![Mxx::zeros(); k + 1],
             pv: vec![Vx::zeros(); k + 1],
             gain: vec![Vx::zeros(); k],
@@ -258,6 +263,64 @@ impl Ipm {
         report.residual = res;
         report.converged = mu <= tol && res <= tol;
         report
+    }
+
+    /// A second-order correction of the last solution (Nocedal & Wright, *Numerical
+    /// Optimization*, §15.6 and §18.3): the rows' right-hand sides lowered by `shift` (row `r` of
+    /// stage `j` at `shift[j * m + r]`, `m` the row capacity of [`Ipm::new`]; for nonlinear
+    /// constraints, their residual at the solution beyond the linearised rows), the solution
+    /// moved by its first-order response to the shift — the Newton system at the last iterate
+    /// (its factorisation, so the active rows, with large `λ/t`, move by their shift and the
+    /// inactive ones absorb it in their slacks) solved with and without the shift, and the
+    /// difference taken, so that what the iterate still lacked of convergence does not enter.
+    /// The step is taken in full in the inputs and states: the correction is a plan, not an
+    /// iterate to continue from (a row the shift would newly violate stays where it is instead
+    /// of cutting every other row's correction short). Returns false when the step is not
+    /// finite (the solution is then unchanged). Allocation-free.
+    ///
+    /// # Panics
+    /// When `shift` is shorter than the stages' rows.
+    pub fn correct(&mut self, qp: &Ocp, shift: &[f64]) -> bool {
+        let (k, m) = (self.k, self.m);
+        let (mu, _) = self.residuals(qp);
+        for (j, s) in qp.stages.iter().enumerate() {
+            for v in &mut self.v[j * m..j * m + s.rows.len()] {
+                v.dt_aff = 0.0;
+                v.dl_aff = 0.0;
+                v.dtt_aff = 0.0;
+                v.dll_aff = 0.0;
+            }
+        }
+        self.factor(qp);
+        // `direction` overwrites the rows' `r_c` and direction fields, never `r_p` or the
+        // iterate: the two solves differ in the shift alone.
+        let base = self.direction(qp, true, mu);
+        self.du_base.copy_from_slice(&self.du);
+        self.dx_base.copy_from_slice(&self.dx);
+        for (j, s) in qp.stages.iter().enumerate() {
+            let vars = &mut self.v[j * m..j * m + s.rows.len()];
+            for (r, v) in vars.iter_mut().enumerate() {
+                v.rp += shift[j * m + r];
+            }
+        }
+        let shifted = self.direction(qp, true, mu);
+        if !(base.is_finite() && shifted.is_finite()) {
+            return false;
+        }
+        for j in 0..k {
+            let d = self.du[j] - self.du_base[j];
+            if !d.is_finite() {
+                return false;
+            }
+            self.du[j] = d;
+        }
+        for j in 0..k {
+            self.u[j] += self.du[j];
+        }
+        for j in 0..=k {
+            self.x[j] += self.dx[j] - self.dx_base[j];
+        }
+        true
     }
 
     /// The residuals; returns the average complementarity and the largest residual.

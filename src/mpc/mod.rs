@@ -22,7 +22,12 @@
 //!    only while the nonlinear re-rollout of the plan exceeds a torque limit at some stage (the
 //!    sensitivities of the first linearisation are kept: Gauss–Newton with a frozen Jacobian) —
 //!    at most a fixed amount of work per cycle;
-//! 6. apply `u_0`, projected onto the exact instantaneous bounds at `ξ_0` when those are
+//! 6. the second-order correction (interior point only): the plan re-rolled on the nonlinear
+//!    model, each torque row's residual beyond its linearisation lowers the row's bound, and the
+//!    solution moves by its first-order response to that shift (the last Newton system solved
+//!    with and without it, [`ipm::Ipm::correct`]) — the later stages' predicted torques back on
+//!    their limits for one rollout and two back-substitutions;
+//! 7. apply `u_0`, projected onto the exact instantaneous bounds at `ξ_0` when those are
 //!    admissible (the QP's stage-0 rows are the same constraint, to the solver's accuracy).
 //!
 //! The end approach is planned: the position constraint makes the QP brake at the limit to
@@ -155,6 +160,13 @@ pub struct MpcSettings {
     pub sqp_excess_tolerance: f64,
     /// SQP stops early when no input changes by more than this \[m/s²\] (0: never).
     pub sqp_tolerance: f64,
+    /// After the last QP, one second-order correction (interior point only; [`Ipm::correct`]):
+    /// the plan re-rolled on the nonlinear model, each torque row's residual beyond its
+    /// linearisation shifted into the row, the solution moved by its first-order response — the
+    /// later stages' predicted torques back on their limits for one rollout and two
+    /// back-substitutions. Skipped where a residual exceeds [`SOC_LIMIT`] of a limit (the
+    /// linearisation is not to be trusted that far) or the step [`SOC_STEP_LIMIT`].
+    pub second_order_correction: bool,
     /// Optional wall-clock budget per cycle \[µs\] (`None`: the work is bounded by the
     /// iteration counts alone, so a closed-loop result is the same on every machine); a cycle
     /// over it follows the shifted plan.
@@ -211,6 +223,7 @@ impl Default for MpcSettings {
             max_sqp_iterations: 1,
             sqp_excess_tolerance: 0.0,
             sqp_tolerance: 0.0,
+            second_order_correction: true,
             time_budget_us: None,
             linearization: Linearization::FirstOrder,
             qp_solver: QpSolver::Ipm,
@@ -352,6 +365,11 @@ pub struct MpcReport {
     pub max_slack: f64,
     /// The cycle used the exact end-approach deceleration.
     pub terminal: bool,
+    /// The second-order correction was applied.
+    pub corrected: bool,
+    /// Largest torque-row residual, relative to the limits, of the plan re-rolled for the
+    /// correction (before it; NaN: not re-rolled).
+    pub correction_residual: f64,
 }
 
 /// Rows per stage besides the torque rows: `σ̇ ≥ 0`, the cap's tangent and its two dip rows,
@@ -362,6 +380,27 @@ const TERMINAL_CYCLES: f64 = 4.0;
 
 /// Torque rows at a breakpoint inside a stage (the tightest joint per side).
 const EVENT_ROWS: usize = 2;
+
+/// The largest torque-row residual (relative to the limit) the second-order correction takes
+/// on: beyond it the plan is too far from its linearisation for a Newton step with the same
+/// curvature, and the next cycle's linearisation does the work.
+pub const SOC_LIMIT: f64 = 0.05;
+
+/// The largest change of a scaled input (`σ̈ / U`) the second-order correction may make: the
+/// rows' scaled sensitivities to their own input are O(1) where it has authority, so residuals
+/// within [`SOC_LIMIT`] move the inputs by about as much; a step ten times that is a
+/// near-degenerate factorisation's, and is discarded.
+pub const SOC_STEP_LIMIT: f64 = 10.0 * SOC_LIMIT;
+
+/// What a torque row of the QP bounds: `sign · τ_joint / τ_max ≤ bound` (+ slack) at the
+/// stage's start, or just after its breakpoint (`event`).
+#[derive(Debug, Clone, Copy, Default)]
+struct TorqueRowOf {
+    joint: usize,
+    sign: f64,
+    bound: f64,
+    event: bool,
+}
 
 /// The predictive path-velocity controller.
 pub struct Mpc {
@@ -376,6 +415,14 @@ pub struct Mpc {
     w0: Vec<f64>,
     /// Torque rows (first in each stage).
     torque_count: Vec<usize>,
+    /// Rows per stage at most (the interior point's capacity).
+    row_cap: usize,
+    /// The torque rows' joints and sides (`row_cap` per stage).
+    row_of: Vec<TorqueRowOf>,
+    /// The second-order correction's right-hand-side shifts (`row_cap` per stage, `K + 1`).
+    shift: Vec<f64>,
+    /// The last QP's plan before the correction \[m/s²\].
+    u_uncorrected: Vec<f64>,
     /// Stage lengths \[s\] and the stage nodes' times from the cycle \[s\] (`K + 1`).
     steps: Vec<f64>,
     times: Vec<f64>,
@@ -498,6 +545,10 @@ impl Mpc {
             osqp,
             w0: vec![0.0; k],
             torque_count: vec![0; k + 1],
+            row_cap: rows,
+            row_of: vec![TorqueRowOf::default(); (k + 1) * rows],
+            shift: vec![0.0; (k + 1) * rows],
+            u_uncorrected: vec![0.0; k],
             plan_out: vec![0.0; k],
             steps,
             times,
@@ -555,6 +606,12 @@ impl Mpc {
     /// \[m/s²\].
     pub fn warm_start_inputs(&self) -> &[f64] {
         &self.u_warm
+    }
+
+    /// The last cycle's QP plan before and after its second-order correction, when one was
+    /// taken (K inputs each, the first not yet projected onto the instantaneous bounds) \[m/s²\].
+    pub fn correction_plans(&self) -> Option<(&[f64], &[f64])> {
+        self.report.corrected.then_some((&self.u_uncorrected[..], &self.u_bar[..]))
     }
 
     /// The speed caps at the stage nodes of the last QP \[m/s\] (`K + 1`; the first unused).
@@ -733,7 +790,10 @@ impl Mpc {
                     let lin = cu * ubar + cs * sbar + cv * vbar;
                     // sgn·τ/τ_max ≤ 1 + s.
                     let cx = Vx::new(sgn * cs, sgn * cv, 0.0);
-                    stage.push_soft(cx, sgn * cu, 1.0 - margin(cu) - sgn * (tbar / tau - lin), torque_pen);
+                    let bound = 1.0 - margin(cu);
+                    self.row_of[j * self.row_cap + stage.rows.len()] =
+                        TorqueRowOf { joint: i, sign: sgn, bound, event: false };
+                    stage.push_soft(cx, sgn * cu, bound - sgn * (tbar / tau - lin), torque_pen);
                 }
             }
             // A breakpoint inside the stage: the torques just after it, at the speed there
@@ -760,7 +820,10 @@ impl Mpc {
                     // τ ≈ τ̄ + β1 U (û − ū̂) + V h U (v̂ + f r û − v̄̂ − f r ū̂).
                     let fr = f * rj;
                     let lin = cu * ubar + cv * (vbar + fr * ubar);
-                    let rhs = 1.0 - margin(cu) - side * (tbar / tau - lin);
+                    let bound = 1.0 - margin(cu);
+                    self.row_of[j * self.row_cap + stage.rows.len()] =
+                        TorqueRowOf { joint: i, sign: side, bound, event: true };
+                    let rhs = bound - side * (tbar / tau - lin);
                     stage.push_soft(Vx::new(0.0, side * cv, 0.0), side * (cu + cv * fr), rhs, torque_pen);
                 }
             }
@@ -816,6 +879,89 @@ impl Mpc {
             }
             self.w0[j] = ubar;
         }
+    }
+
+    /// Takes the last QP's solution as the plan; returns the largest change of an input
+    /// \[m/s²\] (`None`: not finite). Also reports the plan's largest torque slack (against
+    /// the rows moved by the second-order correction's shifts when `corrected`).
+    fn adopt(&mut self, corrected: bool) -> Option<f64> {
+        let (x, w) = match self.osqp.as_ref() {
+            Some(o) => (&o.x, &o.inputs),
+            None => (&self.ipm.x, &self.ipm.u),
+        };
+        if !w.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let mut step: f64 = 0.0;
+        let mut slack: f64 = 0.0;
+        for j in 0..self.settings.horizon {
+            let u = w[j] * self.u_scale;
+            step = step.max((u - self.u_bar[j]).abs());
+            let rows = &self.ocp.stages[j].rows[..self.torque_count[j]];
+            let shift = &self.shift[j * self.row_cap..];
+            for (r, row) in rows.iter().enumerate() {
+                let e = if corrected { shift[r] } else { 0.0 };
+                slack = slack.max(row.value(&x[j], w[j]) - row.b + e);
+            }
+            self.u_bar[j] = u;
+        }
+        self.report.max_slack = slack;
+        Some(step)
+    }
+
+    /// The second-order correction of the last QP's solution
+    /// ([`MpcSettings::second_order_correction`]): the plan re-rolled on the nonlinear model,
+    /// each torque row's residual — the re-rolled torque against the row's linearisation at the
+    /// solution — shifted into the rows, one Newton step with the last factorisation. `Err` when
+    /// the re-rolled plan or the corrected inputs are not finite.
+    fn correct(&mut self, m: &Measured) -> Result<(), Failure> {
+        let (k, cap) = (self.settings.horizon, self.row_cap);
+        if !self.rollout.run(m, &self.u_bar, false) {
+            return Err(Failure::Invalid);
+        }
+        let n = self.rollout.n_dof();
+        let r = &self.rollout;
+        let (x, w) = (&self.ipm.x, &self.ipm.u);
+        self.shift.fill(0.0);
+        let mut worst: f64 = 0.0;
+        for j in 0..k {
+            let inertia = if j == 0 { 1.0 } else { 1.0 + self.settings.inertia_margin };
+            let event_known = r.event_fraction[j].is_finite();
+            let rows = &self.ocp.stages[j].rows[..self.torque_count[j]];
+            for (ri, row) in rows.iter().enumerate() {
+                let of = self.row_of[j * cap + ri];
+                let idx = j * n + of.joint;
+                let (b1, b2) = match (of.event, event_known) {
+                    (false, _) => (r.beta1[idx], r.beta2[idx]),
+                    (true, true) => (r.event_beta1[idx], r.event_beta2[idx]),
+                    // The re-rolled stage no longer crosses the breakpoint.
+                    (true, false) => continue,
+                };
+                let tau = b2 + b1 * inertia * self.u_bar[j];
+                let e = of.sign * tau / self.tau_max[of.joint] - of.bound - (row.value(&x[j], w[j]) - row.b);
+                worst = if e.is_finite() { worst.max(e.abs()) } else { f64::INFINITY };
+                self.shift[j * cap + ri] = e;
+            }
+        }
+        self.report.correction_residual = worst;
+        if !(worst > 0.0 && worst <= SOC_LIMIT) {
+            return Ok(());
+        }
+        if !self.ipm.correct(&self.ocp, &self.shift) {
+            return Ok(());
+        }
+        // A step far beyond what the residuals call for: a near-degenerate factorisation, not
+        // a correction.
+        let us = self.u_scale;
+        if (0..k).any(|j| !((self.ipm.u[j] - self.u_bar[j] / us).abs() <= SOC_STEP_LIMIT)) {
+            return Ok(());
+        }
+        self.report.corrected = true;
+        self.u_uncorrected.copy_from_slice(&self.u_bar);
+        if self.adopt(true).is_none() {
+            return Err(Failure::Invalid);
+        }
+        Ok(())
     }
 
     /// The fallback chain for time `t`; `bounds` are the instantaneous bounds when known.
@@ -886,7 +1032,7 @@ impl Mpc {
     /// One cycle at time `t` \[s\]; see the module docs. Allocation-free.
     fn cycle(&mut self, t: f64, m: &Measured, out: &mut Command, start: Instant) {
         let budget = self.settings.time_budget_us.map(|us| Duration::from_secs_f64(us * 1e-6));
-        self.report = MpcReport::default();
+        self.report = MpcReport { correction_residual: f64::NAN, ..MpcReport::default() };
         self.have_record = false;
         let nominal = self.nominal.accel(m.sigma, m.sigma_d, self.steps[0]);
         if !self.input_ok(m) {
@@ -915,7 +1061,6 @@ impl Mpc {
         let mut failure = (!self.warm_start(t, m)).then_some(Failure::Invalid);
         self.u_warm.copy_from_slice(&self.u_bar);
         let mut bounds0 = None;
-        let k = self.settings.horizon;
         let first_order = self.settings.linearization == Linearization::FirstOrder;
         let iterations = if failure.is_some() { 0 } else { self.settings.max_sqp_iterations };
         for it in 0..iterations {
@@ -959,24 +1104,10 @@ impl Mpc {
                 failure = Some(f);
                 break;
             }
-            let (x, w) = match self.osqp.as_ref() {
-                Some(o) => (&o.x, &o.inputs),
-                None => (&self.ipm.x, &self.ipm.u),
-            };
-            if !w.iter().all(|v| v.is_finite()) {
+            let Some(step) = self.adopt(false) else {
                 failure = Some(Failure::Invalid);
                 break;
-            }
-            let mut step: f64 = 0.0;
-            let mut slack: f64 = 0.0;
-            for j in 0..k {
-                let u = w[j] * self.u_scale;
-                step = step.max((u - self.u_bar[j]).abs());
-                let rows = &self.ocp.stages[j].rows[..self.torque_count[j]];
-                slack = rows.iter().fold(slack, |a, r| a.max(r.value(&x[j], w[j]) - r.b));
-                self.u_bar[j] = u;
-            }
-            self.report.max_slack = slack;
+            };
             if budget.is_some_and(|b| start.elapsed() >= b) {
                 failure = Some(Failure::OverBudget);
                 break;
@@ -985,16 +1116,23 @@ impl Mpc {
                 break;
             }
         }
-        let b0 = bounds0.unwrap_or(Bounds::UNKNOWN);
+        if failure.is_none() && self.settings.second_order_correction && self.osqp.is_none() {
+            failure = self.correct(m).err();
+        }
         if let Some(f) = failure {
             self.report.failure = Some(f);
-            let (u, fb) = self.fallback(t, m, bounds0);
-            if bounds0.is_some() {
-                self.record(u, true);
-            }
+            // The measured state is valid here: the fallback keeps to its exact bounds even
+            // where the prediction failed before giving them.
+            let b0 = match bounds0 {
+                Some(b) => b,
+                None => self.rollout.stage0_at(m),
+            };
+            let (u, fb) = self.fallback(t, m, Some(b0));
+            self.record(u, true);
             self.finish_fallback(t, u, fb, nominal, b0, out, start);
             return;
         }
+        let b0 = bounds0.unwrap_or(Bounds::UNKNOWN);
         self.report.inadmissible_final = self.rollout.inadmissible_steps();
         let u_qp = self.u_bar[0];
         let (u, status) = if b0.admissible {

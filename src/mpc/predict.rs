@@ -264,6 +264,17 @@ impl Rollout {
         acceleration_bounds(self.imp.beta1.as_slice(), self.imp.beta2.as_slice(), &self.tau_lo, &self.tau_hi)
     }
 
+    /// [`Rollout::bounds_at`] taken as the rollout's stage 0 (its `β1`, `β2` and bounds): for
+    /// a cycle whose prediction failed before it reached them.
+    pub fn stage0_at(&mut self, m: &Measured) -> Bounds {
+        let b = self.bounds_at(m);
+        let n = self.n;
+        self.beta1[..n].copy_from_slice(self.imp.beta1.as_slice());
+        self.beta2[..n].copy_from_slice(self.imp.beta2.as_slice());
+        self.bounds[0] = b;
+        b
+    }
+
     /// `β1`, `β2` of the last [`Rollout::bounds_at`].
     pub fn affine_form(&self) -> (&[f64], &[f64]) {
         (self.imp.beta1.as_slice(), self.imp.beta2.as_slice())

@@ -36,7 +36,7 @@ pub fn mpc_settings(task: &Task) -> Result<MpcSettings, String> {
     set!(horizon => horizon, step_s => step, w_speed => w_speed, w_input => w_input, w_rate => w_rate,
         slack_penalty => slack_penalty, slack_quadratic => slack_quadratic, inertia_margin => inertia_margin, torque_margin => torque_margin,
         mvc_margin => mvc_margin, max_sqp_iterations => max_sqp_iterations, sqp_tolerance => sqp_tolerance,
-        sqp_excess_tolerance => sqp_excess_tolerance,
+        sqp_excess_tolerance => sqp_excess_tolerance, second_order_correction => second_order_correction,
         eps_abs => eps_abs, eps_rel => eps_rel, max_qp_iterations => max_qp_iterations,
         rho_interval => rho_interval, osqp_scaling => osqp_scaling, osqp_rho => osqp_rho,
         accept_residual => accept_residual, mvc_grid => mvc_grid, w_progress => w_progress,

@@ -104,6 +104,9 @@ pub struct ControllerSection {
     /// MPC: the re-rolled plan's torque excess (relative) that calls for another SQP iteration.
     #[serde(default)]
     pub sqp_excess_tolerance: Option<f64>,
+    /// MPC: one second-order correction step after the last QP (interior point only).
+    #[serde(default)]
+    pub second_order_correction: Option<bool>,
     /// MPC: time budget per cycle \[µs\].
     #[serde(default)]
     pub time_budget_us: Option<f64>,
