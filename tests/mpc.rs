@@ -31,9 +31,9 @@ fn mpc_of(t: &Task) -> (Scenario, Mpc) {
     (sc, mpc)
 }
 
-/// A closed-loop run of a standalone MPC on the task's simulator, `each(cycle, &mpc)` after every
-/// step until the path end.
-fn closed_loop(t: &Task, mut each: impl FnMut(usize, &Mpc)) {
+/// A closed-loop run of a standalone MPC on the task's simulator, `each(cycle, &mpc, &measured)`
+/// after every step until the path end.
+fn closed_loop(t: &Task, mut each: impl FnMut(usize, &Mpc, &Measured)) {
     let (sc, mut mpc) = mpc_of(t);
     let mut plant = sc.plant.clone();
     let mut robot = sc.robot.clone();
@@ -47,7 +47,7 @@ fn closed_loop(t: &Task, mut each: impl FnMut(usize, &Mpc)) {
         if cmd.finished {
             break;
         }
-        each(c, &mpc);
+        each(c, &mpc, &m);
         robot.torques(&sens, cmd.sigma_dd);
         plant.advance(robot.tau_app.as_slice(), dt);
         robot.integrate(cmd.sigma_dd, dt);
@@ -353,7 +353,7 @@ fn interior_point_matches_osqp_on_the_controllers_qps() {
     for rel in ["models/tasks/inadmissible_2link.toml", "models/tasks/arc_ur5.toml", "models/tasks/wall_2link.toml"] {
         let t = task(rel);
         let (mut compared, mut worst_u, mut worst_f) = (0, 0.0f64, 0.0f64);
-        closed_loop(&t, |c, mpc| {
+        closed_loop(&t, |c, mpc, _| {
             if c % 20 == 5 && mpc.report().fallback.is_none() {
                 let qp = mpc.ocp();
                 let k = qp.horizon();
@@ -515,7 +515,7 @@ fn a_second_sqp_round_runs_where_the_plan_exceeds_a_limit() {
             t.raw.controller.max_sqp_iterations = Some(2);
             t.raw.controller.sqp_excess_tolerance = Some(tolerance);
             let mut rounds = [0usize; 3];
-            closed_loop(&t, |c, mpc| {
+            closed_loop(&t, |c, mpc, _| {
                 let r = mpc.report();
                 assert!(r.fallback.is_none(), "{rel} cycle {c}: {r:?}");
                 if !r.terminal {
@@ -641,31 +641,22 @@ fn the_interior_points_correction_lands_on_the_shifted_solution() {
 fn the_second_order_correction_puts_the_plan_back_on_its_limits() {
     for rel in ["models/tasks/inadmissible_2link.toml", "models/tasks/line_ur5.toml", "models/tasks/arc_panda.toml"] {
         let t = task(rel);
-        let (sc, mut mpc) = mpc_of(&t);
         let (imp, _) = impedance_for(&t).unwrap();
-        let mut roll = Rollout::new(imp, Environment::default(), 0.0, &t.limits.torque, mpc.stage_lengths());
-        let mut plant = sc.plant.clone();
-        let mut robot = sc.robot.clone();
-        let mut sens = Sensors::zeros(plant.n_dof());
-        let mut cmd = Command::default();
-        let dt = sc.settings.period;
+        let mut roll: Option<Rollout> = None;
         let mut ratios = Vec::new();
         let (mut corrected, mut cycles) = (0usize, 0usize);
-        for c in 0..(sc.settings.max_time / dt) as usize {
-            plant.measure(&mut sens);
-            let m = robot.measured(&sens);
-            mpc.step(c as f64 * dt, &m, &mut cmd);
-            if cmd.finished {
-                break;
-            }
+        closed_loop(&t, |c, mpc, m| {
             let r = mpc.report();
             assert!(r.fallback.is_none(), "{rel} cycle {c}: {r:?}");
             cycles += 1;
             if let Some((before, after)) = mpc.correction_plans() {
                 corrected += 1;
+                let roll = roll.get_or_insert_with(|| {
+                    Rollout::new(imp.clone(), Environment::default(), 0.0, &t.limits.torque, mpc.stage_lengths())
+                });
                 roll.correction = mpc.correction().clone();
                 let mut excess = |u: &[f64]| {
-                    assert!(roll.run(&m, u, false));
+                    assert!(roll.run(m, u, false));
                     roll.max_torque_excess(u).max(0.0)
                 };
                 let e0 = excess(before);
@@ -673,10 +664,7 @@ fn the_second_order_correction_puts_the_plan_back_on_its_limits() {
                     ratios.push(excess(after) / e0);
                 }
             }
-            robot.torques(&sens, cmd.sigma_dd);
-            plant.advance(robot.tau_app.as_slice(), dt);
-            robot.integrate(cmd.sigma_dd, dt);
-        }
+        });
         ratios.sort_by(f64::total_cmp);
         let larger = ratios.iter().filter(|r| **r > 1.0).count();
         let q = |p: usize| ratios[(ratios.len() - 1) * p / 100];
