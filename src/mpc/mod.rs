@@ -24,9 +24,9 @@
 //!    at most a fixed amount of work per cycle;
 //! 6. the second-order correction (interior point only): the plan re-rolled on the nonlinear
 //!    model, each torque row's residual beyond its linearisation lowers the row's bound, and the
-//!    solution moves by its first-order response to that shift (the last Newton system solved
-//!    with and without it, [`ipm::Ipm::correct`]) — the later stages' predicted torques back on
-//!    their limits for one rollout and two back-substitutions;
+//!    solution moves by its first-order response to that shift (the Newton system at the last
+//!    iterate solved with and without it, [`ipm::Ipm::correct`]) — the later stages' predicted
+//!    torques back on their limits for one rollout, one factorisation and two back-substitutions;
 //! 7. apply `u_0`, projected onto the exact instantaneous bounds at `ξ_0` when those are
 //!    admissible (the QP's stage-0 rows are the same constraint, to the solver's accuracy).
 //!
@@ -163,8 +163,8 @@ pub struct MpcSettings {
     /// After the last QP, one second-order correction (interior point only; [`Ipm::correct`]):
     /// the plan re-rolled on the nonlinear model, each torque row's residual beyond its
     /// linearisation shifted into the row, the solution moved by its first-order response — the
-    /// later stages' predicted torques back on their limits for one rollout and two
-    /// back-substitutions. Skipped where a residual exceeds [`SOC_LIMIT`] of a limit (the
+    /// later stages' predicted torques back on their limits for one rollout, one factorisation
+    /// and two back-substitutions. Skipped where a residual exceeds [`SOC_LIMIT`] of a limit (the
     /// linearisation is not to be trusted that far) or the step [`SOC_STEP_LIMIT`].
     pub second_order_correction: bool,
     /// Optional wall-clock budget per cycle \[µs\] (`None`: the work is bounded by the
@@ -367,6 +367,9 @@ pub struct MpcReport {
     pub terminal: bool,
     /// The second-order correction was applied.
     pub corrected: bool,
+    /// With a correction: the largest torque slack of the plan before it (`max_slack` is the
+    /// corrected plan's against the shifted rows).
+    pub uncorrected_slack: f64,
     /// Largest torque-row residual, relative to the limits, of the plan re-rolled for the
     /// correction (before it; NaN: not re-rolled).
     pub correction_residual: f64,
@@ -912,12 +915,15 @@ impl Mpc {
     /// The second-order correction of the last QP's solution
     /// ([`MpcSettings::second_order_correction`]): the plan re-rolled on the nonlinear model,
     /// each torque row's residual — the re-rolled torque against the row's linearisation at the
-    /// solution — shifted into the rows, one Newton step with the last factorisation. `Err` when
-    /// the re-rolled plan or the corrected inputs are not finite.
+    /// solution — shifted into the rows (those that bind or come within [`SOC_LIMIT`] of it),
+    /// the solution moved by its first-order response ([`Ipm::correct`]). Skipped when the
+    /// re-rolled plan is not finite; `Err` when the corrected inputs are not.
     fn correct(&mut self, m: &Measured) -> Result<(), Failure> {
         let (k, cap) = (self.settings.horizon, self.row_cap);
         if !self.rollout.run(m, &self.u_bar, false) {
-            return Err(Failure::Invalid);
+            // The plan leaves the finite numbers somewhere in the horizon: no correction (the
+            // QP's plan stands; its first input is checked against the exact bounds).
+            return Ok(());
         }
         let n = self.rollout.n_dof();
         let r = &self.rollout;
@@ -938,9 +944,16 @@ impl Mpc {
                     (true, false) => continue,
                 };
                 let tau = b2 + b1 * inertia * self.u_bar[j];
-                let e = of.sign * tau / self.tau_max[of.joint] - of.bound - (row.value(&x[j], w[j]) - row.b);
-                worst = if e.is_finite() { worst.max(e.abs()) } else { f64::INFINITY };
-                self.shift[j * cap + ri] = e;
+                let linear = row.value(&x[j], w[j]) - row.b;
+                let e = of.sign * tau / self.tau_max[of.joint] - of.bound - linear;
+                if !e.is_finite() {
+                    worst = f64::INFINITY;
+                } else if linear.max(linear + e) > -SOC_LIMIT {
+                    // Rows that bind or come near it either way; one far inside its limit on
+                    // both counts bounds nothing the correction could move.
+                    worst = worst.max(e.abs());
+                    self.shift[j * cap + ri] = e;
+                }
             }
         }
         self.report.correction_residual = worst;
@@ -956,11 +969,13 @@ impl Mpc {
         if (0..k).any(|j| !((self.ipm.u[j] - self.u_bar[j] / us).abs() <= SOC_STEP_LIMIT)) {
             return Ok(());
         }
-        self.report.corrected = true;
         self.u_uncorrected.copy_from_slice(&self.u_bar);
+        let uncorrected = self.report.max_slack;
         if self.adopt(true).is_none() {
             return Err(Failure::Invalid);
         }
+        self.report.corrected = true;
+        self.report.uncorrected_slack = uncorrected;
         Ok(())
     }
 
@@ -1118,18 +1133,20 @@ impl Mpc {
         }
         if failure.is_none() && self.settings.second_order_correction && self.osqp.is_none() {
             failure = self.correct(m).err();
+            if failure.is_none() && budget.is_some_and(|b| start.elapsed() >= b) {
+                failure = Some(Failure::OverBudget);
+            }
         }
         if let Some(f) = failure {
             self.report.failure = Some(f);
             // The measured state is valid here: the fallback keeps to its exact bounds even
             // where the prediction failed before giving them.
-            let b0 = match bounds0 {
-                Some(b) => b,
-                None => self.rollout.stage0_at(m),
-            };
-            let (u, fb) = self.fallback(t, m, Some(b0));
-            self.record(u, true);
-            self.finish_fallback(t, u, fb, nominal, b0, out, start);
+            let b0 = bounds0.or_else(|| self.rollout.stage0_at(m));
+            let (u, fb) = self.fallback(t, m, b0);
+            if b0.is_some() {
+                self.record(u, true);
+            }
+            self.finish_fallback(t, u, fb, nominal, b0.unwrap_or(Bounds::UNKNOWN), out, start);
             return;
         }
         let b0 = bounds0.unwrap_or(Bounds::UNKNOWN);

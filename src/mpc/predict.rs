@@ -265,14 +265,19 @@ impl Rollout {
     }
 
     /// [`Rollout::bounds_at`] taken as the rollout's stage 0 (its `β1`, `β2` and bounds): for
-    /// a cycle whose prediction failed before it reached them.
-    pub fn stage0_at(&mut self, m: &Measured) -> Bounds {
+    /// a cycle whose prediction failed before it reached them. `None` when the law's affine
+    /// form is not finite there.
+    pub fn stage0_at(&mut self, m: &Measured) -> Option<Bounds> {
         let b = self.bounds_at(m);
+        let (b1, b2) = (self.imp.beta1.as_slice(), self.imp.beta2.as_slice());
+        if !b1.iter().chain(b2).all(|x| x.is_finite()) {
+            return None;
+        }
         let n = self.n;
-        self.beta1[..n].copy_from_slice(self.imp.beta1.as_slice());
-        self.beta2[..n].copy_from_slice(self.imp.beta2.as_slice());
+        self.beta1[..n].copy_from_slice(b1);
+        self.beta2[..n].copy_from_slice(b2);
         self.bounds[0] = b;
-        b
+        Some(b)
     }
 
     /// `β1`, `β2` of the last [`Rollout::bounds_at`].
