@@ -22,7 +22,7 @@
 //!    only while the nonlinear re-rollout of the plan exceeds a torque limit at some stage (the
 //!    sensitivities of the first linearisation are kept: Gauss–Newton with a frozen Jacobian) —
 //!    at most a fixed amount of work per cycle;
-//! 6. the second-order correction (interior point only): the plan re-rolled on the nonlinear
+//! 6. the second-order correction (first-order rows, interior point): the plan re-rolled on the nonlinear
 //!    model, each torque row's residual beyond its linearisation lowers the row's bound, and the
 //!    solution moves by its first-order response to that shift (the Newton system at the last
 //!    iterate solved with and without it, [`ipm::Ipm::correct`]) — the later stages' predicted
@@ -160,7 +160,8 @@ pub struct MpcSettings {
     pub sqp_excess_tolerance: f64,
     /// SQP stops early when no input changes by more than this \[m/s²\] (0: never).
     pub sqp_tolerance: f64,
-    /// After the last QP, one second-order correction (interior point only; [`Ipm::correct`]):
+    /// After the last QP, one second-order correction (first-order linearisation and interior
+    /// point only; [`Ipm::correct`]):
     /// the plan re-rolled on the nonlinear model, each torque row's residual beyond its
     /// linearisation shifted into the row, the solution moved by its first-order response — the
     /// later stages' predicted torques back on their limits for one rollout, one factorisation
@@ -1131,7 +1132,9 @@ impl Mpc {
                 break;
             }
         }
-        if failure.is_none() && self.settings.second_order_correction && self.osqp.is_none() {
+        // The correction needs the first-order rows: with zero-order ones its residuals hold the
+        // missing sensitivities too, far beyond a second-order error.
+        if failure.is_none() && self.settings.second_order_correction && self.osqp.is_none() && first_order {
             failure = self.correct(m).err();
             if failure.is_none() && budget.is_some_and(|b| start.elapsed() >= b) {
                 failure = Some(Failure::OverBudget);
