@@ -152,23 +152,25 @@ fn closed_loop_cycle_allocates_nothing() {
 }
 
 /// The MPC's variants: six and seven joints with breakpoint events, the zero-order
-/// linearisation, OSQP as the QP engine, several SQP iterations.
+/// linearisation, OSQP as the QP engine, several SQP iterations, the prediction's sub-steps.
 #[test]
 fn mpc_variants_allocate_nothing() {
     use pathvel::mpc::{Linearization, QpSolver};
     use pathvel::setup::Scenario;
     use pathvel::task::ControllerKind;
-    for (rel, lin, solver, sqp) in [
-        ("models/tasks/polyline_xyz_ur5.toml", Linearization::FirstOrder, QpSolver::Ipm, 1),
-        ("models/tasks/polyline_xyz_panda.toml", Linearization::FirstOrder, QpSolver::Ipm, 1),
-        ("models/tasks/inadmissible_2link.toml", Linearization::ZeroOrder, QpSolver::Ipm, 1),
-        ("models/tasks/inadmissible_2link.toml", Linearization::FirstOrder, QpSolver::Osqp, 1),
-        ("models/tasks/line_ur5.toml", Linearization::FirstOrder, QpSolver::Ipm, 3),
+    for (rel, lin, solver, sqp, substep) in [
+        ("models/tasks/polyline_xyz_ur5.toml", Linearization::FirstOrder, QpSolver::Ipm, 1, None),
+        ("models/tasks/polyline_xyz_panda.toml", Linearization::FirstOrder, QpSolver::Ipm, 1, None),
+        ("models/tasks/inadmissible_2link.toml", Linearization::ZeroOrder, QpSolver::Ipm, 1, None),
+        ("models/tasks/inadmissible_2link.toml", Linearization::FirstOrder, QpSolver::Osqp, 1, None),
+        ("models/tasks/line_ur5.toml", Linearization::FirstOrder, QpSolver::Ipm, 3, None),
+        ("models/tasks/surface_panda.toml", Linearization::FirstOrder, QpSolver::Ipm, 1, Some(0.005)),
     ] {
         let mut task = pathvel::task::Task::from_file(common::root().join(rel)).unwrap();
         task.raw.controller.linearization = Some(lin);
         task.raw.controller.qp_solver = Some(solver);
         task.raw.controller.max_sqp_iterations = Some(sqp);
+        task.raw.controller.max_substep_s = substep;
         let mut sc = Scenario::new(task, ControllerKind::Mpc, None).unwrap();
         let mut stepper = common::Stepper::new(&sc);
         stepper.cycle(&mut sc);
@@ -177,7 +179,10 @@ fn mpc_variants_allocate_nothing() {
                 stepper.cycle(&mut sc);
             }
         });
-        assert_eq!(count, 0, "{rel} ({lin:?}, {solver:?}, {sqp} SQP): {count} allocations in 199 cycles");
+        assert_eq!(
+            count, 0,
+            "{rel} ({lin:?}, {solver:?}, {sqp} SQP, sub-step {substep:?}): {count} allocations in 199 cycles"
+        );
         assert!(sc.robot.sigma > 0.0, "{rel}: the loop ran");
     }
 }

@@ -680,3 +680,36 @@ fn the_second_order_correction_puts_the_plan_back_on_its_limits() {
         assert!(q(50) <= 0.1 && larger * 10 <= ratios.len(), "{rel}");
     }
 }
+
+/// A long horizon over a fast closed-loop mode: `surface_panda` (the Panda pressed on a sphere)
+/// at K = 40 has ~33 stages of 10 ms, over which the prediction's one-step rule is unstable —
+/// from rest its torques oscillate and grow past the limits, the exact penalty on them outweighs
+/// the last millimetre's progress, and the reference creeps to the end (the goal's gap is
+/// missed). Sub-steps of at most 5 ms (`controller.max_substep_s`) keep the prediction stable:
+/// every goal holds. A non-positive or non-finite sub-step is refused by name.
+#[test]
+fn sub_steps_keep_a_long_horizon_in_contact_stable() {
+    let summary = |t: &Task| {
+        let mut sc = Scenario::new(t.clone(), ControllerKind::Mpc, None).unwrap();
+        let log = sc.run(None);
+        sc.summarize(&log)
+    };
+    let mut t = task("models/tasks/surface_panda.toml");
+    t.raw.controller.horizon = Some(40);
+    let plain = summary(&t);
+    let gap = |s: &SimSummary| s.optimality_gap.unwrap_or(f64::NAN);
+    eprintln!("K = 40, one step per stage: {:.3} s, gap {:.2} %", plain.duration_s, 100.0 * gap(&plain));
+    assert!(gap(&plain) > 0.02, "the one-step prediction was expected to creep: {plain:?}");
+    t.raw.controller.max_substep_s = Some(0.005);
+    let s = summary(&t);
+    let tv = s.sigma_ddot_total_variation / s.oracle_sigma_ddot_total_variation.unwrap_or(f64::NAN);
+    eprintln!("K = 40, sub-steps of 5 ms: {:.3} s, gap {:.2} %, TV {tv:.2} ×", s.duration_s, 100.0 * gap(&s));
+    assert!(s.finished && s.inadmissible_cycles == 0 && s.fallback_cycles == 0, "{s:?}");
+    assert!(s.max_torque_violation_nm <= 1e-3 && gap(&s) <= 0.02 && tv <= 1.5, "{s:?}");
+    for bad in [0.0, -1.0, f64::NAN] {
+        let mut b = task("models/tasks/surface_panda.toml");
+        b.raw.controller.max_substep_s = Some(bad);
+        let e = pathvel::setup::mpc_settings(&b).unwrap_err();
+        assert!(e.contains("max_substep_s"), "{e}");
+    }
+}

@@ -172,6 +172,11 @@ pub struct MpcSettings {
     /// iteration counts alone, so a closed-loop result is the same on every machine); a cycle
     /// over it follows the shifted plan.
     pub time_budget_us: Option<f64>,
+    /// The prediction integrates stages longer than this \[s\] in sub-steps of at most it
+    /// (`None`: one step per stage). Long horizons over fast closed-loop modes need it — the
+    /// Panda in stiff contact at K ≥ 28 (`Rollout::with_max_substep`) — at up to 1.5 × the
+    /// prediction's cost.
+    pub max_substep_s: Option<f64>,
     /// How the stage torques enter the QP.
     pub linearization: Linearization,
     /// The QP engine.
@@ -226,6 +231,7 @@ impl Default for MpcSettings {
             sqp_tolerance: 0.0,
             second_order_correction: true,
             time_budget_us: None,
+            max_substep_s: None,
             linearization: Linearization::FirstOrder,
             qp_solver: QpSolver::Ipm,
             ipm_iterations: 15,
@@ -309,6 +315,11 @@ impl MpcSettings {
         if let Some(b) = self.time_budget_us {
             if !pos(b) {
                 return bad("time_budget_us must be > 0");
+            }
+        }
+        if let Some(h) = self.max_substep_s {
+            if !(h.is_finite() && h >= 1e-4) {
+                return bad("max_substep_s must be at least 1e-4 s");
             }
         }
         if self.ipm_iterations == 0 || self.ipm_iterations > 200 || self.torque_rows == 0 || self.torque_rows > 64 {
@@ -502,7 +513,9 @@ impl Mpc {
         let caps =
             SpeedCaps::new(samples, tau_max, 0.0, margins).map_err(|e| MpcError::Solver(format!("caps: {e}")))?;
         let estimator = Estimator::new(impedance.model().clone(), tau_max, settings.estimate_time_s);
-        let rollout = Rollout::new(impedance, env, force_filter, tau_max, &steps).with_path(path, samples);
+        let rollout = Rollout::new(impedance, env, force_filter, tau_max, &steps)
+            .with_path(path, samples)
+            .with_max_substep(settings.max_substep_s);
         let rows = 2 * settings.torque_rows.min(n) + 1 + OTHER_ROWS + EVENT_ROWS;
         let mut ocp = Ocp::new(k, rows);
         // x = (σ̂, v̂, p̂) with σ̂ = (σ − σ_0)/(h² U), v̂ = σ̇/(h U) (h the longest stage), p̂ the

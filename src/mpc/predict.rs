@@ -158,6 +158,9 @@ pub struct Rollout {
     pub steps: Vec<f64>,
     /// The force sensor's decay over each stage.
     decays: Vec<f64>,
+    /// Integration sub-steps per stage and the filter's decay over one of them.
+    subs: Vec<usize>,
+    sub_decays: Vec<f64>,
     tau_lo: Vec<f64>,
     tau_hi: Vec<f64>,
     /// The robot as the prediction believes it is.
@@ -211,6 +214,11 @@ impl Rollout {
             k,
             steps: steps.to_vec(),
             decays: steps.iter().map(|h| if force_filter > 0.0 { (-h / force_filter).exp() } else { 0.0 }).collect(),
+            subs: vec![1; k],
+            sub_decays: steps
+                .iter()
+                .map(|h| if force_filter > 0.0 { (-h / force_filter).exp() } else { 0.0 })
+                .collect(),
             tau_lo: tau_max.iter().map(|t| -t).collect(),
             tau_hi: tau_max.to_vec(),
             correction: Correction::none(n),
@@ -240,6 +248,23 @@ impl Rollout {
 
     /// The joint path `q(σ)` the sensitivities move the robot along, and the model's path
     /// dynamics on it (`samples`, the planner's, for `∂τ/∂σ`).
+    /// Integrates each stage longer than `h_max` \[s\] in equal sub-steps of at most `h_max`,
+    /// the law and the model re-evaluated at each (the stage's torques and sensitivities stay
+    /// those at its start). The one-step rule is unstable over long stages where the closed loop
+    /// has a fast mode (the Panda in stiff contact at 10 ms); `None` or a non-positive value:
+    /// one step per stage.
+    pub fn with_max_substep(mut self, h_max: Option<f64>) -> Self {
+        for (k, &h) in self.steps.iter().enumerate() {
+            let subs = match h_max {
+                Some(m) if m > 0.0 && h > m => (h / m - 1e-9).ceil() as usize,
+                _ => 1,
+            };
+            self.subs[k] = subs;
+            self.sub_decays[k] = self.decays[k].powf(1.0 / subs as f64);
+        }
+        self
+    }
+
     pub fn with_path(mut self, path: Arc<TabulatedPath>, samples: &PathSamples) -> Self {
         let breaks = path.breakpoints();
         let coulomb: Vec<f64> = self.imp.model().joints.iter().map(|j| j.friction.coulomb).collect();
@@ -314,12 +339,27 @@ impl Rollout {
                 self.sensitivities(k, &force, uk);
             }
             self.event(k, &force, uk, sensitivities);
-            for i in 0..n {
-                let a = self.qdd[i];
-                self.q[i] += h * self.qd[i] + 0.5 * h * h * a;
-                self.qd[i] += h * a;
+            let subs = self.subs[k];
+            let hs = h / subs as f64;
+            let mut f_env = f_env;
+            for sub in 0..subs {
+                if sub > 0 {
+                    // The law and the model at the sub-step's state (σ exactly).
+                    let ts = sub as f64 * hs;
+                    let (ss, vs) = (s + v * ts + 0.5 * uk * ts * ts, v + uk * ts);
+                    self.imp.affine(ss, vs, self.q.as_slice(), self.qd.as_slice(), &force);
+                    let dev = self.imp.deviation;
+                    f_env = self.env.force(&dev.tool, &dev.tool_velocity);
+                    self.correction.torque(self.qd.as_slice(), &mut self.w_eff);
+                    self.imp.plant_acceleration(uk, &force, &f_env, kappa, &self.w_eff, self.qdd.as_mut_slice());
+                }
+                for i in 0..n {
+                    let a = self.qdd[i];
+                    self.q[i] += hs * self.qd[i] + 0.5 * hs * hs * a;
+                    self.qd[i] += hs * a;
+                }
+                force = f_env + (force - f_env) * if subs == 1 { decay } else { self.sub_decays[k] };
             }
-            force = f_env + (force - f_env) * decay;
             self.sigma[k + 1] = s + h * v + 0.5 * h * h * uk;
             self.sigma_d[k + 1] = v + h * uk;
             let finite = self.sigma[k + 1].is_finite()

@@ -45,6 +45,7 @@ pub fn mpc_settings(task: &Task) -> Result<MpcSettings, String> {
         estimate_time_s => estimate_time_s, first_step_s => first_step, step_growth => step_growth,
         cap_torque_margin => cap_torque_margin);
     s.time_budget_us = c.time_budget_us.or(s.time_budget_us);
+    s.max_substep_s = c.max_substep_s.or(s.max_substep_s);
     s.validate().map_err(|e| format!("{}: [controller]: {e}", task.file.display()))?;
     Ok(s)
 }

@@ -107,6 +107,9 @@ pub struct ControllerSection {
     /// MPC: one second-order correction step after the last QP (interior point only).
     #[serde(default)]
     pub second_order_correction: Option<bool>,
+    /// MPC: the prediction's longest integration sub-step \[s\].
+    #[serde(default)]
+    pub max_substep_s: Option<f64>,
     /// MPC: time budget per cycle \[µs\].
     #[serde(default)]
     pub time_budget_us: Option<f64>,
