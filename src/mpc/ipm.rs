@@ -307,15 +307,11 @@ impl Ipm {
         if !(base.is_finite() && shifted.is_finite()) {
             return false;
         }
-        for j in 0..k {
-            let d = self.du[j] - self.du_base[j];
-            if !d.is_finite() {
-                return false;
-            }
-            self.du[j] = d;
+        if !self.du.iter().zip(&self.du_base).all(|(d, b)| (d - b).is_finite()) {
+            return false;
         }
         for j in 0..k {
-            self.u[j] += self.du[j];
+            self.u[j] += self.du[j] - self.du_base[j];
         }
         for j in 0..=k {
             self.x[j] += self.dx[j] - self.dx_base[j];

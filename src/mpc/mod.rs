@@ -22,11 +22,12 @@
 //!    only while the nonlinear re-rollout of the plan exceeds a torque limit at some stage (the
 //!    sensitivities of the first linearisation are kept: Gauss–Newton with a frozen Jacobian) —
 //!    at most a fixed amount of work per cycle;
-//! 6. the second-order correction (first-order rows, interior point): the plan re-rolled on the nonlinear
-//!    model, each torque row's residual beyond its linearisation lowers the row's bound, and the
-//!    solution moves by its first-order response to that shift (the Newton system at the last
-//!    iterate solved with and without it, [`ipm::Ipm::correct`]) — the later stages' predicted
-//!    torques back on their limits for one rollout, one factorisation and two back-substitutions;
+//! 6. the second-order correction (first-order rows, interior point): the plan re-rolled on
+//!    the nonlinear model, each torque row's residual beyond its linearisation lowers the row's
+//!    bound, and the solution moves by its first-order response to that shift (the Newton system
+//!    at the last iterate solved with and without it, [`ipm::Ipm::correct`]) — the later
+//!    stages' predicted torques back on their limits for one rollout, one factorisation and two
+//!    back-substitutions;
 //! 7. apply `u_0`, projected onto the exact instantaneous bounds at `ξ_0` when those are
 //!    admissible (the QP's stage-0 rows are the same constraint, to the solver's accuracy).
 //!
@@ -161,11 +162,10 @@ pub struct MpcSettings {
     /// SQP stops early when no input changes by more than this \[m/s²\] (0: never).
     pub sqp_tolerance: f64,
     /// After the last QP, one second-order correction (first-order linearisation and interior
-    /// point only; [`Ipm::correct`]):
-    /// the plan re-rolled on the nonlinear model, each torque row's residual beyond its
-    /// linearisation shifted into the row, the solution moved by its first-order response — the
-    /// later stages' predicted torques back on their limits for one rollout, one factorisation
-    /// and two back-substitutions. Skipped where a residual exceeds [`SOC_LIMIT`] of a limit (the
+    /// point only; [`Ipm::correct`]): the plan re-rolled on the nonlinear model, each torque
+    /// row's residual beyond its linearisation shifted into the row, the solution moved by its
+    /// first-order response — the later stages' predicted torques back on their limits for one
+    /// rollout, one factorisation and two back-substitutions. Skipped where a residual exceeds [`SOC_LIMIT`] of a limit (the
     /// linearisation is not to be trusted that far) or the step [`SOC_STEP_LIMIT`].
     pub second_order_correction: bool,
     /// Optional wall-clock budget per cycle \[µs\] (`None`: the work is bounded by the
@@ -263,6 +263,16 @@ impl MpcSettings {
                 this
             })
             .collect()
+    }
+
+    /// The factor on `β1` in stage `j`'s torque rows: the measured stage exact, the predicted
+    /// ones with `inertia_margin`.
+    fn stage_inertia(&self, j: usize) -> f64 {
+        if j == 0 {
+            1.0
+        } else {
+            1.0 + self.inertia_margin
+        }
     }
 
     /// Checks ranges.
@@ -761,7 +771,7 @@ impl Mpc {
             stage.hux[2] = -2.0 * s.w_rate;
             stage.hxx[(2, 2)] += 2.0 * s.w_rate;
             // Torque rows of the tightest joints, linearised at (ū_j, σ̄_j, σ̄̇_j).
-            let inertia = if j == 0 { 1.0 } else { 1.0 + s.inertia_margin };
+            let inertia = s.stage_inertia(j);
             // The margin where σ̈ has little authority over the joint's torque (|cu| = |β1| U /
             // τ_max small: the row bounds the speed, and a small state error moves the joint's
             // admissible σ̈ far), none where it has full authority.
@@ -945,7 +955,7 @@ impl Mpc {
         self.shift.fill(0.0);
         let mut worst: f64 = 0.0;
         for j in 0..k {
-            let inertia = if j == 0 { 1.0 } else { 1.0 + self.settings.inertia_margin };
+            let inertia = self.settings.stage_inertia(j);
             let event_known = r.event_fraction[j].is_finite();
             let rows = &self.ocp.stages[j].rows[..self.torque_count[j]];
             for (ri, row) in rows.iter().enumerate() {

@@ -207,18 +207,17 @@ impl Rollout {
         let n = tau_max.len();
         let k = steps.len();
         let z = || DVector::zeros(n);
+        let decays: Vec<f64> =
+            steps.iter().map(|h| if force_filter > 0.0 { (-h / force_filter).exp() } else { 0.0 }).collect();
         Self {
             imp,
             env,
             n,
             k,
             steps: steps.to_vec(),
-            decays: steps.iter().map(|h| if force_filter > 0.0 { (-h / force_filter).exp() } else { 0.0 }).collect(),
             subs: vec![1; k],
-            sub_decays: steps
-                .iter()
-                .map(|h| if force_filter > 0.0 { (-h / force_filter).exp() } else { 0.0 })
-                .collect(),
+            sub_decays: decays.clone(),
+            decays,
             tau_lo: tau_max.iter().map(|t| -t).collect(),
             tau_hi: tau_max.to_vec(),
             correction: Correction::none(n),
@@ -246,8 +245,6 @@ impl Rollout {
         }
     }
 
-    /// The joint path `q(σ)` the sensitivities move the robot along, and the model's path
-    /// dynamics on it (`samples`, the planner's, for `∂τ/∂σ`).
     /// Integrates each stage longer than `h_max` \[s\] in equal sub-steps of at most `h_max`,
     /// the law and the model re-evaluated at each (the stage's torques and sensitivities stay
     /// those at its start). The one-step rule is unstable over long stages where the closed loop
@@ -265,6 +262,8 @@ impl Rollout {
         self
     }
 
+    /// The joint path `q(σ)` the sensitivities move the robot along, and the model's path
+    /// dynamics on it (`samples`, the planner's, for `∂τ/∂σ`).
     pub fn with_path(mut self, path: Arc<TabulatedPath>, samples: &PathSamples) -> Self {
         let breaks = path.breakpoints();
         let coulomb: Vec<f64> = self.imp.model().joints.iter().map(|j| j.friction.coulomb).collect();
@@ -322,7 +321,6 @@ impl Rollout {
         self.sigma_d[0] = m0.sigma_d;
         for k in 0..self.k {
             let h = self.steps[k];
-            let decay = self.decays[k];
             let (s, v, uk) = (self.sigma[k], self.sigma_d[k], u[k]);
             self.imp.affine(s, v, self.q.as_slice(), self.qd.as_slice(), &force);
             let r = k * n..(k + 1) * n;
@@ -358,7 +356,7 @@ impl Rollout {
                     self.q[i] += hs * self.qd[i] + 0.5 * hs * hs * a;
                     self.qd[i] += hs * a;
                 }
-                force = f_env + (force - f_env) * if subs == 1 { decay } else { self.sub_decays[k] };
+                force = f_env + (force - f_env) * self.sub_decays[k];
             }
             self.sigma[k + 1] = s + h * v + 0.5 * h * h * uk;
             self.sigma_d[k + 1] = v + h * uk;
