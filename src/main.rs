@@ -5,6 +5,7 @@ use pathvel::commands::{client, dynamics, identify, plan, serve, simulate, tune}
 use pathvel::control::InadmissiblePolicy;
 use pathvel::model::ModelStore;
 use pathvel::output::tables::{ClientReportText, Files, IdentTable, PlanLine, SummaryTable, SweepTable, TuneTable};
+use pathvel::plan::socp::SocpSolver;
 use pathvel::plan::Method;
 use pathvel::task::ControllerKind;
 use pathvel::transport::service::{Endpoints, ServiceOptions, Tls};
@@ -294,6 +295,9 @@ struct PlanArgs {
     /// (overrides planner.adapt_grid)
     #[arg(long)]
     adapt_grid: bool,
+    /// banded | clarabel: the SOCP's solver (overrides planner.socp_solver).
+    #[arg(long)]
+    socp_solver: Option<SocpSolver>,
     /// Plan for the task's simulated robot (masses × model.mass_scale, plant friction) within the
     /// full limits: the oracle of the closed-loop summaries.
     #[arg(long)]
@@ -577,6 +581,7 @@ fn plan_verb(a: PlanArgs) -> Result<(), String> {
         sample_period: a.sample_period,
         plant: a.plant,
         adapt_grid: a.adapt_grid,
+        socp_solver: a.socp_solver,
     };
     if a.sweep_energy {
         let (points, files) = plan::sweep_energy_command(&opts)?;

@@ -1,6 +1,7 @@
 //! `pathvel plan`: the offline time-optimal plan of a task, and its time/energy trade-off.
 
 use crate::output::plan::{write_plan_outputs, write_sweep_outputs, PlanSummary, SweepPoint};
+use crate::plan::socp::SocpSolver;
 use crate::plan::{self, Method, Plan, PlanSettings};
 use crate::task::Task;
 use std::path::PathBuf;
@@ -28,6 +29,8 @@ pub struct PlanOptions {
     pub plant: bool,
     /// Adapt the grid (sets `planner.adapt_grid`).
     pub adapt_grid: bool,
+    /// The SOCP's solver (overrides `planner.socp_solver`).
+    pub socp_solver: Option<SocpSolver>,
 }
 
 fn settings_for(task: &Task, o: &PlanOptions) -> PlanSettings {
@@ -45,6 +48,9 @@ fn settings_for(task: &Task, o: &PlanOptions) -> PlanSettings {
         s.gamma_rate = g;
     }
     s.adapt_grid |= o.adapt_grid;
+    if let Some(v) = o.socp_solver {
+        s.socp_solver = v;
+    }
     if s.method != Method::Socp && o.method.is_none() && (s.gamma_energy > 0.0 || s.gamma_rate > 0.0) {
         s.method = Method::Socp;
     }
@@ -92,6 +98,7 @@ pub fn plan_command(o: &PlanOptions) -> Result<(PlanSummary, Plan), String> {
             adapt_grid: settings.adapt_grid,
             method: settings.method,
             status: p.status.to_string(),
+            socp_solver: p.socp_solver,
             solve_ms: p.solve_time.as_secs_f64() * 1e3,
             energy: p.energy,
             sample_ms,

@@ -25,6 +25,8 @@ pub struct PlanSummary {
     pub method: Method,
     /// `solved`, `almost_solved`, …
     pub status: String,
+    /// The solver of an SOCP plan: `banded` or `clarabel` (null for reach and shoot).
+    pub socp_solver: Option<crate::plan::socp::SocpSolver>,
     /// Solve time after sampling \[ms\].
     pub solve_ms: f64,
     /// Thermal energy `∫ Σ (τ_i/τ_max,i)² dt` \[s\].

@@ -15,6 +15,7 @@
 //! `t_{k+1} = t_k + 2Δs_k/(√b_k + √b_{k+1})`, the maximum-velocity curve, and a
 //! time-indexed reference `(σ, σ̇, σ̈)` at any sample period ([`Plan::sample`]).
 
+pub mod cone;
 pub mod nominal;
 pub mod reach;
 pub mod samples;
@@ -165,6 +166,8 @@ pub struct PlanSettings {
     /// Place the `grid` intervals where a first time-optimal pass on the uniform grid has its
     /// σ̈ change fast ([`adapted_samples`]) instead of uniformly.
     pub adapt_grid: bool,
+    /// The SOCP's solver.
+    pub socp_solver: socp::SocpSolver,
 }
 
 impl Default for PlanSettings {
@@ -177,6 +180,7 @@ impl Default for PlanSettings {
             start_speed: 0.0,
             end_speed: 0.0,
             adapt_grid: false,
+            socp_solver: socp::SocpSolver::Banded,
         }
     }
 }
@@ -238,6 +242,8 @@ pub struct Plan {
     /// Wall-clock time of the solve (after sampling).
     #[serde(skip)]
     pub solve_time: Duration,
+    /// The solver of an SOCP plan (`None` for the other methods).
+    pub socp_solver: Option<socp::SocpSolver>,
 }
 
 /// One sample of a time-indexed reference.
@@ -429,6 +435,7 @@ pub fn solve(samples: &PathSamples, settings: &PlanSettings) -> Result<Plan, Pla
     settings.validate()?;
     let (b0, bn) = (settings.start_speed.powi(2), settings.end_speed.powi(2));
     let start = Instant::now();
+    let mut socp_solver = None;
     let (b, status) = match settings.method {
         Method::Reach => (reach::solve(samples, b0, bn)?, PlanStatus::Solved),
         Method::Shoot => (shoot::solve(samples, b0, bn)?, PlanStatus::Solved),
@@ -437,16 +444,18 @@ pub fn solve(samples: &PathSamples, settings: &PlanSettings) -> Result<Plan, Pla
                 return Err(PlanError::Infeasible { s, detail });
             }
             let w = socp::Weights { energy: settings.gamma_energy, rate: settings.gamma_rate };
-            let sol = socp::solve(samples, b0, bn, w)?;
+            let sol = socp::solve(samples, b0, bn, w, settings.socp_solver)?;
             if sol.status == PlanStatus::Infeasible {
                 // Name the position with the reachability analysis.
                 reach::solve(samples, b0, bn)?;
             }
+            socp_solver = Some(sol.solver);
             (sol.b, sol.status)
         }
     };
     let solve_time = start.elapsed();
     let mut plan = Plan::from_profile(samples, settings.method, status, b, solve_time);
+    plan.socp_solver = socp_solver;
     // Judged where the method was asked to hold the limits (the sample points).
     let excess = (0..samples.intervals())
         .map(|k| samples.relative_excess(k, plan.a[k], plan.b[k], plan.b[k + 1]))
@@ -495,6 +504,7 @@ impl Plan {
             torque_limit: samples.tau_max.clone(),
             energy,
             solve_time,
+            socp_solver: None,
         }
     }
 

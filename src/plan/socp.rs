@@ -30,6 +30,7 @@
 //! the optimum (the objective falls with every `c_k`).
 //! The outcome is reported as a [`PlanStatus`]: `AlmostSolved` is not `Solved`.
 
+use super::cone::{self, Cone, ConeProgram};
 use super::samples::{PathSamples, Row};
 use super::{PlanError, PlanStatus};
 use clarabel::algebra::CscMatrix;
@@ -55,39 +56,59 @@ pub struct SocpSolution {
     pub status: PlanStatus,
     /// Interior-point iterations.
     pub iterations: u32,
+    /// The solver that produced it.
+    pub solver: SocpSolver,
 }
 
-struct Builder {
-    rows: usize,
-    i: Vec<usize>,
-    j: Vec<usize>,
-    v: Vec<f64>,
-    rhs: Vec<f64>,
+/// Which solver runs the program.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SocpSolver {
+    /// The banded interior point of [`super::cone`] (`O(N)` per iteration), with Clarabel as
+    /// the fallback should it not converge. Programs with the torque-rate term (γ2 > 0) go to
+    /// Clarabel directly: their rows couple three nodes, and the banded method's normal
+    /// equations lose the dual residual there near the end (measured on the 16 shipped tasks at
+    /// N = 100 and 1000 with γ2 = 0.05: 11 of 32 converged, the rest fell back).
+    #[default]
+    Banded,
+    /// Clarabel on the same program (the general sparse solver; the cross-check).
+    Clarabel,
 }
 
-impl Builder {
-    fn row(&mut self, entries: &[(usize, f64)], rhs: f64) {
-        for &(col, val) in entries {
-            if val != 0.0 {
-                self.i.push(self.rows);
-                self.j.push(col);
-                self.v.push(val);
-            }
+impl std::str::FromStr for SocpSolver {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "banded" => Ok(SocpSolver::Banded),
+            "clarabel" => Ok(SocpSolver::Clarabel),
+            other => Err(format!("unknown SOCP solver \"{other}\" (banded, clarabel)")),
         }
-        self.rhs.push(rhs);
-        self.rows += 1;
     }
 }
 
-/// Solves the SOCP on the sampled path with boundary speeds² `b_start`, `b_end`.
+impl std::fmt::Display for SocpSolver {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            SocpSolver::Banded => "banded",
+            SocpSolver::Clarabel => "clarabel",
+        })
+    }
+}
+
+/// Solves the SOCP on the sampled path with boundary speeds² `b_start`, `b_end`, by `solver`
+/// (the solution says which solver produced it: the banded one falls back to Clarabel).
 ///
 /// # Errors
-/// [`PlanError::Solver`] if Clarabel rejects the problem data.
-pub fn solve(samples: &PathSamples, b_start: f64, b_end: f64, w: Weights) -> Result<SocpSolution, PlanError> {
-    // Clarabel's progress on this program is sensitive to the objective's scale (the dual
-    // is highly degenerate where torque rows never bind). Try a few scales; the first full
-    // solution wins, else the best reduced-accuracy one. The status says which it was.
-    solve_presolved(samples, b_start, b_end, w, &Presolve::new(samples, b_start, b_end)?)
+/// [`PlanError::Infeasible`] from the presolve; [`PlanError::Solver`] if Clarabel rejects the
+/// problem data.
+pub fn solve(
+    samples: &PathSamples,
+    b_start: f64,
+    b_end: f64,
+    w: Weights,
+    solver: SocpSolver,
+) -> Result<SocpSolution, PlanError> {
+    solve_presolved(samples, b_start, b_end, w, &Presolve::new(samples, b_start, b_end)?, solver)
 }
 
 /// [`solve`] on the presolved program.
@@ -97,10 +118,29 @@ fn solve_presolved(
     b_end: f64,
     w: Weights,
     pre: &Presolve,
+    solver: SocpSolver,
 ) -> Result<SocpSolution, PlanError> {
+    if solver == SocpSolver::Banded && w.rate == 0.0 {
+        let sol = cone::solve(&program(samples, b_start, b_end, w, BANDED_SCALE, pre));
+        if sol.converged {
+            return Ok(profile(
+                samples,
+                b_start,
+                b_end,
+                &sol.x,
+                PlanStatus::Solved,
+                sol.iterations,
+                SocpSolver::Banded,
+            ));
+        }
+    }
+    // Clarabel's progress on this program is sensitive to the objective's scale (the dual
+    // is highly degenerate where torque rows never bind). Try a few scales; the first full
+    // solution wins, else the best reduced-accuracy one. The status says which it was.
     let mut best: Option<SocpSolution> = None;
     for (attempt, scale) in OBJECTIVE_SCALES.into_iter().enumerate() {
-        let sol = solve_scaled(samples, b_start, b_end, w, Attempt { scale, refine: attempt > 0 }, pre)?;
+        let (x, status, iterations) = solve_clarabel(&program(samples, b_start, b_end, w, scale, pre), attempt > 0)?;
+        let sol = profile(samples, b_start, b_end, &x, status, iterations, SocpSolver::Clarabel);
         if sol.status == PlanStatus::Solved {
             return Ok(sol);
         }
@@ -118,17 +158,14 @@ fn solve_presolved(
     best.ok_or_else(|| PlanError::Solver("no solve attempted".into()))
 }
 
-/// Objective scales tried in turn (the minimiser does not depend on them).
+/// Objective scales Clarabel tries in turn (the minimiser does not depend on them); the
+/// first is Clarabel's without iterative refinement (it costs a third of the solve time and
+/// every shipped task converges without it — the durations agree to 1e-6), the retries
+/// refine.
 const OBJECTIVE_SCALES: [f64; 3] = [100.0, 10.0, 1000.0];
 
-/// One attempt's settings: the objective's scale, and whether Clarabel refines each KKT
-/// solution iteratively (off at first: it costs a third of the solve time and every shipped
-/// task converges without it — the durations agree to 1e-6; on in the retries).
-#[derive(Debug, Clone, Copy)]
-struct Attempt {
-    scale: f64,
-    refine: bool,
-}
+/// The banded interior point's objective scale.
+const BANDED_SCALE: f64 = 100.0;
 
 /// The presolve: every `b_k` bounded by its feasible set (reachable from the start and
 /// controllable to the end — the exact projection of the program's feasible set, from the
@@ -274,15 +311,8 @@ impl Envelope {
 /// (measured at 1e-7: `almost_solved` at N = 1000 on line_2link).
 const WIDEN: f64 = 1e-4;
 
-fn solve_scaled(
-    samples: &PathSamples,
-    b_start: f64,
-    b_end: f64,
-    w: Weights,
-    attempt: Attempt,
-    pre: &Presolve,
-) -> Result<SocpSolution, PlanError> {
-    let scale = attempt.scale;
+/// The program (variables as in the module docs), its objective scaled by `scale`.
+fn program(samples: &PathSamples, b_start: f64, b_end: f64, w: Weights, scale: f64, pre: &Presolve) -> ConeProgram {
     let nn = samples.intervals();
     let nj = samples.n_dof;
     let ib = |k: usize| k;
@@ -303,29 +333,30 @@ fn solve_scaled(
     nvar += n_rate;
     let ir = |k: usize, i: usize| ir0 + k * nj + i;
 
-    let mut q = vec![0.0; nvar];
+    let mut p = ConeProgram::new(nvar);
+    // The band key: each variable's node (r_{k,i} couples nodes k … k+2: the middle one).
+    for k in 0..=nn {
+        p.key[ib(k)] = k;
+        p.key[ic(k)] = k;
+    }
     for k in 0..nn {
-        q[id(k)] = scale * 2.0 * samples.ds(k);
+        p.key[id(k)] = k;
+        p.c[id(k)] = scale * 2.0 * samples.ds(k);
         if w.energy > 0.0 {
-            q[ie0 + k] = scale * w.energy * 2.0 * samples.ds(k);
+            p.key[ie0 + k] = k;
+            p.c[ie0 + k] = scale * w.energy * 2.0 * samples.ds(k);
         }
     }
-    for x in q.iter_mut().skip(ir0).take(n_rate) {
-        *x = scale * w.rate;
+    for j in 0..n_rate {
+        p.key[ir0 + j] = j / nj + 1;
+        p.c[ir0 + j] = scale * w.rate;
     }
-
-    let mut bld = Builder { rows: 0, i: Vec::new(), j: Vec::new(), v: Vec::new(), rhs: Vec::new() };
-    let mut cones: Vec<SupportedConeT<f64>> = Vec::new();
-    // Equalities: the boundary speeds, and c = √b there. (The cone c² ≤ b on a fixed
-    // b = 0 has no strictly feasible point and stalls the interior-point method; fixing c
-    // is exact since the objective does not increase with c.)
-    bld.row(&[(ib(0), 1.0)], b_start);
-    bld.row(&[(ib(nn), 1.0)], b_end);
-    bld.row(&[(ic(0), 1.0)], b_start.sqrt());
-    bld.row(&[(ic(nn), 1.0)], b_end.sqrt());
-    cones.push(SupportedConeT::ZeroConeT(4));
-    // Inequalities A x ≤ rhs.
-    let start = bld.rows;
+    // The boundary speeds, and c = √b there. (The cone c² ≤ b on a fixed b = 0 has no
+    // strictly feasible point and stalls an interior-point method; fixing c is exact since
+    // the objective does not increase with c.)
+    p.fixed = vec![(ib(0), b_start), (ib(nn), b_end), (ic(0), b_start.sqrt()), (ic(nn), b_end.sqrt())];
+    // Inequalities h − G x ≥ 0.
+    let start = p.rows();
     let tau_row = |k: usize, i: usize| {
         let j = k * nj + i;
         let (m, c) = (samples.m[j], samples.c[j]);
@@ -336,17 +367,17 @@ fn solve_scaled(
     for k in 0..nn {
         for row in &pre.rows[pre.at[k]..pre.at[k + 1]] {
             let [(c1, v1), (c0, v0)] = a_terms(k, row.l);
-            bld.row(&[(c1, v1), (c0, v0 + row.k)], row.h);
+            p.row(&[(c1, v1), (c0, v0 + row.k)], row.h);
         }
     }
     // The box (it holds the speed limits too): b_lo,k ≤ b_k ≤ b_hi,k. (b ≥ 0 follows from
     // the cones c_k² ≤ b_k, and c_k ≥ 0 at the optimum: the objective falls with every c_k.)
     for k in 0..=nn {
         if pre.b_hi[k].is_finite() {
-            bld.row(&[(ib(k), 1.0)], pre.b_hi[k]);
+            p.row(&[(ib(k), 1.0)], pre.b_hi[k]);
         }
         if pre.b_lo[k] > 0.0 {
-            bld.row(&[(ib(k), -1.0)], -pre.b_lo[k]);
+            p.row(&[(ib(k), -1.0)], -pre.b_lo[k]);
         }
     }
     for k in 0..n_rate / nj.max(1) {
@@ -357,52 +388,90 @@ fn solve_scaled(
             let mut e: Vec<(usize, f64)> = r1.to_vec();
             e.extend(r0.iter().map(|&(c, v)| (c, -v)));
             e.push((ir(k, i), -1.0));
-            bld.row(&e, -dg);
+            p.row(&e, -dg);
             let mut e2: Vec<(usize, f64)> = r1.iter().map(|&(c, v)| (c, -v)).collect();
             e2.extend(r0);
             e2.push((ir(k, i), -1.0));
-            bld.row(&e2, dg);
+            p.row(&e2, dg);
         }
     }
-    cones.push(SupportedConeT::NonnegativeConeT(bld.rows - start));
-    // Second-order cones: s = rhs − A x ∈ SOC.
+    p.cone(Cone::Nonnegative(p.rows() - start));
+    // Second-order cones: s = h − G x ∈ Q.
     for k in 1..nn {
-        bld.row(&[(ib(k), -1.0)], 1.0);
-        bld.row(&[(ic(k), -2.0)], 0.0);
-        bld.row(&[(ib(k), -1.0)], -1.0);
-        cones.push(SupportedConeT::SecondOrderConeT(3));
+        p.row(&[(ib(k), -1.0)], 1.0);
+        p.row(&[(ic(k), -2.0)], 0.0);
+        p.row(&[(ib(k), -1.0)], -1.0);
+        p.cone(Cone::SecondOrder(3));
     }
     for k in 0..nn {
-        bld.row(&[(id(k), -1.0), (ic(k), -1.0), (ic(k + 1), -1.0)], 0.0);
-        bld.row(&[], 2.0);
-        bld.row(&[(id(k), -1.0), (ic(k), 1.0), (ic(k + 1), 1.0)], 0.0);
-        cones.push(SupportedConeT::SecondOrderConeT(3));
+        p.row(&[(id(k), -1.0), (ic(k), -1.0), (ic(k + 1), -1.0)], 0.0);
+        p.row(&[], 2.0);
+        p.row(&[(id(k), -1.0), (ic(k), 1.0), (ic(k + 1), 1.0)], 0.0);
+        p.cone(Cone::SecondOrder(3));
     }
     if w.energy > 0.0 {
         for k in 0..nn {
             let e = ie0 + k;
-            bld.row(&[(e, -1.0), (ic(k), -1.0), (ic(k + 1), -1.0)], 0.0);
+            p.row(&[(e, -1.0), (ic(k), -1.0), (ic(k + 1), -1.0)], 0.0);
             for i in 0..nj {
                 let t = samples.tau_max[i];
                 let g = samples.g[k * nj + i];
                 let r = tau_row(k, i).map(|(c, v)| (c, -2.0 * v / t));
-                bld.row(&r, 2.0 * g / t);
+                p.row(&r, 2.0 * g / t);
             }
-            bld.row(&[(e, -1.0), (ic(k), 1.0), (ic(k + 1), 1.0)], 0.0);
-            cones.push(SupportedConeT::SecondOrderConeT(nj + 2));
+            p.row(&[(e, -1.0), (ic(k), 1.0), (ic(k + 1), 1.0)], 0.0);
+            p.cone(Cone::SecondOrder(nj + 2));
         }
     }
-    let a = CscMatrix::new_from_triplets(bld.rows, nvar, bld.i, bld.j, bld.v);
-    let p = CscMatrix::zeros((nvar, nvar));
+    p
+}
+
+/// The profile from a solution vector: `b` on the nodes and `a` per interval.
+fn profile(
+    samples: &PathSamples,
+    b_start: f64,
+    b_end: f64,
+    x: &[f64],
+    status: PlanStatus,
+    iterations: u32,
+    solver: SocpSolver,
+) -> SocpSolution {
+    let nn = samples.intervals();
+    // The boundary speeds exactly (a solver's equalities hold to its tolerance only, and
+    // near rest √b is sensitive: 1e-12 in b_0 is 1e-6 in ṡ_0, and shortens the first interval).
+    let mut b: Vec<f64> = x[..=nn].iter().map(|&v| v.max(0.0)).collect();
+    (b[0], b[nn]) = (b_start, b_end);
+    let a: Vec<f64> = (0..nn).map(|k| (b[k + 1] - b[k]) / (2.0 * samples.ds(k))).collect();
+    SocpSolution { b, a, status, iterations, solver }
+}
+
+/// Clarabel on the program: the fixed variables as a zero cone in front.
+fn solve_clarabel(p: &ConeProgram, refine: bool) -> Result<(Vec<f64>, PlanStatus, u32), PlanError> {
+    let nf = p.fixed.len();
+    let mut i: Vec<usize> = (0..nf).collect();
+    let mut j: Vec<usize> = p.fixed.iter().map(|&(j, _)| j).collect();
+    let mut v = vec![1.0; nf];
+    let mut rhs: Vec<f64> = p.fixed.iter().map(|&(_, x)| x).collect();
+    i.extend(p.gi.iter().map(|r| r + nf));
+    j.extend(&p.gj);
+    v.extend(&p.gv);
+    rhs.extend(&p.h);
+    let mut cones = vec![SupportedConeT::ZeroConeT(nf)];
+    cones.extend(p.cones.iter().map(|c| match *c {
+        Cone::Nonnegative(m) => SupportedConeT::NonnegativeConeT(m),
+        Cone::SecondOrder(m) => SupportedConeT::SecondOrderConeT(m),
+    }));
+    let nvar = p.c.len();
+    let a = CscMatrix::new_from_triplets(rhs.len(), nvar, i, j, v);
+    let pm = CscMatrix::zeros((nvar, nvar));
     // PATHVEL_SOCP_VERBOSE=1 prints Clarabel's iteration log (diagnosis of hard cases).
     let verbose = std::env::var_os("PATHVEL_SOCP_VERBOSE").is_some();
     let settings =
-        DefaultSettings::<f64> { verbose, iterative_refinement_enable: attempt.refine, ..DefaultSettings::default() };
-    let mut solver = DefaultSolver::new(&p, &q, &a, &bld.rhs, &cones, settings)
+        DefaultSettings::<f64> { verbose, iterative_refinement_enable: refine, ..DefaultSettings::default() };
+    let mut solver = DefaultSolver::new(&pm, &p.c, &a, &rhs, &cones, settings)
         .map_err(|e| PlanError::Solver(format!("Clarabel rejected the problem: {e}")))?;
     solver.solve();
     let sol = &solver.solution;
-
     let status = match sol.status {
         SolverStatus::Solved => PlanStatus::Solved,
         SolverStatus::AlmostSolved => PlanStatus::AlmostSolved,
@@ -410,12 +479,7 @@ fn solve_scaled(
         SolverStatus::MaxIterations | SolverStatus::MaxTime => PlanStatus::MaxIterations,
         _ => PlanStatus::NumericalError,
     };
-    // The boundary speeds exactly (the equalities hold to the solver's tolerance only, and
-    // near rest √b is sensitive: 1e-12 in b_0 is 1e-6 in ṡ_0, and shortens the first interval).
-    let mut b: Vec<f64> = (0..=nn).map(|k| sol.x[ib(k)].max(0.0)).collect();
-    (b[0], b[nn]) = (b_start, b_end);
-    let a: Vec<f64> = (0..nn).map(|k| (b[k + 1] - b[k]) / (2.0 * samples.ds(k))).collect();
-    Ok(SocpSolution { b, a, status, iterations: sol.iterations })
+    Ok((sol.x.clone(), status, sol.iterations))
 }
 
 #[cfg(test)]
@@ -464,8 +528,8 @@ mod tests {
             let pre = Presolve::new(&samples, b_start, 0.0).unwrap();
             let full = unreduced(&samples);
             assert!(pre.rows.len() * 3 < full.rows.len(), "{} of {} rows kept", pre.rows.len(), full.rows.len());
-            let a = solve_presolved(&samples, b_start, 0.0, w, &pre).unwrap();
-            let b = solve_presolved(&samples, b_start, 0.0, w, &full).unwrap();
+            let a = solve_presolved(&samples, b_start, 0.0, w, &pre, SocpSolver::Clarabel).unwrap();
+            let b = solve_presolved(&samples, b_start, 0.0, w, &full, SocpSolver::Clarabel).unwrap();
             assert_eq!((a.status, b.status), (PlanStatus::Solved, PlanStatus::Solved));
             let t = |s: &SocpSolution| {
                 s.b.windows(2).enumerate().map(|(k, w)| 2.0 * samples.ds(k) / (w[0].sqrt() + w[1].sqrt())).sum::<f64>()
@@ -475,6 +539,44 @@ mod tests {
             let peak = b.b.iter().fold(0.0f64, |m, &x| m.max(x));
             let gap = a.b.iter().zip(&b.b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
             assert!(gap < 1e-5 * peak, "start {b_start}, γ1 {energy}: profiles differ by {gap}");
+        }
+    }
+
+    /// The banded interior point against Clarabel on the same programs: the time-optimal one,
+    /// with the energy term, from a moving start, and without presolve (every row, the
+    /// degenerate dual of rows that never bind) — same profile, same duration; and the banded
+    /// one is the solver that produced it (no fallback).
+    #[test]
+    fn the_banded_solver_agrees_with_clarabel() {
+        for grid in [50, 400] {
+            let samples = samples(grid);
+            let b_top = super::super::reach::max_velocity_curve(&samples)
+                .iter()
+                .flatten()
+                .fold(f64::INFINITY, |m, &b| m.min(b));
+            let t = |s: &SocpSolution| {
+                s.b.windows(2).enumerate().map(|(k, w)| 2.0 * samples.ds(k) / (w[0].sqrt() + w[1].sqrt())).sum::<f64>()
+            };
+            for (b_start, energy, presolved) in
+                [(0.0, 0.0, true), (0.0, 0.5, true), (0.5 * b_top, 2.0, true), (0.0, 0.0, false), (0.0, 0.5, false)]
+            {
+                let w = Weights { energy, rate: 0.0 };
+                let pre = if presolved { Presolve::new(&samples, b_start, 0.0).unwrap() } else { unreduced(&samples) };
+                let a = solve_presolved(&samples, b_start, 0.0, w, &pre, SocpSolver::Banded).unwrap();
+                let b = solve_presolved(&samples, b_start, 0.0, w, &pre, SocpSolver::Clarabel).unwrap();
+                let case = format!("N {grid}, start {b_start}, γ1 {energy}, presolved {presolved}");
+                assert_eq!((a.status, a.solver), (PlanStatus::Solved, SocpSolver::Banded), "{case}");
+                assert_eq!((b.status, b.solver), (PlanStatus::Solved, SocpSolver::Clarabel), "{case}");
+                let (ta, tb) = (t(&a), t(&b));
+                assert!((ta - tb).abs() < 1e-7 * tb, "{case}: {ta} vs {tb}");
+                let peak = b.b.iter().fold(0.0f64, |m, &x| m.max(x));
+                let gap = a.b.iter().zip(&b.b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+                assert!(gap < 1e-5 * peak, "{case}: profiles differ by {gap}");
+            }
+            // The torque-rate term goes to Clarabel.
+            let w = Weights { energy: 0.0, rate: 0.05 };
+            let r = solve(&samples, 0.0, 0.0, w, SocpSolver::Banded).unwrap();
+            assert_eq!(r.solver, SocpSolver::Clarabel);
         }
     }
 
@@ -533,39 +635,43 @@ mod tests {
             super::super::reach::max_velocity_curve(&samples).iter().flatten().fold(f64::INFINITY, |m, &b| m.min(b));
         let b_start = 0.9 * b_top;
         let (lo, hi) = super::super::reach::feasible_sets(&samples, b_start, 0.0).unwrap();
-        let mut bld = Builder { rows: 0, i: Vec::new(), j: Vec::new(), v: Vec::new(), rhs: Vec::new() };
-        bld.row(&[(0, 1.0)], b_start);
-        bld.row(&[(nn, 1.0)], 0.0);
+        let mut lp = ConeProgram::new(nn + 1);
+        lp.fixed = vec![(0, b_start), (nn, 0.0)];
         let mut rows = Vec::new();
         for k in 0..nn {
             samples.rows(k, &mut rows);
             let w = 1.0 / (2.0 * samples.ds(k));
             for r in &rows {
-                bld.row(&[(k + 1, r.l * w), (k, r.k - r.l * w)], r.h);
+                lp.row(&[(k + 1, r.l * w), (k, r.k - r.l * w)], r.h);
             }
         }
         for k in 0..=nn {
-            bld.row(&[(k, -1.0)], 0.0);
+            lp.row(&[(k, -1.0)], 0.0);
             if samples.b_max[k].is_finite() {
-                bld.row(&[(k, 1.0)], samples.b_max[k]);
+                lp.row(&[(k, 1.0)], samples.b_max[k]);
             }
+            lp.key[k] = k;
         }
-        let cones = [SupportedConeT::ZeroConeT(2), SupportedConeT::NonnegativeConeT(bld.rows - 2)];
-        let a = CscMatrix::new_from_triplets(bld.rows, nn + 1, bld.i, bld.j, bld.v);
-        let p = CscMatrix::zeros((nn + 1, nn + 1));
+        lp.cone(Cone::Nonnegative(lp.rows()));
         let peak = hi.iter().fold(0.0f64, |m, &x| m.max(x));
         let (_, controllable) = super::super::reach::controllable_sets(&samples, 0.0).unwrap();
         let (mut braked, mut carried) = (0, 0);
         for k in 1..nn {
             for (sign, ours) in [(-1.0, hi[k]), (1.0, lo[k])] {
-                let mut q = vec![0.0; nn + 1];
-                q[k] = sign;
-                let settings = DefaultSettings::<f64> { verbose: false, ..DefaultSettings::default() };
-                let mut lp = DefaultSolver::new(&p, &q, &a, &bld.rhs, &cones, settings).unwrap();
-                lp.solve();
-                assert_eq!(lp.solution.status, SolverStatus::Solved);
-                let theirs = lp.solution.x[k];
-                assert!((ours - theirs).abs() < 1e-6 * peak, "node {k}: ours {ours}, the LP's {theirs}");
+                lp.c.iter_mut().for_each(|c| *c = 0.0);
+                lp.c[k] = sign;
+                let (x, status, _) = solve_clarabel(&lp, false).unwrap();
+                assert_eq!(status, PlanStatus::Solved);
+                assert!((ours - x[k]).abs() < 1e-6 * peak, "node {k}: ours {ours}, Clarabel's LP {}", x[k]);
+                // The banded interior point on the same linear program.
+                let banded = cone::solve(&lp);
+                assert!(banded.converged, "node {k}: the banded LP did not converge");
+                assert!(
+                    (banded.x[k] - x[k]).abs() < 1e-6 * peak,
+                    "node {k}: banded {}, Clarabel {}",
+                    banded.x[k],
+                    x[k]
+                );
             }
             braked += usize::from(controllable[k] < 0.999 * samples.b_max[k]);
             carried += usize::from(hi[k] < 0.999 * controllable[k]);

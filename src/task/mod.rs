@@ -187,6 +187,7 @@ impl Task {
             start_speed: p.start_speed,
             end_speed: p.end_speed,
             adapt_grid: p.adapt_grid,
+            socp_solver: p.socp_solver,
         }
     }
 

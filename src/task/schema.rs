@@ -4,6 +4,7 @@
 
 pub use super::controller::{ControllerKind, ControllerSection, IdentifySection, RobustSection};
 use crate::path::EndCondition;
+use crate::plan::socp::SocpSolver;
 use crate::plan::Method;
 use serde::Deserialize;
 use std::path::PathBuf;
@@ -245,6 +246,10 @@ pub struct PlannerSection {
     /// (`pathvel::plan::adapted_samples`) instead of uniformly.
     #[serde(default)]
     pub adapt_grid: bool,
+    /// The SOCP's solver: `banded` (the default: a banded interior point, Clarabel as its
+    /// fallback) or `clarabel` (Clarabel alone).
+    #[serde(default)]
+    pub socp_solver: SocpSolver,
 }
 
 fn socp() -> Method {
@@ -265,6 +270,7 @@ impl Default for PlannerSection {
             end_speed: 0.0,
             torque_fraction: 1.0,
             adapt_grid: false,
+            socp_solver: SocpSolver::Banded,
         }
     }
 }
