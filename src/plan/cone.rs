@@ -24,7 +24,8 @@
 //!    `d̃ = λ \ d`, `t = r_z + W d̃`, `H Δx = −r_x − Gᵀ W⁻² t`, `Δz = W⁻²(G Δx + t)`,
 //!    `Δs = −r_z − G Δx`, with residuals `r_x = Gᵀz + c`, `r_z = G x + s − h`;
 //!    the predictor takes `d = −λ∘λ`, the corrector `d = −λ∘λ − (W⁻¹Δs_a)∘(WΔz_a) + σμe`,
-//!    `σ = (1 − α_a)³`; one iterative refinement against `H` per solve.
+//!    `σ = (1 − α_a)³`; each solve refined (up to 3 steps, while it helps)
+//!    against `Gᵀ Δz = −r_x`, its residual computed from `Δz`.
 //!
 //! The start is CVXOPT's: the least-squares primal `GᵀG x = Gᵀh` and least-norm dual, each
 //! shifted into the cone's interior. Without a homogeneous embedding the method cannot
@@ -94,6 +95,23 @@ impl ConeProgram {
             }
         }
         self.h.push(rhs);
+    }
+
+    /// Checks the shapes: the cones cover the rows exactly, each at least one row; every entry,
+    /// fixed variable and key in range.
+    fn check(&self) -> Result<(), String> {
+        let (n, m) = (self.c.len(), self.h.len());
+        let covered: usize = self.cones.iter().map(|c| c.dim()).sum();
+        if covered != m || self.cones.iter().any(|c| c.dim() == 0) {
+            return Err(format!("the cones cover {covered} of {m} rows"));
+        }
+        if self.gi.len() != self.gj.len() || self.gj.len() != self.gv.len() || self.key.len() != n {
+            return Err("entry or key lengths differ".into());
+        }
+        if self.gi.iter().any(|&r| r >= m) || self.gj.iter().chain(self.fixed.iter().map(|f| &f.0)).any(|&j| j >= n) {
+            return Err("an entry or fixed variable out of range".into());
+        }
+        Ok(())
     }
 
     /// Declares the next `cone.dim()` rows (after the previous cones' rows) a cone.
@@ -189,6 +207,9 @@ impl Rows {
 pub fn solve(p: &ConeProgram) -> ConeSolution {
     let n = p.c.len();
     let m = p.h.len();
+    if p.check().is_err() {
+        return ConeSolution { x: vec![f64::NAN; n], converged: false, iterations: 0 };
+    }
     // Compact, banded order of the free variables.
     let mut value: Vec<Option<f64>> = vec![None; n];
     for &(j, v) in &p.fixed {
@@ -335,7 +356,9 @@ impl Band {
                     self.l[i * w1 + (i - j)] = sum * self.inv[j];
                 } else {
                     let aii = self.a[i * w1];
-                    if !(sum.is_finite() && aii >= 0.0) || sum < -TINY_PIVOT * aii {
+                    // A pivot below −NEGATIVE_PIVOT of its diagonal: not semidefinite beyond
+                    // rounding (the cones' blocks are differences of large terms).
+                    if !(sum.is_finite() && aii >= 0.0) || sum < -NEGATIVE_PIVOT * aii {
                         return false;
                     }
                     let d = if sum <= TINY_PIVOT * aii { 1e64 } else { sum };
@@ -398,6 +421,10 @@ struct Ipm {
     t: Vec<f64>,
     u: Vec<f64>,
     vx: Vec<f64>,
+    /// One cone's columns (scratch).
+    vc: Vec<f64>,
+    /// `λᵀJλ = √(sᵀJs · zᵀJz)` per second-order cone (the determinant of `λ \ d`, exact).
+    det: Vec<f64>,
 }
 
 impl Ipm {
@@ -406,7 +433,6 @@ impl Ipm {
         let degree = (rows.ml + rows.socs.len()) as f64;
         let nc = rows.socs.len();
         Self {
-            rows,
             c_norm: c.iter().fold(1.0, |m: f64, v| m.max(v.abs())),
             rx_norm: f64::INFINITY,
             c,
@@ -430,6 +456,9 @@ impl Ipm {
             t: vec![0.0; m],
             u: vec![0.0; m],
             vx: vec![0.0; nf],
+            vc: vec![0.0; rows.socs.iter().map(|c| c.nc).max().unwrap_or(0)],
+            det: vec![0.0; nc],
+            rows,
         }
     }
 
@@ -441,7 +470,7 @@ impl Ipm {
         let c_norm = self.c_norm;
         // PATHVEL_SOCP_VERBOSE=1 prints the iteration log (as it does Clarabel's).
         let verbose = std::env::var_os("PATHVEL_SOCP_VERBOSE").is_some();
-        for it in 0..MAX_ITERATIONS {
+        for it in 0..=MAX_ITERATIONS {
             // Residuals.
             self.rows.mul(&self.x, &mut self.rz);
             for ((rz, s), h) in self.rz.iter_mut().zip(&self.s).zip(&self.h) {
@@ -465,6 +494,9 @@ impl Ipm {
             if pres < TOLERANCE && dres < TOLERANCE && gap < TOLERANCE * pobj.abs().max(1.0) {
                 return (true, it as u32);
             }
+            if it == MAX_ITERATIONS {
+                break;
+            }
             let mu = gap / self.degree;
             if !self.scale() || !self.factor() {
                 return (false, it as u32);
@@ -480,7 +512,8 @@ impl Ipm {
             self.centring(Some(sigma * mu));
             self.direction();
             let alpha = (0.99 * self.max_step(1.0 / 0.99)).min(1.0);
-            if !(alpha > 1e-12) {
+            let finite = self.dx.iter().chain(&self.ds).chain(&self.dz).all(|v| v.is_finite());
+            if !(alpha > 1e-12) || !finite {
                 return (false, it as u32);
             }
             for (x, d) in self.x.iter_mut().zip(&self.dx) {
@@ -556,12 +589,15 @@ impl Ipm {
         for (ci, c) in self.rows.socs.iter().enumerate() {
             let r = c.at..c.at + c.dim;
             let (s, z) = (&self.s[r.clone()], &self.z[r.clone()]);
-            let sr = s[0] * s[0] - dot(&s[1..], &s[1..]);
-            let zr = z[0] * z[0] - dot(&z[1..], &z[1..]);
+            // sᵀJs as (s₀ − ‖s₁‖)(s₀ + ‖s₁‖): accurate near the boundary (CVXOPT's jnrm2).
+            let (ns, nz) = (norm(&s[1..]), norm(&z[1..]));
+            let sr = (s[0] - ns) * (s[0] + ns);
+            let zr = (z[0] - nz) * (z[0] + nz);
             if !(sr > 0.0 && zr > 0.0 && s[0] > 0.0 && z[0] > 0.0) {
                 return false;
             }
             let (sq, zq) = (sr.sqrt(), zr.sqrt());
+            self.det[ci] = sq * zq;
             // s̄ᵀ z̄ and w̄ = (s̄ + J z̄)/(2γ).
             let sz = dot(s, z) / (sq * zq);
             let gamma = ((1.0 + sz) / 2.0).sqrt();
@@ -590,7 +626,7 @@ impl Ipm {
             let (nc, cols) = (c.nc, &rows.cols[c.c0..c.c0 + c.nc]);
             let (g, gjg) = (&rows.g[c.g0..c.g0 + c.dim * nc], &rows.gjg[c.k0..c.k0 + nc * nc]);
             let w = &self.w[c.at..c.at + c.dim];
-            let v = &mut self.u[..nc];
+            let v = &mut self.vc[..nc];
             for (jj, vj) in v.iter_mut().enumerate() {
                 *vj = g[jj] * w[0] - (1..c.dim).map(|r| g[r * nc + jj] * w[r]).sum::<f64>();
             }
@@ -660,8 +696,7 @@ impl Ipm {
             let (l, d) = (&self.lam[r.clone()], &self.d[r.clone()]);
             // λ \ d into u (work), then W of it into t.
             let work = &mut self.u[r.clone()];
-            let det = l[0] * l[0] - dot(&l[1..], &l[1..]);
-            work[0] = (l[0] * d[0] - dot(&l[1..], &d[1..])) / det;
+            work[0] = (l[0] * d[0] - dot(&l[1..], &d[1..])) / self.det[ci];
             for i in 1..c.dim {
                 work[i] = (d[i] - work[0] * l[i]) / l[0];
             }
@@ -751,6 +786,10 @@ fn add_outer(band: &mut Band, cols: &[usize], g: &[f64], wt: f64) {
 
 /// A pivot below this fraction of its diagonal entry counts as cancelled (see [`Band::factor`]).
 const TINY_PIVOT: f64 = 1e-14;
+
+/// A pivot below `−NEGATIVE_PIVOT` of its diagonal entry fails the factorisation; between it and
+/// [`TINY_PIVOT`] it counts as cancelled (rounding in the difference of large terms).
+const NEGATIVE_PIVOT: f64 = 1e-8;
 
 /// Refinement steps per Newton solve at most (each only while it halves the error).
 const REFINEMENTS: usize = 3;
@@ -860,6 +899,33 @@ mod tests {
         let p: Vec<f64> = v.iter().zip(&d).map(|(v, d)| v + a * d).collect();
         assert!((p[0] - norm(&p[1..])).abs() < 1e-12, "{p:?}");
         assert!(soc_step(&v, &[1.0, 0.0, 0.0]).is_infinite());
+        // A direction with two positive roots (a > 0): the first, at 2/3.
+        let (v, d) = ([1.0, 0.0, 0.0], [-1.0, -0.5, 0.0]);
+        let a = soc_step(&v, &d);
+        assert!((a - 2.0 / 3.0).abs() < 1e-12, "{a}");
+    }
+
+    /// Malformed programs (cones not covering the rows, an empty cone) and an unbounded one
+    /// whose cone touches more columns than the program has rows end unconverged, never panic.
+    #[test]
+    fn bad_programs_end_unconverged() {
+        let mut p = ConeProgram::new(4);
+        p.c = vec![-1.0; 4];
+        // s = (1 + Σx, x₀ − x₁ + x₂ − x₃) ∈ Q²: unbounded below.
+        p.row(&[(0, -1.0), (1, -1.0), (2, -1.0), (3, -1.0)], 1.0);
+        p.row(&[(0, -1.0), (1, 1.0), (2, -1.0), (3, 1.0)], 0.0);
+        p.cone(Cone::SecondOrder(2));
+        let sol = solve(&p);
+        assert!(!sol.converged, "{sol:?}");
+        let mut short = p.clone();
+        short.cones = vec![Cone::SecondOrder(1)];
+        assert!(!solve(&short).converged);
+        let mut empty = p.clone();
+        empty.cones = vec![Cone::SecondOrder(0), Cone::SecondOrder(2)];
+        assert!(!solve(&empty).converged);
+        let mut out_of_range = p;
+        out_of_range.fixed = vec![(9, 1.0)];
+        assert!(!solve(&out_of_range).converged);
     }
 
     /// `minimise −x₁ − x₂` subject to `‖(x₁, x₂)‖ ≤ 1`, `x₁ ≤ 0.5`: the optimum

@@ -1,5 +1,6 @@
 //! Time-optimal path tracking as a second-order cone program (Verscheure et al. 2009;
-//! docs/mathematics.md §3), solved with Clarabel.
+//! docs/mathematics.md §3), solved by the banded interior point of [`super::cone`] (default) or
+//! Clarabel (its fallback and the cross-check).
 //!
 //! Direct transcription with `b_k` on the nodes, `a_k` per interval and the torque at the
 //! interval midpoint, `τ_k = m a_k + c (b_k + b_{k+1})/2 + g`. Both `τ_k` and
@@ -456,7 +457,10 @@ fn solve_clarabel(p: &ConeProgram, refine: bool) -> Result<(Vec<f64>, PlanStatus
     j.extend(&p.gj);
     v.extend(&p.gv);
     rhs.extend(&p.h);
-    let mut cones = vec![SupportedConeT::ZeroConeT(nf)];
+    let mut cones = Vec::with_capacity(p.cones.len() + 1);
+    if nf > 0 {
+        cones.push(SupportedConeT::ZeroConeT(nf));
+    }
     cones.extend(p.cones.iter().map(|c| match *c {
         Cone::Nonnegative(m) => SupportedConeT::NonnegativeConeT(m),
         Cone::SecondOrder(m) => SupportedConeT::SecondOrderConeT(m),
