@@ -16,9 +16,10 @@
 //!
 //! 1. the Nesterov–Todd scaling `W` per cone, with `W z = W⁻¹ s = λ`
 //!    (for `ℝ₊`: `W = √(s/z)`; for `Q^p`: `W = η (2 w̄ w̄ᵀ − J)^{1/2}`, `J = diag(1, −I)`);
-//! 2. `H = Σ_cones G_cᵀ W_c⁻² G_c`, a banded Cholesky factorisation. For a second-order cone
-//!    `W⁻² = η⁻² (2 u uᵀ − J)`, `u = J w̄`, so `G_cᵀ W_c⁻² G_c = η⁻² (2 v vᵀ − G_cᵀ J G_c)` with
-//!    `v = G_cᵀ u` and the constant `G_cᵀ J G_c` stored once;
+//! 2. `H = Σ_cones G_cᵀ W_c⁻² G_c`, a banded Cholesky factorisation. A second-order cone adds
+//!    the Gram matrix `(W⁻¹G_c)ᵀ(W⁻¹G_c)` (semidefinite by construction; the expanded
+//!    `η⁻²(2vvᵀ − G_cᵀJG_c)`, `v = G_cᵀJw̄`, is a difference of `O(1/μ)` terms and loses that to
+//!    rounding); `W⁻² = η⁻² (2 u uᵀ − J)`, `u = J w̄`, applies it to vectors;
 //! 3. the Newton system for a right-hand side `d` of the linearised centring
 //!    `λ ∘ (W⁻¹Δs + WΔz) = d` (Jordan product `∘`):
 //!    `d̃ = λ \ d`, `t = r_z + W d̃`, `H Δx = −r_x − Gᵀ W⁻² t`, `Δz = W⁻²(G Δx + t)`,
@@ -138,8 +139,7 @@ pub const MAX_ITERATIONS: usize = 60;
 pub const TOLERANCE: f64 = 1e-8;
 
 /// A second-order cone of the internal form: its rows `at..at + dim` as a dense block over
-/// the columns it touches (`cols[c0..c0 + nc]`, ascending), `g[g0..]` row-major, and
-/// `G_cᵀ J G_c` at `gjg[k0..]` (`nc × nc`).
+/// the columns it touches (`cols[c0..c0 + nc]`, ascending), `g[g0..]` row-major.
 #[derive(Debug, Clone, Copy)]
 struct Soc {
     at: usize,
@@ -147,7 +147,6 @@ struct Soc {
     c0: usize,
     nc: usize,
     g0: usize,
-    k0: usize,
 }
 
 /// `G` in the internal row order: the `ℝ₊` rows first (CSR), then the second-order cones.
@@ -161,7 +160,6 @@ struct Rows {
     socs: Vec<Soc>,
     cols: Vec<usize>,
     g: Vec<f64>,
-    gjg: Vec<f64>,
 }
 
 impl Rows {
@@ -270,7 +268,7 @@ pub fn solve(p: &ConeProgram) -> ConeSolution {
         cols.sort_unstable();
         cols.dedup();
         let nc = cols.len();
-        let soc = Soc { at: h.len(), dim, c0: rows.cols.len(), nc, g0: rows.g.len(), k0: rows.gjg.len() };
+        let soc = Soc { at: h.len(), dim, c0: rows.cols.len(), nc, g0: rows.g.len() };
         width = width.max(cols.last().map_or(0, |l| l - cols[0]));
         let mut g = vec![0.0; dim * nc];
         for (r, row) in by_row[r0..r0 + dim].iter().enumerate() {
@@ -279,12 +277,6 @@ pub fn solve(p: &ConeProgram) -> ConeSolution {
                 g[r * nc + jj] += v;
             }
             h.push(h0[r0 + r]);
-        }
-        for a in 0..nc {
-            for b in 0..nc {
-                let sum = g[a] * g[b] - (1..dim).map(|r| g[r * nc + a] * g[r * nc + b]).sum::<f64>();
-                rows.gjg.push(sum);
-            }
         }
         rows.cols.extend(cols);
         rows.g.extend(g);
@@ -421,8 +413,9 @@ struct Ipm {
     t: Vec<f64>,
     u: Vec<f64>,
     vx: Vec<f64>,
-    /// One cone's columns (scratch).
+    /// One cone's `W⁻¹ G_c` and two of its columns (scratch).
     vc: Vec<f64>,
+    vd: Vec<f64>,
     /// `λᵀJλ = √(sᵀJs · zᵀJz)` per second-order cone (the determinant of `λ \ d`, exact).
     det: Vec<f64>,
 }
@@ -456,7 +449,8 @@ impl Ipm {
             t: vec![0.0; m],
             u: vec![0.0; m],
             vx: vec![0.0; nf],
-            vc: vec![0.0; rows.socs.iter().map(|c| c.nc).max().unwrap_or(0)],
+            vc: vec![0.0; rows.socs.iter().map(|c| c.nc * c.dim).max().unwrap_or(0)],
+            vd: vec![0.0; 2 * rows.socs.iter().map(|c| c.dim).max().unwrap_or(0)],
             det: vec![0.0; nc],
             rows,
         }
@@ -622,19 +616,25 @@ impl Ipm {
             add_outer(&mut self.band, &rows.col[a..b], &rows.val[a..b], self.z[r] / self.s[r]);
         }
         for (ci, c) in rows.socs.iter().enumerate() {
-            // η⁻² (2 v vᵀ − GᵀJG), v = Gᵀ J w̄.
-            let (nc, cols) = (c.nc, &rows.cols[c.c0..c.c0 + c.nc]);
-            let (g, gjg) = (&rows.g[c.g0..c.g0 + c.dim * nc], &rows.gjg[c.k0..c.k0 + nc * nc]);
-            let w = &self.w[c.at..c.at + c.dim];
-            let v = &mut self.vc[..nc];
-            for (jj, vj) in v.iter_mut().enumerate() {
-                *vj = g[jj] * w[0] - (1..c.dim).map(|r| g[r * nc + jj] * w[r]).sum::<f64>();
-            }
-            let e2 = 1.0 / (self.eta[ci] * self.eta[ci]);
-            for a in 0..nc {
-                for q in 0..=a {
-                    self.band.add(cols[a], cols[q], e2 * (2.0 * v[a] * v[q] - gjg[a * nc + q]));
+            // (W⁻¹G_c)ᵀ(W⁻¹G_c): semidefinite by construction. (The expanded form
+            // η⁻²(2vvᵀ − G_cᵀJG_c), v = G_cᵀJw̄, is a difference of O(1/μ) terms and lost that
+            // to rounding near the end: a negative pivot on the torque-rate programs.)
+            let (nc, dim, cols) = (c.nc, c.dim, &rows.cols[c.c0..c.c0 + c.nc]);
+            let g = &rows.g[c.g0..c.g0 + dim * nc];
+            let w = &self.w[c.at..c.at + dim];
+            let (col, out) = self.vd.split_at_mut(dim);
+            let m = &mut self.vc[..dim * nc];
+            for jj in 0..nc {
+                for r in 0..dim {
+                    col[r] = g[r * nc + jj];
                 }
+                apply_w(w, self.eta[ci], col, &mut out[..dim], true);
+                for r in 0..dim {
+                    m[r * nc + jj] = out[r];
+                }
+            }
+            for r in 0..dim {
+                add_outer(&mut self.band, cols, &m[r * nc..(r + 1) * nc], 1.0);
             }
         }
         self.band.factor()
