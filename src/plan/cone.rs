@@ -497,14 +497,14 @@ impl Ipm {
             }
             // Predictor: d = −λ∘λ.
             self.centring(None);
-            self.direction();
+            self.direction(0);
             let alpha_a = self.max_step(1.0);
             self.dsa.copy_from_slice(&self.ds);
             self.dza.copy_from_slice(&self.dz);
             let sigma = (1.0 - alpha_a).clamp(0.0, 1.0).powi(3);
             // Corrector: d = −λ∘λ − (W⁻¹Δs_a)∘(WΔz_a) + σμe.
             self.centring(Some(sigma * mu));
-            self.direction();
+            self.direction(REFINEMENTS);
             let alpha = (0.99 * self.max_step(1.0 / 0.99)).min(1.0);
             let finite = self.dx.iter().chain(&self.ds).chain(&self.dz).all(|v| v.is_finite());
             if !(alpha > 1e-12) || !finite {
@@ -686,7 +686,10 @@ impl Ipm {
     }
 
     /// The Newton direction for the centring right-hand side in `d`: `Δx, Δs, Δz`.
-    fn direction(&mut self) {
+    ///
+    /// Refined up to `refinements` times: the corrector's direction is the step taken; the
+    /// predictor's only sets the centring (it goes unrefined).
+    fn direction(&mut self, refinements: usize) {
         // t = r_z + W (λ \ d).
         for r in 0..self.rows.ml {
             self.t[r] = self.rz[r] + self.d[r] / self.z[r];
@@ -728,7 +731,7 @@ impl Ipm {
         // large terms of `H` near the end; this one does not). The other two rows hold by
         // construction. A correction `H δx = e`, `δz = W⁻² G δx`, `δs = −G δx`.
         let mut last = f64::INFINITY;
-        for _ in 0..REFINEMENTS {
+        for _ in 0..refinements {
             self.rows.tmul(&dz, &mut self.vx);
             let mut err = 0.0f64;
             for (e, r) in self.vx.iter_mut().zip(&self.rx) {
