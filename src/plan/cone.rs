@@ -25,8 +25,9 @@
 //!    `d̃ = λ \ d`, `t = r_z + W d̃`, `H Δx = −r_x − Gᵀ W⁻² t`, `Δz = W⁻²(G Δx + t)`,
 //!    `Δs = −r_z − G Δx`, with residuals `r_x = Gᵀz + c`, `r_z = G x + s − h`;
 //!    the predictor takes `d = −λ∘λ`, the corrector `d = −λ∘λ − (W⁻¹Δs_a)∘(WΔz_a) + σμe`,
-//!    `σ = (1 − α_a)³`; each solve refined (up to 3 steps, while it helps)
-//!    against `Gᵀ Δz = −r_x`, its residual computed from `Δz`.
+//!    `σ = (1 − α_a)³`; the corrector's solve (the step taken) refined, up to 3 steps while
+//!    it helps, against `Gᵀ Δz = −r_x`, its residual computed from `Δz` (the predictor's only
+//!    sets the centring and goes unrefined).
 //!
 //! The start is CVXOPT's: the least-squares primal `GᵀG x = Gᵀh` and least-norm dual, each
 //! shifted into the cone's interior. Without a homogeneous embedding the method cannot
@@ -349,7 +350,7 @@ impl Band {
                 } else {
                     let aii = self.a[i * w1];
                     // A pivot below −NEGATIVE_PIVOT of its diagonal: not semidefinite beyond
-                    // rounding (the cones' blocks are differences of large terms).
+                    // rounding (sums of terms of order 1/μ and μ, and the elimination itself).
                     if !(sum.is_finite() && aii >= 0.0) || sum < -NEGATIVE_PIVOT * aii {
                         return false;
                     }
@@ -413,8 +414,9 @@ struct Ipm {
     t: Vec<f64>,
     u: Vec<f64>,
     vx: Vec<f64>,
-    /// One cone's `W⁻¹ G_c` and two of its columns (scratch).
+    /// One cone's `W⁻¹ G_c` (scratch).
     vc: Vec<f64>,
+    /// One column of `G_c` and its image under `W⁻¹` (scratch).
     vd: Vec<f64>,
     /// `λᵀJλ = √(sᵀJs · zᵀJz)` per second-order cone (the determinant of `λ \ d`, exact).
     det: Vec<f64>,
@@ -791,10 +793,11 @@ fn add_outer(band: &mut Band, cols: &[usize], g: &[f64], wt: f64) {
 const TINY_PIVOT: f64 = 1e-14;
 
 /// A pivot below `−NEGATIVE_PIVOT` of its diagonal entry fails the factorisation; between it and
-/// [`TINY_PIVOT`] it counts as cancelled (rounding in the difference of large terms).
+/// [`TINY_PIVOT`] it counts as cancelled (rounding in sums of terms of order 1/μ and μ).
 const NEGATIVE_PIVOT: f64 = 1e-8;
 
-/// Refinement steps per Newton solve at most (each only while it halves the error).
+/// Refinement steps of the corrector's Newton solve at most (each only while it halves the
+/// error).
 const REFINEMENTS: usize = 3;
 /// A Newton solve is refined while its error in `Gᵀ Δz = −r_x` exceeds this fraction of
 /// `‖r_x‖` (or of the tolerance).
