@@ -153,11 +153,16 @@ struct Soc {
 /// `G` in the internal row order: the `ℝ₊` rows first (CSR), then the second-order cones.
 #[derive(Debug, Clone, Default)]
 struct Rows {
-    /// Linear rows.
+    /// Linear rows (the first `ml` rows).
     ml: usize,
+    /// Every row (CSR; the linear ones first) and every column (CSC: `G x` and `Gᵀ z` as
+    /// gathers).
     ptr: Vec<usize>,
     col: Vec<usize>,
     val: Vec<f64>,
+    tptr: Vec<usize>,
+    trow: Vec<usize>,
+    tval: Vec<f64>,
     socs: Vec<Soc>,
     cols: Vec<usize>,
     g: Vec<f64>,
@@ -166,36 +171,51 @@ struct Rows {
 impl Rows {
     /// `out = G x`.
     fn mul(&self, x: &[f64], out: &mut [f64]) {
-        for r in 0..self.ml {
+        for (r, o) in out.iter_mut().enumerate() {
             let (a, b) = (self.ptr[r], self.ptr[r + 1]);
-            out[r] = self.col[a..b].iter().zip(&self.val[a..b]).map(|(&j, v)| v * x[j]).sum();
-        }
-        for c in &self.socs {
-            let cols = &self.cols[c.c0..c.c0 + c.nc];
-            for r in 0..c.dim {
-                let g = &self.g[c.g0 + r * c.nc..c.g0 + (r + 1) * c.nc];
-                out[c.at + r] = cols.iter().zip(g).map(|(&j, v)| v * x[j]).sum();
-            }
+            *o = self.col[a..b].iter().zip(&self.val[a..b]).map(|(&j, v)| v * x[j]).sum();
         }
     }
 
     /// `out = Gᵀ z`.
     fn tmul(&self, z: &[f64], out: &mut [f64]) {
-        out.iter_mut().for_each(|v| *v = 0.0);
-        for r in 0..self.ml {
-            let (a, b) = (self.ptr[r], self.ptr[r + 1]);
-            for (&j, v) in self.col[a..b].iter().zip(&self.val[a..b]) {
-                out[j] += v * z[r];
+        for (j, o) in out.iter_mut().enumerate() {
+            let (a, b) = (self.tptr[j], self.tptr[j + 1]);
+            *o = self.trow[a..b].iter().zip(&self.tval[a..b]).map(|(&r, v)| v * z[r]).sum();
+        }
+    }
+
+    /// The soc rows appended to the CSR from their blocks, and the CSC of every row.
+    fn finish(&mut self, nf: usize) {
+        for c in &self.socs {
+            for r in 0..c.dim {
+                for jj in 0..c.nc {
+                    let v = self.g[c.g0 + r * c.nc + jj];
+                    if v != 0.0 {
+                        self.col.push(self.cols[c.c0 + jj]);
+                        self.val.push(v);
+                    }
+                }
+                self.ptr.push(self.col.len());
             }
         }
-        for c in &self.socs {
-            let cols = &self.cols[c.c0..c.c0 + c.nc];
-            for r in 0..c.dim {
-                let g = &self.g[c.g0 + r * c.nc..c.g0 + (r + 1) * c.nc];
-                let zr = z[c.at + r];
-                for (&j, v) in cols.iter().zip(g) {
-                    out[j] += v * zr;
-                }
+        let mut count = vec![0usize; nf + 1];
+        for &j in &self.col {
+            count[j + 1] += 1;
+        }
+        for j in 0..nf {
+            count[j + 1] += count[j];
+        }
+        self.tptr.clone_from(&count);
+        self.trow = vec![0; self.col.len()];
+        self.tval = vec![0.0; self.col.len()];
+        for r in 0..self.ptr.len() - 1 {
+            for e in self.ptr[r]..self.ptr[r + 1] {
+                let j = self.col[e];
+                let at = count[j];
+                self.trow[at] = r;
+                self.tval[at] = self.val[e];
+                count[j] += 1;
             }
         }
     }
@@ -283,6 +303,7 @@ pub fn solve(p: &ConeProgram) -> ConeSolution {
         rows.g.extend(g);
         rows.socs.push(soc);
     }
+    rows.finish(nf);
     let mut ipm = Ipm::new(nf, width, rows, c, h);
     let (converged, iterations) = ipm.run();
     let mut x: Vec<f64> = value.iter().map(|v| v.unwrap_or(0.0)).collect();
@@ -803,7 +824,12 @@ const REFINEMENTS: usize = 3;
 /// `‖r_x‖` (or of the tolerance).
 const REFINE_BELOW: f64 = 1e-3;
 
+#[inline]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
+    // The planner's cones have 3 rows: their tails 2 (a fast path the loop does not get).
+    if let (&[a0, a1], &[b0, b1]) = (a, b) {
+        return a0 * b0 + a1 * b1;
+    }
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
