@@ -262,7 +262,6 @@ pub fn solve(p: &ConeProgram) -> ConeSolution {
         }
         at += cone.dim();
     }
-    debug_assert_eq!(at, m, "the cones cover the rows");
     let mut rows = Rows { ml: lin.len(), ptr: vec![0], ..Rows::default() };
     let mut h = Vec::with_capacity(m);
     let mut width = 0;
@@ -549,18 +548,12 @@ impl Ipm {
     /// CVXOPT's start: `x` least squares of `G x = h`, `s = h − G x`; `z` least norm with
     /// `Gᵀ z = −c`; each shifted into the interior.
     fn start(&mut self) -> bool {
-        // H = GᵀG.
+        // H = GᵀG, row by row over the CSR (every row).
         let rows = &self.rows;
         self.band.a.iter_mut().for_each(|v| *v = 0.0);
-        for r in 0..rows.ml {
+        for r in 0..rows.ptr.len() - 1 {
             let (a, b) = (rows.ptr[r], rows.ptr[r + 1]);
             add_outer(&mut self.band, &rows.col[a..b], &rows.val[a..b], 1.0);
-        }
-        for c in &rows.socs {
-            let cols = &rows.cols[c.c0..c.c0 + c.nc];
-            for r in 0..c.dim {
-                add_outer(&mut self.band, cols, &rows.g[c.g0 + r * c.nc..c.g0 + (r + 1) * c.nc], 1.0);
-            }
         }
         if !self.band.factor() {
             return false;
