@@ -2,7 +2,8 @@
 //! our reachability and SOCP against copp's TOPP2-RA and COPP2-SOCP, for the 2-link arm
 //! (N = 100, 1000) and the UR5 and Panda (N = 1000). Goals on the 2-core reference
 //! machine: our SOCP ≤ 1/3 of copp's COPP2-SOCP time, our reach ≤ copp's TOPP2-RA time,
-//! durations within 1e-4.
+//! durations within 1e-4. Also timed, with no counterpart in copp: both methods on the linear
+//! profile (σ̈ linear per interval, every limit certified along each interval).
 //!
 //! Sampling: ours evaluates the dynamics at interval midpoints (FORMULATION §3); copp
 //! takes node samples and enforces each node's row on both neighbouring intervals. Both
@@ -15,7 +16,7 @@ use copp::solver::topp2_ra::{s_to_t_topp2, topp2_ra, ReachSet2OptionsBuilder, To
 use criterion::{criterion_group, criterion_main, Criterion};
 use pathvel::dynamics::{self, Workspace};
 use pathvel::path::JointPoint;
-use pathvel::plan::{self, Method, PathSamples, PlanSettings};
+use pathvel::plan::{self, Method, PathSamples, PlanSettings, Profile};
 use pathvel::task::Task;
 use std::hint::black_box;
 use std::time::Duration;
@@ -90,6 +91,9 @@ fn bench(c: &mut Criterion) {
         let (robot, s) = copp_robot(&task, grid);
         let reach = PlanSettings { method: Method::Reach, grid, ..PlanSettings::default() };
         let socp = PlanSettings { method: Method::Socp, ..reach };
+        let linear = PathSamples::with_kinks(&task.model, task.path.as_ref(), &task.limits, grid).expect("samples");
+        let (reach_linear, socp_linear) =
+            (PlanSettings { profile: Profile::Linear, ..reach }, PlanSettings { profile: Profile::Linear, ..socp });
         let d = [
             plan::solve(&samples, &reach).expect("reach").duration,
             plan::solve(&samples, &socp).expect("socp").duration,
@@ -110,6 +114,12 @@ fn bench(c: &mut Criterion) {
         g.bench_function("copp TOPP2-RA", |b| b.iter(|| black_box(copp_ra(&robot, &s))));
         g.bench_function("pathvel socp", |b| b.iter(|| black_box(plan::solve(&samples, &socp).unwrap().duration)));
         g.bench_function("copp COPP2-SOCP", |b| b.iter(|| black_box(copp_socp(&robot, &s))));
+        g.bench_function("pathvel reach linear", |b| {
+            b.iter(|| black_box(plan::solve(&linear, &reach_linear).unwrap().duration))
+        });
+        g.bench_function("pathvel socp linear", |b| {
+            b.iter(|| black_box(plan::solve(&linear, &socp_linear).unwrap().duration))
+        });
         g.finish();
     }
 }

@@ -298,6 +298,10 @@ struct PlanArgs {
     /// banded | clarabel: the SOCP's solver (overrides planner.socp_solver).
     #[arg(long)]
     socp_solver: Option<SocpSolver>,
+    /// constant | linear: σ̈ constant per interval (toppra's scheme) or linear with every limit
+    /// certified along each interval (overrides planner.profile).
+    #[arg(long)]
+    profile: Option<pathvel::plan::Profile>,
     /// Plan for the task's simulated robot (masses × model.mass_scale, plant friction) within the
     /// full limits: the oracle of the closed-loop summaries.
     #[arg(long)]
@@ -582,6 +586,7 @@ fn plan_verb(a: PlanArgs) -> Result<(), String> {
         plant: a.plant,
         adapt_grid: a.adapt_grid,
         socp_solver: a.socp_solver,
+        profile: a.profile,
     };
     if a.sweep_energy {
         let (points, files) = plan::sweep_energy_command(&opts)?;

@@ -122,6 +122,50 @@ fn plan_json_summary_and_output_files() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `--profile linear`: the JSON says so, the plan holds every limit along the executed profile
+/// (checked densely with the full dynamics), its reference reaches the path end at the plan's
+/// duration, and a finer grid moves the duration by less than 1e-4 (second-order convergence:
+/// measured 5.6e-5; the constant profile moves by 0.52 % between the same grids). Bad values are
+/// refused by name.
+#[test]
+fn plan_linear_profile_from_the_command_line() {
+    let dir = tmp_dir("linear");
+    let run = |grid: &str, out: Option<&std::path::Path>| {
+        let mut args = vec!["plan", "--task", "models/tasks/spline_vertical_2link.toml", "--profile", "linear"];
+        args.extend(["--method", "reach", "--grid", grid, "--json"]);
+        if let Some(d) = out {
+            args.extend(["--out", d.to_str().unwrap()]);
+        }
+        let out = pathvel(&args);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).expect("JSON")
+    };
+    let (coarse, fine) = (run("300", Some(&dir)), run("1200", None));
+    assert_eq!(coarse["profile"], "linear");
+    assert_eq!(coarse["status"], "solved");
+    for key in ["torque_relative", "acceleration_relative", "speed_relative"] {
+        let e = coarse["executed"][key].as_f64().unwrap();
+        assert!(e <= 1e-6, "executed {key} {e}");
+    }
+    let (d0, d1) = (coarse["duration_s"].as_f64().unwrap(), fine["duration_s"].as_f64().unwrap());
+    assert!((d0 - d1).abs() < 1e-4 * d1, "grid 300 → 1200: {d0} → {d1}");
+    let reference = std::fs::read_to_string(dir.join("reference.csv")).unwrap();
+    let last: Vec<f64> = reference.lines().last().unwrap().split(',').map(|x| x.parse().unwrap()).collect();
+    assert!((last[0] - d0).abs() < 1e-9, "the reference ends at the duration: {} vs {d0}", last[0]);
+    let plan_csv = std::fs::read_to_string(dir.join("plan.csv")).unwrap();
+    let s_end: f64 = plan_csv.lines().last().unwrap().split(',').next().unwrap().parse().unwrap();
+    assert!((last[1] - s_end).abs() < 1e-9, "the reference ends at the path end: {} vs {s_end}", last[1]);
+    let _ = std::fs::remove_dir_all(&dir);
+    assert_fails_with(
+        &["plan", "--task", "models/tasks/line_2link.toml", "--profile", "cubic"],
+        "unknown profile \"cubic\" (constant, linear)",
+    );
+    assert_fails_with(
+        &["plan", "--task", "models/tasks/line_2link.toml", "--profile", "linear", "--method", "shoot"],
+        "use profile = \"constant\"",
+    );
+}
+
 #[test]
 fn plan_energy_sweep_writes_the_trade_off_curve() {
     let dir = tmp_dir("sweep");

@@ -414,8 +414,7 @@ fn pinocchio_excess(c: &RandomCase, p: &plan::Plan) -> (f64, f64) {
     let (mut tau_ex, mut acc_ex) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
     for (j, &s) in vec_of(&check["s"]).iter().enumerate() {
         let k = p.s.partition_point(|&x| x <= s).clamp(1, p.s.len() - 1) - 1;
-        let u = p.a[k];
-        let x = (p.b[k] + 2.0 * u * (s - p.s[k])).max(0.0);
+        let (u, x) = (p.accel_in(k, s - p.s[k]), p.b_in(k, s - p.s[k]));
         for i in 0..c.model.n_dof() {
             let tau = m[j][i] * u + cc[j][i] * x + g[j][i];
             tau_ex = tau_ex.max(tau.abs() / c.limits.torque[i] - 1.0);
@@ -525,4 +524,141 @@ fn an_adapted_grid_comes_closer_to_the_continuous_optimum() {
         }
         eprintln!("{}: excess over the extrapolated optimum, uniform → adapted:{line} ({ratios:.1?} × less)", c.name);
     }
+}
+
+/// The largest joint speed excess of the plan's executed profile at the generator's check points
+/// (`q'` there from the generator), relative to the speed limits (−∞ without any).
+fn speed_excess(c: &RandomCase, p: &plan::Plan) -> f64 {
+    let dq = mat_of(&c.data["check"]["dq"]);
+    let mut worst = f64::NEG_INFINITY;
+    for (j, &s) in vec_of(&c.data["check"]["s"]).iter().enumerate() {
+        let k = p.s.partition_point(|&x| x <= s).clamp(1, p.s.len() - 1) - 1;
+        let v = p.b_in(k, s - p.s[k]).sqrt();
+        for (i, &lim) in c.limits.joint_velocity.iter().enumerate() {
+            if lim.is_finite() {
+                worst = worst.max((dq[j][i] * v).abs() / lim - 1.0);
+            }
+        }
+    }
+    worst
+}
+
+/// The linear profile (`profile = "linear"`: σ̈ linear per interval, every limit certified along
+/// each interval by Bernstein bounds) on the six random joint splines, against Pinocchio's
+/// dynamics and toppra's extrapolated optimum: the executed torque, acceleration and speed
+/// excess ≤ 1e-6 of a limit at every N (measured ≤ 1.7e-7 at N = 500, falling ~8 × per doubling),
+/// N = 500 → 2000 within the 0.1 % (measured ≤ 1.0e-4; the constant profile 0.06–0.46 %),
+/// N = 4000 within 1e-4 of toppra's extrapolated duration (measured ≤ 2.9e-5, below it: toppra's
+/// Richardson extrapolation of a first-order sequence), reachability = SOCP within 1e-4 (measured
+/// ≤ 1e-7), and no interior σ̇ = 0.
+#[test]
+fn the_linear_profile_converges_at_second_order_within_the_limits() {
+    let rel = |a: f64, b: f64| (a - b).abs() / b;
+    for c in random_cases() {
+        let mut d = Vec::new();
+        for grid in [500, 1000, 2000, 4000] {
+            let st = PlanSettings { profile: plan::Profile::Linear, ..settings(Method::Reach, grid) };
+            let p = plan::plan(&c.model, &c.path, &c.limits, &st).unwrap();
+            let (tau, acc) = pinocchio_excess(&c, &p);
+            let speed = speed_excess(&c, &p);
+            let name = format!("{} N = {grid}", c.name);
+            eprintln!(
+                "{name}: linear reach {:.7} ({:+.2e} from toppra's extrapolation); excess τ {tau:+.1e} q̈ {acc:+.1e} q̇ {speed:+.1e}",
+                p.duration,
+                p.duration / c.extrapolated - 1.0
+            );
+            assert_eq!(p.profile, plan::Profile::Linear);
+            assert_eq!(p.status, PlanStatus::Solved, "{name}");
+            assert!(tau <= 1e-6 && acc <= 1e-6 && speed <= 1e-6, "{name}: τ {tau:e} q̈ {acc:e} q̇ {speed:e}");
+            assert!(p.b[1..p.b.len() - 1].iter().all(|&b| b > 0.0), "{name}: σ̇ = 0 inside");
+            if grid == 500 || grid == 2000 {
+                let socp =
+                    plan::plan(&c.model, &c.path, &c.limits, &PlanSettings { method: Method::Socp, ..st }).unwrap();
+                assert_eq!(socp.status, PlanStatus::Solved, "{name} socp");
+                assert!(rel(p.duration, socp.duration) < 1e-4, "{name}: reach {} socp {}", p.duration, socp.duration);
+                let (tau, acc) = pinocchio_excess(&c, &socp);
+                assert!(tau <= 1e-6 && acc <= 1e-6, "{name} socp: τ {tau:e} q̈ {acc:e}");
+            }
+            d.push(p.duration);
+        }
+        let change = rel(d[0], d[2]);
+        eprintln!("{}: N = 500 → 2000 changes the linear profile's duration by {change:.2e}", c.name);
+        assert!(change <= 1e-3, "{}: grid dependence {change:e}", c.name);
+        assert!(rel(d[3], c.extrapolated) < 1e-4, "{}: N = 4000 {} vs toppra → {}", c.name, d[3], c.extrapolated);
+    }
+}
+
+/// Every shipped task plans with the linear profile (reachability) to a duration that N = 500 →
+/// 2000 changes by less than the 0.1 % (measured ≤ 7.5e-5), and its executed profile —
+/// checked densely with the full RNEA and friction, not at the planner's samples — holds every
+/// torque, acceleration and speed limit to 1e-6 (measured ≤ 1.1e-7) at both.
+#[test]
+fn every_shipped_task_plans_grid_independently_with_the_linear_profile() {
+    let mut tasks: Vec<_> =
+        std::fs::read_dir(root().join("models/tasks")).unwrap().map(|e| e.unwrap().path()).collect();
+    tasks.sort();
+    assert!(tasks.len() >= 16, "{} tasks", tasks.len());
+    for path in tasks.iter().filter(|p| p.extension().is_some_and(|e| e == "toml")) {
+        let t = pathvel::task::Task::from_file(path).unwrap();
+        let limits = t.plan_limits();
+        let mut d = Vec::new();
+        for grid in [500, 2000] {
+            let s = PlanSettings {
+                grid,
+                method: Method::Reach,
+                profile: plan::Profile::Linear,
+                gamma_energy: 0.0,
+                gamma_rate: 0.0,
+                ..t.plan_settings()
+            };
+            let p = plan::plan(&t.model, t.path.as_ref(), &limits, &s).unwrap();
+            let e = plan::executed_violation(&t.model, t.path.as_ref(), &p, &limits, 9);
+            let name = format!("{} N = {grid}", path.display());
+            assert_eq!(p.status, PlanStatus::Solved, "{name}");
+            let worst = e.torque_relative.max(e.acceleration_relative).max(e.speed_relative);
+            assert!(worst <= 1e-6, "{name}: {e:?}");
+            d.push(p.duration);
+        }
+        let change = (d[0] - d[1]).abs() / d[1];
+        eprintln!("{}: N = 500 → 2000 {change:.2e}", path.display());
+        assert!(change < 1e-3, "{}: N = 500 → 2000 changes the duration by {change:e}", path.display());
+    }
+}
+
+/// The linear profile's time-indexed reference is its own motion: sampled at 1 ms, σ rises, the
+/// central differences of σ and σ̇ are σ̇ and σ̈ within their truncation (`h² σ⃛ / 6` and
+/// `h² σ⁗ / 6`, with `σ⃛ = κ σ̇`, `σ⁗ = κ σ̈` for the interval's `κ = dσ̈/dσ`; inside an interval,
+/// since σ̈ may jump at a node), and it ends at the path end at the plan's duration.
+#[test]
+fn the_linear_reference_is_consistent() {
+    let t = pathvel::task::Task::from_file(root().join("models/tasks/spline_vertical_2link.toml")).unwrap();
+    let st = PlanSettings { method: Method::Reach, grid: 60, profile: plan::Profile::Linear, ..t.plan_settings() };
+    let p = plan::plan(&t.model, t.path.as_ref(), &t.plan_limits(), &st).unwrap();
+    let h = 1e-3;
+    let r = p.sample(h);
+    let (mut checked, mut worst) = (0, 0.0f64);
+    for w in r.windows(3) {
+        assert!(w[1].sigma >= w[0].sigma, "σ rises");
+        let (k0, k2) = (p.s.partition_point(|&x| x <= w[0].sigma), p.s.partition_point(|&x| x <= w[2].sigma));
+        if k0 != k2 || (w[2].t - w[0].t - 2.0 * h).abs() > 1e-12 || k0 == 0 || k0 == p.s.len() {
+            continue;
+        }
+        let k = k0 - 1;
+        let kappa = (p.a_end[k] - p.a[k]) / (p.s[k + 1] - p.s[k]);
+        let bound_v = 2.0 * h * h / 6.0 * (kappa * w[1].sigma_dot).abs() + 1e-9;
+        let bound_a = 2.0 * h * h / 6.0 * (kappa * w[1].sigma_ddot).abs() + 1e-6;
+        let ev = ((w[2].sigma - w[0].sigma) / (2.0 * h) - w[1].sigma_dot).abs();
+        let ea = ((w[2].sigma_dot - w[0].sigma_dot) / (2.0 * h) - w[1].sigma_ddot).abs();
+        assert!(
+            ev <= bound_v && ea <= bound_a,
+            "t = {}: σ̇ off by {ev:e} (≤ {bound_v:e}), σ̈ by {ea:e} (≤ {bound_a:e})",
+            w[1].t
+        );
+        worst = worst.max(ev / bound_v).max(ea / bound_a);
+        checked += 1;
+    }
+    eprintln!("{checked} central differences within their truncation (worst at {worst:.2} of it)");
+    assert!(checked > r.len() / 2, "{checked} of {} checked", r.len());
+    let last = r.last().unwrap();
+    assert!((last.t - p.duration).abs() < 1e-12 && (last.sigma - p.s[p.s.len() - 1]).abs() < 1e-12);
 }

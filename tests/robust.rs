@@ -99,6 +99,10 @@ fn worst_case_region_is_the_braking_parabola_for_constant_dynamics() {
         tau_lo: vec![-a; grid],
         tau_hi: vec![a; grid],
         qdd_max: vec![f64::INFINITY],
+        qd_max: vec![f64::INFINITY],
+        tool_w_node: Vec::new(),
+        tool_w_mid: Vec::new(),
+        kinks: Vec::new(),
     };
     let cwc = Cwc::new(&samples, 1e-3, 1e-3).unwrap();
     for s in [0.0, 0.25, 0.5, 0.9, 0.99] {

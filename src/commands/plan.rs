@@ -31,6 +31,8 @@ pub struct PlanOptions {
     pub adapt_grid: bool,
     /// The SOCP's solver (overrides `planner.socp_solver`).
     pub socp_solver: Option<SocpSolver>,
+    /// The profile class (overrides `planner.profile`).
+    pub profile: Option<plan::Profile>,
 }
 
 fn settings_for(task: &Task, o: &PlanOptions) -> PlanSettings {
@@ -50,6 +52,9 @@ fn settings_for(task: &Task, o: &PlanOptions) -> PlanSettings {
     s.adapt_grid |= o.adapt_grid;
     if let Some(v) = o.socp_solver {
         s.socp_solver = v;
+    }
+    if let Some(v) = o.profile {
+        s.profile = v;
     }
     if s.method != Method::Socp && o.method.is_none() && (s.gamma_energy > 0.0 || s.gamma_rate > 0.0) {
         s.method = Method::Socp;
@@ -99,6 +104,7 @@ pub fn plan_command(o: &PlanOptions) -> Result<(PlanSummary, Plan), String> {
             method: settings.method,
             status: p.status.to_string(),
             socp_solver: p.socp_solver,
+            profile: settings.profile,
             solve_ms: p.solve_time.as_secs_f64() * 1e3,
             energy: p.energy,
             sample_ms,

@@ -27,14 +27,17 @@ pub struct PlanSummary {
     pub status: String,
     /// The solver of an SOCP plan: `banded` or `clarabel` (null for reach and shoot).
     pub socp_solver: Option<crate::plan::socp::SocpSolver>,
+    /// The profile class: `constant` or `linear` (`planner.profile`, `--profile`).
+    pub profile: crate::plan::Profile,
     /// Solve time after sampling \[ms\].
     pub solve_ms: f64,
     /// Thermal energy `∫ Σ (τ_i/τ_max,i)² dt` \[s\].
     pub energy: f64,
     /// Time to sample the path dynamics \[ms\].
     pub sample_ms: f64,
-    /// Largest torque beyond its limit along the executed profile (constant σ̈ per interval,
-    /// checked at 9 points per interval with the full dynamics) \[N m\].
+    /// Largest torque beyond its limit along the executed profile (σ̈ constant or linear per
+    /// interval as `profile` says, checked at 9 points per interval with the full dynamics)
+    /// \[N m\].
     pub max_torque_violation_nm: f64,
     /// The executed profile's excesses: torque (N m and relative), joint acceleration and speed
     /// (relative to their limits).
@@ -79,7 +82,9 @@ pub fn write_plan_outputs(dir: &Path, task: &Task, p: &Plan, period: f64) -> Res
     csv.push_str(",sigma_dot_max\n");
     for k in 0..=n {
         let j = k.min(n - 1);
-        let _ = write!(csv, "{:.9},{:.9},{:.9},{:.9}", p.s[k], p.t[k], p.b[k].sqrt(), p.a[j]);
+        // σ̈ at the node: the start of its interval (the end of the last one at the path end).
+        let a = if k < n { p.a[k] } else { p.a_end[n - 1] };
+        let _ = write!(csv, "{:.9},{:.9},{:.9},{:.9}", p.s[k], p.t[k], p.b[k].sqrt(), a);
         for i in 0..nj {
             let _ = write!(csv, ",{:.9}", p.tau[j][i]);
         }

@@ -23,7 +23,7 @@ pub mod shoot;
 pub mod socp;
 
 pub use nominal::NominalProfile;
-pub use samples::PathSamples;
+pub use samples::{PathSamples, Profile};
 
 use crate::model::RobotModel;
 use crate::path::JointPath;
@@ -168,6 +168,9 @@ pub struct PlanSettings {
     pub adapt_grid: bool,
     /// The SOCP's solver.
     pub socp_solver: socp::SocpSolver,
+    /// The profile class: constant σ̈ per interval (toppra's scheme) or linear σ̈ with every
+    /// limit certified along each interval.
+    pub profile: Profile,
 }
 
 impl Default for PlanSettings {
@@ -181,6 +184,7 @@ impl Default for PlanSettings {
             end_speed: 0.0,
             adapt_grid: false,
             socp_solver: socp::SocpSolver::Banded,
+            profile: Profile::Constant,
         }
     }
 }
@@ -204,6 +208,11 @@ impl PlanSettings {
                 return Err(PlanError::Invalid(format!("{name} must be finite and ≥ 0, got {v}")));
             }
         }
+        if self.method == Method::Shoot && self.profile == Profile::Linear {
+            return Err(PlanError::Invalid(
+                "the shoot method integrates a constant σ̈ per interval: use profile = \"constant\" with it, or the reach or socp method".into(),
+            ));
+        }
         if self.method != Method::Socp && (self.gamma_energy > 0.0 || self.gamma_rate > 0.0) {
             return Err(PlanError::Invalid(format!(
                 "gamma_energy and gamma_rate need the socp method ({} is time-optimal only)",
@@ -225,8 +234,14 @@ pub struct Plan {
     pub s: Vec<f64>,
     /// `b_k = ṡ²` on the nodes.
     pub b: Vec<f64>,
-    /// `a_k = s̈` per interval.
+    /// `a_k = s̈` at the start of each interval.
     pub a: Vec<f64>,
+    /// `s̈` at the end of each interval (equal to `a` with the constant profile; σ̈ runs
+    /// linearly from `a_k` to `a_end_k` over interval `k`, and `b = σ̇²` follows
+    /// `b_k + 2 a_k ξ + (a_end_k − a_k) ξ² / Δs_k`).
+    pub a_end: Vec<f64>,
+    /// The profile class.
+    pub profile: Profile,
     /// Time at every node \[s\].
     pub t: Vec<f64>,
     /// Torques at every interval midpoint, `tau[k][i]` \[N m\].
@@ -259,8 +274,8 @@ pub struct RefPoint {
     pub sigma_ddot: f64,
 }
 
-/// How far a plan, executed as the reference executes it (constant σ̈ per interval, `b = σ̇²`
-/// linear in `s` within it), goes beyond the limits it was planned for — checked densely in `s`
+/// How far a plan, executed as the reference executes it (σ̈ constant or linear per interval as
+/// its profile class says, `b = σ̇²` accordingly linear or quadratic in `s` within it), goes beyond the limits it was planned for — checked densely in `s`
 /// with the full inverse dynamics (RNEA and the joints' friction), not at the planner's samples.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct ExecutedViolation {
@@ -290,11 +305,13 @@ pub fn executed_violation(
     let mut out = ExecutedViolation::default();
     let m = per_interval.max(2);
     for k in 0..plan.a.len() {
-        let (s0, s1, a) = (plan.s[k], plan.s[k + 1], plan.a[k]);
+        let (s0, s1) = (plan.s[k], plan.s[k + 1]);
         for p in 0..m {
-            let u = p as f64 / (m - 1) as f64;
+            // The ends a hair inside the interval: at a breakpoint or a friction reversal the
+            // path dynamics jump, and each interval runs on its own side of the jump.
+            let u = (p as f64 / (m - 1) as f64).clamp(ONE_SIDED, 1.0 - ONE_SIDED);
             let s = s0 + u * (s1 - s0);
-            let b = (plan.b[k] + 2.0 * a * (s - s0)).max(0.0);
+            let (a, b) = (plan.accel_in(k, s - s0), plan.b_in(k, s - s0));
             path.eval(s, &mut pt);
             let v = b.sqrt();
             for i in 0..n {
@@ -320,6 +337,9 @@ pub fn executed_violation(
     out
 }
 
+/// How far inside an interval [`executed_violation`] checks its ends, as a fraction of its width.
+const ONE_SIDED: f64 = 1e-9;
+
 /// Plans on a path: samples the dynamics, then solves.
 ///
 /// # Errors
@@ -336,7 +356,8 @@ pub fn plan(
 }
 
 /// The path samples [`plan`] solves on: the grid of `settings` (uniform, or adapted with
-/// `adapt_grid`) with nodes on both sides of every breakpoint.
+/// `adapt_grid`) with nodes on both sides of every breakpoint (the constant profile) or a node at
+/// each, read one-sidedly (the linear profile: [`PathSamples::with_kinks`]).
 ///
 /// # Errors
 /// As [`plan`].
@@ -346,10 +367,10 @@ pub fn samples(
     limits: &Limits,
     settings: &PlanSettings,
 ) -> Result<PathSamples, PlanError> {
-    if settings.adapt_grid {
-        adapted_samples(model, path, limits, settings)
-    } else {
-        PathSamples::with_breakpoints(model, path, limits, settings.grid)
+    match (settings.adapt_grid, settings.profile) {
+        (true, _) => adapted_samples(model, path, limits, settings),
+        (false, Profile::Constant) => PathSamples::with_breakpoints(model, path, limits, settings.grid),
+        (false, Profile::Linear) => PathSamples::with_kinks(model, path, limits, settings.grid),
     }
 }
 
@@ -368,7 +389,11 @@ pub fn adapted_samples(
     let first = PathSamples::with_breakpoints(model, path, limits, settings.grid)?;
     let (b0, bn) = (settings.start_speed.powi(2), settings.end_speed.powi(2));
     let b = reach::solve(&first, b0, bn)?;
-    PathSamples::with_breakpoints_on(model, path, limits, adapted_nodes(&first.s, &b, settings.grid))
+    let nodes = adapted_nodes(&first.s, &b, settings.grid);
+    match settings.profile {
+        Profile::Constant => PathSamples::with_breakpoints_on(model, path, limits, nodes),
+        Profile::Linear => PathSamples::with_kinks_on(model, path, limits, nodes),
+    }
 }
 
 /// `grid + 1` nodes from `s[0]` to `s[N]` for the profile `b` on the nodes `s`, with density
@@ -436,29 +461,37 @@ pub fn solve(samples: &PathSamples, settings: &PlanSettings) -> Result<Plan, Pla
     let (b0, bn) = (settings.start_speed.powi(2), settings.end_speed.powi(2));
     let start = Instant::now();
     let mut socp_solver = None;
-    let (b, status) = match settings.method {
-        Method::Reach => (reach::solve(samples, b0, bn)?, PlanStatus::Solved),
-        Method::Shoot => (shoot::solve(samples, b0, bn)?, PlanStatus::Solved),
+    let linear = settings.profile == Profile::Linear;
+    let (b, m, status) = match settings.method {
+        Method::Reach if linear => {
+            let (b, m) = reach::solve_linear(samples, b0, bn)?;
+            (b, m, PlanStatus::Solved)
+        }
+        Method::Reach => (reach::solve(samples, b0, bn)?, Vec::new(), PlanStatus::Solved),
+        Method::Shoot => (shoot::solve(samples, b0, bn)?, Vec::new(), PlanStatus::Solved),
         Method::Socp => {
             if let Some((s, detail)) = reach::first_infeasible(samples) {
                 return Err(PlanError::Infeasible { s, detail });
             }
             let w = socp::Weights { energy: settings.gamma_energy, rate: settings.gamma_rate };
-            let sol = socp::solve(samples, b0, bn, w, settings.socp_solver)?;
+            let sol = socp::solve(samples, b0, bn, w, settings.socp_solver, settings.profile)?;
             if sol.status == PlanStatus::Infeasible {
                 // Name the position with the reachability analysis.
                 reach::solve(samples, b0, bn)?;
             }
             socp_solver = Some(sol.solver);
-            (sol.b, sol.status)
+            (sol.b, sol.m, sol.status)
         }
     };
     let solve_time = start.elapsed();
-    let mut plan = Plan::from_profile(samples, settings.method, status, b, solve_time);
+    let mut plan = Plan::from_profile(samples, settings.method, status, b, &m, solve_time);
     plan.socp_solver = socp_solver;
     // Judged where the method was asked to hold the limits (the sample points).
     let excess = (0..samples.intervals())
-        .map(|k| samples.relative_excess(k, plan.a[k], plan.b[k], plan.b[k + 1]))
+        .map(|k| match linear {
+            true => samples.relative_excess_linear(k, plan.b[k], m[k], plan.b[k + 1]),
+            false => samples.relative_excess(k, plan.a[k], plan.b[k], plan.b[k + 1]),
+        })
         .fold(0.0, f64::max);
     if plan.status == PlanStatus::Solved && excess > LIMIT_TOLERANCE {
         plan.status = PlanStatus::ViolatesLimits;
@@ -466,28 +499,122 @@ pub fn solve(samples: &PathSamples, settings: &PlanSettings) -> Result<Plan, Pla
     Ok(plan)
 }
 
+/// The time to run the first fraction `frac` ∈ [0, 1] of an interval of width `ds` whose σ̈
+/// runs linearly from `a0` to `a1`, entered at `b0 = σ̇²`: `∫ dξ / √b(ξ)`, with
+/// `b = b0 + 2 a0 ξ + (a1 − a0) ξ² / ds`. Exact for a constant σ̈ (`2ξ / (√b0 + √b(ξ))`);
+/// otherwise 16-point Gauss–Legendre after the substitution `ξ = ξ0 + (ξ1 − ξ0)(3w² − 2w³)`,
+/// which makes the integrand smooth where `b` vanishes at an end (a start or a stop at rest);
+/// past the middle of the interval as the whole less the rest, so that a stop at its end is
+/// always an end of the range integrated. ∞ when the interval is never crossed.
+pub fn interval_time(b0: f64, a0: f64, a1: f64, ds: f64, frac: f64) -> f64 {
+    let b_at = |xi: f64| b0 + 2.0 * a0 * xi + (a1 - a0) * xi * xi / ds;
+    let x = frac * ds;
+    if a0 == a1 {
+        let denom = b0.max(0.0).sqrt() + b_at(x).max(0.0).sqrt();
+        return if denom > 0.0 {
+            2.0 * x / denom
+        } else if x > 0.0 {
+            f64::INFINITY
+        } else {
+            0.0
+        };
+    }
+    let integral = |x0: f64, x1: f64| {
+        if x1 <= x0 {
+            return 0.0;
+        }
+        let mut sum = 0.0;
+        for (&node, &weight) in GAUSS16_NODES.iter().zip(&GAUSS16_WEIGHTS) {
+            let w = 0.5 * (1.0 + node);
+            let (phi, dphi) = (w * w * (3.0 - 2.0 * w), 6.0 * w * (1.0 - w));
+            let b = b_at(x0 + (x1 - x0) * phi);
+            if !(b > 0.0) {
+                return f64::INFINITY;
+            }
+            sum += 0.5 * weight * dphi / b.sqrt();
+        }
+        (x1 - x0) * sum
+    };
+    if frac <= 0.5 {
+        integral(0.0, x)
+    } else {
+        integral(0.0, 0.5 * ds) + integral(0.5 * ds, ds) - integral(x, ds)
+    }
+}
+
+/// Gauss–Legendre nodes on [−1, 1] (16 points).
+const GAUSS16_NODES: [f64; 16] = [
+    -0.9894009349916499,
+    -0.9445750230732326,
+    -0.8656312023878318,
+    -0.755404408355003,
+    -0.6178762444026438,
+    -0.45801677765722737,
+    -0.2816035507792589,
+    -0.09501250983763744,
+    0.09501250983763744,
+    0.2816035507792589,
+    0.45801677765722737,
+    0.6178762444026438,
+    0.755404408355003,
+    0.8656312023878318,
+    0.9445750230732326,
+    0.9894009349916499,
+];
+
+/// Gauss–Legendre weights for [`GAUSS16_NODES`].
+const GAUSS16_WEIGHTS: [f64; 16] = [
+    0.027152459411754176,
+    0.062253523938647456,
+    0.0951585116824926,
+    0.12462897125553407,
+    0.1495959888165767,
+    0.16915651939500265,
+    0.18260341504492364,
+    0.18945061045506864,
+    0.18945061045506864,
+    0.18260341504492364,
+    0.16915651939500265,
+    0.1495959888165767,
+    0.12462897125553407,
+    0.0951585116824926,
+    0.062253523938647456,
+    0.027152459411754176,
+];
+
 impl Plan {
-    /// Builds a plan from `b` on the nodes: accelerations, torques, times, energy.
+    /// Builds a plan from `b` on the nodes and, for the linear profile, each interval's
+    /// Bézier control point `m_k` (empty: the constant profile): accelerations, torques, times,
+    /// energy.
     pub fn from_profile(
         samples: &PathSamples,
         method: Method,
         status: PlanStatus,
         b: Vec<f64>,
+        m: &[f64],
         solve_time: Duration,
     ) -> Self {
         let n = samples.intervals();
         let nj = samples.n_dof;
-        let mut a = vec![0.0; n];
+        let profile = if m.is_empty() { Profile::Constant } else { Profile::Linear };
+        let (mut a, mut a_end) = (vec![0.0; n], vec![0.0; n]);
         let mut t = vec![0.0; n + 1];
         let mut tau = vec![vec![0.0; nj]; n];
         let mut energy = 0.0;
         for k in 0..n {
             let ds = samples.ds(k);
-            a[k] = (b[k + 1] - b[k]) / (2.0 * ds);
-            let denom = b[k].sqrt() + b[k + 1].sqrt();
-            let dt = if denom > 0.0 { 2.0 * ds / denom } else { f64::INFINITY };
+            let b_mid = if m.is_empty() {
+                a[k] = (b[k + 1] - b[k]) / (2.0 * ds);
+                a_end[k] = a[k];
+                0.5 * (b[k] + b[k + 1])
+            } else {
+                a[k] = (m[k] - b[k]) / ds;
+                a_end[k] = (b[k + 1] - m[k]) / ds;
+                0.25 * (b[k] + 2.0 * m[k] + b[k + 1])
+            };
+            let dt = interval_time(b[k], a[k], a_end[k], ds, 1.0);
             t[k + 1] = t[k] + dt;
-            samples.torque(k, a[k], b[k], b[k + 1], &mut tau[k]);
+            samples.torque_mid(k, 0.5 * (a[k] + a_end[k]), b_mid, &mut tau[k]);
             energy += tau[k].iter().zip(&samples.tau_max).map(|(x, m)| (x / m).powi(2)).sum::<f64>() * dt;
         }
         let mvc = reach::max_velocity_curve(samples).into_iter().map(|v| v.unwrap_or(0.0)).collect();
@@ -498,6 +625,8 @@ impl Plan {
             duration: t[n],
             b,
             a,
+            a_end,
+            profile,
             t,
             tau,
             mvc,
@@ -508,30 +637,47 @@ impl Plan {
         }
     }
 
+    /// The interval of path position `s` (clamped to the path) and the offset into it.
+    fn locate(&self, s: f64) -> (usize, f64) {
+        let n = self.s.len() - 1;
+        let s = s.clamp(self.s[0], self.s[n]);
+        let k = self.s.partition_point(|&x| x <= s).saturating_sub(1).min(n - 1);
+        (k, s - self.s[k])
+    }
+
+    /// `b = σ̇²` at offset `xi` into interval `k`.
+    pub fn b_in(&self, k: usize, xi: f64) -> f64 {
+        let ds = self.s[k + 1] - self.s[k];
+        (self.b[k] + 2.0 * self.a[k] * xi + (self.a_end[k] - self.a[k]) * xi * xi / ds).max(0.0)
+    }
+
+    /// σ̈ at offset `xi` into interval `k`.
+    pub fn accel_in(&self, k: usize, xi: f64) -> f64 {
+        let ds = self.s[k + 1] - self.s[k];
+        self.a[k] + (self.a_end[k] - self.a[k]) * (xi / ds).clamp(0.0, 1.0)
+    }
+
     /// Path speed `ṡ` at the nodes.
     pub fn speed(&self) -> Vec<f64> {
         self.b.iter().map(|b| b.sqrt()).collect()
     }
 
-    /// Nominal path speed at path position `s` (`√b` interpolated linearly in `b`; the exact
-    /// speed of a constant-acceleration interval). Clamped to the path.
+    /// Nominal path speed at path position `s` (the profile's exact `√b`). Clamped to the path.
     pub fn speed_at(&self, s: f64) -> f64 {
-        let n = self.s.len() - 1;
-        let s = s.clamp(self.s[0], self.s[n]);
-        let k = self.s.partition_point(|&x| x <= s).saturating_sub(1).min(n - 1);
-        (self.b[k] + 2.0 * self.a[k] * (s - self.s[k])).max(0.0).sqrt()
+        let (k, xi) = self.locate(s);
+        self.b_in(k, xi).sqrt()
     }
 
     /// Nominal path acceleration at `s`.
     pub fn accel_at(&self, s: f64) -> f64 {
-        let n = self.s.len() - 1;
-        let k = self.s.partition_point(|&x| x <= s).saturating_sub(1).min(n - 1);
-        self.a[k]
+        let (k, xi) = self.locate(s);
+        self.accel_in(k, xi)
     }
 
     /// Time-indexed reference sampled every `period` seconds from 0 to the duration
-    /// (the last sample at the end). Within an interval `s̈ = a_k` is constant, so
-    /// `σ(t)` is exactly quadratic there.
+    /// (the last sample at the end). With the constant profile `s̈ = a_k` within an interval, so
+    /// `σ(t)` is exactly quadratic there; with the linear one `σ(t)` solves the interval's time
+    /// map ([`interval_time`]) for the offset, and `σ̇`, `σ̈` are the profile's there.
     pub fn sample(&self, period: f64) -> Vec<RefPoint> {
         let mut out = Vec::new();
         if !(period > 0.0) || !self.duration.is_finite() {
@@ -546,23 +692,54 @@ impl Plan {
                 k += 1;
             }
             let tau = t - self.t[k];
-            let v0 = self.b[k].sqrt();
-            out.push(RefPoint {
-                t,
-                sigma: (self.s[k] + v0 * tau + 0.5 * self.a[k] * tau * tau).min(self.s[n]),
-                sigma_dot: (v0 + self.a[k] * tau).max(0.0),
-                sigma_ddot: self.a[k],
-            });
+            let point = if self.a[k] == self.a_end[k] {
+                let v0 = self.b[k].sqrt();
+                RefPoint {
+                    t,
+                    sigma: (self.s[k] + v0 * tau + 0.5 * self.a[k] * tau * tau).min(self.s[n]),
+                    sigma_dot: (v0 + self.a[k] * tau).max(0.0),
+                    sigma_ddot: self.a[k],
+                }
+            } else {
+                let xi = self.offset_at(k, tau);
+                RefPoint {
+                    t,
+                    sigma: (self.s[k] + xi).min(self.s[n]),
+                    sigma_dot: self.b_in(k, xi).sqrt(),
+                    sigma_ddot: self.accel_in(k, xi),
+                }
+            };
+            out.push(point);
         }
         if out.last().is_some_and(|p| p.t < self.duration) {
             out.push(RefPoint {
                 t: self.duration,
                 sigma: self.s[n],
                 sigma_dot: self.b[n].sqrt(),
-                sigma_ddot: self.a[n - 1],
+                sigma_ddot: self.a_end[n - 1],
             });
         }
         out
+    }
+
+    /// The offset into interval `k` reached `tau` seconds after its start (bisection on the
+    /// interval's time map, which rises with the offset).
+    fn offset_at(&self, k: usize, tau: f64) -> f64 {
+        let ds = self.s[k + 1] - self.s[k];
+        let time = |x: f64| interval_time(self.b[k], self.a[k], self.a_end[k], ds, x);
+        if tau >= time(1.0) {
+            return ds;
+        }
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if time(mid) <= tau {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        0.5 * (lo + hi) * ds
     }
 
     /// Largest violation of the nominal symmetric torque limits over all intervals \[N m\]
@@ -577,5 +754,45 @@ impl Plan {
             .iter()
             .flat_map(|row| row.iter().zip(&self.torque_limit).map(|(t, m)| (t.abs() - m) / m))
             .fold(0.0, f64::max)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `∫₀¹ Δ dt / √(α t² + β t + γ)` in closed form (Gradshteyn & Ryzhik 2.261), for `α ≠ 0`.
+    fn closed_form(b0: f64, m: f64, b1: f64, ds: f64, frac: f64) -> f64 {
+        let (al, be, ga) = (b0 - 2.0 * m + b1, 2.0 * (m - b0), b0);
+        let p = |t: f64| al * t * t + be * t + ga;
+        let f = |t: f64| {
+            if al > 0.0 {
+                (2.0 * (al * p(t)).sqrt() + 2.0 * al * t + be).ln() / al.sqrt()
+            } else {
+                -((2.0 * al * t + be) / (be * be - 4.0 * al * ga).sqrt()).asin() / (-al).sqrt()
+            }
+        };
+        ds * (f(frac) - f(0.0))
+    }
+
+    /// The interval time against its closed form: accelerating and decelerating, a start at
+    /// rest and a stop at rest (where the integrand is singular), whole and partial intervals;
+    /// exact for a constant σ̈.
+    #[test]
+    fn interval_times_match_the_closed_form() {
+        let ds = 0.01;
+        // (b0, m, b1): α > 0, α < 0, start at rest, stop at rest.
+        for (b0, m, b1) in [(0.5, 0.6, 0.9), (0.5, 0.8, 0.9), (0.0, 0.02, 0.03), (0.04, 0.03, 0.0), (1.0, 0.7, 0.6)] {
+            let (a0, a1) = ((m - b0) / ds, (b1 - m) / ds);
+            for frac in [0.25, 0.5, 1.0] {
+                let ours = interval_time(b0, a0, a1, ds, frac);
+                let exact = closed_form(b0, m, b1, ds, frac);
+                assert!((ours - exact).abs() <= 1e-10 * exact, "({b0}, {m}, {b1}) frac {frac}: {ours} vs {exact}");
+            }
+        }
+        let (b0, a) = (0.3, 2.0);
+        let b1 = b0 + 2.0 * a * ds;
+        assert!((interval_time(b0, a, a, ds, 1.0) - 2.0 * ds / (b0.sqrt() + b1.sqrt())).abs() < 1e-15);
+        assert_eq!(interval_time(0.0, 0.0, 0.0, ds, 1.0), f64::INFINITY);
     }
 }

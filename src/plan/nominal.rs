@@ -18,6 +18,7 @@ pub struct NominalProfile {
     s: Vec<f64>,
     b: Vec<f64>,
     a: Vec<f64>,
+    a_end: Vec<f64>,
     /// Braking gain `k` \[1/m\].
     pub gain: f64,
 }
@@ -25,7 +26,7 @@ pub struct NominalProfile {
 impl NominalProfile {
     /// From a plan.
     pub fn new(plan: &Plan) -> Self {
-        Self { s: plan.s.clone(), b: plan.b.clone(), a: plan.a.clone(), gain: 20.0 }
+        Self { s: plan.s.clone(), b: plan.b.clone(), a: plan.a.clone(), a_end: plan.a_end.clone(), gain: 20.0 }
     }
 
     /// Path end σ_f.
@@ -35,13 +36,13 @@ impl NominalProfile {
 
     /// Where the plan's final deceleration begins (no accelerating interval after it).
     pub fn final_deceleration(&self) -> f64 {
-        let k = self.a.iter().rposition(|a| *a > 0.0).map_or(0, |k| k + 1);
+        let k = (0..self.a.len()).rposition(|k| self.a[k] > 0.0 || self.a_end[k] > 0.0).map_or(0, |k| k + 1);
         self.s[k.min(self.s.len() - 1)]
     }
 
     /// Largest |σ̈| of the plan \[m/s²\].
     pub fn max_accel(&self) -> f64 {
-        self.a.iter().fold(0.0, |m, a| m.max(a.abs()))
+        self.a.iter().chain(&self.a_end).fold(0.0, |m, a| m.max(a.abs()))
     }
 
     /// Path start σ_0.
@@ -49,12 +50,13 @@ impl NominalProfile {
         self.s[0]
     }
 
-    /// `b(σ)`, exact on the plan's constant-acceleration intervals.
+    /// `b(σ)`, the plan's own (linear or quadratic in `σ` per interval, as its profile class).
     pub fn b_at(&self, sigma: f64) -> f64 {
         let n = self.s.len() - 1;
         let s = sigma.clamp(self.s[0], self.s[n]);
         let k = self.s.partition_point(|&x| x <= s).saturating_sub(1).min(n - 1);
-        (self.b[k] + 2.0 * self.a[k] * (s - self.s[k])).max(0.0)
+        let (xi, ds) = (s - self.s[k], self.s[k + 1] - self.s[k]);
+        (self.b[k] + 2.0 * self.a[k] * xi + (self.a_end[k] - self.a[k]) * xi * xi / ds).max(0.0)
     }
 
     /// Nominal path speed `σ̇_nom(σ)`.

@@ -10,7 +10,7 @@
 //! the largest admissible `u` that stays controllable, which yields the pointwise largest
 //! `b` and hence the time-optimal profile of the discrete problem.
 
-use super::samples::{PathSamples, Row};
+use super::samples::{PathSamples, Row, Row3};
 use super::PlanError;
 
 const EPS: f64 = 1e-12;
@@ -401,12 +401,7 @@ fn backward(
     let n = samples.intervals();
     let mut lo = vec![0.0; n + 1];
     let mut hi = vec![0.0; n + 1];
-    if b_end > samples.b_max[n] * (1.0 + 1e-9) {
-        if let Some((s, detail)) = first_infeasible(samples) {
-            return Err(PlanError::Infeasible { s, detail });
-        }
-        return Err(PlanError::Infeasible { s: samples.s[n], detail: "the end speed exceeds the speed limits".into() });
-    }
+    check_end(samples, b_end)?;
     lo[n] = b_end;
     hi[n] = b_end;
     let mut rows = Vec::with_capacity(4 * samples.n_dof + 2);
@@ -427,22 +422,37 @@ fn backward(
                     c.up_at[n - k] = c.upper.len();
                 }
             }
-            None => {
-                // A position where no speed at all is feasible is the first reason; then a
-                // static load beyond a limit at the end, when the path must end at rest.
-                if let Some((s, detail)) = first_infeasible(samples) {
-                    return Err(PlanError::Infeasible { s, detail });
-                }
-                let why = (b_end == 0.0).then(|| static_overload(samples, n - 1)).flatten();
-                let detail = match why {
-                    Some(why) => format!("the path cannot end at rest: at its end {why}"),
-                    None => "the end of the path is not reachable from here (controllable set empty)".into(),
-                };
-                return Err(PlanError::Infeasible { s: samples.s[k], detail });
-            }
+            None => return Err(unreachable_end(samples, b_end, k)),
         }
     }
     Ok((lo, hi))
+}
+
+/// The error of an empty controllable set at node `k`: a position where no speed at all is
+/// feasible is the first reason; then a static load beyond a limit at the end, when the path
+/// must end at rest.
+fn unreachable_end(samples: &PathSamples, b_end: f64, k: usize) -> PlanError {
+    if let Some((s, detail)) = first_infeasible(samples) {
+        return PlanError::Infeasible { s, detail };
+    }
+    let why = (b_end == 0.0).then(|| static_overload(samples, samples.intervals() - 1)).flatten();
+    let detail = match why {
+        Some(why) => format!("the path cannot end at rest: at its end {why}"),
+        None => "the end of the path is not reachable from here (controllable set empty)".into(),
+    };
+    PlanError::Infeasible { s: samples.s[k], detail }
+}
+
+/// The end speed² within the last node's speed bound, or the error naming why not.
+fn check_end(samples: &PathSamples, b_end: f64) -> Result<(), PlanError> {
+    let n = samples.intervals();
+    if b_end > samples.b_max[n] * (1.0 + 1e-9) {
+        if let Some((s, detail)) = first_infeasible(samples) {
+            return Err(PlanError::Infeasible { s, detail });
+        }
+        return Err(PlanError::Infeasible { s: samples.s[n], detail: "the end speed exceeds the speed limits".into() });
+    }
+    Ok(())
 }
 
 /// Time-optimal `b` on the grid (N + 1 values) from `b_start` to `b_end`: the controllable
@@ -472,6 +482,85 @@ pub fn solve(samples: &PathSamples, b_start: f64, b_end: f64) -> Result<Vec<f64>
     }
     b[n] = b_end;
     Ok(b)
+}
+
+/// Eliminates `m` from rows in `(b_k, m, b_{k+1})` (Fourier–Motzkin: every pair of an upper
+/// and a lower bound on `m`, plus the rows without `m`): the rows in `(u = b_{k+1}, x = b_k)`
+/// of the projection, into `out`.
+fn eliminate_m(rows: &[Row3], out: &mut Vec<Row>) {
+    out.clear();
+    let bounds_m = |r: &Row3| r.m.abs() > EPS * r.x.abs().max(r.m.abs()).max(r.y.abs()).max(1e-300);
+    for p in rows {
+        if !bounds_m(p) {
+            out.push(Row { l: p.y, k: p.x, h: p.h });
+        } else if p.m > 0.0 {
+            for q in rows.iter().filter(|q| q.m < 0.0 && bounds_m(q)) {
+                let (wp, wq) = (1.0 / p.m, -1.0 / q.m);
+                out.push(Row { l: p.y * wp + q.y * wq, k: p.x * wp + q.x * wq, h: p.h * wp + q.h * wq });
+            }
+        }
+    }
+}
+
+/// The time-optimal profile of the linear class ([`super::samples::Profile::Linear`]) from
+/// `b_start` to `b_end`: `b` on the nodes (N + 1 values) and each interval's Bézier control
+/// point `m_k` (N values).
+///
+/// The same two passes as [`solve`], on stages with two inputs: interval `k`'s Bernstein rows
+/// ([`PathSamples::bernstein_rows`]) couple `b_k`, `m_k` and `b_{k+1}`, and eliminating `m_k`
+/// exactly (Fourier–Motzkin) leaves rows in `(b_k, b_{k+1})` — the one-step set of TOPP-RA's
+/// constant-σ̈ stage, with `b_{k+1}` as the input. Backward, the controllable sets; forward, the
+/// largest `b_{k+1}` that stays controllable, then the largest `m_k` with it (the faster of the
+/// profiles through the same nodes).
+///
+/// # Errors
+/// As [`solve`].
+pub fn solve_linear(samples: &PathSamples, b_start: f64, b_end: f64) -> Result<(Vec<f64>, Vec<f64>), PlanError> {
+    let n = samples.intervals();
+    check_end(samples, b_end)?;
+    let (mut lo, mut hi) = (vec![0.0; n + 1], vec![0.0; n + 1]);
+    lo[n] = b_end;
+    hi[n] = b_end;
+    let (mut rows3, mut rows2) = (Vec::new(), Vec::new());
+    let mut st = StageBounds::default();
+    for k in (0..n).rev() {
+        samples.bernstein_rows(k, &mut rows3);
+        eliminate_m(&rows3, &mut rows2);
+        rows2.push(Row { l: 1.0, k: 0.0, h: hi[k + 1] });
+        rows2.push(Row { l: -1.0, k: 0.0, h: -lo[k + 1] });
+        let ok = st.build(&rows2, samples.b_max[k], None);
+        let Some((a, b)) = st.x_interval().filter(|_| ok) else {
+            return Err(unreachable_end(samples, b_end, k));
+        };
+        lo[k] = a;
+        hi[k] = b;
+    }
+    check_start(samples, b_start, lo[0], hi[0])?;
+    let mut b = vec![0.0; n + 1];
+    let mut m = vec![0.0; n];
+    b[0] = b_start.clamp(lo[0], hi[0]);
+    let mut fixed = Vec::new();
+    for k in 0..n {
+        samples.bernstein_rows(k, &mut rows3);
+        // b_k fixed: rows in (m_k, b_{k+1}), and m_k eliminated from them.
+        fixed.clear();
+        fixed.extend(rows3.iter().map(|r| Row3 { x: 0.0, m: r.m, y: r.y, h: r.h - r.x * b[k] }));
+        eliminate_m(&fixed, &mut rows2);
+        let top = rows2.iter().filter(|r| r.l > 0.0).fold(hi[k + 1], |y, r| y.min(r.h / r.l));
+        let y = if k + 1 == n { b_end } else { top.clamp(lo[k + 1], hi[k + 1]) };
+        b[k + 1] = y;
+        let (mut m_lo, mut m_hi) = (0.0f64, f64::INFINITY);
+        for r in &fixed {
+            let rhs = r.h - r.y * y;
+            if r.m > 0.0 {
+                m_hi = m_hi.min(rhs / r.m);
+            } else if r.m < 0.0 {
+                m_lo = m_lo.max(rhs / r.m);
+            }
+        }
+        m[k] = if m_hi.is_finite() { m_hi.max(m_lo) } else { m_lo };
+    }
+    Ok((b, m))
 }
 
 #[cfg(test)]

@@ -13,6 +13,40 @@ use crate::model::RobotModel;
 use crate::path::{JointPath, JointPoint};
 use crate::plan::{Limits, PlanError};
 
+/// The profile class of a plan: how σ̈ runs over each grid interval.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Profile {
+    /// Constant σ̈ per interval (`b` linear in `s`), every limit held at both of its ends:
+    /// toppra's scheme; the duration converges at first order in the grid.
+    #[default]
+    Constant,
+    /// σ̈ linear over each interval (`b` a quadratic Bézier), every torque, acceleration and
+    /// speed limit certified along the whole interval by Bernstein bounds
+    /// ([`PathSamples::bernstein_rows`]); the duration converges at second order.
+    Linear,
+}
+
+impl std::str::FromStr for Profile {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "constant" => Ok(Profile::Constant),
+            "linear" => Ok(Profile::Linear),
+            other => Err(format!("unknown profile \"{other}\" (constant, linear)")),
+        }
+    }
+}
+
+impl std::fmt::Display for Profile {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Profile::Constant => "constant",
+            Profile::Linear => "linear",
+        })
+    }
+}
+
 /// One linear constraint `L a + K b ≤ h` of an interval, in `(a_k, b_k)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Row {
@@ -65,7 +99,32 @@ pub struct PathSamples {
     pub tau_hi: Vec<f64>,
     /// Symmetric joint acceleration limits (∞: none).
     pub qdd_max: Vec<f64>,
+    /// Joint speed limits (∞: none).
+    pub qd_max: Vec<f64>,
+    /// Per node: `|J q'|² / v_tool²` (empty without a tool speed limit): `b ≤ 1 / tool_w`.
+    pub tool_w_node: Vec<f64>,
+    /// Per interval: the same at the midpoint.
+    pub tool_w_mid: Vec<f64>,
+    /// The nodes at a breakpoint of the path or a friction reversal (increasing), with the
+    /// dynamics just before and just after (the linear profile's interpolation runs on each
+    /// interval's own side of such a jump).
+    pub kinks: Vec<Kink>,
 }
+
+/// The path dynamics on both sides of a node where they jump ([`PathSamples::kinks`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Kink {
+    /// The node.
+    pub node: usize,
+    /// `[m, c, g, q', q'']` per joint just before the node (the interval that ends there).
+    pub before: [Vec<f64>; 5],
+    /// The same just after (the interval that starts there).
+    pub after: [Vec<f64>; 5],
+}
+
+/// How far before and after a kink its one-sided dynamics are sampled, relative to the path
+/// length (a ten-thousandth of the breakpoint slivers' width).
+const KINK_SIDE: f64 = 1e-10;
 
 /// Tolerance of the joint position limits \[rad or m\] (rounding of a path that starts or ends
 /// exactly at a limit).
@@ -198,19 +257,66 @@ impl PathSamples {
         model: &RobotModel,
         path: &dyn JointPath,
         limits: &Limits,
+        s: Vec<f64>,
+    ) -> Result<Self, PlanError> {
+        Self::with_jumps_on(model, path, limits, s, true)
+    }
+
+    /// The samples of the linear profile class on `grid` uniform intervals: a node at every
+    /// breakpoint of the path and every reversal of a joint with Coulomb friction — a [`Kink`],
+    /// where each side's interval reads its own side's dynamics — and no slivers around them
+    /// (a linear σ̈ needs none, and their width would cost the rows their conditioning).
+    ///
+    /// # Errors
+    /// As [`PathSamples::new`].
+    pub fn with_kinks(
+        model: &RobotModel,
+        path: &dyn JointPath,
+        limits: &Limits,
+        grid: usize,
+    ) -> Result<Self, PlanError> {
+        Self::with_kinks_on(model, path, limits, uniform_nodes(path, grid)?)
+    }
+
+    /// [`PathSamples::with_kinks`] on the increasing nodes `s` instead of a uniform grid.
+    ///
+    /// # Errors
+    /// As [`PathSamples::on_nodes`].
+    pub fn with_kinks_on(
+        model: &RobotModel,
+        path: &dyn JointPath,
+        limits: &Limits,
+        s: Vec<f64>,
+    ) -> Result<Self, PlanError> {
+        Self::with_jumps_on(model, path, limits, s, false)
+    }
+
+    /// A node at every jump of the path dynamics (breakpoints, friction reversals), with a sliver
+    /// on each side (`slivers`) or instead of the nodes closer to it than a quarter of the mean
+    /// spacing; the one-sided dynamics at each such node ([`Kink`]).
+    fn with_jumps_on(
+        model: &RobotModel,
+        path: &dyn JointPath,
+        limits: &Limits,
         mut s: Vec<f64>,
+        slivers: bool,
     ) -> Result<Self, PlanError> {
         let (s0, sf) = path.range();
         if !(sf - s0 > 1e-12) {
             return Err(PlanError::ZeroLength);
         }
         let eps = 1e-6 * (sf - s0);
+        let clear = if slivers { 2.0 * eps } else { 0.25 * (sf - s0) / (s.len().max(2) - 1) as f64 };
         let mut breaks = path.breakpoints();
         breaks.extend(friction_reversals(model, path, &s));
-        for b in breaks {
-            if b > s0 + 2.0 * eps && b < sf - 2.0 * eps {
-                s.retain(|x| (x - b).abs() > 2.0 * eps);
+        breaks.retain(|&b| b > s0 + 2.0 * eps && b < sf - 2.0 * eps);
+        // The grid's nodes near a jump give way to it (the jumps themselves all stay).
+        s.retain(|x| breaks.iter().all(|b| (x - b).abs() > clear) || *x == s0 || *x == sf);
+        for &b in &breaks {
+            if slivers {
                 s.extend([b - eps, b, b + eps]);
+            } else {
+                s.push(b);
             }
         }
         s.sort_by(f64::total_cmp);
@@ -221,7 +327,46 @@ impl PathSamples {
                 *last = sf;
             }
         }
-        Self::on_nodes(model, path, limits, s)
+        let mut me = Self::on_nodes(model, path, limits, s)?;
+        me.sample_kinks(model, path, &breaks);
+        Ok(me)
+    }
+
+    /// The one-sided dynamics at every interior node that is one of `breaks` ([`Kink`]).
+    fn sample_kinks(&mut self, model: &RobotModel, path: &dyn JointPath, breaks: &[f64]) {
+        let n = self.n_dof;
+        let nn = self.intervals();
+        let side = KINK_SIDE * (self.s[nn] - self.s[0]);
+        let mut ws = Workspace::new(model);
+        let mut pt = JointPoint::zeros(n);
+        let zeros = vec![0.0; n];
+        let mut nodes: Vec<usize> =
+            breaks.iter().filter_map(|b| self.s.iter().position(|x| x == b)).filter(|&j| j > 0 && j < nn).collect();
+        nodes.sort_unstable();
+        nodes.dedup();
+        for node in nodes {
+            let mut sides =
+                [[vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]], Default::default()];
+            sides[1] = sides[0].clone();
+            for (at, out) in [self.s[node] - side, self.s[node] + side].into_iter().zip(sides.iter_mut()) {
+                path.eval(at, &mut pt);
+                let [m, c, g, dq, ddq] = out;
+                path_dynamics(model, &mut ws, &pt, &zeros, [m, c, g, dq, ddq], 0);
+            }
+            let [before, after] = sides;
+            self.kinks.push(Kink { node, before, after });
+        }
+    }
+
+    /// `[m, c, g, q', q'']` of joint `i` at node `j` as interval `k` (ending or starting there)
+    /// sees it: one-sided at a kink.
+    fn node_sample(&self, k: usize, j: usize, i: usize) -> [f64; 5] {
+        if let Ok(at) = self.kinks.binary_search_by_key(&j, |kink| kink.node) {
+            let side = if j == k { &self.kinks[at].after } else { &self.kinks[at].before };
+            return side.each_ref().map(|v| v[i]);
+        }
+        let jn = j * self.n_dof + i;
+        [self.m_node[jn], self.c_node[jn], self.g_node[jn], self.dq_node[jn], self.ddq_node[jn]]
     }
 
     /// Samples `path` on the increasing nodes `s` (from the path's start to its end).
@@ -261,7 +406,16 @@ impl PathSamples {
             tau_lo: (0..grid * n).map(|j| -limits.torque[j % n]).collect(),
             tau_hi: (0..grid * n).map(|j| limits.torque[j % n]).collect(),
             qdd_max: limits.joint_acceleration.clone(),
+            qd_max: limits.joint_velocity.clone(),
+            tool_w_node: Vec::new(),
+            tool_w_mid: Vec::new(),
+            kinks: Vec::new(),
         };
+        let tool = limits.tool_speed.is_finite();
+        if tool {
+            me.tool_w_node = vec![0.0; grid + 1];
+            me.tool_w_mid = vec![0.0; grid];
+        }
         let scale = path_scale(path, &mut pt);
         for k in 0..grid {
             let sm = 0.5 * (me.s[k] + me.s[k + 1]);
@@ -272,6 +426,9 @@ impl PathSamples {
             }
             let out = [&mut me.m[..], &mut me.c[..], &mut me.g[..], &mut me.dq_mid[..], &mut me.ddq_mid[..]];
             path_dynamics(model, &mut ws, &pt, &zeros, out, k * n);
+            if tool {
+                me.tool_w_mid[k] = tool_speed2(model, &mut ws, &pt) / limits.tool_speed.powi(2);
+            }
         }
         for k in 0..=grid {
             path.eval(me.s[k], &mut pt);
@@ -286,13 +443,9 @@ impl PathSamples {
                     bmax = bmax.min((v / pt.dq[i]).powi(2));
                 }
             }
-            if limits.tool_speed.is_finite() {
-                let jac = dynamics::jacobian(model, &mut ws, pt.q.as_slice());
-                let mut v = [0.0; 3];
-                for r in 0..3 {
-                    v[r] = (0..n).map(|c| jac[(r, c)] * pt.dq[c]).sum();
-                }
-                let speed2 = v.iter().map(|x| x * x).sum::<f64>();
+            if tool {
+                let speed2 = tool_speed2(model, &mut ws, &pt);
+                me.tool_w_node[k] = speed2 / limits.tool_speed.powi(2);
                 if speed2 > 0.0 {
                     bmax = bmax.min(limits.tool_speed.powi(2) / speed2);
                 }
@@ -410,6 +563,37 @@ impl PathSamples {
         worst
     }
 
+    /// The largest torque excess of interval `k` under the linear class at `(b_k, m_k, b_{k+1})`,
+    /// relative to the nominal limits, at its two nodes and its midpoint (where the samples are).
+    pub fn relative_excess_linear(&self, k: usize, b0: f64, m: f64, b1: f64) -> f64 {
+        let n = self.n_dof;
+        let d = self.ds(k);
+        let (u, v) = ((m - b0) / d, (b1 - m) / d);
+        let mut worst = f64::NEG_INFINITY;
+        for i in 0..n {
+            let j = k * n + i;
+            let ([m0, c0, g0, ..], [m1, c1, g1, ..]) = (self.node_sample(k, k, i), self.node_sample(k, k + 1, i));
+            let taus = [
+                m0 * u + c0 * b0 + g0,
+                self.m[j] * 0.5 * (u + v) + self.c[j] * 0.25 * (b0 + 2.0 * m + b1) + self.g[j],
+                m1 * v + c1 * b1 + g1,
+            ];
+            for t in taus {
+                worst = worst.max((t - self.tau_hi[j]).max(self.tau_lo[j] - t) / self.tau_max[i]);
+            }
+        }
+        worst
+    }
+
+    /// Torques of interval `k` at its midpoint for the σ̈ `a` and `b` there, into `out`.
+    pub fn torque_mid(&self, k: usize, a: f64, b: f64, out: &mut [f64]) {
+        let n = self.n_dof;
+        for i in 0..n {
+            let j = k * n + i;
+            out[i] = self.m[j] * a + self.c[j] * b + self.g[j];
+        }
+    }
+
     /// Torques of interval `k` at `(a_k, b_k, b_{k+1})`, into `out`.
     pub fn torque(&self, k: usize, a: f64, b0: f64, b1: f64, out: &mut [f64]) {
         let n = self.n_dof;
@@ -420,6 +604,13 @@ impl PathSamples {
     }
 }
 
+/// `|J(q) q'|²` at `pt`: the tool speed² per unit `b`.
+fn tool_speed2(model: &RobotModel, ws: &mut Workspace, pt: &JointPoint) -> f64 {
+    let n = model.n_dof();
+    let jac = dynamics::jacobian(model, ws, pt.q.as_slice());
+    (0..3).map(|r| (0..n).map(|c| jac[(r, c)] * pt.dq[c]).sum::<f64>().powi(2)).sum()
+}
+
 fn path_scale(path: &dyn JointPath, pt: &mut JointPoint) -> f64 {
     let (s0, sf) = path.range();
     let mut m: f64 = 0.0;
@@ -428,4 +619,239 @@ fn path_scale(path: &dyn JointPath, pt: &mut JointPoint) -> f64 {
         m = m.max(pt.dq.amax());
     }
     m.max(1e-300)
+}
+
+/// One linear constraint of the linear profile class over interval `k`:
+/// `x b_k + m m_k + y b_{k+1} ≤ h` (`m_k` the interval's Bézier control point of `b`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Row3 {
+    /// Coefficient of `b_k`.
+    pub x: f64,
+    /// Coefficient of `m_k`.
+    pub m: f64,
+    /// Coefficient of `b_{k+1}`.
+    pub y: f64,
+    /// Right-hand side.
+    pub h: f64,
+}
+
+/// A linear form `c₀ b_k + c₁ m_k + c₂ b_{k+1} + c₃`.
+type Form = [f64; 4];
+
+const BINOM: [[f64; 7]; 7] = [
+    [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [1.0, 2.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+    [1.0, 3.0, 3.0, 1.0, 0.0, 0.0, 0.0],
+    [1.0, 4.0, 6.0, 4.0, 1.0, 0.0, 0.0],
+    [1.0, 5.0, 10.0, 10.0, 5.0, 1.0, 0.0],
+    [1.0, 6.0, 15.0, 20.0, 15.0, 6.0, 1.0],
+];
+
+/// The Bernstein coefficients of the product of a polynomial with constant Bernstein
+/// coefficients `p` and one with linear-form coefficients `q`.
+fn bernstein_mul(p: &[f64], q: &[Form]) -> Vec<Form> {
+    let (dp, dq) = (p.len() - 1, q.len() - 1);
+    let mut out = vec![[0.0; 4]; dp + dq + 1];
+    for (i, &pi) in p.iter().enumerate() {
+        for (j, qj) in q.iter().enumerate() {
+            let w = BINOM[dp][i] * BINOM[dq][j] / BINOM[dp + dq][i + j] * pi;
+            for c in 0..4 {
+                out[i + j][c] += w * qj[c];
+            }
+        }
+    }
+    out
+}
+
+/// The Bernstein coefficients of the square of a polynomial with Bernstein coefficients `p`.
+fn bernstein_square(p: &[f64]) -> Vec<f64> {
+    let d = p.len() - 1;
+    let mut out = vec![0.0; 2 * d + 1];
+    for (i, &pi) in p.iter().enumerate() {
+        for (j, &pj) in p.iter().enumerate() {
+            out[i + j] += BINOM[d][i] * BINOM[d][j] / BINOM[2 * d][i + j] * pi * pj;
+        }
+    }
+    out
+}
+
+/// Raises a Bernstein polynomial's degree by one (same polynomial).
+fn bernstein_elevate(p: &[Form]) -> Vec<Form> {
+    let d = p.len() - 1;
+    let e = (d + 1) as f64;
+    (0..=d + 1)
+        .map(|i| {
+            let mut f = [0.0; 4];
+            for c in 0..4 {
+                let lo = if i > 0 { p[i - 1][c] * i as f64 / e } else { 0.0 };
+                let hi = if i <= d { p[i][c] * (1.0 - i as f64 / e) } else { 0.0 };
+                f[c] = lo + hi;
+            }
+            f
+        })
+        .collect()
+}
+
+impl PathSamples {
+    /// The rows of interval `k` for the linear profile class, into `out`: σ̈ linear in `s` over
+    /// the interval, `b` its quadratic Bézier `(b_k, m_k, b_{k+1})`, the path coefficients
+    /// `m, c, g, q', q''` interpolated quadratically through the interval's two nodes and its
+    /// midpoint. Each torque and joint acceleration is then a polynomial of degree 4 in the
+    /// interval's parameter, and its Bernstein coefficients bound it (the convex-hull property):
+    /// every coefficient within the limits holds the limit everywhere on the interval. With
+    /// `m_k ≥ 0`, `b ≥ 0` on the whole interval.
+    pub fn bernstein_rows(&self, k: usize, out: &mut Vec<Row3>) {
+        out.clear();
+        let n = self.n_dof;
+        let d = self.ds(k);
+        let a: [Form; 2] = [[-1.0 / d, 1.0 / d, 0.0, 0.0], [0.0, -1.0 / d, 1.0 / d, 0.0]];
+        let b: [Form; 3] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]];
+        let quad = |f0: f64, fh: f64, f1: f64| [f0, 2.0 * fh - 0.5 * (f0 + f1), f1];
+        let mut push = |coef: Vec<Form>, lo: f64, hi: f64| {
+            for f in coef {
+                out.push(Row3 { x: f[0], m: f[1], y: f[2], h: hi - f[3] });
+                out.push(Row3 { x: -f[0], m: -f[1], y: -f[2], h: f[3] - lo });
+            }
+        };
+        for i in 0..n {
+            let jm = k * n + i;
+            let ([m0, c0, g0, ..], [m1, c1, g1, ..]) = (self.node_sample(k, k, i), self.node_sample(k, k + 1, i));
+            let mq = quad(m0, self.m[jm], m1);
+            let cq = quad(c0, self.c[jm], c1);
+            let gq = quad(g0, self.g[jm], g1);
+            let ma = bernstein_elevate(&bernstein_mul(&mq, &a));
+            let cb = bernstein_mul(&cq, &b);
+            let g: Vec<Form> = gq.iter().map(|&x| [0.0, 0.0, 0.0, x]).collect();
+            let g = bernstein_elevate(&bernstein_elevate(&g));
+            let tau: Vec<Form> = (0..5).map(|l| std::array::from_fn(|c| ma[l][c] + cb[l][c] + g[l][c])).collect();
+            push(tau, self.tau_lo[jm], self.tau_hi[jm]);
+        }
+        for i in 0..n {
+            let lim = self.qdd_max[i];
+            if lim.is_finite() {
+                let jm = k * n + i;
+                let ([.., dq0, ddq0], [.., dq1, ddq1]) = (self.node_sample(k, k, i), self.node_sample(k, k + 1, i));
+                let dq = quad(dq0, self.dq_mid[jm], dq1);
+                let ddq = quad(ddq0, self.ddq_mid[jm], ddq1);
+                let qa = bernstein_elevate(&bernstein_mul(&dq, &a));
+                let qb = bernstein_mul(&ddq, &b);
+                let acc: Vec<Form> = (0..5).map(|l| std::array::from_fn(|c| qa[l][c] + qb[l][c])).collect();
+                push(acc, -lim, lim);
+            }
+        }
+        // Speeds: `q'_i² b ≤ v_i²` and `|J q'|² b ≤ v_tool²` (upper rows only: both sides are ≥ 0).
+        let mut upper = |coef: Vec<Form>| {
+            for f in coef {
+                out.push(Row3 { x: f[0], m: f[1], y: f[2], h: 1.0 - f[3] });
+            }
+        };
+        for i in 0..n {
+            let v = self.qd_max[i];
+            if v.is_finite() {
+                let jm = k * n + i;
+                let (dq0, dq1) = (self.node_sample(k, k, i)[3], self.node_sample(k, k + 1, i)[3]);
+                let dq = quad(dq0 / v, self.dq_mid[jm] / v, dq1 / v);
+                upper(bernstein_mul(&bernstein_square(&dq), &b));
+            }
+        }
+        if !self.tool_w_mid.is_empty() {
+            let w = quad(self.tool_w_node[k], self.tool_w_mid[k], self.tool_w_node[k + 1]);
+            upper(bernstein_mul(&w, &b));
+        }
+        // b ≥ 0 on the interval (its control point).
+        out.push(Row3 { x: 0.0, m: -1.0, y: 0.0, h: 0.0 });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::path::{EndCondition, JointSpline};
+
+    /// Lagrange: the quadratic through `(0, f0)`, `(½, fh)`, `(1, f1)` at `t`.
+    fn lagrange(f0: f64, fh: f64, f1: f64, t: f64) -> f64 {
+        f0 * 2.0 * (t - 0.5) * (t - 1.0) - fh * 4.0 * t * (t - 1.0) + f1 * 2.0 * t * (t - 0.5)
+    }
+
+    /// The Bernstein basis polynomial `B_{l,d}(t)`.
+    fn basis(l: usize, d: usize, t: f64) -> f64 {
+        BINOM[d][l] * t.powi(l as i32) * (1.0 - t).powi((d - l) as i32)
+    }
+
+    /// The rows' Bernstein coefficients are those of the interval's torque and joint acceleration:
+    /// against a direct evaluation (Lagrange interpolation of the path coefficients, σ̈ linear,
+    /// `b` the quadratic Bézier) on a two-link spline at random profiles, and every coefficient's
+    /// bound (the convex hull) above the polynomial's maximum over the interval.
+    #[test]
+    fn bernstein_rows_are_the_torque_polynomials() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let model = RobotModel::from_urdf_file(root.join("models/two_link_vertical.urdf")).unwrap();
+        let knots = [0.0, 0.3, 0.55, 1.0];
+        let points = [vec![-0.4, 0.9], vec![0.3, 1.4], vec![0.1, 0.2], vec![0.8, -0.3]];
+        let path = JointSpline::new(&knots, &points, EndCondition::NotAKnot).unwrap();
+        let mut limits = Limits::torque_only(&model);
+        limits.joint_velocity = vec![2.0, 2.5];
+        limits.joint_acceleration = vec![20.0, 30.0];
+        let sm = PathSamples::with_kinks(&model, &path, &limits, 40).unwrap();
+        let mut rows = Vec::new();
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut rnd = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for k in [0, 7, 19, 39] {
+            sm.bernstein_rows(k, &mut rows);
+            let (b0, m, b1) = (2.0 * rnd(), 2.0 * rnd(), 2.0 * rnd());
+            let d = sm.ds(k);
+            let (u, v) = ((m - b0) / d, (b1 - m) / d);
+            for i in 0..2 {
+                // Rows come as (upper, lower) per coefficient: 5 torque coefficients per joint,
+                // then 5 acceleration coefficients per joint.
+                let coef = |r: &Row3, shift: f64| r.x * b0 + r.m * m + r.y * b1 + shift - r.h;
+                let j = k * 2 + i;
+                let torque: Vec<f64> = (0..5).map(|l| coef(&rows[i * 10 + 2 * l], sm.tau_hi[j])).collect();
+                let accel: Vec<f64> =
+                    (0..5).map(|l| coef(&rows[20 + i * 10 + 2 * l], 20.0 + 10.0 * i as f64)).collect();
+                let mut peak = f64::NEG_INFINITY;
+                for q in 0..=20 {
+                    let t = q as f64 / 20.0;
+                    let a = u * (1.0 - t) + v * t;
+                    let bb = b0 * (1.0 - t).powi(2) + 2.0 * m * t * (1.0 - t) + b1 * t * t;
+                    let at = |node: &[f64], mid: &[f64]| lagrange(node[k * 2 + i], mid[j], node[(k + 1) * 2 + i], t);
+                    let tau = at(&sm.m_node, &sm.m) * a + at(&sm.c_node, &sm.c) * bb + at(&sm.g_node, &sm.g);
+                    let qdd = at(&sm.dq_node, &sm.dq_mid) * a + at(&sm.ddq_node, &sm.ddq_mid) * bb;
+                    let bern = |c: &[f64]| (0..5).map(|l| c[l] * basis(l, 4, t)).sum::<f64>();
+                    assert!((bern(&torque) - tau).abs() <= 1e-9 * (1.0 + tau.abs()), "k {k} joint {i} t {t}: torque");
+                    assert!((bern(&accel) - qdd).abs() <= 1e-9 * (1.0 + qdd.abs()), "k {k} joint {i} t {t}: q̈");
+                    peak = peak.max(tau);
+                }
+                assert!(torque.iter().fold(f64::NEG_INFINITY, |x, &y| x.max(y)) >= peak - 1e-9, "convex hull");
+            }
+        }
+    }
+
+    /// The Bernstein product, square and degree elevation against direct evaluation.
+    #[test]
+    fn bernstein_algebra_is_exact() {
+        let p = [0.3, -1.2, 2.0];
+        let q: Vec<Form> = vec![[1.0, 0.5, -0.25, 0.1], [-0.7, 0.2, 0.3, 0.0]];
+        let pq = bernstein_mul(&p, &q);
+        let sq = bernstein_square(&p);
+        let up = bernstein_elevate(&pq);
+        for s in 0..=10 {
+            let t = s as f64 / 10.0;
+            let ev = |c: &[f64]| (0..c.len()).map(|l| c[l] * basis(l, c.len() - 1, t)).sum::<f64>();
+            for c in 0..4 {
+                let qc: Vec<f64> = q.iter().map(|f| f[c]).collect();
+                let pqc: Vec<f64> = pq.iter().map(|f| f[c]).collect();
+                let upc: Vec<f64> = up.iter().map(|f| f[c]).collect();
+                assert!((ev(&pqc) - ev(&p) * ev(&qc)).abs() < 1e-12);
+                assert!((ev(&upc) - ev(&pqc)).abs() < 1e-12);
+            }
+            assert!((ev(&sq) - ev(&p).powi(2)).abs() < 1e-12);
+        }
+    }
 }

@@ -32,7 +32,7 @@
 //! The outcome is reported as a [`PlanStatus`]: `AlmostSolved` is not `Solved`.
 
 use super::cone::{self, Cone, ConeProgram};
-use super::samples::{PathSamples, Row};
+use super::samples::{PathSamples, Profile, Row, Row3};
 use super::{PlanError, PlanStatus};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
@@ -51,8 +51,10 @@ pub struct Weights {
 pub struct SocpSolution {
     /// `b_k` on the nodes.
     pub b: Vec<f64>,
-    /// `a_k` per interval.
+    /// `a_k` per interval (the constant profile).
     pub a: Vec<f64>,
+    /// The linear profile's control points `m_k` per interval (empty for the constant one).
+    pub m: Vec<f64>,
     /// Solver outcome.
     pub status: PlanStatus,
     /// Interior-point iterations.
@@ -108,11 +110,28 @@ pub fn solve(
     b_end: f64,
     w: Weights,
     solver: SocpSolver,
+    class: Profile,
 ) -> Result<SocpSolution, PlanError> {
-    solve_presolved(samples, b_start, b_end, w, &Presolve::new(samples, b_start, b_end)?, solver)
+    match class {
+        Profile::Constant => {
+            let pre = Presolve::new(samples, b_start, b_end)?;
+            solve_with(samples, b_start, b_end, w, solver, class, &|scale| {
+                program(samples, b_start, b_end, w, scale, &pre)
+            })
+        }
+        Profile::Linear => {
+            // Every Bernstein row is kept; the reachability analysis proves the program
+            // feasible (and names the position where it is not).
+            super::reach::solve_linear(samples, b_start, b_end)?;
+            solve_with(samples, b_start, b_end, w, solver, class, &|scale| {
+                program_linear(samples, b_start, b_end, w, scale)
+            })
+        }
+    }
 }
 
-/// [`solve`] on the presolved program.
+/// [`solve`] of the constant profile on a given presolve.
+#[cfg(test)]
 fn solve_presolved(
     samples: &PathSamples,
     b_start: f64,
@@ -121,18 +140,27 @@ fn solve_presolved(
     pre: &Presolve,
     solver: SocpSolver,
 ) -> Result<SocpSolution, PlanError> {
+    solve_with(samples, b_start, b_end, w, solver, Profile::Constant, &|scale| {
+        program(samples, b_start, b_end, w, scale, pre)
+    })
+}
+
+/// [`solve`] on the program `build(scale)` of the objective scale `scale`.
+fn solve_with(
+    samples: &PathSamples,
+    b_start: f64,
+    b_end: f64,
+    w: Weights,
+    solver: SocpSolver,
+    class: Profile,
+    build: &dyn Fn(f64) -> ConeProgram,
+) -> Result<SocpSolution, PlanError> {
+    let profile =
+        |x: &[f64], status, iterations, solver| profile(samples, class, b_start, b_end, x, status, iterations, solver);
     if solver == SocpSolver::Banded && w.rate == 0.0 {
-        let sol = cone::solve(&program(samples, b_start, b_end, w, BANDED_SCALE, pre));
+        let sol = cone::solve(&build(BANDED_SCALE));
         if sol.converged {
-            return Ok(profile(
-                samples,
-                b_start,
-                b_end,
-                &sol.x,
-                PlanStatus::Solved,
-                sol.iterations,
-                SocpSolver::Banded,
-            ));
+            return Ok(profile(&sol.x, PlanStatus::Solved, sol.iterations, SocpSolver::Banded));
         }
     }
     // Clarabel's progress on this program is sensitive to the objective's scale (the dual
@@ -140,8 +168,8 @@ fn solve_presolved(
     // solution wins, else the best reduced-accuracy one. The status says which it was.
     let mut best: Option<SocpSolution> = None;
     for (attempt, scale) in OBJECTIVE_SCALES.into_iter().enumerate() {
-        let (x, status, iterations) = solve_clarabel(&program(samples, b_start, b_end, w, scale, pre), attempt > 0)?;
-        let sol = profile(samples, b_start, b_end, &x, status, iterations, SocpSolver::Clarabel);
+        let (x, status, iterations) = solve_clarabel(&build(scale), attempt > 0)?;
+        let sol = profile(&x, status, iterations, SocpSolver::Clarabel);
         if sol.status == PlanStatus::Solved {
             return Ok(sol);
         }
@@ -427,9 +455,12 @@ fn program(samples: &PathSamples, b_start: f64, b_end: f64, w: Weights, scale: f
     p
 }
 
-/// The profile from a solution vector: `b` on the nodes and `a` per interval.
+/// The profile of class `class` from a solution vector: `b` on the nodes and `a` per interval
+/// (σ̈ at its start), with the linear class also the control points `m` (see [`LinearLayout`]).
+#[allow(clippy::too_many_arguments)]
 fn profile(
     samples: &PathSamples,
+    class: Profile,
     b_start: f64,
     b_end: f64,
     x: &[f64],
@@ -442,8 +473,165 @@ fn profile(
     // near rest √b is sensitive: 1e-12 in b_0 is 1e-6 in ṡ_0, and shortens the first interval).
     let mut b: Vec<f64> = x[..=nn].iter().map(|&v| v.max(0.0)).collect();
     (b[0], b[nn]) = (b_start, b_end);
-    let a: Vec<f64> = (0..nn).map(|k| (b[k + 1] - b[k]) / (2.0 * samples.ds(k))).collect();
-    SocpSolution { b, a, status, iterations, solver }
+    let (a, m) = match class {
+        Profile::Constant => ((0..nn).map(|k| (b[k + 1] - b[k]) / (2.0 * samples.ds(k))).collect(), Vec::new()),
+        Profile::Linear => {
+            let at = LinearLayout::new(nn);
+            let m: Vec<f64> = (0..nn).map(|k| x[at.m(k)].max(0.0)).collect();
+            ((0..nn).map(|k| (m[k] - b[k]) / samples.ds(k)).collect(), m)
+        }
+    };
+    SocpSolution { b, a, m, status, iterations, solver }
+}
+
+/// Where the linear program's variables sit: `b_0..b_N`, `c_0..c_N` (`c ≤ √b`), then per
+/// interval `m_k` (the control point), `e_k` (`e ≤ √β_k`, `β_k = (b_k + 2m_k + b_{k+1})/4` the
+/// midpoint's `b`), `d_k ≥ 1/(c_k + e_k)`, `f_k ≥ 1/(e_k + c_{k+1})`, then the optional
+/// energy and torque-rate variables as in the constant program.
+struct LinearLayout {
+    nn: usize,
+}
+
+impl LinearLayout {
+    fn new(nn: usize) -> Self {
+        Self { nn }
+    }
+    fn b(&self, k: usize) -> usize {
+        k
+    }
+    fn c(&self, k: usize) -> usize {
+        self.nn + 1 + k
+    }
+    fn m(&self, k: usize) -> usize {
+        2 * self.nn + 2 + 4 * k
+    }
+    fn e(&self, k: usize) -> usize {
+        self.m(k) + 1
+    }
+    fn d(&self, k: usize) -> usize {
+        self.m(k) + 2
+    }
+    fn f(&self, k: usize) -> usize {
+        self.m(k) + 3
+    }
+    /// The first variable after the time terms.
+    fn end(&self) -> usize {
+        6 * self.nn + 2
+    }
+}
+
+/// The SOCP of the linear profile ([`Profile::Linear`]): every Bernstein row of every interval
+/// ([`PathSamples::bernstein_rows`]) on `(b_k, m_k, b_{k+1})`, the node speed bounds, and the
+/// time of interval `k` as that of two half intervals with `b` linear through `b_k`, `β_k`,
+/// `b_{k+1}`: `Δs_k/(√b_k + √β_k) + Δs_k/(√β_k + √b_{k+1})` (second-order accurate in the
+/// interval width, the reported duration is the profile's exact one). The energy term uses the
+/// midpoint torque `τ = m (b_{k+1} − b_k)/(2Δs) + c β_k + g` for the interval's time, the
+/// torque-rate term its change between intervals — as the constant program.
+fn program_linear(samples: &PathSamples, b_start: f64, b_end: f64, w: Weights, scale: f64) -> ConeProgram {
+    let nn = samples.intervals();
+    let nj = samples.n_dof;
+    let at = LinearLayout::new(nn);
+    let mut nvar = at.end();
+    let ie0 = nvar;
+    if w.energy > 0.0 {
+        nvar += nn;
+    }
+    let ir0 = nvar;
+    let n_rate = if w.rate > 0.0 && nn > 1 { (nn - 1) * nj } else { 0 };
+    nvar += n_rate;
+    let mut p = ConeProgram::new(nvar);
+    for k in 0..=nn {
+        p.key[at.b(k)] = k;
+        p.key[at.c(k)] = k;
+    }
+    for k in 0..nn {
+        let ds = samples.ds(k);
+        for v in [at.m(k), at.e(k), at.d(k), at.f(k)] {
+            p.key[v] = k;
+        }
+        p.c[at.d(k)] = scale * ds;
+        p.c[at.f(k)] = scale * ds;
+        if w.energy > 0.0 {
+            p.key[ie0 + k] = k;
+            p.c[ie0 + k] = scale * w.energy * 2.0 * ds;
+        }
+    }
+    for j in 0..n_rate {
+        p.key[ir0 + j] = j / nj + 1;
+        p.c[ir0 + j] = scale * w.rate;
+    }
+    p.fixed = vec![(at.b(0), b_start), (at.b(nn), b_end), (at.c(0), b_start.sqrt()), (at.c(nn), b_end.sqrt())];
+    // The midpoint torque of joint i on interval k, as terms and its constant.
+    let tau_mid = |k: usize, i: usize| {
+        let j = k * nj + i;
+        let (m, c, g) = (samples.m[j], samples.c[j], samples.g[j]);
+        let wa = m / (2.0 * samples.ds(k));
+        ([(at.b(k), -wa + 0.25 * c), (at.m(k), 0.5 * c), (at.b(k + 1), wa + 0.25 * c)], g)
+    };
+    let beta = |k: usize, sign: f64| [(at.b(k), 0.25 * sign), (at.m(k), 0.5 * sign), (at.b(k + 1), 0.25 * sign)];
+    let start = p.rows();
+    let mut rows: Vec<Row3> = Vec::new();
+    for k in 0..nn {
+        samples.bernstein_rows(k, &mut rows);
+        for r in &rows {
+            if r.x != 0.0 || r.m != 0.0 || r.y != 0.0 {
+                p.row(&[(at.b(k), r.x), (at.m(k), r.m), (at.b(k + 1), r.y)], r.h);
+            }
+        }
+    }
+    for k in 0..=nn {
+        if samples.b_max[k].is_finite() {
+            p.row(&[(at.b(k), 1.0)], samples.b_max[k]);
+        }
+    }
+    for k in 0..n_rate / nj.max(1) {
+        for i in 0..nj {
+            // ±(τ_{k+1} − τ_k) − r ≤ ∓(g_{k+1} − g_k)
+            let ((r0, g0), (r1, g1)) = (tau_mid(k, i), tau_mid(k + 1, i));
+            let r = ir0 + k * nj + i;
+            for sign in [1.0, -1.0] {
+                let mut e: Vec<(usize, f64)> = r1.iter().map(|&(c, v)| (c, sign * v)).collect();
+                e.extend(r0.iter().map(|&(c, v)| (c, -sign * v)));
+                e.push((r, -1.0));
+                p.row(&e, -sign * (g1 - g0));
+            }
+        }
+    }
+    p.cone(Cone::Nonnegative(p.rows() - start));
+    for k in 1..nn {
+        p.row(&[(at.b(k), -1.0)], 1.0);
+        p.row(&[(at.c(k), -2.0)], 0.0);
+        p.row(&[(at.b(k), -1.0)], -1.0);
+        p.cone(Cone::SecondOrder(3));
+    }
+    for k in 0..nn {
+        // e_k² ≤ β_k: ‖(2e, β − 1)‖ ≤ β + 1.
+        p.row(&beta(k, -1.0), 1.0);
+        p.row(&[(at.e(k), -2.0)], 0.0);
+        p.row(&beta(k, -1.0), -1.0);
+        p.cone(Cone::SecondOrder(3));
+        for (t, x, y) in [(at.d(k), at.c(k), at.e(k)), (at.f(k), at.e(k), at.c(k + 1))] {
+            // t ≥ 1/(x + y): ‖(2, t − x − y)‖ ≤ t + x + y.
+            p.row(&[(t, -1.0), (x, -1.0), (y, -1.0)], 0.0);
+            p.row(&[], 2.0);
+            p.row(&[(t, -1.0), (x, 1.0), (y, 1.0)], 0.0);
+            p.cone(Cone::SecondOrder(3));
+        }
+    }
+    if w.energy > 0.0 {
+        for k in 0..nn {
+            let e = ie0 + k;
+            p.row(&[(e, -1.0), (at.c(k), -1.0), (at.c(k + 1), -1.0)], 0.0);
+            for i in 0..nj {
+                let t = samples.tau_max[i];
+                let (r, g) = tau_mid(k, i);
+                p.row(&r.map(|(c, v)| (c, -2.0 * v / t)), 2.0 * g / t);
+            }
+            p.row(&[(e, -1.0), (at.c(k), 1.0), (at.c(k + 1), 1.0)], 0.0);
+            p.cone(Cone::SecondOrder(nj + 2));
+        }
+    }
+    p
 }
 
 /// Clarabel on the program: the fixed variables as a zero cone in front.
@@ -579,7 +767,7 @@ mod tests {
             }
             // The torque-rate term goes to Clarabel.
             let w = Weights { energy: 0.0, rate: 0.05 };
-            let r = solve(&samples, 0.0, 0.0, w, SocpSolver::Banded).unwrap();
+            let r = solve(&samples, 0.0, 0.0, w, SocpSolver::Banded, Profile::Constant).unwrap();
             assert_eq!(r.solver, SocpSolver::Clarabel);
         }
     }

@@ -172,7 +172,7 @@ pub fn plant_for(task: &Task, q0: &[f64]) -> SimPlant {
 /// The deceleration to brake with when nothing better is known: the plan's largest |σ̈|, at
 /// least 0.1 m/s² \[m/s²\].
 pub fn brake_for(plan: &Plan) -> f64 {
-    plan.a.iter().fold(0.1f64, |m, a| m.max(a.abs()))
+    plan.a.iter().chain(&plan.a_end).fold(0.1f64, |m, a| m.max(a.abs()))
 }
 
 /// The world-frame force of a state's `force` entries: 3 (world frame) for every task, or 2

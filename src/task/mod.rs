@@ -188,6 +188,7 @@ impl Task {
             end_speed: p.end_speed,
             adapt_grid: p.adapt_grid,
             socp_solver: p.socp_solver,
+            profile: p.profile,
         }
     }
 

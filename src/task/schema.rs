@@ -6,6 +6,7 @@ pub use super::controller::{ControllerKind, ControllerSection, IdentifySection, 
 use crate::path::EndCondition;
 use crate::plan::socp::SocpSolver;
 use crate::plan::Method;
+use crate::plan::Profile;
 use serde::Deserialize;
 use std::path::PathBuf;
 
@@ -250,6 +251,11 @@ pub struct PlannerSection {
     /// fallback) or `clarabel` (Clarabel alone).
     #[serde(default)]
     pub socp_solver: SocpSolver,
+    /// The profile class: `constant` (the default: σ̈ constant per interval, toppra's scheme)
+    /// or `linear` (σ̈ linear per interval, every limit certified along each interval; the
+    /// duration converges at second order in the grid).
+    #[serde(default)]
+    pub profile: Profile,
 }
 
 fn socp() -> Method {
@@ -271,6 +277,7 @@ impl Default for PlannerSection {
             torque_fraction: 1.0,
             adapt_grid: false,
             socp_solver: SocpSolver::Banded,
+            profile: Profile::Constant,
         }
     }
 }
