@@ -141,7 +141,11 @@ pub fn write_plan_outputs(dir: &Path, task: &Task, p: &Plan, period: f64) -> Res
         title: "path acceleration".into(),
         x_label: "path position s".into(),
         y_label: "d²s/dt²".into(),
-        series: vec![Series::line("s̈(s)", s_mid.iter().zip(&p.a).map(|(s, a)| (*s, *a)).collect(), 2)],
+        series: vec![Series::line(
+            "s̈(s)",
+            s_mid.iter().enumerate().map(|(k, s)| (*s, 0.5 * (p.a[k] + p.a_end[k]))).collect(),
+            2,
+        )],
     };
     let path = dir.join("plan_speed.png");
     write_png(&path, &[speed, accel], 900)?;

@@ -502,10 +502,9 @@ pub fn solve(samples: &PathSamples, settings: &PlanSettings) -> Result<Plan, Pla
 /// The time to run the first fraction `frac` ∈ [0, 1] of an interval of width `ds` whose σ̈
 /// runs linearly from `a0` to `a1`, entered at `b0 = σ̇²`: `∫ dξ / √b(ξ)`, with
 /// `b = b0 + 2 a0 ξ + (a1 − a0) ξ² / ds`. Exact for a constant σ̈ (`2ξ / (√b0 + √b(ξ))`);
-/// otherwise 16-point Gauss–Legendre after the substitution `ξ = ξ0 + (ξ1 − ξ0)(3w² − 2w³)`,
-/// which makes the integrand smooth where `b` vanishes at an end (a start or a stop at rest);
+/// otherwise adaptive 16-point Gauss–Legendre (to 1e-13, halving the range at a near-stop),
 /// past the middle of the interval as the whole less the rest, so that a stop at its end is
-/// always an end of the range integrated. ∞ when the interval is never crossed.
+/// always an end of a range integrated. ∞ when the interval is never crossed.
 pub fn interval_time(b0: f64, a0: f64, a1: f64, ds: f64, frac: f64) -> f64 {
     let b_at = |xi: f64| b0 + 2.0 * a0 * xi + (a1 - a0) * xi * xi / ds;
     let x = frac * ds;
@@ -519,7 +518,20 @@ pub fn interval_time(b0: f64, a0: f64, a1: f64, ds: f64, frac: f64) -> f64 {
             0.0
         };
     }
-    let integral = |x0: f64, x1: f64| {
+    if frac <= 0.5 {
+        adaptive_time(&b_at, 0.0, x)
+    } else {
+        adaptive_time(&b_at, 0.0, 0.5 * ds) + adaptive_time(&b_at, 0.5 * ds, ds) - adaptive_time(&b_at, x, ds)
+    }
+}
+
+/// `∫ dξ / √b(ξ)` over `[x0, x1]`: 16-point Gauss–Legendre after the substitution
+/// `ξ = x0 + (x1 − x0)(3w² − 2w³)`, which makes the integrand smooth where `b` vanishes at an end
+/// (a start or a stop at rest), halved where the halves disagree with the whole by more than
+/// their share of 1e-13 of the total (where `b` is small but not zero near an end, its integrand
+/// turns sharply: a near-stop), at most [`ADAPTIVE_DEPTH`] times.
+fn adaptive_time(b_at: &dyn Fn(f64) -> f64, x0: f64, x1: f64) -> f64 {
+    let gauss = |x0: f64, x1: f64| {
         if x1 <= x0 {
             return 0.0;
         }
@@ -535,12 +547,25 @@ pub fn interval_time(b0: f64, a0: f64, a1: f64, ds: f64, frac: f64) -> f64 {
         }
         (x1 - x0) * sum
     };
-    if frac <= 0.5 {
-        integral(0.0, x)
-    } else {
-        integral(0.0, 0.5 * ds) + integral(0.5 * ds, ds) - integral(x, ds)
+    fn refine(gauss: &dyn Fn(f64, f64) -> f64, x0: f64, x1: f64, whole: f64, tol: f64, depth: u32) -> f64 {
+        let mid = 0.5 * (x0 + x1);
+        let (left, right) = (gauss(x0, mid), gauss(mid, x1));
+        let halves = left + right;
+        if !halves.is_finite() || (whole - halves).abs() <= tol || depth >= ADAPTIVE_DEPTH {
+            return halves;
+        }
+        refine(gauss, x0, mid, left, 0.5 * tol, depth + 1) + refine(gauss, mid, x1, right, 0.5 * tol, depth + 1)
     }
+    let whole = gauss(x0, x1);
+    if !whole.is_finite() {
+        return whole;
+    }
+    refine(&gauss, x0, x1, whole, 1e-13 * whole, 0)
 }
+
+/// The deepest halving of [`adaptive_time`] (a range of 2⁻¹² of the interval; the halvings
+/// concentrate at a near-stop, so a few dozen ranges in all).
+const ADAPTIVE_DEPTH: u32 = 12;
 
 /// Gauss–Legendre nodes on [−1, 1] (16 points).
 const GAUSS16_NODES: [f64; 16] = [
@@ -722,24 +747,35 @@ impl Plan {
         out
     }
 
-    /// The offset into interval `k` reached `tau` seconds after its start (bisection on the
-    /// interval's time map, which rises with the offset).
+    /// The offset into interval `k` reached `tau` seconds after its start: Newton's method on
+    /// the interval's time map (which rises with the offset at the rate `1/σ̇`), kept within a
+    /// bracket that bisection narrows whenever a step leaves it.
     fn offset_at(&self, k: usize, tau: f64) -> f64 {
         let ds = self.s[k + 1] - self.s[k];
-        let time = |x: f64| interval_time(self.b[k], self.a[k], self.a_end[k], ds, x);
-        if tau >= time(1.0) {
+        let time = |x: f64| interval_time(self.b[k], self.a[k], self.a_end[k], ds, x / ds);
+        if tau >= self.t[k + 1] - self.t[k] {
             return ds;
         }
-        let (mut lo, mut hi) = (0.0, 1.0);
+        let (mut lo, mut hi) = (0.0, ds);
+        let v0 = self.b[k].sqrt();
+        let mut x = if v0 > 0.0 { (v0 * tau).min(ds) } else { 0.5 * ds };
         for _ in 0..60 {
-            let mid = 0.5 * (lo + hi);
-            if time(mid) <= tau {
-                lo = mid;
+            let f = time(x) - tau;
+            if f.abs() <= 1e-15 * tau.max(1e-300) {
+                break;
+            }
+            if f > 0.0 {
+                hi = x;
             } else {
-                hi = mid;
+                lo = x;
+            }
+            let step = x - f * self.b_in(k, x).sqrt();
+            x = if step > lo && step < hi { step } else { 0.5 * (lo + hi) };
+            if hi - lo <= 1e-15 * ds {
+                break;
             }
         }
-        0.5 * (lo + hi) * ds
+        x
     }
 
     /// Largest violation of the nominal symmetric torque limits over all intervals \[N m\]
@@ -769,7 +805,7 @@ mod tests {
             if al > 0.0 {
                 (2.0 * (al * p(t)).sqrt() + 2.0 * al * t + be).ln() / al.sqrt()
             } else {
-                -((2.0 * al * t + be) / (be * be - 4.0 * al * ga).sqrt()).asin() / (-al).sqrt()
+                -((2.0 * al * t + be) / (be * be - 4.0 * al * ga).sqrt()).clamp(-1.0, 1.0).asin() / (-al).sqrt()
             }
         };
         ds * (f(frac) - f(0.0))
@@ -782,7 +818,19 @@ mod tests {
     fn interval_times_match_the_closed_form() {
         let ds = 0.01;
         // (b0, m, b1): α > 0, α < 0, start at rest, stop at rest.
-        for (b0, m, b1) in [(0.5, 0.6, 0.9), (0.5, 0.8, 0.9), (0.0, 0.02, 0.03), (0.04, 0.03, 0.0), (1.0, 0.7, 0.6)] {
+        // The last three: near-stops (b small but not zero at an end), where a fixed rule errs by
+        // 1e-4–1e-2.
+        let cases = [
+            (0.5, 0.6, 0.9),
+            (0.5, 0.8, 0.9),
+            (0.0, 0.02, 0.03),
+            (0.04, 0.03, 0.0),
+            (1.0, 0.7, 0.6),
+            (1e-6, 0.01, 0.03),
+            (0.03, 0.0, 1e-6),
+            (0.0, 1e-6, 0.03),
+        ];
+        for (b0, m, b1) in cases {
             let (a0, a1) = ((m - b0) / ds, (b1 - m) / ds);
             for frac in [0.25, 0.5, 1.0] {
                 let ours = interval_time(b0, a0, a1, ds, frac);

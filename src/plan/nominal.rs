@@ -75,7 +75,8 @@ impl NominalProfile {
             (self.b_at(ahead) - b0) / (2.0 * (ahead - sigma))
         } else {
             let k = self.s.partition_point(|&x| x <= sigma).saturating_sub(1).min(n - 1);
-            self.a[k]
+            let frac = ((sigma - self.s[k]) / (self.s[k + 1] - self.s[k])).clamp(0.0, 1.0);
+            self.a[k] + (self.a_end[k] - self.a[k]) * frac
         };
         if a < 0.0 {
             let lambda = if b0 > 1e-12 { v2 / b0 } else { 1.0 };

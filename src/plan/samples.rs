@@ -120,6 +120,8 @@ pub struct Kink {
     pub before: [Vec<f64>; 5],
     /// The same just after (the interval that starts there).
     pub after: [Vec<f64>; 5],
+    /// `|J q'|² / v_tool²` just before and just after (0 without a tool speed limit).
+    pub tool: [f64; 2],
 }
 
 /// How far before and after a kink its one-sided dynamics are sampled, relative to the path
@@ -306,12 +308,38 @@ impl PathSamples {
             return Err(PlanError::ZeroLength);
         }
         let eps = 1e-6 * (sf - s0);
-        let clear = if slivers { 2.0 * eps } else { 0.25 * (sf - s0) / (s.len().max(2) - 1) as f64 };
+        // The ends are the path's own (a uniform grid's last node can miss `sf` by rounding).
+        let last = s.len() - 1;
+        (s[0], s[last]) = (s0, sf);
         let mut breaks = path.breakpoints();
         breaks.extend(friction_reversals(model, path, &s));
         breaks.retain(|&b| b > s0 + 2.0 * eps && b < sf - 2.0 * eps);
-        // The grid's nodes near a jump give way to it (the jumps themselves all stay).
-        s.retain(|x| breaks.iter().all(|b| (x - b).abs() > clear) || *x == s0 || *x == sf);
+        if slivers {
+            // The grid's nodes within 2ε of a jump give way to its sliver nodes.
+            s.retain(|x| breaks.iter().all(|b| (x - b).abs() > 2.0 * eps));
+        } else {
+            // A jump displaces the grid's node next to it on either side when that node is
+            // closer than a quarter of the local spacing (never an end of the path).
+            let mut keep = vec![true; s.len()];
+            for &b in &breaks {
+                let i = s.partition_point(|&x| x < b);
+                if i == 0 || i > last {
+                    continue;
+                }
+                let h = s[i] - s[i - 1];
+                if i - 1 > 0 && b - s[i - 1] < 0.25 * h {
+                    keep[i - 1] = false;
+                }
+                if i < last && s[i] - b < 0.25 * h {
+                    keep[i] = false;
+                }
+            }
+            let mut at = 0;
+            s.retain(|_| {
+                at += 1;
+                keep[at - 1]
+            });
+        }
         for &b in &breaks {
             if slivers {
                 s.extend([b - eps, b, b + eps]);
@@ -328,12 +356,12 @@ impl PathSamples {
             }
         }
         let mut me = Self::on_nodes(model, path, limits, s)?;
-        me.sample_kinks(model, path, &breaks);
+        me.sample_kinks(model, path, limits, &breaks);
         Ok(me)
     }
 
     /// The one-sided dynamics at every interior node that is one of `breaks` ([`Kink`]).
-    fn sample_kinks(&mut self, model: &RobotModel, path: &dyn JointPath, breaks: &[f64]) {
+    fn sample_kinks(&mut self, model: &RobotModel, path: &dyn JointPath, limits: &Limits, breaks: &[f64]) {
         let n = self.n_dof;
         let nn = self.intervals();
         let side = KINK_SIDE * (self.s[nn] - self.s[0]);
@@ -348,13 +376,18 @@ impl PathSamples {
             let mut sides =
                 [[vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]], Default::default()];
             sides[1] = sides[0].clone();
-            for (at, out) in [self.s[node] - side, self.s[node] + side].into_iter().zip(sides.iter_mut()) {
+            let mut tool = [0.0; 2];
+            let points = [self.s[node] - side, self.s[node] + side];
+            for ((at, out), w) in points.into_iter().zip(sides.iter_mut()).zip(tool.iter_mut()) {
                 path.eval(at, &mut pt);
                 let [m, c, g, dq, ddq] = out;
                 path_dynamics(model, &mut ws, &pt, &zeros, [m, c, g, dq, ddq], 0);
+                if limits.tool_speed.is_finite() {
+                    *w = tool_speed2(model, &mut ws, &pt) / limits.tool_speed.powi(2);
+                }
             }
             let [before, after] = sides;
-            self.kinks.push(Kink { node, before, after });
+            self.kinks.push(Kink { node, before, after, tool });
         }
     }
 
@@ -756,7 +789,11 @@ impl PathSamples {
             }
         }
         if !self.tool_w_mid.is_empty() {
-            let w = quad(self.tool_w_node[k], self.tool_w_mid[k], self.tool_w_node[k + 1]);
+            let side = |j: usize, at: usize| match self.kinks.binary_search_by_key(&j, |kink| kink.node) {
+                Ok(i) => self.kinks[i].tool[at],
+                Err(_) => self.tool_w_node[j],
+            };
+            let w = quad(side(k, 1), self.tool_w_mid[k], side(k + 1, 0));
             upper(bernstein_mul(&w, &b));
         }
         // b ≥ 0 on the interval (its control point).
@@ -830,6 +867,32 @@ mod tests {
                 }
                 assert!(torque.iter().fold(f64::NEG_INFINITY, |x, &y| x.max(y)) >= peak - 1e-9, "convex hull");
             }
+        }
+    }
+
+    /// The linear class's nodes: the path's own ends (a uniform grid's last node can miss the end
+    /// by rounding, and a breakpoint near it must not displace it), one node at each breakpoint
+    /// with its one-sided dynamics, and no interval narrower than a quarter of the spacing but
+    /// between two jumps.
+    #[test]
+    fn kink_nodes_keep_the_path_ends() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let model = RobotModel::from_urdf_file(root.join("models/two_link_vertical.urdf")).unwrap();
+        let knots = [0.1, 0.25, 0.2996, 0.3];
+        let points = [vec![-0.4, 0.9], vec![0.3, 1.4], vec![0.1, 0.2], vec![0.2, 0.1]];
+        let path = crate::path::JointLinear::new(&knots, &points).unwrap();
+        let limits = Limits::torque_only(&model);
+        let sm = PathSamples::with_kinks(&model, &path, &limits, 100).unwrap();
+        assert_eq!((sm.s[0], *sm.s.last().unwrap()), (0.1, 0.3), "the path's ends");
+        for b in [0.25, 0.2996] {
+            let j = sm.s.iter().position(|&x| x == b).expect("a node at the breakpoint");
+            let kink = sm.kinks.iter().find(|k| k.node == j).expect("its one-sided dynamics");
+            assert!(kink.before[3] != kink.after[3], "q' jumps at a corner of a linear path");
+        }
+        let spacing = 0.2 / 100.0;
+        for w in sm.s.windows(2) {
+            let near_jump = [0.2996, 0.3].contains(&w[1]) && w[0] == 0.2996;
+            assert!(w[1] - w[0] >= 0.25 * spacing - 1e-15 || near_jump, "interval [{}, {}]", w[0], w[1]);
         }
     }
 
