@@ -662,3 +662,22 @@ fn the_linear_reference_is_consistent() {
     let last = r.last().unwrap();
     assert!((last.t - p.duration).abs() < 1e-12 && (last.sigma - p.s[p.s.len() - 1]).abs() < 1e-12);
 }
+
+/// The linear profile's interval times against mpmath's 40-digit quadrature
+/// (tests/data/interval_times.json, from tests/reference/gen_interval_times.py): ordinary
+/// intervals, starts and stops at rest, and near-stops whose small end value is 1e-6 … 1e-20 of
+/// the other's (a fixed 16-point rule erred there by up to 10 %), whole and partial; within 1e-10.
+#[test]
+fn interval_times_match_mpmath() {
+    let data = read_json("tests/data/interval_times.json");
+    let mut worst = 0.0f64;
+    for c in data["cases"].as_array().unwrap() {
+        let f = |k: &str| c[k].as_f64().unwrap();
+        let (b0, m, b1, ds) = (f("b0"), f("m"), f("b1"), f("ds"));
+        let ours = plan::interval_time(b0, m, b1, ds, f("frac"));
+        let err = (ours - f("time")).abs() / f("time");
+        assert!(err <= 1e-10, "({b0}, {m}, {b1}) frac {}: {ours} vs mpmath {}", f("frac"), f("time"));
+        worst = worst.max(err);
+    }
+    eprintln!("interval times within {worst:.1e} of mpmath");
+}

@@ -499,17 +499,17 @@ pub fn solve(samples: &PathSamples, settings: &PlanSettings) -> Result<Plan, Pla
     Ok(plan)
 }
 
-/// The time to run the first fraction `frac` ∈ [0, 1] of an interval of width `ds` whose σ̈
-/// runs linearly from `a0` to `a1`, entered at `b0 = σ̇²`: `∫ dξ / √b(ξ)`, with
-/// `b = b0 + 2 a0 ξ + (a1 − a0) ξ² / ds`. Exact for a constant σ̈ (`2ξ / (√b0 + √b(ξ))`);
-/// otherwise adaptive 16-point Gauss–Legendre (to 1e-13, halving the range at a near-stop),
-/// past the middle of the interval as the whole less the rest, so that a stop at its end is
-/// always an end of a range integrated. ∞ when the interval is never crossed.
-pub fn interval_time(b0: f64, a0: f64, a1: f64, ds: f64, frac: f64) -> f64 {
-    let b_at = |xi: f64| b0 + 2.0 * a0 * xi + (a1 - a0) * xi * xi / ds;
+/// The time to run the first fraction `frac` ∈ [0, 1] of an interval of width `ds` whose
+/// `b = σ̇²` is the quadratic Bézier with control points `b0, m, b1` (σ̈ linear from
+/// `(m − b0)/ds` to `(b1 − m)/ds`): `∫ dξ / √b(ξ)`. Exact for a constant σ̈, `m = (b0 + b1)/2`
+/// (`2ξ / (√b0 + √b(ξ))`); otherwise Gauss–Legendre on sub-ranges graded towards a small end
+/// (within 5.3e-13 of a 40-digit quadrature at starts, stops and near-stops). ∞ when the
+/// interval is never crossed.
+pub fn interval_time(b0: f64, m: f64, b1: f64, ds: f64, frac: f64) -> f64 {
     let x = frac * ds;
-    if a0 == a1 {
-        let denom = b0.max(0.0).sqrt() + b_at(x).max(0.0).sqrt();
+    if m == 0.5 * (b0 + b1) {
+        let bx = b0 + (b1 - b0) * frac;
+        let denom = b0.max(0.0).sqrt() + bx.max(0.0).sqrt();
         return if denom > 0.0 {
             2.0 * x / denom
         } else if x > 0.0 {
@@ -518,54 +518,84 @@ pub fn interval_time(b0: f64, a0: f64, a1: f64, ds: f64, frac: f64) -> f64 {
             0.0
         };
     }
-    if frac <= 0.5 {
-        adaptive_time(&b_at, 0.0, x)
-    } else {
-        adaptive_time(&b_at, 0.0, 0.5 * ds) + adaptive_time(&b_at, 0.5 * ds, ds) - adaptive_time(&b_at, x, ds)
-    }
+    ds * graded_time(b0, m, b1, frac)
 }
 
-/// `∫ dξ / √b(ξ)` over `[x0, x1]`: 16-point Gauss–Legendre after the substitution
-/// `ξ = x0 + (x1 − x0)(3w² − 2w³)`, which makes the integrand smooth where `b` vanishes at an end
-/// (a start or a stop at rest), halved where the halves disagree with the whole by more than
-/// their share of 1e-13 of the total (where `b` is small but not zero near an end, its integrand
-/// turns sharply: a near-stop), at most [`ADAPTIVE_DEPTH`] times.
-fn adaptive_time(b_at: &dyn Fn(f64) -> f64, x0: f64, x1: f64) -> f64 {
-    let gauss = |x0: f64, x1: f64| {
-        if x1 <= x0 {
-            return 0.0;
+/// `∫₀^f dt / √P(t)` for the quadratic Bézier `P = b0 (1−t)² + 2m t(1−t) + b1 t²` (every term
+/// ≥ 0 for `m ≥ 0`: no cancellation where `P` is small). Each end gets sub-ranges growing
+/// geometrically (× 4) from the scale on which `P` changes there (`P/|P'|`, or `2|P'|/|P''|`
+/// where `P` vanishes), up to the middle; each sub-range is 16-point Gauss–Legendre after the
+/// substitution `t = t0 + (t1 − t0)(3w² − 2w³)`, which keeps the integrand smooth where `P`
+/// vanishes at an end (a start or a stop at rest); the half next to `f` runs in the distance
+/// from it. Within 5.3e-13 of mpmath's 40-digit quadrature on starts, stops and near-stops down
+/// to end values 1e-20 of the other end's (`tests/plan.rs::interval_times_match_mpmath`).
+/// ∞ where `P` and `P'` vanish together at an end (rest that is never left).
+fn graded_time(b0: f64, m: f64, b1: f64, f: f64) -> f64 {
+    if !(f > 0.0) {
+        return 0.0;
+    }
+    let p = |t: f64| b0 * (1.0 - t) * (1.0 - t) + 2.0 * m * t * (1.0 - t) + b1 * t * t;
+    let dp = |t: f64| 2.0 * (m - b0) * (1.0 - t) + 2.0 * (b1 - m) * t;
+    let ddp = 2.0 * (b0 - 2.0 * m + b1);
+    let scale = |t: f64| {
+        let (v, d) = (p(t), dp(t).abs());
+        let mut h = f64::INFINITY;
+        if v > 0.0 && d > 0.0 {
+            h = h.min(v / d);
         }
+        if d > 0.0 && ddp != 0.0 {
+            h = h.min(2.0 * d / ddp.abs());
+        }
+        if v <= 0.0 && d == 0.0 {
+            0.0
+        } else {
+            h
+        }
+    };
+    let (left, right) = (scale(0.0), scale(f));
+    if left == 0.0 || right == 0.0 {
+        return f64::INFINITY;
+    }
+    // 16-point Gauss–Legendre of `1/√q` over `[x0, x1]` after the smoothstep substitution.
+    let gauss = |q: &dyn Fn(f64) -> f64, x0: f64, x1: f64| {
         let mut sum = 0.0;
         for (&node, &weight) in GAUSS16_NODES.iter().zip(&GAUSS16_WEIGHTS) {
             let w = 0.5 * (1.0 + node);
             let (phi, dphi) = (w * w * (3.0 - 2.0 * w), 6.0 * w * (1.0 - w));
-            let b = b_at(x0 + (x1 - x0) * phi);
-            if !(b > 0.0) {
+            let v = q(x0 + (x1 - x0) * phi);
+            if !(v > 0.0) {
                 return f64::INFINITY;
             }
-            sum += 0.5 * weight * dphi / b.sqrt();
+            sum += 0.5 * weight * dphi / v.sqrt();
         }
         (x1 - x0) * sum
     };
-    fn refine(gauss: &dyn Fn(f64, f64) -> f64, x0: f64, x1: f64, whole: f64, tol: f64, depth: u32) -> f64 {
-        let mid = 0.5 * (x0 + x1);
-        let (left, right) = (gauss(x0, mid), gauss(mid, x1));
-        let halves = left + right;
-        if !halves.is_finite() || (whole - halves).abs() <= tol || depth >= ADAPTIVE_DEPTH {
-            return halves;
+    // The half next to each end in the distance from that end (so that `1 − t` near a stop at
+    // `t = 1` keeps its digits): `P(t)` and `P(f − d)` through the mirrored Bézier in `u = 1 − t`.
+    let mid = 0.5 * f;
+    let tail = 1.0 - f;
+    let p_from_end = |d: f64| {
+        let u = tail + d;
+        b1 * (1.0 - u) * (1.0 - u) + 2.0 * m * u * (1.0 - u) + b0 * u * u
+    };
+    let mut total = 0.0;
+    for (q, h0) in [(&p as &dyn Fn(f64) -> f64, left), (&p_from_end as &dyn Fn(f64) -> f64, right)] {
+        let mut cuts = [0.0; GRADES + 2];
+        let mut n = 1;
+        let mut h = h0;
+        while n <= GRADES && h < mid {
+            cuts[n] = h;
+            n += 1;
+            h *= 4.0;
         }
-        refine(gauss, x0, mid, left, 0.5 * tol, depth + 1) + refine(gauss, mid, x1, right, 0.5 * tol, depth + 1)
+        cuts[n] = mid;
+        total += cuts[..=n].windows(2).filter(|w| w[1] > w[0]).map(|w| gauss(q, w[0], w[1])).sum::<f64>();
     }
-    let whole = gauss(x0, x1);
-    if !whole.is_finite() {
-        return whole;
-    }
-    refine(&gauss, x0, x1, whole, 1e-13 * whole, 0)
+    total
 }
 
-/// The deepest halving of [`adaptive_time`] (a range of 2⁻¹² of the interval; the halvings
-/// concentrate at a near-stop, so a few dozen ranges in all).
-const ADAPTIVE_DEPTH: u32 = 12;
+/// The most sub-ranges [`graded_time`] gives an end (scales down to 4⁻⁴⁰ of the range).
+const GRADES: usize = 40;
 
 /// Gauss–Legendre nodes on [−1, 1] (16 points).
 const GAUSS16_NODES: [f64; 16] = [
@@ -637,7 +667,8 @@ impl Plan {
                 a_end[k] = (b[k + 1] - m[k]) / ds;
                 0.25 * (b[k] + 2.0 * m[k] + b[k + 1])
             };
-            let dt = interval_time(b[k], a[k], a_end[k], ds, 1.0);
+            let mk = if m.is_empty() { 0.5 * (b[k] + b[k + 1]) } else { m[k] };
+            let dt = interval_time(b[k], mk, b[k + 1], ds, 1.0);
             t[k + 1] = t[k] + dt;
             samples.torque_mid(k, 0.5 * (a[k] + a_end[k]), b_mid, &mut tau[k]);
             energy += tau[k].iter().zip(&samples.tau_max).map(|(x, m)| (x / m).powi(2)).sum::<f64>() * dt;
@@ -752,16 +783,18 @@ impl Plan {
     /// bracket that bisection narrows whenever a step leaves it.
     fn offset_at(&self, k: usize, tau: f64) -> f64 {
         let ds = self.s[k + 1] - self.s[k];
-        let time = |x: f64| interval_time(self.b[k], self.a[k], self.a_end[k], ds, x / ds);
+        let m = self.b[k] + ds * self.a[k];
+        let time = |x: f64| interval_time(self.b[k], m, self.b[k + 1], ds, x / ds);
         if tau >= self.t[k + 1] - self.t[k] {
             return ds;
         }
         let (mut lo, mut hi) = (0.0, ds);
         let v0 = self.b[k].sqrt();
         let mut x = if v0 > 0.0 { (v0 * tau).min(ds) } else { 0.5 * ds };
+        let tol = 1e-14 * (self.t[k + 1] - self.t[k]);
         for _ in 0..60 {
             let f = time(x) - tau;
-            if f.abs() <= 1e-15 * tau.max(1e-300) {
+            if f.abs() <= tol {
                 break;
             }
             if f > 0.0 {
@@ -811,36 +844,28 @@ mod tests {
         ds * (f(frac) - f(0.0))
     }
 
-    /// The interval time against its closed form: accelerating and decelerating, a start at
-    /// rest and a stop at rest (where the integrand is singular), whole and partial intervals;
-    /// exact for a constant σ̈.
+    /// The interval time against its closed form on well-conditioned cases: accelerating and
+    /// decelerating, a start at rest and a stop at rest (where the integrand is singular), whole
+    /// and partial intervals; exact for a constant σ̈ (near-stops: `tests/plan.rs`, against
+    /// mpmath).
     #[test]
     fn interval_times_match_the_closed_form() {
         let ds = 0.01;
         // (b0, m, b1): α > 0, α < 0, start at rest, stop at rest.
-        // The last three: near-stops (b small but not zero at an end), where a fixed rule errs by
-        // 1e-4–1e-2.
-        let cases = [
-            (0.5, 0.6, 0.9),
-            (0.5, 0.8, 0.9),
-            (0.0, 0.02, 0.03),
-            (0.04, 0.03, 0.0),
-            (1.0, 0.7, 0.6),
-            (1e-6, 0.01, 0.03),
-            (0.03, 0.0, 1e-6),
-            (0.0, 1e-6, 0.03),
-        ];
+        let cases = [(0.5, 0.6, 0.9), (0.5, 0.8, 0.9), (0.0, 0.02, 0.03), (0.04, 0.03, 0.0), (1.0, 0.7, 0.6)];
         for (b0, m, b1) in cases {
-            let (a0, a1) = ((m - b0) / ds, (b1 - m) / ds);
             for frac in [0.25, 0.5, 1.0] {
-                let ours = interval_time(b0, a0, a1, ds, frac);
+                let ours = interval_time(b0, m, b1, ds, frac);
                 let exact = closed_form(b0, m, b1, ds, frac);
                 assert!((ours - exact).abs() <= 1e-10 * exact, "({b0}, {m}, {b1}) frac {frac}: {ours} vs {exact}");
             }
         }
         let (b0, a) = (0.3, 2.0);
         let b1 = b0 + 2.0 * a * ds;
-        assert!((interval_time(b0, a, a, ds, 1.0) - 2.0 * ds / (b0.sqrt() + b1.sqrt())).abs() < 1e-15);
+        let exact = 2.0 * ds / (b0.sqrt() + b1.sqrt());
+        assert!((interval_time(b0, 0.5 * (b0 + b1), b1, ds, 1.0) - exact).abs() < 1e-15);
         assert_eq!(interval_time(0.0, 0.0, 0.0, ds, 1.0), f64::INFINITY);
+        // At rest with σ̈ rising from 0: never leaves.
+        assert_eq!(interval_time(0.0, 0.0, 3.0 * ds * ds, ds, 1.0), f64::INFINITY);
     }
 }

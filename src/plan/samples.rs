@@ -307,6 +307,9 @@ impl PathSamples {
         if !(sf - s0 > 1e-12) {
             return Err(PlanError::ZeroLength);
         }
+        if s.len() < 2 {
+            return Err(PlanError::Invalid("the grid nodes must increase".into()));
+        }
         let eps = 1e-6 * (sf - s0);
         // The ends are the path's own (a uniform grid's last node can miss `sf` by rounding).
         let last = s.len() - 1;
