@@ -681,3 +681,33 @@ fn interval_times_match_mpmath() {
     }
     eprintln!("interval times within {worst:.1e} of mpmath");
 }
+
+/// The linear profile's SOCP, banded interior point against Clarabel on the same program: time
+/// and γ1 objectives on the vertical two-link spline, the durations and energies agree, the banded
+/// method produced its result itself, γ1 trades time for energy, and γ2 runs (on Clarabel).
+#[test]
+fn the_linear_socp_agrees_with_clarabel() {
+    use pathvel::plan::socp::SocpSolver;
+    let t = pathvel::task::Task::from_file(root().join("models/tasks/spline_vertical_2link.toml")).unwrap();
+    let limits = t.plan_limits();
+    let base = PlanSettings { method: Method::Socp, grid: 200, profile: plan::Profile::Linear, ..t.plan_settings() };
+    let mut plans = Vec::new();
+    for gamma_energy in [0.0, 0.5] {
+        let run = |socp_solver| {
+            let s = PlanSettings { gamma_energy, socp_solver, ..base };
+            plan::plan(&t.model, t.path.as_ref(), &limits, &s).unwrap()
+        };
+        let (banded, clarabel) = (run(SocpSolver::Banded), run(SocpSolver::Clarabel));
+        assert_eq!(banded.socp_solver, Some(SocpSolver::Banded), "γ1 = {gamma_energy}: no fallback");
+        assert_eq!((banded.status, clarabel.status), (PlanStatus::Solved, PlanStatus::Solved));
+        let rel = |a: f64, b: f64| (a - b).abs() / b;
+        assert!(rel(banded.duration, clarabel.duration) < 1e-6, "{} vs {}", banded.duration, clarabel.duration);
+        assert!(rel(banded.energy, clarabel.energy) < 1e-5, "{} vs {}", banded.energy, clarabel.energy);
+        plans.push(banded);
+    }
+    assert!(plans[1].duration > plans[0].duration && plans[1].energy < plans[0].energy, "γ1 trades time for energy");
+    let rate = PlanSettings { gamma_rate: 0.05, ..base };
+    let p = plan::plan(&t.model, t.path.as_ref(), &limits, &rate).unwrap();
+    assert_eq!((p.status, p.socp_solver), (PlanStatus::Solved, Some(SocpSolver::Clarabel)));
+    assert!(p.duration > plans[0].duration);
+}

@@ -881,13 +881,14 @@ mod tests {
     fn kink_nodes_keep_the_path_ends() {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
         let model = RobotModel::from_urdf_file(root.join("models/two_link_vertical.urdf")).unwrap();
-        let knots = [0.1, 0.25, 0.2996, 0.3];
+        // 0.2503 lies 3e-4 past the grid node 0.25 (spacing 2e-3): that node gives way to it.
+        let knots = [0.1, 0.2503, 0.2996, 0.3];
         let points = [vec![-0.4, 0.9], vec![0.3, 1.4], vec![0.1, 0.2], vec![0.2, 0.1]];
         let path = crate::path::JointLinear::new(&knots, &points).unwrap();
         let limits = Limits::torque_only(&model);
         let sm = PathSamples::with_kinks(&model, &path, &limits, 100).unwrap();
         assert_eq!((sm.s[0], *sm.s.last().unwrap()), (0.1, 0.3), "the path's ends");
-        for b in [0.25, 0.2996] {
+        for b in [0.2503, 0.2996] {
             let j = sm.s.iter().position(|&x| x == b).expect("a node at the breakpoint");
             let kink = sm.kinks.iter().find(|k| k.node == j).expect("its one-sided dynamics");
             assert!(kink.before[3] != kink.after[3], "q' jumps at a corner of a linear path");
