@@ -107,7 +107,8 @@ pub struct PathSamples {
     pub tool_w_mid: Vec<f64>,
     /// The nodes at a breakpoint of the path or a friction reversal (increasing), with the
     /// dynamics just before and just after (the linear profile's interpolation runs on each
-    /// interval's own side of such a jump).
+    /// interval's own side of such a jump). Sampled by [`PathSamples::with_kinks`]; empty
+    /// otherwise.
     pub kinks: Vec<Kink>,
 }
 
@@ -293,9 +294,9 @@ impl PathSamples {
         Self::with_jumps_on(model, path, limits, s, false)
     }
 
-    /// A node at every jump of the path dynamics (breakpoints, friction reversals), with a sliver
-    /// on each side (`slivers`) or instead of the nodes closer to it than a quarter of the mean
-    /// spacing; the one-sided dynamics at each such node ([`Kink`]).
+    /// A node at every jump of the path dynamics (breakpoints, friction reversals): with a sliver
+    /// on each side (`slivers`), or displacing its neighbouring nodes closer to it than a quarter
+    /// of the local spacing, with the one-sided dynamics at each such node ([`Kink`]).
     fn with_jumps_on(
         model: &RobotModel,
         path: &dyn JointPath,
@@ -359,7 +360,11 @@ impl PathSamples {
             }
         }
         let mut me = Self::on_nodes(model, path, limits, s)?;
-        me.sample_kinks(model, path, limits, &breaks);
+        if !slivers {
+            // Only the linear class reads a node's two sides (the slivers give the constant one
+            // an interval on each).
+            me.sample_kinks(model, path, limits, &breaks);
+        }
         Ok(me)
     }
 
@@ -371,8 +376,11 @@ impl PathSamples {
         let mut ws = Workspace::new(model);
         let mut pt = JointPoint::zeros(n);
         let zeros = vec![0.0; n];
-        let mut nodes: Vec<usize> =
-            breaks.iter().filter_map(|b| self.s.iter().position(|x| x == b)).filter(|&j| j > 0 && j < nn).collect();
+        let mut nodes: Vec<usize> = breaks
+            .iter()
+            .filter_map(|b| self.s.binary_search_by(|x| x.total_cmp(b)).ok())
+            .filter(|&j| j > 0 && j < nn)
+            .collect();
         nodes.sort_unstable();
         nodes.dedup();
         for node in nodes {

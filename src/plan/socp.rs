@@ -344,26 +344,17 @@ const WIDEN: f64 = 1e-4;
 fn program(samples: &PathSamples, b_start: f64, b_end: f64, w: Weights, scale: f64, pre: &Presolve) -> ConeProgram {
     let nn = samples.intervals();
     let nj = samples.n_dof;
-    let ib = |k: usize| k;
-    let ic = |k: usize| nn + 1 + k;
+    let (ib, ic) = (|k: usize| k, |k: usize| nn + 1 + k);
     let id = |k: usize| 2 * nn + 2 + k;
-    let mut nvar = 3 * nn + 2;
     // a_k = (b_{k+1} − b_k) / (2Δs_k) is eliminated too: a term `v a_k` is written on b.
     let a_terms = |k: usize, v: f64| {
         let w = v / (2.0 * samples.ds(k));
         [(ib(k + 1), w), (ib(k), -w)]
     };
-    let ie0 = nvar;
-    if w.energy > 0.0 {
-        nvar += nn;
-    }
-    let ir0 = nvar;
-    let n_rate = if w.rate > 0.0 && nn > 1 { (nn - 1) * nj } else { 0 };
-    nvar += n_rate;
-    let ir = |k: usize, i: usize| ir0 + k * nj + i;
-
-    let mut p = ConeProgram::new(nvar);
-    // The band key: each variable's node (r_{k,i} couples nodes k … k+2: the middle one).
+    let extra = Extra::new(samples, w, 3 * nn + 2);
+    let mut p = ConeProgram::new(extra.nvar);
+    extra.keys_and_costs(&mut p, samples, w, scale);
+    // The band key: each variable's node.
     for k in 0..=nn {
         p.key[ib(k)] = k;
         p.key[ic(k)] = k;
@@ -371,26 +362,16 @@ fn program(samples: &PathSamples, b_start: f64, b_end: f64, w: Weights, scale: f
     for k in 0..nn {
         p.key[id(k)] = k;
         p.c[id(k)] = scale * 2.0 * samples.ds(k);
-        if w.energy > 0.0 {
-            p.key[ie0 + k] = k;
-            p.c[ie0 + k] = scale * w.energy * 2.0 * samples.ds(k);
-        }
     }
-    for j in 0..n_rate {
-        p.key[ir0 + j] = j / nj + 1;
-        p.c[ir0 + j] = scale * w.rate;
-    }
-    // The boundary speeds, and c = √b there. (The cone c² ≤ b on a fixed b = 0 has no
-    // strictly feasible point and stalls an interior-point method; fixing c is exact since
-    // the objective does not increase with c.)
-    p.fixed = vec![(ib(0), b_start), (ib(nn), b_end), (ic(0), b_start.sqrt()), (ic(nn), b_end.sqrt())];
+    fix_ends(&mut p, nn, b_start, b_end);
     // Inequalities h − G x ≥ 0.
     let start = p.rows();
-    let tau_row = |k: usize, i: usize| {
+    // The midpoint torque of joint i on interval k, as terms and its constant.
+    let tau_mid = |k: usize, i: usize| {
         let j = k * nj + i;
         let (m, c) = (samples.m[j], samples.c[j]);
         let [(c1, v1), (c0, v0)] = a_terms(k, m);
-        [(c1, v1 + 0.5 * c), (c0, v0 + 0.5 * c)]
+        ([(c1, v1 + 0.5 * c), (c0, v0 + 0.5 * c)], samples.g[j])
     };
     // The kept rows `l a_k + k b_k ≤ h` on (b_k, b_{k+1}).
     for k in 0..nn {
@@ -409,50 +390,124 @@ fn program(samples: &PathSamples, b_start: f64, b_end: f64, w: Weights, scale: f
             p.row(&[(ib(k), -1.0)], -pre.b_lo[k]);
         }
     }
-    for k in 0..n_rate / nj.max(1) {
-        for i in 0..nj {
-            // ±(τ_{k+1} − τ_k) − r ≤ ∓(g_{k+1} − g_k)
-            let (r0, r1) = (tau_row(k, i), tau_row(k + 1, i));
-            let dg = samples.g[(k + 1) * nj + i] - samples.g[k * nj + i];
-            let mut e: Vec<(usize, f64)> = r1.to_vec();
-            e.extend(r0.iter().map(|&(c, v)| (c, -v)));
-            e.push((ir(k, i), -1.0));
-            p.row(&e, -dg);
-            let mut e2: Vec<(usize, f64)> = r1.iter().map(|&(c, v)| (c, -v)).collect();
-            e2.extend(r0);
-            e2.push((ir(k, i), -1.0));
-            p.row(&e2, dg);
-        }
-    }
+    extra.rate_rows(&mut p, nj, tau_mid);
     p.cone(Cone::Nonnegative(p.rows() - start));
     // Second-order cones: s = h − G x ∈ Q.
-    for k in 1..nn {
-        p.row(&[(ib(k), -1.0)], 1.0);
-        p.row(&[(ic(k), -2.0)], 0.0);
-        p.row(&[(ib(k), -1.0)], -1.0);
-        p.cone(Cone::SecondOrder(3));
-    }
+    root_cones(&mut p, nn);
     for k in 0..nn {
-        p.row(&[(id(k), -1.0), (ic(k), -1.0), (ic(k + 1), -1.0)], 0.0);
-        p.row(&[], 2.0);
-        p.row(&[(id(k), -1.0), (ic(k), 1.0), (ic(k + 1), 1.0)], 0.0);
-        p.cone(Cone::SecondOrder(3));
+        reciprocal_cone(&mut p, id(k), ic(k), ic(k + 1));
     }
-    if w.energy > 0.0 {
+    extra.energy_cones(&mut p, samples, tau_mid);
+    p
+}
+
+/// The variables both programs put after their time terms: `e_k` (γ1 > 0) and `r_{k,i}`
+/// (γ2 > 0), and where they start.
+struct Extra {
+    /// The first `e_k` (with γ1 > 0).
+    energy: Option<usize>,
+    /// The first `r_{k,i}`, and how many.
+    rate: usize,
+    n_rate: usize,
+    /// Every variable of the program.
+    nvar: usize,
+}
+
+impl Extra {
+    /// After `base` variables.
+    fn new(samples: &PathSamples, w: Weights, base: usize) -> Self {
+        let (nn, nj) = (samples.intervals(), samples.n_dof);
+        let energy = (w.energy > 0.0).then_some(base);
+        let rate = base + if w.energy > 0.0 { nn } else { 0 };
+        let n_rate = if w.rate > 0.0 && nn > 1 { (nn - 1) * nj } else { 0 };
+        Self { energy, rate, n_rate, nvar: rate + n_rate }
+    }
+
+    /// Their band keys (`r_{k,i}` couples nodes k … k+2: the middle one) and objective terms
+    /// `γ1 Σ 2Δs_k e_k + γ2 Σ r_{k,i}`.
+    fn keys_and_costs(&self, p: &mut ConeProgram, samples: &PathSamples, w: Weights, scale: f64) {
+        if let Some(e0) = self.energy {
+            for k in 0..samples.intervals() {
+                p.key[e0 + k] = k;
+                p.c[e0 + k] = scale * w.energy * 2.0 * samples.ds(k);
+            }
+        }
+        for j in 0..self.n_rate {
+            p.key[self.rate + j] = j / samples.n_dof + 1;
+            p.c[self.rate + j] = scale * w.rate;
+        }
+    }
+
+    /// `±(τ_{k+1,i} − τ_{k,i}) − r_{k,i} ≤ ∓(g_{k+1,i} − g_{k,i})` for the midpoint torque
+    /// `tau(k, i)` (its terms and constant).
+    fn rate_rows<const T: usize>(
+        &self,
+        p: &mut ConeProgram,
+        nj: usize,
+        tau: impl Fn(usize, usize) -> ([(usize, f64); T], f64),
+    ) {
+        for k in 0..self.n_rate / nj.max(1) {
+            for i in 0..nj {
+                let ((r0, g0), (r1, g1)) = (tau(k, i), tau(k + 1, i));
+                let r = self.rate + k * nj + i;
+                for sign in [1.0, -1.0] {
+                    let mut e: Vec<(usize, f64)> = r1.iter().map(|&(c, v)| (c, sign * v)).collect();
+                    e.extend(r0.iter().map(|&(c, v)| (c, -sign * v)));
+                    e.push((r, -1.0));
+                    p.row(&e, -sign * (g1 - g0));
+                }
+            }
+        }
+    }
+
+    /// `e_k ≥ ‖τ_k/τ_max‖² / (c_k + c_{k+1})` for the midpoint torque `tau(k, i)`.
+    fn energy_cones<const T: usize>(
+        &self,
+        p: &mut ConeProgram,
+        samples: &PathSamples,
+        tau: impl Fn(usize, usize) -> ([(usize, f64); T], f64),
+    ) {
+        let Some(e0) = self.energy else { return };
+        let (nn, nj) = (samples.intervals(), samples.n_dof);
+        let ic = |k: usize| nn + 1 + k;
         for k in 0..nn {
-            let e = ie0 + k;
+            let e = e0 + k;
             p.row(&[(e, -1.0), (ic(k), -1.0), (ic(k + 1), -1.0)], 0.0);
             for i in 0..nj {
                 let t = samples.tau_max[i];
-                let g = samples.g[k * nj + i];
-                let r = tau_row(k, i).map(|(c, v)| (c, -2.0 * v / t));
-                p.row(&r, 2.0 * g / t);
+                let (r, g) = tau(k, i);
+                p.row(&r.map(|(c, v)| (c, -2.0 * v / t)), 2.0 * g / t);
             }
             p.row(&[(e, -1.0), (ic(k), 1.0), (ic(k + 1), 1.0)], 0.0);
             p.cone(Cone::SecondOrder(nj + 2));
         }
     }
-    p
+}
+
+/// The boundary speeds, and `c = √b` there, of both programs (`b_k` at `k`, `c_k` at
+/// `N + 1 + k`). (The cone `c² ≤ b` on a fixed `b = 0` has no strictly feasible point and
+/// stalls an interior-point method; fixing `c` is exact since the objective does not increase
+/// with `c`.)
+fn fix_ends(p: &mut ConeProgram, nn: usize, b_start: f64, b_end: f64) {
+    p.fixed = vec![(0, b_start), (nn, b_end), (nn + 1, b_start.sqrt()), (2 * nn + 1, b_end.sqrt())];
+}
+
+/// `c_k² ≤ b_k` at the interior nodes: `‖(2c_k, b_k − 1)‖ ≤ b_k + 1`.
+fn root_cones(p: &mut ConeProgram, nn: usize) {
+    for k in 1..nn {
+        p.row(&[(k, -1.0)], 1.0);
+        p.row(&[(nn + 1 + k, -2.0)], 0.0);
+        p.row(&[(k, -1.0)], -1.0);
+        p.cone(Cone::SecondOrder(3));
+    }
+}
+
+/// `t ≥ 1/(x + y)`: `‖(2, t − x − y)‖ ≤ t + x + y`.
+fn reciprocal_cone(p: &mut ConeProgram, t: usize, x: usize, y: usize) {
+    p.row(&[(t, -1.0), (x, -1.0), (y, -1.0)], 0.0);
+    p.row(&[], 2.0);
+    p.row(&[(t, -1.0), (x, 1.0), (y, 1.0)], 0.0);
+    p.cone(Cone::SecondOrder(3));
 }
 
 /// The profile of class `class` from a solution vector: `b` on the nodes and `a` per interval
@@ -531,15 +586,9 @@ fn program_linear(samples: &PathSamples, b_start: f64, b_end: f64, w: Weights, s
     let nn = samples.intervals();
     let nj = samples.n_dof;
     let at = LinearLayout::new(nn);
-    let mut nvar = at.end();
-    let ie0 = nvar;
-    if w.energy > 0.0 {
-        nvar += nn;
-    }
-    let ir0 = nvar;
-    let n_rate = if w.rate > 0.0 && nn > 1 { (nn - 1) * nj } else { 0 };
-    nvar += n_rate;
-    let mut p = ConeProgram::new(nvar);
+    let extra = Extra::new(samples, w, at.end());
+    let mut p = ConeProgram::new(extra.nvar);
+    extra.keys_and_costs(&mut p, samples, w, scale);
     for k in 0..=nn {
         p.key[at.b(k)] = k;
         p.key[at.c(k)] = k;
@@ -551,16 +600,8 @@ fn program_linear(samples: &PathSamples, b_start: f64, b_end: f64, w: Weights, s
         }
         p.c[at.d(k)] = scale * ds;
         p.c[at.f(k)] = scale * ds;
-        if w.energy > 0.0 {
-            p.key[ie0 + k] = k;
-            p.c[ie0 + k] = scale * w.energy * 2.0 * ds;
-        }
     }
-    for j in 0..n_rate {
-        p.key[ir0 + j] = j / nj + 1;
-        p.c[ir0 + j] = scale * w.rate;
-    }
-    p.fixed = vec![(at.b(0), b_start), (at.b(nn), b_end), (at.c(0), b_start.sqrt()), (at.c(nn), b_end.sqrt())];
+    fix_ends(&mut p, nn, b_start, b_end);
     // The midpoint torque of joint i on interval k, as terms and its constant.
     let tau_mid = |k: usize, i: usize| {
         let j = k * nj + i;
@@ -584,53 +625,19 @@ fn program_linear(samples: &PathSamples, b_start: f64, b_end: f64, w: Weights, s
             p.row(&[(at.b(k), 1.0)], samples.b_max[k]);
         }
     }
-    for k in 0..n_rate / nj.max(1) {
-        for i in 0..nj {
-            // ±(τ_{k+1} − τ_k) − r ≤ ∓(g_{k+1} − g_k)
-            let ((r0, g0), (r1, g1)) = (tau_mid(k, i), tau_mid(k + 1, i));
-            let r = ir0 + k * nj + i;
-            for sign in [1.0, -1.0] {
-                let mut e: Vec<(usize, f64)> = r1.iter().map(|&(c, v)| (c, sign * v)).collect();
-                e.extend(r0.iter().map(|&(c, v)| (c, -sign * v)));
-                e.push((r, -1.0));
-                p.row(&e, -sign * (g1 - g0));
-            }
-        }
-    }
+    extra.rate_rows(&mut p, nj, tau_mid);
     p.cone(Cone::Nonnegative(p.rows() - start));
-    for k in 1..nn {
-        p.row(&[(at.b(k), -1.0)], 1.0);
-        p.row(&[(at.c(k), -2.0)], 0.0);
-        p.row(&[(at.b(k), -1.0)], -1.0);
-        p.cone(Cone::SecondOrder(3));
-    }
+    root_cones(&mut p, nn);
     for k in 0..nn {
         // e_k² ≤ β_k: ‖(2e, β − 1)‖ ≤ β + 1.
         p.row(&beta(k, -1.0), 1.0);
         p.row(&[(at.e(k), -2.0)], 0.0);
         p.row(&beta(k, -1.0), -1.0);
         p.cone(Cone::SecondOrder(3));
-        for (t, x, y) in [(at.d(k), at.c(k), at.e(k)), (at.f(k), at.e(k), at.c(k + 1))] {
-            // t ≥ 1/(x + y): ‖(2, t − x − y)‖ ≤ t + x + y.
-            p.row(&[(t, -1.0), (x, -1.0), (y, -1.0)], 0.0);
-            p.row(&[], 2.0);
-            p.row(&[(t, -1.0), (x, 1.0), (y, 1.0)], 0.0);
-            p.cone(Cone::SecondOrder(3));
-        }
+        reciprocal_cone(&mut p, at.d(k), at.c(k), at.e(k));
+        reciprocal_cone(&mut p, at.f(k), at.e(k), at.c(k + 1));
     }
-    if w.energy > 0.0 {
-        for k in 0..nn {
-            let e = ie0 + k;
-            p.row(&[(e, -1.0), (at.c(k), -1.0), (at.c(k + 1), -1.0)], 0.0);
-            for i in 0..nj {
-                let t = samples.tau_max[i];
-                let (r, g) = tau_mid(k, i);
-                p.row(&r.map(|(c, v)| (c, -2.0 * v / t)), 2.0 * g / t);
-            }
-            p.row(&[(e, -1.0), (at.c(k), 1.0), (at.c(k + 1), 1.0)], 0.0);
-            p.cone(Cone::SecondOrder(nj + 2));
-        }
-    }
+    extra.energy_cones(&mut p, samples, tau_mid);
     p
 }
 
